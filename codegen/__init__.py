@@ -1,0 +1,1 @@
+"""Wraps the ``symbolic`` expressions in named CasADi Functions and emits C into ``generated/``."""

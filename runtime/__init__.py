@@ -1,0 +1,1 @@
+"""Thin runtime: load the generated library, bind buffers once, integrate, record, plot."""

@@ -1,0 +1,198 @@
+"""Load ``generated/libacm.so`` through its manifest and call its functions from numpy.
+
+Two ways to call a function:
+
+* ``lib.function(name)(**inputs)`` allocates outputs and returns a dict of arrays;
+* ``lib.function(name).bind(inputs, outputs)`` fixes the pointers to preallocated
+  arrays once and returns a zero-argument callable for loops (no allocation per call).
+
+Arrays follow CasADi's column-major storage: an ``(r, c)`` input or output is an
+``(r, c)`` numpy array in Fortran order (a column vector is a 1-D array of length r).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import json
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+GENERATED = ROOT / "generated"
+
+_DPP = ctypes.POINTER(ctypes.POINTER(ctypes.c_double))
+_SIGNATURE = [_DPP, _DPP, ctypes.POINTER(ctypes.c_longlong), ctypes.POINTER(ctypes.c_double), ctypes.c_int]
+
+
+class LibraryError(RuntimeError):
+    """The generated library is missing, stale or does not match this machine."""
+
+
+def _source_hash(root: Path, files: list[str]) -> str:
+    # Same rule as codegen/sources.py, restated from the manifest's "source_hash_rule".
+    h = hashlib.sha256()
+    for rel in files:
+        path = root / rel
+        if not path.exists():
+            return "missing:" + rel
+        h.update(rel.encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def _current_sources(root: Path) -> list[str]:
+    files = []
+    for d in ("symbolic", "codegen"):
+        files += [p.relative_to(root).as_posix() for p in (root / d).rglob("*.py")]
+    return sorted(files)
+
+
+@dataclass(frozen=True)
+class Port:
+    """One input or output of a generated function."""
+
+    name: str
+    shape: tuple[int, int]
+
+    @property
+    def size(self) -> int:
+        """Number of doubles."""
+        return self.shape[0] * self.shape[1]
+
+    def array(self) -> np.ndarray:
+        """A zeroed array of this port's shape (1-D for a column vector)."""
+        if self.shape[1] == 1:
+            return np.zeros(self.shape[0])
+        return np.zeros(self.shape, order="F")
+
+
+class Function:
+    """One generated C function, callable from numpy."""
+
+    def __init__(self, lib: ctypes.CDLL, entry: dict):
+        self.name: str = entry["name"]
+        self.inputs = [Port(p["name"], tuple(p["shape"])) for p in entry["inputs"]]
+        self.outputs = [Port(p["name"], tuple(p["shape"])) for p in entry["outputs"]]
+        self._fn = getattr(lib, self.name)
+        self._fn.argtypes = _SIGNATURE
+        self._fn.restype = ctypes.c_int
+        work = getattr(lib, f"{self.name}_work")
+        sizes = [ctypes.c_longlong() for _ in range(4)]
+        work(*[ctypes.byref(s) for s in sizes])
+        self._sz_arg, self._sz_res, sz_iw, sz_w = (s.value for s in sizes)
+        self._iw = (ctypes.c_longlong * max(sz_iw, 1))()
+        self._w = (ctypes.c_double * max(sz_w, 1))()
+
+    def input_names(self) -> list[str]:
+        """Names of the inputs, in order."""
+        return [p.name for p in self.inputs]
+
+    def _check(self, port: Port, arr: np.ndarray, what: str) -> np.ndarray:
+        if arr.dtype != np.float64 or arr.size != port.size:
+            raise ValueError(
+                f"{self.name}: {what} {port.name!r} needs {port.size} float64 values "
+                f"(shape {port.shape}), got {arr.dtype} of size {arr.size}"
+            )
+        if not (arr.flags.f_contiguous or arr.flags.c_contiguous and arr.ndim == 1):
+            raise ValueError(f"{self.name}: {what} {port.name!r} must be contiguous (Fortran order)")
+        return arr
+
+    def bind(self, inputs: list[np.ndarray], outputs: list[np.ndarray]):
+        """Fix pointers to ``inputs`` and ``outputs`` once; return a fast zero-argument call.
+
+        The caller keeps the arrays alive and writes new inputs into them in place.
+        """
+        inputs = [self._check(p, a, "input") for p, a in zip(self.inputs, inputs, strict=True)]
+        outputs = [self._check(p, a, "output") for p, a in zip(self.outputs, outputs, strict=True)]
+        arg = (ctypes.POINTER(ctypes.c_double) * max(self._sz_arg, 1))()
+        res = (ctypes.POINTER(ctypes.c_double) * max(self._sz_res, 1))()
+        for i, a in enumerate(inputs):
+            arg[i] = a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        for i, a in enumerate(outputs):
+            res[i] = a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        fn, iw, w, name = self._fn, self._iw, self._w, self.name
+        keep = (inputs, outputs, arg, res)
+
+        def call() -> None:
+            if fn(arg, res, iw, w, 0) != 0:
+                raise RuntimeError(f"{name} returned an error")
+
+        call.keep = keep  # the pointers stay valid while the closure lives
+        return call
+
+    def __call__(self, *args: np.ndarray, **kwargs: np.ndarray) -> dict[str, np.ndarray]:
+        """Evaluate with inputs by position or name; returns ``{output name: array}``."""
+        values = dict(zip(self.input_names(), args))
+        values.update(kwargs)
+        unknown = set(values) - set(self.input_names())
+        if unknown:
+            raise TypeError(f"{self.name}: unknown inputs {sorted(unknown)}")
+        missing = [n for n in self.input_names() if n not in values]
+        if missing:
+            raise TypeError(f"{self.name}: missing inputs {missing}")
+        ins = [
+            np.asfortranarray(np.asarray(values[p.name], dtype=np.float64).reshape(p.shape, order="F"))
+            for p in self.inputs
+        ]
+        ins = [a.reshape(-1, order="F") if p.shape[1] == 1 else a for p, a in zip(self.inputs, ins)]
+        outs = [p.array() for p in self.outputs]
+        self.bind(ins, outs)()
+        return {p.name: a for p, a in zip(self.outputs, outs)}
+
+
+class Library:
+    """The compiled library with its manifest, checked against the sources."""
+
+    def __init__(self, directory: Path = GENERATED, root: Path = ROOT, check_sources: bool = True):
+        manifest_path = directory / "manifest.json"
+        if not manifest_path.exists():
+            raise LibraryError(f"{manifest_path} not found: run `make codegen`")
+        self.manifest: dict = json.loads(manifest_path.read_text())
+        path = directory / self.manifest["library"]
+        if not path.exists():
+            raise LibraryError(f"{path} not found: run `make codegen`")
+        if check_sources:
+            files = _current_sources(root)
+            if files != self.manifest["hashed_files"] or _source_hash(root, files) != self.manifest[
+                "source_hash"
+            ]:
+                raise LibraryError(
+                    f"{manifest_path} is stale (symbolic/ or codegen/ changed): run `make codegen`"
+                )
+        self._lib = ctypes.CDLL(str(path))
+        get_hash = self._lib.acm_source_hash
+        get_hash.restype = ctypes.c_char_p
+        lib_hash = get_hash().decode()
+        if lib_hash != self.manifest["source_hash"]:
+            raise LibraryError(f"{path} does not match {manifest_path}: run `make codegen`")
+        try:
+            installed = metadata.version("casadi")
+        except metadata.PackageNotFoundError:
+            installed = None
+        if installed is not None and installed != self.manifest["casadi_version"]:
+            raise LibraryError(
+                f"{manifest_path} was generated with CasADi {self.manifest['casadi_version']}, "
+                f"installed is {installed}: reinstall the pinned version or run `make codegen`"
+            )
+        self._entries = {f["name"]: f for f in self.manifest["functions"]}
+        self._cache: dict[str, Function] = {}
+
+    @property
+    def function_names(self) -> list[str]:
+        """Every function in the library."""
+        return list(self._entries)
+
+    def function(self, name: str) -> Function:
+        """The function called ``name``."""
+        if name not in self._entries:
+            raise KeyError(f"no generated function {name!r}; known: {', '.join(self._entries)}")
+        if name not in self._cache:
+            self._cache[name] = Function(self._lib, self._entries[name])
+        return self._cache[name]
+
+    def parameter_fields(self, vector: str) -> list[str]:
+        """Field names of parameter vector ``vector``, in order."""
+        return [f["name"] for f in self.manifest["parameter_vectors"][vector]["fields"]]

@@ -1,0 +1,163 @@
+"""One aerial manipulator (quadrotor + 3-DOF arm) as a coupled multibody system.
+
+Generalised coordinates ``q = [zeta, Phi, eta]`` (9): world position of the quadrotor's
+centre of mass, ZYX Euler angles, joint angles. The equations of motion come from the
+Lagrangian of the quadrotor body and the three links, with the exact Euler kinematics
+``omega_B = W(Phi) Phi_dot``; they are (3) and (5) coupled without approximation.
+The paper's decoupled forms (4), (5) and (12) are this system's approximations; the
+Newton-Euler reaction of the arm on the quadrotor (12) is computed here exactly.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from symbolic import arm as arm_mod
+from symbolic.arm import ArmModel
+from symbolic.rotations import body_rate_matrix, rotation_matrix
+
+SX = ca.SX
+E3 = ca.DM([0.0, 0.0, 1.0])
+
+#: Column indices of the controlled coordinates ``q_c = [x, y, z, psi, eta1..3]`` (14).
+CONTROLLED = [0, 1, 2, 5, 6, 7, 8]
+#: Column indices of the uncontrolled coordinates ``q_u = [phi, theta]`` (14).
+UNCONTROLLED = [3, 4]
+
+
+def split(q: SX) -> tuple[SX, SX, SX]:
+    """``(zeta, Phi, eta)`` of a 9-vector of generalised coordinates."""
+    return q[0:3], q[3:6], q[6:9]
+
+
+def ee_position(q: SX, arm: ArmModel) -> SX:
+    """End-effector position in the world frame, ``zeta_me(q)`` [m]."""
+    zeta, euler, eta = split(q)
+    return zeta + rotation_matrix(euler) @ arm_mod.ee_position_body(eta, arm)
+
+
+def ee_jacobian(q: SX, arm: ArmModel) -> SX:
+    """``J = d zeta_me / dq`` (13), 3x9."""
+    return ca.jacobian(ee_position(q, arm), q)
+
+
+def ee_jacobian_split(q: SX, arm: ArmModel) -> tuple[SX, SX]:
+    """``(J_c, J_u)`` of (15): columns ``[x, y, z, psi, eta]`` (3x7) and ``[phi, theta]`` (3x2)."""
+    jac = ee_jacobian(q, arm)
+    return jac[:, CONTROLLED], jac[:, UNCONTROLLED]
+
+
+def link_com_positions_world(q: SX, arm: ArmModel) -> list[SX]:
+    """World positions of the three link centres of mass [m]."""
+    zeta, euler, eta = split(q)
+    rot = rotation_matrix(euler)
+    return [zeta + rot @ c for c in arm_mod.link_com_positions(eta, arm)]
+
+
+def kinetic_energy(q: SX, q_dot: SX, uav_mass: SX, uav_inertia: SX, arm: ArmModel) -> SX:
+    """Kinetic energy of quadrotor body and links [J]."""
+    _, euler, eta = split(q)
+    _, euler_dot, eta_dot = split(q_dot)
+    omega_b = body_rate_matrix(euler) @ euler_dot
+    t = 0.5 * uav_mass * ca.dot(q_dot[0:3], q_dot[0:3])
+    t += 0.5 * ca.dot(omega_b, ca.diag(uav_inertia) @ omega_b)
+    coms = link_com_positions_world(q, arm)
+    jws = arm_mod.link_angular_jacobians(eta)
+    inertias = arm_mod.link_inertia_body(eta, arm)
+    for k in range(3):
+        v = ca.jacobian(coms[k], q) @ q_dot
+        w = omega_b + jws[k] @ eta_dot  # link rate in the body frame
+        t += 0.5 * arm.link_mass[k] * ca.dot(v, v) + 0.5 * ca.dot(w, inertias[k] @ w)
+    return t
+
+
+def potential_energy(q: SX, uav_mass: SX, arm: ArmModel, gravity: SX) -> SX:
+    """Gravitational potential energy [J] (zero at z = 0)."""
+    coms = link_com_positions_world(q, arm)
+    u = uav_mass * gravity * q[2]
+    for k in range(3):
+        u += arm.link_mass[k] * gravity * coms[k][2]
+    return u
+
+
+def generalized_force(
+    q: SX, thrust: SX, torque: SX, joint_torque: SX, force_ee: SX, arm: ArmModel
+) -> SX:
+    """Generalised forces of thrust, body torque, joint torques and an end-effector force.
+
+    ``force_ee`` is the world-frame force on the end-effector (the cable's pull) [N].
+    """
+    _, euler, _ = split(q)
+    rot = rotation_matrix(euler)
+    q_thrust = ca.vertcat(rot @ E3 * thrust, body_rate_matrix(euler).T @ torque, joint_torque)
+    return q_thrust + ee_jacobian(q, arm).T @ force_ee
+
+
+def mass_matrix(q: SX, uav_mass: SX, uav_inertia: SX, arm: ArmModel) -> SX:
+    """9x9 generalised inertia matrix of the aerial manipulator."""
+    q_dot = ca.SX.sym("q_dot_mm", 9)
+    t = kinetic_energy(q, q_dot, uav_mass, uav_inertia, arm)
+    m = ca.jacobian(ca.gradient(t, q_dot), q_dot)
+    return ca.substitute(m, q_dot, ca.SX.zeros(9))
+
+
+def accelerations(
+    q: SX,
+    q_dot: SX,
+    thrust: SX,
+    torque: SX,
+    joint_torque: SX,
+    force_ee: SX,
+    uav_mass: SX,
+    uav_inertia: SX,
+    arm: ArmModel,
+    gravity: SX,
+) -> SX:
+    """``q_ddot`` from ``M(q) q_ddot + h(q, q_dot) = Q`` (Euler-Lagrange).
+
+    ``h = (dM q_dot/dq) q_dot - dT/dq + dU/dq``. The translational block of ``M`` is the
+    total mass times the identity, so ``zeta_ddot`` is eliminated first and a 6x6
+    system is solved for the angular and joint accelerations (Schur complement).
+    """
+    m = mass_matrix(q, uav_mass, uav_inertia, arm)
+    t = kinetic_energy(q, q_dot, uav_mass, uav_inertia, arm)
+    u = potential_energy(q, uav_mass, arm, gravity)
+    h = ca.jacobian(m @ q_dot, q) @ q_dot - ca.gradient(t, q) + ca.gradient(u, q)
+    b = generalized_force(q, thrust, torque, joint_torque, force_ee, arm) - h
+    m_total = uav_mass + arm.link_mass[0] + arm.link_mass[1] + arm.link_mass[2]
+    a = m[0:3, 3:9]
+    d = m[3:9, 3:9]
+    rest = ca.solve(d - a.T @ a / m_total, b[3:9] - a.T @ b[0:3] / m_total)
+    trans = (b[0:3] - a @ rest) / m_total
+    return ca.vertcat(trans, rest)
+
+
+def arm_reaction_on_base(
+    q: SX, q_dot: SX, q_ddot: SX, arm: ArmModel, gravity: SX
+) -> tuple[SX, SX]:
+    """Force and torque of the arm on the quadrotor (12), exact Newton-Euler form.
+
+    ``F_mani = -sum_k m_k (p_ddot_ck + g e3)`` and
+    ``tau_mani = -sum_k [(p_ck - zeta) x m_k (p_ddot_ck + g e3) + d/dt(I_k omega_k)]``,
+    both in the world frame, the torque about the quadrotor's centre of mass. A force
+    on the end-effector is not included: it is ``F_Load``, ``tau_Load`` of (11).
+    (12) in the paper is the small-rate approximation of these sums (NOTES.md).
+    """
+    zeta, euler, eta = split(q)
+    rot = rotation_matrix(euler)
+    coms = link_com_positions_world(q, arm)
+    jws = arm_mod.link_angular_jacobians(eta)
+    inertias = arm_mod.link_inertia_body(eta, arm)
+    omega_b = body_rate_matrix(euler) @ q_dot[3:6]
+    force = ca.SX.zeros(3)
+    torque = ca.SX.zeros(3)
+    for k in range(3):
+        vel = ca.jacobian(coms[k], q) @ q_dot
+        acc = ca.jacobian(vel, q) @ q_dot + ca.jacobian(vel, q_dot) @ q_ddot
+        f_k = arm.link_mass[k] * (acc + gravity * E3)
+        # Angular momentum of link k about its centre of mass, world frame.
+        h_k = rot @ (inertias[k] @ (omega_b + jws[k] @ q_dot[6:9]))
+        h_dot = ca.jacobian(h_k, q) @ q_dot + ca.jacobian(h_k, q_dot) @ q_ddot
+        force -= f_k
+        torque -= ca.cross(coms[k] - zeta, f_k) + h_dot
+    return force, torque

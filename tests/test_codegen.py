@@ -1,0 +1,117 @@
+"""The generated C: equal to CasADi, deterministic, standalone, and refused when stale."""
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codegen.__main__ import groups
+from runtime.library import Library, LibraryError
+
+ROOT = Path(__file__).resolve().parent.parent
+GENERATED = ROOT / "generated"
+REL_TOL = 1e-12
+
+
+def all_functions():
+    return [f for funcs in groups().values() for f in funcs]
+
+
+def random_inputs(f, vectors, rng):
+    """Plausible inputs: Table I parameters within +-10 %, states of moderate size."""
+    values = {}
+    for i in range(f.n_in()):
+        name, n = f.name_in(i), f.size1_in(i) * f.size2_in(i)
+        if name in vectors:
+            values[name] = vectors[name] * rng.uniform(0.9, 1.1, n)
+        else:
+            values[name] = rng.normal(scale=0.3, size=n)
+    if "ee_1" in values:  # keep the cable geometry of (7)-(8) inside its domain
+        values["ee_1"] = np.array([-1.0, 0.0, 2.0]) + rng.normal(scale=0.05, size=3)
+        values["ee_2"] = np.array([1.0, 0.0, 2.0]) + rng.normal(scale=0.05, size=3)
+    return values
+
+
+@pytest.mark.parametrize("func", all_functions(), ids=lambda f: f.name())
+def test_generated_c_equals_casadi(func, lib, vectors, rng):
+    c_fun = lib.function(func.name())
+    worst = 0.0
+    for _ in range(20):
+        ins = random_inputs(func, vectors, rng)
+        ref = func.call({k: v for k, v in ins.items()})
+        out = c_fun(**ins)
+        for name, arr in out.items():
+            r = np.asarray(ref[name]).reshape(arr.shape, order="F")
+            assert np.all(np.isfinite(r)), f"{func.name()}:{name} not finite for these inputs"
+            worst = max(worst, float(np.max(np.abs(arr - r) / (1 + np.abs(r)))))
+    assert worst <= REL_TOL
+
+
+def test_every_generated_function_is_in_the_manifest(lib):
+    assert sorted(lib.function_names) == sorted(f.name() for f in all_functions())
+
+
+def test_codegen_is_deterministic_and_matches_committed(tmp_path):
+    """Regenerating twice gives byte-identical files, equal to what is committed."""
+    for out in ("a", "b"):
+        subprocess.run([sys.executable, "-m", "codegen", "--out", str(tmp_path / out)], cwd=ROOT,
+                       check=True, capture_output=True)
+    names = sorted(p.name for p in (tmp_path / "a").iterdir())
+    assert names == sorted(p.name for p in (tmp_path / "b").iterdir())
+    committed = sorted(p.name for p in GENERATED.iterdir() if p.suffix in (".c", ".json"))
+    assert names == committed
+    for n in names:
+        a = (tmp_path / "a" / n).read_bytes()
+        assert a == (tmp_path / "b" / n).read_bytes(), n
+        assert a == (GENERATED / n).read_bytes(), f"{n} differs from generated/: run make codegen"
+
+
+@pytest.mark.parametrize("source", sorted(p.name for p in GENERATED.glob("*.c")))
+def test_generated_c_compiles_standalone_strict(source, tmp_path):
+    cmd = ["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-O0", "-c", str(GENERATED / source),
+           "-o", str(tmp_path / "x.o")]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[:2000]
+
+
+def _copy_tree(tmp_path: Path) -> Path:
+    root = tmp_path / "repo"
+    for d in ("symbolic", "codegen"):
+        shutil.copytree(ROOT / d, root / d, ignore=shutil.ignore_patterns("__pycache__"))
+    (root / "generated").mkdir()
+    shutil.copy(GENERATED / "manifest.json", root / "generated")
+    shutil.copy(GENERATED / "libacm.so", root / "generated")
+    return root
+
+
+def test_copy_of_fresh_tree_loads(tmp_path):
+    root = _copy_tree(tmp_path)
+    assert "rotation_matrix" in Library(root / "generated", root=root).function_names
+
+
+def test_stale_sources_are_refused(tmp_path):
+    root = _copy_tree(tmp_path)
+    path = root / "symbolic" / "rotations.py"
+    path.write_text(path.read_text() + "\n# an edit\n")
+    with pytest.raises(LibraryError, match=r"stale.*run `make codegen`"):
+        Library(root / "generated", root=root)
+
+
+def test_library_not_matching_manifest_is_refused(tmp_path):
+    root = _copy_tree(tmp_path)
+    m = root / "generated" / "manifest.json"
+    text = m.read_text()
+    good = Library(root / "generated", root=root).manifest["source_hash"]
+    m.write_text(text.replace(good, "0" * 64))
+    with pytest.raises(LibraryError, match="does not match.*make codegen"):
+        Library(root / "generated", root=root, check_sources=False)
+
+
+def test_missing_library_says_make_codegen(tmp_path):
+    root = _copy_tree(tmp_path)
+    (root / "generated" / "libacm.so").unlink()
+    with pytest.raises(LibraryError, match="not found: run `make codegen`"):
+        Library(root / "generated", root=root)
