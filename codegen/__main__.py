@@ -14,8 +14,8 @@ from pathlib import Path
 
 import casadi as ca
 
-from codegen import model
-from codegen.params import MODEL_VECTORS
+from codegen import closed_loop, controller, model
+from codegen.params import ALL_VECTORS
 from codegen.sources import hashed_files, source_hash
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -25,12 +25,32 @@ PREFIX = "acm"
 
 def groups() -> dict[str, list[ca.Function]]:
     """C file name (without extension) -> the Functions it holds."""
-    return {"model": model.functions()}
+    return {
+        "model": model.functions(),
+        "controller": controller.functions(),
+        "closed_loop": closed_loop.functions(),
+    }
 
 
 def param_vectors() -> dict:
     """Every parameter vector layout, by name."""
-    return {v.name: v.manifest() for v in MODEL_VECTORS}
+    return {v.name: v.manifest() for v in ALL_VECTORS}
+
+
+def state_layout() -> dict:
+    """Names of the closed-loop state, per agent and in total."""
+    from symbolic.backstepping import ESTIMATE_NAMES as UAV_EST
+    from symbolic.controller import ESTIMATE_NAMES, STATE_NAMES
+
+    q_names = ["x", "y", "z", "phi", "theta", "psi", "eta1", "eta2", "eta3"]
+    agent = q_names + [f"{n}_dot" for n in q_names] + list(STATE_NAMES)
+    return {
+        "agent": agent,
+        "agents": 2,
+        "estimate_names": list(ESTIMATE_NAMES),
+        "uav_estimate_names": list(UAV_EST),
+        "reference": "load pose [x, y, z, alpha, beta] and its 1st, 2nd, 3rd derivatives (20)",
+    }
 
 
 def _shape(sp: ca.Sparsity) -> list[int]:
@@ -42,7 +62,9 @@ def describe(f: ca.Function, file: str) -> dict:
     return {
         "name": f.name(),
         "file": f"{file}.c",
-        "inputs": [{"name": f.name_in(i), "shape": _shape(f.sparsity_in(i))} for i in range(f.n_in())],
+        "inputs": [
+            {"name": f.name_in(i), "shape": _shape(f.sparsity_in(i))} for i in range(f.n_in())
+        ],
         "outputs": [
             {"name": f.name_out(i), "shape": _shape(f.sparsity_out(i))} for i in range(f.n_out())
         ],
@@ -55,7 +77,9 @@ _BODY_SIGNATURE = re.compile(
     r"casadi_int\* iw, casadi_real\* w, int mem\) \{)$",
     re.MULTILINE,
 )
-_RELEASE_SIGNATURE = re.compile(r"^(CASADI_SYMBOL_EXPORT void \w+_release\(int mem\) \{)$", re.MULTILINE)
+_RELEASE_SIGNATURE = re.compile(
+    r"^(CASADI_SYMBOL_EXPORT void \w+_release\(int mem\) \{)$", re.MULTILINE
+)
 
 
 def strict_c(source: str) -> str:
@@ -63,7 +87,9 @@ def strict_c(source: str) -> str:
 
     A textual, deterministic edit: ``(void)`` casts at the top of each function body.
     """
-    source = _BODY_SIGNATURE.sub(r"\1\n  (void)arg; (void)res; (void)iw; (void)w; (void)mem;", source)
+    source = _BODY_SIGNATURE.sub(
+        r"\1\n  (void)arg; (void)res; (void)iw; (void)w; (void)mem;", source
+    )
     return _RELEASE_SIGNATURE.sub(r"\1\n  (void)mem;", source)
 
 
@@ -102,6 +128,12 @@ def generate(out_dir: Path) -> dict:
         "source_hash_rule": "sha256 over 'path NUL content NUL' of each file below, in order",
         "hashed_files": files,
         "parameter_vectors": param_vectors(),
+        "state": state_layout(),
+        "records": {
+            k: [{"name": n, "shape": list(s)} for n, s in closed_loop.record_layout(k)]
+            for k in ("paper", "design")
+        },
+        "chunk_steps": closed_loop.CHUNK_STEPS,
         "functions": entries,
     }
     write_if_changed(out_dir / "manifest.json", json.dumps(manifest, indent=1) + "\n")

@@ -5,32 +5,14 @@ from __future__ import annotations
 import casadi as ca
 
 from codegen.params import ARM, LOAD, UAV, WORLD
+from codegen.unpack import arm_model, uav_inertia
 from symbolic import aerial_manipulator as am
 from symbolic import arm as arm_mod
 from symbolic import load as load_mod
 from symbolic import quadrotor as quad
-from symbolic.arm import ArmModel
 from symbolic.rotations import euler_rate_matrix, rotation_matrix
 
 SX = ca.SX
-
-
-def arm_model(vec: SX) -> ArmModel:
-    """Unpack an ``arm`` parameter vector into the symbolic arm description."""
-    return ArmModel(
-        link_mass=ARM.get(vec, "link_mass", 3),
-        link_length=ARM.get(vec, "link_length", 3),
-        com_fraction=ARM.get(vec, "com_fraction", 3),
-        link_inertia=ca.vertcat(
-            *[vec[ARM.index(f"link_{k}_inertia_{a}")] for k in (1, 2, 3) for a in "xyz"]
-        ),
-        mount=ARM.get_xyz(vec, "mount"),
-    )
-
-
-def uav_inertia(vec: SX) -> SX:
-    """``[I_x, I_y, I_z]`` of a ``uav`` vector."""
-    return UAV.get_xyz(vec, "inertia")
 
 
 def make(name: str, inputs: dict[str, SX], outputs: dict[str, SX]) -> ca.Function:
@@ -106,7 +88,11 @@ def functions() -> list[ca.Function]:
                 "arm": p_arm,
                 "gravity_body": gravity_body,
             },
-            {"eta_ddot": arm_mod.joint_acceleration(eta, eta_dot, tau, force_body, arm, gravity_body)},
+            {
+                "eta_ddot": arm_mod.joint_acceleration(
+                    eta, eta_dot, tau, force_body, arm, gravity_body
+                )
+            },
         )
     )
 
@@ -146,7 +132,9 @@ def functions() -> list[ca.Function]:
             },
             {
                 "zeta_ddot": quad.translational_acceleration(euler, thrust, f_ext, mass, g),
-                "euler_ddot": quad.attitude_acceleration(euler_rate, torque, t_ext, uav_inertia(p_uav)),
+                "euler_ddot": quad.attitude_acceleration(
+                    euler_rate, torque, t_ext, uav_inertia(p_uav)
+                ),
             },
         )
     )
@@ -200,7 +188,11 @@ def functions() -> list[ca.Function]:
     l2 = LOAD.get(p_load, "cable_length_2")
     e1, e2 = load_mod.ee_desired_from_load(load_pose, l_len, l1, l2)
     out.append(
-        make("ee_desired_from_load", {"load_pose": load_pose, "load": p_load}, {"ee_1": e1, "ee_2": e2})
+        make(
+            "ee_desired_from_load",
+            {"load_pose": load_pose, "load": p_load},
+            {"ee_1": e1, "ee_2": e2},
+        )
     )
     p1 = SX.sym("ee_1", 3)
     p2 = SX.sym("ee_2", 3)

@@ -117,3 +117,78 @@ WORLD = ParamVector(
 )
 
 MODEL_VECTORS = (UAV, ARM, LOAD, WORLD)
+
+CTRL = ParamVector(
+    "ctrl",
+    "One agent's controller: backstepping (17)-(20), NSB (16) with subtasks, arm, filter.",
+    (
+        *_xyz("c1", "1/s", "backstepping gain c1"),
+        *_xyz("c2", "1/s", "backstepping gain c2"),
+        *[Field(f"c{k}", "1/s", f"backstepping gain c{k}") for k in range(3, 9)],
+        Field("gamma_m", "1", "adaptation rate of m_hat (19)"),
+        Field("gamma_Ix", "1", "adaptation rate of Ix_hat (19)"),
+        Field("gamma_Iy", "1", "adaptation rate of Iy_hat (19)"),
+        Field("gamma_Iz", "1", "adaptation rate of Iz_hat (19)"),
+        Field("gamma_Theta_phi", "1", "adaptation rate of Theta_phi_hat (19)"),
+        Field("gamma_Theta_theta", "1", "adaptation rate of Theta_theta_hat (19)"),
+        Field("gamma_Theta_psi", "1", "adaptation rate of Theta_psi_hat (19)"),
+        Field("gamma_Fx", "1", "adaptation rate of Fx_hat (20)"),
+        Field("gamma_Fy", "1", "adaptation rate of Fy_hat (20)"),
+        Field("gamma_Fz", "1", "adaptation rate of Fz_hat (20)"),
+        Field("gamma_tau_x", "1", "adaptation rate of tau_x_hat (20)"),
+        Field("gamma_tau_y", "1", "adaptation rate of tau_y_hat (20)"),
+        Field("gamma_tau_z", "1", "adaptation rate of tau_z_hat (20)"),
+        *_xyz("nsb_gain", "1/s", "Lambda_NSB of the main task (16)"),
+        Field("activation_radius", "m", "R: obstacle task active inside this distance"),
+        Field("blend_width", "m", "obstacle task fades in between R and R - blend_width"),
+        Field("obstacle_gain", "1/s", "gain of the obstacle task"),
+        Field("obstacle_above_main", "1", "0: tracking outranks avoidance (paper); 1: reverse"),
+        *_series("joint_lower", 3, "rad", "lower joint limit"),
+        *_series("joint_upper", 3, "rad", "upper joint limit"),
+        Field("joint_margin", "rad", "joint-limit task active within this margin"),
+        Field("joint_gain", "1/s", "gain of the joint-limit task"),
+        Field("rest_psi", "rad", "rest yaw"),
+        *_series("rest_eta", 3, "rad", "rest joint angle"),
+        Field("rest_gain", "1/s", "gain of the rest-posture task"),
+        Field("damping_max", "m", "largest damping of the pseudo-inverse"),
+        Field("damping_threshold", "m^3", "damping acts below this sqrt(det(Jc Jc^T))"),
+        Field("arm_lambda", "1/s", "Slotine-Li Lambda (Table I K_p)"),
+        Field("arm_kd", "N m s/rad", "Slotine-Li K_D (Table I K_d)"),
+        *_series("arm_gamma", 3, "1", "adaptation rate of the link mass estimate (Table I K_eta)"),
+        Field("arm_gamma_tip", "1", "adaptation rate of the tip-load estimate"),
+        Field("filter_omega", "rad/s", "natural frequency of the roll/pitch command filter"),
+        Field("filter_damping", "1", "damping ratio of the roll/pitch command filter"),
+    ),
+)
+
+OBSTACLE = ParamVector(
+    "obstacle",
+    "The obstacle the quadrotors avoid.",
+    (
+        *_xyz("position", "m", "obstacle position (a point on the pole's axis for a pole)"),
+        Field("vertical_weight", "1", "1: point obstacle (3-D distance); 0: vertical pole"),
+    ),
+)
+
+TRUTH = ParamVector(
+    "truth",
+    "Constant unknowns of the design model (matched scenario), per agent.",
+    (
+        Field("mass", "kg", "mass m of the translational design model"),
+        *_xyz("inertia", "kg m^2", "inertia of the attitude design model"),
+        *_xyz("force", "N", "constant disturbance force F_dis, world frame"),
+        *_xyz("torque", "N m", "constant disturbance torque tau_dis, body frame"),
+        Field("tip_load", "N", "constant downward pull on the end-effector"),
+    ),
+)
+
+EVENTS = ParamVector(
+    "events",
+    "Plant changes at a given time, applied from the first step that starts at or after it.",
+    (
+        Field("load_mass_after", "kg", "load mass after the step"),
+        Field("load_mass_step_time", "s", "time of the load-mass step"),
+    ),
+)
+
+ALL_VECTORS = (UAV, ARM, LOAD, WORLD, CTRL, OBSTACLE, TRUTH, EVENTS)

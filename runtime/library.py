@@ -25,7 +25,13 @@ ROOT = Path(__file__).resolve().parent.parent
 GENERATED = ROOT / "generated"
 
 _DPP = ctypes.POINTER(ctypes.POINTER(ctypes.c_double))
-_SIGNATURE = [_DPP, _DPP, ctypes.POINTER(ctypes.c_longlong), ctypes.POINTER(ctypes.c_double), ctypes.c_int]
+_SIGNATURE = [
+    _DPP,
+    _DPP,
+    ctypes.POINTER(ctypes.c_longlong),
+    ctypes.POINTER(ctypes.c_double),
+    ctypes.c_int,
+]
 
 
 class LibraryError(RuntimeError):
@@ -97,7 +103,9 @@ class Function:
                 f"(shape {port.shape}), got {arr.dtype} of size {arr.size}"
             )
         if not (arr.flags.f_contiguous or arr.flags.c_contiguous and arr.ndim == 1):
-            raise ValueError(f"{self.name}: {what} {port.name!r} must be contiguous (Fortran order)")
+            raise ValueError(
+                f"{self.name}: {what} {port.name!r} must be contiguous (Fortran order)"
+            )
         return arr
 
     def bind(self, inputs: list[np.ndarray], outputs: list[np.ndarray]):
@@ -125,7 +133,7 @@ class Function:
 
     def __call__(self, *args: np.ndarray, **kwargs: np.ndarray) -> dict[str, np.ndarray]:
         """Evaluate with inputs by position or name; returns ``{output name: array}``."""
-        values = dict(zip(self.input_names(), args))
+        values = dict(zip(self.input_names(), args, strict=False))
         values.update(kwargs)
         unknown = set(values) - set(self.input_names())
         if unknown:
@@ -134,13 +142,18 @@ class Function:
         if missing:
             raise TypeError(f"{self.name}: missing inputs {missing}")
         ins = [
-            np.asfortranarray(np.asarray(values[p.name], dtype=np.float64).reshape(p.shape, order="F"))
+            np.asfortranarray(
+                np.asarray(values[p.name], dtype=np.float64).reshape(p.shape, order="F")
+            )
             for p in self.inputs
         ]
-        ins = [a.reshape(-1, order="F") if p.shape[1] == 1 else a for p, a in zip(self.inputs, ins)]
+        ins = [
+            a.reshape(-1, order="F") if p.shape[1] == 1 else a
+            for p, a in zip(self.inputs, ins, strict=True)
+        ]
         outs = [p.array() for p in self.outputs]
         self.bind(ins, outs)()
-        return {p.name: a for p, a in zip(self.outputs, outs)}
+        return {p.name: a for p, a in zip(self.outputs, outs, strict=False)}
 
 
 class Library:
@@ -156,9 +169,10 @@ class Library:
             raise LibraryError(f"{path} not found: run `make codegen`")
         if check_sources:
             files = _current_sources(root)
-            if files != self.manifest["hashed_files"] or _source_hash(root, files) != self.manifest[
-                "source_hash"
-            ]:
+            if (
+                files != self.manifest["hashed_files"]
+                or _source_hash(root, files) != self.manifest["source_hash"]
+            ):
                 raise LibraryError(
                     f"{manifest_path} is stale (symbolic/ or codegen/ changed): run `make codegen`"
                 )

@@ -115,3 +115,160 @@ def pack(field_names: list[str], values: dict[str, float], vector: str) -> np.nd
     if missing or extra:
         raise ValueError(f"parameter vector {vector!r}: missing {missing}, unknown {extra}")
     return np.array([values[n] for n in field_names], dtype=np.float64)
+
+
+@dataclass
+class ControllerGains:
+    """One agent's controller parameters (Table I defaults; the rest documented choices)."""
+
+    c1: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    """Backstepping gain c1 per axis [1/s] (Table I)."""
+    c2: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    """Backstepping gain c2 per axis [1/s] (Table I)."""
+    c_att: tuple[float, float, float, float, float, float] = (5.0, 5.0, 10.0, 10.0, 1.0, 1.0)
+    """Attitude gains ``c3 .. c8`` [1/s] (Table I)."""
+    gamma_m: float = 0.1
+    """Rate of ``m_hat`` (19)."""
+    gamma_inertia: tuple[float, float, float] = (0.5, 1.0, 100.0)
+    """Rates of ``Ix_hat, Iy_hat, Iz_hat`` (19)."""
+    gamma_theta: tuple[float, float, float] = (1e5, 1e5, 1e6)
+    """Rates of ``Theta_phi, Theta_theta, Theta_psi`` (19): Table I's subscript 1 (agent 1)."""
+    gamma_force: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    """Rates of the force estimates (20)."""
+    gamma_torque: tuple[float, float, float] = (10.0, 10.0, 1.0)
+    """Rates of the torque estimates (20)."""
+    nsb_gain: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    """``Lambda_NSB`` [1/s] (Table I)."""
+    activation_radius_m: float = 0.9
+    """``R`` of Table I: the obstacle task acts inside this distance [m]."""
+    blend_width_m: float = 0.2
+    """The obstacle task fades in over this width inside ``R`` [m]."""
+    obstacle_gain: float = 10.0
+    """Obstacle task gain [1/s] (NOTES: 3-10; 10 keeps r with the arm's short reach)."""
+    obstacle_above_main: bool = False
+    """Put obstacle avoidance above end-effector tracking."""
+    joint_lower_rad: tuple[float, float, float] = (-3.0, -1.5, -2.5)
+    """Lower joint limits [rad]."""
+    joint_upper_rad: tuple[float, float, float] = (3.0, 1.5, 2.5)
+    """Upper joint limits [rad]."""
+    joint_margin_rad: float = 0.2
+    """Joint-limit task margin [rad]."""
+    joint_gain: float = 2.0
+    """Joint-limit task gain [1/s]."""
+    rest_psi_rad: float = 0.0
+    """Rest yaw [rad]."""
+    rest_eta_rad: tuple[float, float, float] = (0.0, -0.6, -0.3)
+    """Rest joint angles [rad]: the arm reaching forward and down, end-effector 0.27 m ahead
+    of the mount, so that joint 1 and yaw can move it sideways (with the end-effector on
+    the joint-1 axis the quadrotor could not side-step an obstacle in the null space)."""
+    rest_gain: float = 1.0
+    """Rest-posture task gain [1/s]."""
+    damping_max_m: float = 0.05
+    """Largest pseudo-inverse damping [m]."""
+    damping_threshold: float = 0.5
+    """Damping acts below this ``sqrt(det(Jc Jc^T))`` [m^3]; ``Jc Jc^T >= I`` here."""
+    arm_lambda: float = 1.0
+    """Slotine-Li ``Lambda`` = Table I ``K_p`` [1/s]."""
+    arm_kd: float = 1.0
+    """Slotine-Li ``K_D`` = Table I ``K_d`` [N m s/rad]."""
+    arm_gamma: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    """Link-mass adaptation rates = Table I ``K_eta``."""
+    arm_gamma_tip: float = 1.0
+    """Tip-load adaptation rate (not in the paper)."""
+    filter_omega_rad_s: float = 30.0
+    """Roll/pitch command-filter natural frequency [rad/s]."""
+    filter_damping: float = 1.0
+    """Roll/pitch command-filter damping ratio [-]."""
+
+    def fields(self) -> dict[str, float]:
+        """Values by manifest field name of the ``ctrl`` vector."""
+        out = {**_xyz("c1", self.c1), **_xyz("c2", self.c2)}
+        out.update({f"c{k + 3}": float(v) for k, v in enumerate(self.c_att)})
+        out["gamma_m"] = float(self.gamma_m)
+        out.update(
+            {f"gamma_I{a}": float(v) for a, v in zip("xyz", self.gamma_inertia, strict=True)}
+        )
+        out.update(
+            {
+                f"gamma_Theta_{a}": float(v)
+                for a, v in zip(("phi", "theta", "psi"), self.gamma_theta, strict=True)
+            }
+        )
+        out.update({f"gamma_F{a}": float(v) for a, v in zip("xyz", self.gamma_force, strict=True)})
+        out.update(
+            {f"gamma_tau_{a}": float(v) for a, v in zip("xyz", self.gamma_torque, strict=True)}
+        )
+        out.update(_xyz("nsb_gain", self.nsb_gain))
+        out.update(
+            activation_radius=float(self.activation_radius_m),
+            blend_width=float(self.blend_width_m),
+            obstacle_gain=float(self.obstacle_gain),
+            obstacle_above_main=1.0 if self.obstacle_above_main else 0.0,
+            joint_margin=float(self.joint_margin_rad),
+            joint_gain=float(self.joint_gain),
+            rest_psi=float(self.rest_psi_rad),
+            rest_gain=float(self.rest_gain),
+            damping_max=float(self.damping_max_m),
+            damping_threshold=float(self.damping_threshold),
+            arm_lambda=float(self.arm_lambda),
+            arm_kd=float(self.arm_kd),
+            arm_gamma_tip=float(self.arm_gamma_tip),
+            filter_omega=float(self.filter_omega_rad_s),
+            filter_damping=float(self.filter_damping),
+        )
+        out.update(_series("joint_lower", self.joint_lower_rad))
+        out.update(_series("joint_upper", self.joint_upper_rad))
+        out.update(_series("rest_eta", self.rest_eta_rad))
+        out.update(_series("arm_gamma", self.arm_gamma))
+        return out
+
+
+@dataclass
+class ObstacleParams:
+    """The obstacle (paper Section V)."""
+
+    position_m: tuple[float, float, float] = (2.5, 1.0, 0.5)
+    """Obstacle position [m]; for a pole, a point on its vertical axis."""
+    shape: str = "pole"
+    """``"pole"`` (vertical, infinite) or ``"point"``."""
+    safety_distance_m: float = 0.6
+    """``r`` of Table I: the distance a quadrotor must never cross [m]."""
+
+    def fields(self) -> dict[str, float]:
+        """Values by manifest field name of the ``obstacle`` vector."""
+        return {
+            **_xyz("position", self.position_m),
+            "vertical_weight": 1.0 if self.shape == "point" else 0.0,
+        }
+
+
+@dataclass
+class DesignTruthParams:
+    """Constant unknowns of the design model (matched scenario)."""
+
+    mass_kg: float = 1.2
+    """Mass of the translational design model [kg]."""
+    inertia_kg_m2: tuple[float, float, float] = (3.2e-3, 3.2e-3, 5e-3)
+    """Inertia of the attitude design model [kg m^2]."""
+    force_n: tuple[float, float, float] = (0.1, -0.05, -0.5)
+    """Constant disturbance force [N]."""
+    torque_n_m: tuple[float, float, float] = (0.01, -0.02, 0.005)
+    """Constant disturbance torque [N m]."""
+    tip_load_n: float = 0.49
+    """Constant downward pull on the end-effector [N]."""
+
+    def fields(self) -> dict[str, float]:
+        """Values by manifest field name of the ``truth`` vector."""
+        return {
+            "mass": float(self.mass_kg),
+            **_xyz("inertia", self.inertia_kg_m2),
+            **_xyz("force", self.force_n),
+            **_xyz("torque", self.torque_n_m),
+            "tip_load": float(self.tip_load_n),
+        }
+
+
+def pack_agents(field_names: list[str], objs: list, vector: str) -> np.ndarray:
+    """Per-agent vectors as a Fortran-ordered ``(size, n_agents)`` matrix."""
+    cols = [pack(field_names, o.fields(), vector) for o in objs]
+    return np.asfortranarray(np.column_stack(cols))

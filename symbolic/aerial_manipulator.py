@@ -132,9 +132,7 @@ def accelerations(
     return ca.vertcat(trans, rest)
 
 
-def arm_reaction_on_base(
-    q: SX, q_dot: SX, q_ddot: SX, arm: ArmModel, gravity: SX
-) -> tuple[SX, SX]:
+def arm_reaction_on_base(q: SX, q_dot: SX, q_ddot: SX, arm: ArmModel, gravity: SX) -> tuple[SX, SX]:
     """Force and torque of the arm on the quadrotor (12), exact Newton-Euler form.
 
     ``F_mani = -sum_k m_k (p_ddot_ck + g e3)`` and

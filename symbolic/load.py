@@ -96,3 +96,23 @@ def load_interaction(p_uav: SX, p_ee: SX, rot: SX, tension: SX) -> tuple[SX, SX]
     """
     f_ee = -tension
     return f_ee, rot.T @ ca.cross(p_ee - p_uav, f_ee)
+
+
+def ee_desired_trajectory(
+    load_ref: SX, load_length: SX, cable_length_1: SX, cable_length_2: SX
+) -> list[dict[str, SX]]:
+    """Desired end-effector position and its first three derivatives for both agents (6).
+
+    ``load_ref`` (20,) stacks the load pose ``[x, y, z, alpha, beta]`` and its first,
+    second and third time derivatives. Differentiation is exact (chain rule through (6)).
+    Returns one dict per agent with ``p``, ``v``, ``a``, ``j`` (3,).
+    """
+    pose, rate, acc, jerk = (load_ref[5 * k : 5 * k + 5] for k in range(4))
+    targets = ee_desired_from_load(pose, load_length, cable_length_1, cable_length_2)
+    out = []
+    for p in targets:
+        v = ca.jtimes(p, pose, rate)
+        a = ca.jtimes(v, ca.vertcat(pose, rate), ca.vertcat(rate, acc))
+        j = ca.jtimes(a, ca.vertcat(pose, rate, acc), ca.vertcat(rate, acc, jerk))
+        out.append({"p": p, "v": v, "a": a, "j": j})
+    return out

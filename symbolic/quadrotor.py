@@ -10,9 +10,7 @@ SX = ca.SX
 E3 = ca.DM([0.0, 0.0, 1.0])
 
 
-def translational_acceleration(
-    euler: SX, thrust: SX, force_ext: SX, mass: SX, gravity: SX
-) -> SX:
+def translational_acceleration(euler: SX, thrust: SX, force_ext: SX, mass: SX, gravity: SX) -> SX:
     """World-frame acceleration ``zeta_ddot`` of (4) [m/s^2].
 
     ``m zeta_ddot = R(Phi) mu3 F - m g mu3 + F_ext``, with ``F_ext = F_mani + F_Load``.

@@ -1,4 +1,4 @@
-"""Shared fixtures: the compiled library and packed Table I parameter vectors."""
+"""Shared fixtures: the compiled library and packed parameter vectors."""
 
 from __future__ import annotations
 
@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 
 from runtime.library import Library
-from runtime.params import ModelParams, pack
+from runtime.params import (
+    ControllerGains,
+    DesignTruthParams,
+    ModelParams,
+    ObstacleParams,
+    pack,
+    pack_agents,
+)
 
 
 @pytest.fixture(scope="session")
@@ -16,12 +23,27 @@ def lib() -> Library:
 
 @pytest.fixture(scope="session")
 def vectors(lib: Library) -> dict[str, np.ndarray]:
-    """Table I parameter vectors, packed in manifest order."""
+    """Default (Table I) parameter vectors, packed in manifest order; per-agent as (n, 2)."""
     p = ModelParams()
-    return {
-        name: pack(lib.parameter_fields(name), getattr(p, name).fields(), name)
+    f = lib.parameter_fields
+    out = {
+        name: pack(f(name), getattr(p, name).fields(), name)
         for name in ("uav", "arm", "load", "world")
     }
+    out["ctrl"] = pack(f("ctrl"), ControllerGains().fields(), "ctrl")
+    out["obstacle"] = pack(f("obstacle"), ObstacleParams().fields(), "obstacle")
+    out["truth"] = pack(f("truth"), DesignTruthParams().fields(), "truth")
+    out["events"] = np.array([0.2, 40.0])
+    out["arm_nominal"] = out["arm"]
+    gains = [ControllerGains(), ControllerGains(gamma_theta=(1e3, 1e3, 1e4))]
+    out["agents"] = {
+        "uav": pack_agents(f("uav"), [p.uav, p.uav], "uav"),
+        "arm": pack_agents(f("arm"), [p.arm, p.arm], "arm"),
+        "arm_nominal": pack_agents(f("arm"), [p.arm, p.arm], "arm"),
+        "ctrl": pack_agents(f("ctrl"), gains, "ctrl"),
+        "truth": pack_agents(f("truth"), [DesignTruthParams(), DesignTruthParams()], "truth"),
+    }
+    return out
 
 
 @pytest.fixture

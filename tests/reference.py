@@ -26,7 +26,14 @@ def rz(a):
 def rotation(euler):
     """Paper (1), entry by entry, with entry (1,2) read as -s_psi c_phi + c_psi s_theta s_phi."""
     phi, th, psi = euler
-    cf, sf, ct, st, cp, sp = np.cos(phi), np.sin(phi), np.cos(th), np.sin(th), np.cos(psi), np.sin(psi)
+    cf, sf, ct, st, cp, sp = (
+        np.cos(phi),
+        np.sin(phi),
+        np.cos(th),
+        np.sin(th),
+        np.cos(psi),
+        np.sin(psi),
+    )
     return np.array(
         [
             [cp * ct, -sp * cf + cp * st * sf, cp * st * cf + sp * sf],

@@ -10,7 +10,12 @@ JAC_TOL = 1e-6
 
 def random_q(rng):
     return np.concatenate(
-        [rng.normal(size=3), rng.uniform(-0.6, 0.6, 2), rng.uniform(-np.pi, np.pi, 1), rng.uniform(-2, 2, 3)]
+        [
+            rng.normal(size=3),
+            rng.uniform(-0.6, 0.6, 2),
+            rng.uniform(-np.pi, np.pi, 1),
+            rng.uniform(-2, 2, 3),
+        ]
     )
 
 
@@ -50,11 +55,15 @@ def test_mass_matrix_blocks(lib, vectors, rng):
     m_total = UavParams().mass_kg + sum(ArmParams().link_mass_kg)
     for _ in range(20):
         q = random_q(rng)
-        m = energy(q=q, q_dot=np.zeros(9), uav=vectors["uav"], arm=vectors["arm"], world=vectors["world"])["M"]
+        m = energy(
+            q=q, q_dot=np.zeros(9), uav=vectors["uav"], arm=vectors["arm"], world=vectors["world"]
+        )["M"]
         assert np.abs(m - m.T).max() <= 1e-14
         assert np.linalg.eigvalsh(m).min() > 0
         assert np.abs(m[:3, :3] - m_total * np.eye(3)).max() <= 1e-14
-        m_arm = arm_dyn(eta=q[6:], eta_dot=np.zeros(3), arm=vectors["arm"], gravity_body=np.zeros(3))["M"]
+        m_arm = arm_dyn(
+            eta=q[6:], eta_dot=np.zeros(3), arm=vectors["arm"], gravity_body=np.zeros(3)
+        )["M"]
         assert np.abs(m[6:, 6:] - m_arm).max() <= 1e-14
 
 
@@ -82,7 +91,12 @@ def test_newton_euler_identity(lib, vectors, rng):
         r = react(q=q, q_dot=q_dot, q_ddot=q_ddot, arm=vectors["arm"], world=vectors["world"])
         rot = rotation(q[3:6])
         lhs = uav.mass_kg * q_ddot[:3]
-        rhs = rot @ [0, 0, u["thrust"][0]] - uav.mass_kg * g * np.array([0, 0, 1]) + r["force_mani"] + u["force_ee"]
+        rhs = (
+            rot @ [0, 0, u["thrust"][0]]
+            - uav.mass_kg * g * np.array([0, 0, 1])
+            + r["force_mani"]
+            + u["force_ee"]
+        )
         assert np.abs(lhs - rhs).max() <= 1e-10
         # omega_dot = W Phi_ddot + (dW/dt) Phi_dot, dW/dt by central difference
         h = 1e-6
@@ -115,10 +129,14 @@ def test_unforced_aerial_manipulator_conserves_energy(lib, vectors):
         return np.concatenate([x[9:], dyn(q=x[:9], q_dot=x[9:], **kw)["q_ddot"]])
 
     def total(x):
-        out = energy(q=x[:9], q_dot=x[9:], uav=vectors["uav"], arm=vectors["arm"], world=vectors["world"])
+        out = energy(
+            q=x[:9], q_dot=x[9:], uav=vectors["uav"], arm=vectors["arm"], world=vectors["world"]
+        )
         return out["kinetic_energy"][0] + out["potential_energy"][0]
 
-    x = np.concatenate([[0, 0, 5, 0.1, -0.2, 0.3, 0.2, 0.8, -1.0], [0.1, 0, 0, 0.5, -0.3, 0.2, 1.0, -0.5, 0.8]])
+    x = np.concatenate(
+        [[0, 0, 5, 0.1, -0.2, 0.3, 0.2, 0.8, -1.0], [0.1, 0, 0, 0.5, -0.3, 0.2, 1.0, -0.5, 0.8]]
+    )
     e0 = total(x)
     dt = 2e-4
     drift = 0.0
@@ -138,19 +156,45 @@ def test_quadrotor_decoupled_model(lib, vectors, rng):
     ix, iy, iz = UavParams().inertia_kg_m2
     for _ in range(50):
         e, er = rng.uniform(-1, 1, 3), rng.normal(size=3)
-        thrust, torque, fe, te, m = rng.uniform(5, 15), rng.normal(size=3), rng.normal(size=3), rng.normal(size=3), 1.3
-        out = f(euler=e, euler_rate=er, thrust=[thrust], torque=torque, force_ext=fe, torque_ext=te,
-                mass=[m], uav=vectors["uav"], world=vectors["world"])
-        cf, sf, ct, st, cp, sp = np.cos(e[0]), np.sin(e[0]), np.cos(e[1]), np.sin(e[1]), np.cos(e[2]), np.sin(e[2])
-        acc = np.array([
-            (cp * st * cf + sp * sf) * thrust / m + fe[0] / m,
-            (-sf * cp + sp * st * cf) * thrust / m + fe[1] / m,
-            -9.81 + cf * ct * thrust / m + fe[2] / m,
-        ])
-        ang = np.array([
-            (iy - iz) / ix * er[1] * er[2] + (torque[0] + te[0]) / ix,
-            (iz - ix) / iy * er[0] * er[2] + (torque[1] + te[1]) / iy,
-            (ix - iy) / iz * er[0] * er[1] + (torque[2] + te[2]) / iz,
-        ])
+        thrust, torque, fe, te, m = (
+            rng.uniform(5, 15),
+            rng.normal(size=3),
+            rng.normal(size=3),
+            rng.normal(size=3),
+            1.3,
+        )
+        out = f(
+            euler=e,
+            euler_rate=er,
+            thrust=[thrust],
+            torque=torque,
+            force_ext=fe,
+            torque_ext=te,
+            mass=[m],
+            uav=vectors["uav"],
+            world=vectors["world"],
+        )
+        cf, sf, ct, st, cp, sp = (
+            np.cos(e[0]),
+            np.sin(e[0]),
+            np.cos(e[1]),
+            np.sin(e[1]),
+            np.cos(e[2]),
+            np.sin(e[2]),
+        )
+        acc = np.array(
+            [
+                (cp * st * cf + sp * sf) * thrust / m + fe[0] / m,
+                (-sf * cp + sp * st * cf) * thrust / m + fe[1] / m,
+                -9.81 + cf * ct * thrust / m + fe[2] / m,
+            ]
+        )
+        ang = np.array(
+            [
+                (iy - iz) / ix * er[1] * er[2] + (torque[0] + te[0]) / ix,
+                (iz - ix) / iy * er[0] * er[2] + (torque[1] + te[1]) / iy,
+                (ix - iy) / iz * er[0] * er[1] + (torque[2] + te[2]) / iz,
+            ]
+        )
         assert np.abs(out["zeta_ddot"] - acc).max() <= 1e-12
         assert np.abs(out["euler_ddot"] - ang).max() <= 1e-9

@@ -73,7 +73,7 @@ def test_gravity_is_gradient_of_independent_potential(lib, vectors, rng):
 
     def potential(eta):
         _, coms = arm_points(eta, p.link_length_m, p.com_fraction, p.mount_m)
-        return np.array([sum(m * g_body @ c for m, c in zip(p.link_mass_kg, coms))])
+        return np.array([sum(m * g_body @ c for m, c in zip(p.link_mass_kg, coms, strict=False))])
 
     for _ in range(20):
         eta = random_eta(rng)
@@ -87,7 +87,12 @@ def test_unforced_arm_conserves_energy(lib, vectors):
     acc = lib.function("arm_joint_acceleration")
     dyn = lib.function("arm_dynamics")
     g_body = np.array([0.0, 0.0, 9.81])
-    kw = {"tau": np.zeros(3), "force_ee_body": np.zeros(3), "arm": vectors["arm"], "gravity_body": g_body}
+    kw = {
+        "tau": np.zeros(3),
+        "force_ee_body": np.zeros(3),
+        "arm": vectors["arm"],
+        "gravity_body": g_body,
+    }
 
     def rhs(x):
         return np.concatenate([x[3:], acc(eta=x[:3], eta_dot=x[3:], **kw)["eta_ddot"]])

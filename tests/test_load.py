@@ -8,7 +8,14 @@ TOL = 1e-12
 
 
 def random_pose(rng):
-    return np.array([*rng.uniform(-5, 5, 2), rng.uniform(0, 3), rng.uniform(-np.pi, np.pi), rng.uniform(-0.6, 0.6)])
+    return np.array(
+        [
+            *rng.uniform(-5, 5, 2),
+            rng.uniform(0, 3),
+            rng.uniform(-np.pi, np.pi),
+            rng.uniform(-0.6, 0.6),
+        ]
+    )
 
 
 def test_desired_then_pose_round_trip_with_vertical_cables(lib, vectors, rng):
@@ -72,7 +79,12 @@ def test_load_interaction_is_the_pull_and_its_moment(lib, rng):
     from tests.reference import rotation
 
     for _ in range(50):
-        zeta, euler, ee, t = rng.normal(size=3), rng.uniform(-1, 1, 3), rng.normal(size=3), rng.normal(size=3)
+        zeta, euler, ee, t = (
+            rng.normal(size=3),
+            rng.uniform(-1, 1, 3),
+            rng.normal(size=3),
+            rng.normal(size=3),
+        )
         out = f(zeta=zeta, euler=euler, ee=ee, tension=t)
         assert np.abs(out["force_load"] + t).max() <= TOL
         assert np.abs(rotation(euler) @ out["torque_load"] - np.cross(zeta - ee, t)).max() <= TOL

@@ -37,7 +37,9 @@ def test_T_maps_body_rates_to_euler_rates(lib, rng):
         w = r.T @ r_dot  # skew(omega_B)
         omega_b = np.array([w[2, 1], w[0, 2], w[1, 0]])
         t = tmat(euler=euler)["T"]
-        assert np.abs(t @ omega_b - rate).max() <= 1e-6 * (1 + np.abs(rate).max() / np.cos(euler[1]) ** 2)
+        assert np.abs(t @ omega_b - rate).max() <= 1e-6 * (
+            1 + np.abs(rate).max() / np.cos(euler[1]) ** 2
+        )
 
 
 @pytest.mark.parametrize("theta", [0.0, 0.5, -1.2])

@@ -1,0 +1,279 @@
+"""Named CasADi Functions of the closed loops: right-hand sides, Lyapunov rates, records, RK4.
+
+Per-agent parameters are matrices with one column per agent (``arm`` is 21x2, ...).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from codegen.model import make
+from codegen.params import ARM, CTRL, EVENTS, LOAD, OBSTACLE, TRUTH, UAV, WORLD
+from codegen.unpack import (
+    arm_model,
+    controller_params,
+    design_truth,
+    gravity,
+    load_params,
+    uav_inertia,
+)
+from symbolic import closed_loop as cl
+from symbolic.controller import ESTIMATE_SLICE
+
+SX = ca.SX
+N = 2
+CHUNK_STEPS = 100
+
+
+def _per_agent(vec, name: str | None = None) -> SX:
+    return SX.sym(name or vec.name, vec.size, N)
+
+
+class Plant:
+    """Symbols and closed-loop expression builder of one plant kind (``paper`` or ``design``)."""
+
+    def __init__(self, kind: str):
+        self.kind = kind
+        self.x = SX.sym("x", cl.N_AGENT * N)
+        self.load_ref = SX.sym("load_ref", cl.N_REF)
+        self.inputs: dict[str, SX] = {}
+        if kind == "paper":
+            self.inputs["uav"] = _per_agent(UAV)
+        self.inputs["arm"] = _per_agent(ARM)
+        if kind == "design":
+            self.inputs["truth"] = _per_agent(TRUTH)
+        self.inputs["arm_nominal"] = _per_agent(ARM, "arm_nominal")
+        self.inputs["ctrl"] = _per_agent(CTRL)
+        self.inputs["load"] = LOAD.symbol()
+        self.inputs["world"] = WORLD.symbol()
+        self.inputs["obstacle"] = OBSTACLE.symbol()
+
+    def build(self, load_mass: SX | None = None, with_lyapunov: bool = True) -> dict:
+        """The closed-loop expressions (symbolic/closed_loop.py) for these symbols."""
+        p = self.inputs
+        ctrls = [
+            controller_params(p["ctrl"][:, i], p["obstacle"], p["arm_nominal"][:, i], p["world"])
+            for i in range(N)
+        ]
+        arms = [arm_model(p["arm"][:, i]) for i in range(N)]
+        load = load_params(p["load"], load_mass)
+        g = gravity(p["world"])
+        if self.kind == "paper":
+            plants = [
+                cl.AgentPlant(UAV.get(p["uav"][:, i], "mass"), uav_inertia(p["uav"][:, i]), arms[i])
+                for i in range(N)
+            ]
+            return cl.paper_closed_loop(
+                self.x, self.load_ref, plants, ctrls, load, g, with_lyapunov
+            )
+        truths = [design_truth(p["truth"][:, i]) for i in range(N)]
+        return cl.design_closed_loop(
+            self.x, self.load_ref, arms, truths, ctrls, load, g, with_lyapunov
+        )
+
+
+def record_layout(kind: str) -> list[tuple[str, tuple[int, ...]]]:
+    """Names and shapes of one recorded sample; per-agent signals are ``(k, 2)``."""
+    n_est = ESTIMATE_SLICE.stop - ESTIMATE_SLICE.start
+    layout = [
+        ("load_pos", (3,)),
+        ("load_att", (2,)),
+        ("load_pos_des", (3,)),
+        ("load_att_des", (2,)),
+        ("splay_cos", (2,)),
+        ("uav_pos", (3, N)),
+        ("uav_pos_des", (3, N)),
+        ("uav_euler", (3, N)),
+        ("uav_euler_des", (3, N)),
+        ("ee_pos", (3, N)),
+        ("ee_pos_des", (3, N)),
+        ("eta", (3, N)),
+        ("eta_des", (3, N)),
+        ("thrust", (1, N)),
+        ("torque", (3, N)),
+        ("joint_torque", (3, N)),
+        ("thrust_vector_cmd", (3, N)),
+        ("tension", (3, N)),
+        ("obstacle_distance", (1, N)),
+        ("obstacle_activation", (1, N)),
+        ("joint_activation", (3, N)),
+        ("nsb_damping", (1, N)),
+        ("estimates", (n_est, N)),
+        ("estimates_true", (n_est, N)),
+        ("V", (1, N)),
+        ("V_uav", (1, N)),
+        ("V_arm", (1, N)),
+        ("Vdot", (1, N)),
+        ("Vdot_uav", (1, N)),
+        ("Vdot_arm", (1, N)),
+        ("Vdot_nominal", (1, N)),
+        ("Vdot_nominal_uav", (1, N)),
+        ("Vdot_nominal_arm", (1, N)),
+        ("Vdot_residual", (1, N)),
+        ("residual_lag", (1, N)),
+        ("residual_disturbance_rate", (1, N)),
+        ("residual_arm_coupling", (1, N)),
+    ]
+    return layout
+
+
+def _record(plant: Plant, ex: dict) -> dict[str, SX]:
+    """The recorded signals as expressions, keyed as in ``record_layout``."""
+    x = plant.x
+    pose = ex["pose"]
+    load_ref = plant.load_ref
+    agents = [cl.split_agent(x[cl.agent_slice(i)]) for i in range(N)]
+    ctl, lyap = ex["ctl"], ex["lyapunov"]
+
+    def cols(fn):
+        return ca.horzcat(*[fn(i) for i in range(N)])
+
+    zeros = ca.SX.zeros(1, 1)
+    truth_estimates = []
+    for i in range(N):
+        tr = ex["truth"][i]
+        arm = arm_model(plant.inputs["arm"][:, i])
+        if plant.kind == "paper":
+            tip = ex["tension"][i][2]
+        else:
+            tip = design_truth(plant.inputs["truth"][:, i]).tip_load
+        truth_estimates.append(
+            ca.vertcat(tr.mass, tr.inertia, tr.theta, tr.force, tr.torque, arm.link_mass, tip)
+        )
+    rec = {
+        "load_pos": pose["centre"],
+        "load_att": ca.vertcat(pose["alpha"], pose["beta"]),
+        "load_pos_des": load_ref[0:3],
+        "load_att_des": load_ref[3:5],
+        "splay_cos": ca.vertcat(pose["splay_cos_1"], pose["splay_cos_2"]),
+        "uav_pos": cols(lambda i: agents[i][0][0:3]),
+        "uav_pos_des": cols(lambda i: ctl[i]["q_cd"][0:3]),
+        "uav_euler": cols(lambda i: agents[i][0][3:6]),
+        "uav_euler_des": cols(lambda i: ctl[i]["att_d"]),
+        "ee_pos": cols(lambda i: ex["p_ee"][i]),
+        "ee_pos_des": cols(lambda i: ex["refs"][i]["p"]),
+        "eta": cols(lambda i: agents[i][0][6:9]),
+        "eta_des": cols(lambda i: ctl[i]["q_cd"][4:7]),
+        "thrust": cols(lambda i: ctl[i]["thrust"]),
+        "torque": cols(lambda i: ctl[i]["torque"]),
+        "joint_torque": cols(lambda i: ctl[i]["joint_torque"]),
+        "thrust_vector_cmd": cols(lambda i: ctl[i]["u"]),
+        "tension": cols(lambda i: ex["tension"][i] if "tension" in ex else ca.SX.zeros(3)),
+        "obstacle_distance": cols(lambda i: ctl[i]["nsb"]["obstacle_distance"]),
+        "obstacle_activation": cols(lambda i: ctl[i]["nsb"]["obstacle_activation"]),
+        "joint_activation": cols(lambda i: ctl[i]["nsb"]["joint_activation"]),
+        "nsb_damping": cols(lambda i: ctl[i]["nsb"]["damping"]),
+        "estimates": cols(lambda i: agents[i][2][ESTIMATE_SLICE]),
+        "estimates_true": cols(lambda i: truth_estimates[i]),
+        "V": cols(lambda i: lyap[i]["V"]),
+        "V_uav": cols(lambda i: lyap[i]["V_uav"]),
+        "V_arm": cols(lambda i: lyap[i]["V_arm"]),
+        "Vdot": cols(lambda i: lyap[i]["V_dot_uav"] + lyap[i]["V_dot_arm"]),
+        "Vdot_uav": cols(lambda i: lyap[i]["V_dot_uav"]),
+        "Vdot_arm": cols(lambda i: lyap[i]["V_dot_arm"]),
+        "Vdot_nominal": cols(lambda i: lyap[i]["nominal_uav"] + lyap[i]["nominal_arm"]),
+        "Vdot_nominal_uav": cols(lambda i: lyap[i]["nominal_uav"]),
+        "Vdot_nominal_arm": cols(lambda i: lyap[i]["nominal_arm"]),
+        "Vdot_residual": cols(
+            lambda i: (
+                lyap[i]["V_dot_uav"]
+                + lyap[i]["V_dot_arm"]
+                - lyap[i]["nominal_uav"]
+                - lyap[i]["nominal_arm"]
+            )
+        ),
+        "residual_lag": cols(lambda i: lyap[i]["lag"] + zeros),
+        "residual_disturbance_rate": cols(lambda i: lyap[i]["disturbance_rate"] + zeros),
+        "residual_arm_coupling": cols(lambda i: lyap[i]["arm_coupling"]),
+    }
+    return rec
+
+
+def _flatten(rec: dict[str, SX], layout) -> SX:
+    parts = []
+    for name, shape in layout:
+        e = ca.densify(ca.SX(rec[name]))
+        size = int(ca.DM(shape).full().prod()) if len(shape) else 1
+        assert e.numel() == size, (name, e.shape, shape)
+        parts.append(ca.vec(e))
+    return ca.vertcat(*parts)
+
+
+def functions() -> list[ca.Function]:
+    """RHS, Lyapunov, record and RK4 functions for both plants."""
+    out = []
+    for kind in ("paper", "design"):
+        plant = Plant(kind)
+        base_inputs = {"x": plant.x, "load_ref": plant.load_ref, **plant.inputs}
+        ex_fast = plant.build(with_lyapunov=False)
+        rhs = make(f"{kind}_rhs", base_inputs, {"x_dot": ex_fast["x_dot"]})
+        out.append(rhs)
+
+        ex = plant.build(with_lyapunov=True)
+        rec = _record(plant, ex)
+        layout = record_layout(kind)
+        out.append(make(f"{kind}_record", base_inputs, {"record": _flatten(rec, layout)}))
+
+        step = _step(rhs, plant, kind)
+        out += [step, _chunk(step, kind), _record_map(out[-1], kind)]
+    return out
+
+
+def _step(rhs: ca.Function, plant: Plant, kind: str) -> ca.Function:
+    """One RK4 step calling ``rhs`` four times (MX, so the C calls rather than inlines it).
+
+    For the paper plant the load mass of the whole step is chosen at its start from the
+    ``events`` vector, so the mass step happens exactly at the first step starting at or
+    after ``load_mass_step_time``.
+    """
+    x = ca.MX.sym("x", rhs.size1_in(0))
+    t = ca.MX.sym("t")
+    h = ca.MX.sym("dt")
+    refs = ca.MX.sym("load_ref_stages", cl.N_REF, 3)  # at t, t + h/2, t + h
+    events = ca.MX.sym("events", EVENTS.size)
+    params = {k: ca.MX.sym(k, v.sparsity()) for k, v in plant.inputs.items()}
+    args = dict(params)
+    if kind == "paper":
+        m_l = ca.if_else(
+            t >= events[EVENTS.index("load_mass_step_time")],
+            events[EVENTS.index("load_mass_after")],
+            params["load"][LOAD.index("mass")],
+        )
+        args["load"] = ca.vertcat(m_l, params["load"][1:])
+    fixed = list(args.values())
+    k1 = rhs(x, refs[:, 0], *fixed)
+    k2 = rhs(x + 0.5 * h * k1, refs[:, 1], *fixed)
+    k3 = rhs(x + 0.5 * h * k2, refs[:, 1], *fixed)
+    k4 = rhs(x + h * k3, refs[:, 2], *fixed)
+    x_next = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    names = ["x", "t", "dt", "load_ref_stages", *params, "events"]
+    return ca.Function(
+        f"{kind}_step", [x, t, h, refs, *params.values(), events], [x_next], names, ["x_next"]
+    )
+
+
+def _chunk(step: ca.Function, kind: str) -> ca.Function:
+    """``CHUNK_STEPS`` RK4 steps in one call; returns every state (n x K)."""
+    acc = step.mapaccum(f"{kind}_step_acc", CHUNK_STEPS)
+    x0 = ca.MX.sym("x0", step.size1_in(0))
+    t_row = ca.MX.sym("t", 1, CHUNK_STEPS)
+    dt = ca.MX.sym("dt")
+    refs = ca.MX.sym("load_ref_stages", cl.N_REF, 3 * CHUNK_STEPS)
+    fixed = [ca.MX.sym(step.name_in(i), step.sparsity_in(i)) for i in range(4, step.n_in())]
+    args = [x0, t_row, ca.repmat(dt, 1, CHUNK_STEPS), refs] + [
+        ca.repmat(p, 1, CHUNK_STEPS) for p in fixed
+    ]
+    xs = acc(*args)
+    names = ["x0", "t", "dt", "load_ref_stages"] + [step.name_in(i) for i in range(4, step.n_in())]
+    return ca.Function(f"{kind}_chunk", [x0, t_row, dt, refs, *fixed], [xs], names, ["x"])
+
+
+def _record_map(record: ca.Function, kind: str) -> ca.Function:
+    """``record`` over ``CHUNK_STEPS`` states at once."""
+    mapped = record.map(CHUNK_STEPS)
+    xs = ca.MX.sym("x", record.size1_in(0), CHUNK_STEPS)
+    refs = ca.MX.sym("load_ref", cl.N_REF, CHUNK_STEPS)
+    fixed = [ca.MX.sym(record.name_in(i), record.sparsity_in(i)) for i in range(2, record.n_in())]
+    out = mapped(xs, refs, *[ca.repmat(p, 1, CHUNK_STEPS) for p in fixed])
+    names = ["x", "load_ref"] + [record.name_in(i) for i in range(2, record.n_in())]
+    return ca.Function(f"{kind}_record_chunk", [xs, refs, *fixed], [out], names, ["record"])

@@ -1,0 +1,101 @@
+"""Parameter vectors (symbols) -> the typed symbolic parameter objects of ``symbolic/``."""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from codegen.params import ARM, CTRL, LOAD, OBSTACLE, TRUTH, UAV, WORLD
+from symbolic import closed_loop as cl
+from symbolic.arm import ArmModel
+from symbolic.backstepping import BacksteppingGains
+from symbolic.controller import ControllerParams
+from symbolic.nsb import NsbGains
+
+SX = ca.SX
+
+
+def arm_model(vec: SX) -> ArmModel:
+    """An ``arm`` vector as an ArmModel."""
+    return ArmModel(
+        link_mass=ARM.get(vec, "link_mass", 3),
+        link_length=ARM.get(vec, "link_length", 3),
+        com_fraction=ARM.get(vec, "com_fraction", 3),
+        link_inertia=ca.vertcat(
+            *[vec[ARM.index(f"link_{k}_inertia_{a}")] for k in (1, 2, 3) for a in "xyz"]
+        ),
+        mount=ARM.get_xyz(vec, "mount"),
+    )
+
+
+def uav_inertia(vec: SX) -> SX:
+    """``[I_x, I_y, I_z]`` of a ``uav`` vector."""
+    return UAV.get_xyz(vec, "inertia")
+
+
+def gravity(world: SX) -> SX:
+    """G of a ``world`` vector."""
+    return WORLD.get(world, "gravity")
+
+
+def load_params(vec: SX, mass: SX | None = None) -> cl.LoadParams:
+    """A ``load`` vector, optionally with its mass replaced (events)."""
+    return cl.LoadParams(
+        mass=LOAD.get(vec, "mass") if mass is None else mass,
+        length=LOAD.get(vec, "length"),
+        cable_length_1=LOAD.get(vec, "cable_length_1"),
+        cable_length_2=LOAD.get(vec, "cable_length_2"),
+    )
+
+
+def controller_params(ctrl: SX, obstacle: SX, arm_nominal: SX, world: SX) -> ControllerParams:
+    """One agent's ControllerParams from its ``ctrl`` vector and the shared inputs."""
+    g = CTRL.get
+    nsb = NsbGains(
+        main_gain=CTRL.get_xyz(ctrl, "nsb_gain"),
+        obstacle=OBSTACLE.get_xyz(obstacle, "position"),
+        obstacle_vertical_weight=OBSTACLE.get(obstacle, "vertical_weight"),
+        activation_radius=g(ctrl, "activation_radius"),
+        blend_width=g(ctrl, "blend_width"),
+        obstacle_gain=g(ctrl, "obstacle_gain"),
+        obstacle_above_main=g(ctrl, "obstacle_above_main"),
+        joint_lower=g(ctrl, "joint_lower", 3),
+        joint_upper=g(ctrl, "joint_upper", 3),
+        joint_margin=g(ctrl, "joint_margin"),
+        joint_gain=g(ctrl, "joint_gain"),
+        rest_posture=ca.vertcat(g(ctrl, "rest_psi"), g(ctrl, "rest_eta", 3)),
+        rest_gain=g(ctrl, "rest_gain"),
+        damping_max=g(ctrl, "damping_max"),
+        damping_threshold=g(ctrl, "damping_threshold"),
+    )
+    gains = BacksteppingGains(
+        c1=CTRL.get_xyz(ctrl, "c1"),
+        c2=CTRL.get_xyz(ctrl, "c2"),
+        c_att=ca.vertcat(*[g(ctrl, f"c{k}") for k in range(3, 9)]),
+        gamma_m=g(ctrl, "gamma_m"),
+        gamma_inertia=ca.vertcat(*[g(ctrl, f"gamma_I{a}") for a in "xyz"]),
+        gamma_theta=ca.vertcat(*[g(ctrl, f"gamma_Theta_{a}") for a in ("phi", "theta", "psi")]),
+        gamma_force=ca.vertcat(*[g(ctrl, f"gamma_F{a}") for a in "xyz"]),
+        gamma_torque=ca.vertcat(*[g(ctrl, f"gamma_tau_{a}") for a in "xyz"]),
+    )
+    return ControllerParams(
+        nsb=nsb,
+        backstepping=gains,
+        arm_lambda=g(ctrl, "arm_lambda"),
+        arm_kd=g(ctrl, "arm_kd"),
+        arm_gamma=ca.vertcat(g(ctrl, "arm_gamma", 3), g(ctrl, "arm_gamma_tip")),
+        filter_omega=g(ctrl, "filter_omega"),
+        filter_damping=g(ctrl, "filter_damping"),
+        arm=arm_model(arm_nominal),
+        gravity=gravity(world),
+    )
+
+
+def design_truth(vec: SX) -> cl.DesignTruth:
+    """A ``truth`` vector as DesignTruth."""
+    return cl.DesignTruth(
+        mass=TRUTH.get(vec, "mass"),
+        inertia=TRUTH.get_xyz(vec, "inertia"),
+        force=TRUTH.get_xyz(vec, "force"),
+        torque=TRUTH.get_xyz(vec, "torque"),
+        tip_load=TRUTH.get(vec, "tip_load"),
+    )

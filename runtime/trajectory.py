@@ -1,0 +1,61 @@
+"""Desired load trajectories: rest-to-rest minimum-jerk segments through waypoints.
+
+Each segment uses ``s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5``, which starts and ends
+with zero velocity and acceleration, so the whole path is twice continuously
+differentiable (the paper asks for "second-order differentiable"); its jerk is
+piecewise continuous, which the Lyapunov-rate record needs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Waypoints:
+    """Times [s] (increasing, first 0) and load poses ``[x, y, z, alpha, beta]`` [m, rad]."""
+
+    times_s: np.ndarray
+    poses: np.ndarray
+
+    def __post_init__(self):
+        t = np.asarray(self.times_s, dtype=float)
+        p = np.asarray(self.poses, dtype=float)
+        if t.ndim != 1 or p.shape != (t.size, 5):
+            raise ValueError("waypoints need times (n,) and poses (n, 5)")
+        if t.size < 1 or t[0] != 0.0 or np.any(np.diff(t) <= 0):
+            raise ValueError("waypoint times must start at 0 and increase strictly")
+        object.__setattr__(self, "times_s", t)
+        object.__setattr__(self, "poses", p)
+
+    @property
+    def end_s(self) -> float:
+        """Time of the last waypoint [s]; the load rests there afterwards."""
+        return float(self.times_s[-1])
+
+    def evaluate(self, t) -> np.ndarray:
+        """Pose and its first three derivatives at times ``t``: array (len(t), 20)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        out = np.zeros((t.size, 20))
+        times, poses = self.times_s, self.poses
+        out[:, 0:5] = poses[-1]
+        if times.size == 1:
+            out[:, 0:5] = poses[0]
+            return out
+        seg = np.clip(np.searchsorted(times, t, side="right") - 1, 0, times.size - 2)
+        t0, t1 = times[seg], times[seg + 1]
+        dur = t1 - t0
+        tau = np.clip((t - t0) / dur, 0.0, 1.0)
+        s = tau**3 * (10 - 15 * tau + 6 * tau**2)
+        ds = 30 * tau**2 * (1 - tau) ** 2 / dur
+        dds = 60 * tau * (1 - tau) * (1 - 2 * tau) / dur**2
+        ddds = 60 * (1 - 6 * tau + 6 * tau**2) / dur**3
+        inside = ((t >= times[0]) & (t <= times[-1]))[:, None]
+        delta = poses[seg + 1] - poses[seg]
+        out[:, 0:5] = np.where(inside, poses[seg] + s[:, None] * delta, poses[-1])
+        out[:, 5:10] = np.where(inside, ds[:, None] * delta, 0.0)
+        out[:, 10:15] = np.where(inside, dds[:, None] * delta, 0.0)
+        out[:, 15:20] = np.where(inside & (tau[:, None] < 1), ddds[:, None] * delta, 0.0)
+        return out

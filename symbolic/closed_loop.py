@@ -1,0 +1,303 @@
+"""The closed loops: two agents, their controllers, the load; and the controllers' design model.
+
+State of agent i (46): ``[q (9), q_dot (9), controller state (28)]``; the closed loop
+stacks agent 1 then agent 2 (92). ``load_ref`` (20) is the desired load pose and its
+first three derivatives.
+
+Two plants:
+
+* ``paper``: each aerial manipulator is the coupled multibody of
+  ``aerial_manipulator`` (exact (3) + (5)), the load is quasi-static (7)-(10) and pulls
+  each end-effector with ``-T_L,i``;
+* ``design``: each agent is the controllers' design model: ``m zeta_ddot = u - m g mu3 +
+  F_dis`` with the commanded thrust vector, attitude (4), arm (5) with a constant tip
+  load; constant unknown ``m``, ``I``, ``F_dis``, ``tau_dis``, link masses, tip load.
+
+For both, ``V`` per agent (quadrotor (21) + arm) is a function of the state, and
+``V_dot`` is its derivative along the closed-loop vector field (``jtimes``), split as
+nominal (22) + residual. For the paper plant the design model's unknowns are defined
+from the plant itself (module ``lyapunov``):
+``m = m_uav + sum m_k``, ``I`` = quadrotor inertia,
+``F_dis = m zeta_ddot - R mu3 F + m g mu3``, ``tau_dis = I Phi_ddot - (I_y - I_z)
+theta_dot psi_dot - tau`` (and cyclic), tip load = vertical cable tension. The residual
+is then exactly ``lag + disturbance_rate + arm_coupling``:
+
+* ``lag = e2^T (R mu3 F - u) / m`` (attitude lags the commanded thrust vector);
+* ``disturbance_rate = F~^T g_F^-1 F_dis_dot / m + sum tau~ tau_dis_dot / (g_tau I)``;
+* ``arm_coupling = s^T (d + Phi_n(a_hat) - Phi_t(a) + Y_n a~)``, with ``d`` the torque
+  the fixed-base arm model (5) misses (base motion, horizontal cable pull).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from symbolic import aerial_manipulator as am
+from symbolic import arm as arm_mod
+from symbolic import arm_control as armc
+from symbolic import load as load_mod
+from symbolic import lyapunov as lyap
+from symbolic import quadrotor as quad
+from symbolic.arm import ArmModel
+from symbolic.backstepping import euler_couplings
+from symbolic.controller import N_STATE, ControllerParams, agent_controller
+from symbolic.rotations import rotation_matrix
+
+SX = ca.SX
+E3 = ca.DM([0.0, 0.0, 1.0])
+N_PLANT = 18
+N_AGENT = N_PLANT + N_STATE
+N_REF = 20
+
+
+@dataclass(frozen=True)
+class AgentPlant:
+    """True physical parameters of one aerial manipulator."""
+
+    uav_mass: SX
+    uav_inertia: SX
+    arm: ArmModel
+
+
+@dataclass(frozen=True)
+class DesignTruth:
+    """Constant unknowns of the design model.
+
+    Mass [kg], inertia (3,) [kg m^2], F_dis (3,) [N], tau_dis (3,) [N m], tip load [N].
+    """
+
+    mass: SX
+    inertia: SX
+    force: SX
+    torque: SX
+    tip_load: SX
+
+
+@dataclass(frozen=True)
+class LoadParams:
+    """Load mass [kg], bar length [m], cable lengths [m]."""
+
+    mass: SX
+    length: SX
+    cable_length_1: SX
+    cable_length_2: SX
+
+
+def agent_slice(i: int) -> slice:
+    """Slice of agent ``i`` (0 or 1) in the closed-loop state."""
+    return slice(N_AGENT * i, N_AGENT * (i + 1))
+
+
+def split_agent(x_agent: SX) -> tuple[SX, SX, SX]:
+    """``(q, q_dot, xc)`` of one agent's state."""
+    return x_agent[0:9], x_agent[9:18], x_agent[18:N_AGENT]
+
+
+def _arm_true_torque(eta, eta_dot, eta_dot_r, eta_ddot_r, a, arm, gravity, up_body):
+    return armc.arm_torque_model(eta, eta_dot, eta_dot_r, eta_ddot_r, a, arm, gravity, up_body)
+
+
+def _agent_terms(q, q_dot, q_ddot, ctl, cp: ControllerParams, true_arm, a_true, truth, gravity):
+    """V, nominal rate and the explicit residual terms that do not need a time derivative."""
+    gains = cp.backstepping
+    est = ctl["estimates"]
+    v_uav = lyap.uav_lyapunov(
+        ctl["e1"], ctl["e2"], ctl["e_att"], ctl["e_att_rate"], est, truth, gains
+    )
+    nom_uav = lyap.uav_nominal_rate(ctl["e1"], ctl["e2"], ctl["e_att"], ctl["e_att_rate"], gains)
+    eta, eta_dot = q[6:9], q_dot[6:9]
+    s = ctl["s"]
+    a_hat = ctl["a_hat"]
+    a_tilde = a_true - a_hat
+    m_true = arm_mod.mass_matrix(eta, true_arm)
+    v_arm = lyap.arm_lyapunov(s, m_true, a_tilde, cp.arm_gamma)
+    nom_arm = lyap.arm_nominal_rate(s, cp.arm_kd)
+    up_body = rotation_matrix(q[3:6]).T @ E3
+    eta_dot_r = eta_dot - s
+    eta_ddot_r = ctl["q_ddot_cd"][4:7] - cp.arm_lambda * (eta_dot - ctl["q_dot_cd"][4:7])
+    # torque the true fixed-base arm model (5) needs for the actual joint acceleration
+    needed = _arm_true_torque(
+        eta, eta_dot, eta_dot, q_ddot[6:9], a_true, true_arm, gravity, up_body
+    )
+    d = needed - ctl["joint_torque"]
+    phi_n = armc.arm_torque_model(
+        eta, eta_dot, eta_dot_r, eta_ddot_r, a_hat, cp.arm, gravity, up_body
+    )
+    phi_t = _arm_true_torque(
+        eta, eta_dot, eta_dot_r, eta_ddot_r, a_true, true_arm, gravity, up_body
+    )
+    arm_coupling = ca.dot(s, d + phi_n - phi_t + ctl["Y"] @ a_tilde)
+    return {
+        "V_uav": v_uav,
+        "V_arm": v_arm,
+        "V": v_uav + v_arm,
+        "nominal_uav": nom_uav,
+        "nominal_arm": nom_arm,
+        "arm_coupling": arm_coupling,
+        "arm_disturbance": d,
+    }
+
+
+def _total_rate(expr: SX, x: SX, x_dot: SX, load_ref: SX) -> SX:
+    """Time derivative of ``expr(x, load_ref)`` along ``x_dot`` and the load trajectory."""
+    ref_dot = ca.vertcat(load_ref[5:20], ca.SX.zeros(5))  # nothing depends on the jerk's rate
+    return ca.jtimes(expr, x, x_dot) + ca.jtimes(expr, load_ref, ref_dot)
+
+
+def paper_closed_loop(
+    x: SX,
+    load_ref: SX,
+    plants: list[AgentPlant],
+    controllers: list[ControllerParams],
+    load: LoadParams,
+    gravity: SX,
+    with_lyapunov: bool = True,
+) -> dict[str, SX]:
+    """Closed loop with the multibody plant and the quasi-static load.
+
+    Returns ``x_dot`` and named signals for recording (per agent lists).
+    """
+    refs = load_mod.ee_desired_trajectory(
+        load_ref, load.length, load.cable_length_1, load.cable_length_2
+    )
+    agents = [split_agent(x[agent_slice(i)]) for i in range(2)]
+    p_ee = [am.ee_position(agents[i][0], plants[i].arm) for i in range(2)]
+    pose = load_mod.load_pose_from_ee(
+        p_ee[0], p_ee[1], load.length, load.cable_length_1, load.cable_length_2
+    )
+    attach = [pose["attach_1"], pose["attach_2"]]
+    tension = [load_mod.cable_tension(p_ee[i], attach[i], load.mass, gravity) for i in range(2)]
+
+    x_dot_parts, sig = [], {k: [] for k in ("ctl", "q_ddot", "truth", "thrust_vector")}
+    for i in range(2):
+        q, q_dot, xc = agents[i]
+        ctl = agent_controller(
+            q, q_dot, xc, refs[i]["p"], refs[i]["v"], refs[i]["a"], controllers[i]
+        )
+        pl = plants[i]
+        q_ddot = am.accelerations(
+            q,
+            q_dot,
+            ctl["thrust"],
+            ctl["torque"],
+            ctl["joint_torque"],
+            -tension[i],
+            pl.uav_mass,
+            pl.uav_inertia,
+            pl.arm,
+            gravity,
+        )
+        x_dot_parts += [q_dot, q_ddot, ctl["xc_dot"]]
+        rot = rotation_matrix(q[3:6])
+        m_true = pl.uav_mass + ca.sum1(pl.arm.link_mass)
+        thrust_vec = rot @ E3 * ctl["thrust"]
+        f_dis = m_true * q_ddot[0:3] - thrust_vec + m_true * gravity * E3
+        coupling = euler_couplings(q_dot[3:6])
+        inertia = pl.uav_inertia
+        ix, iy, iz = inertia[0], inertia[1], inertia[2]
+        gyro = ca.vertcat((iy - iz) * coupling[0], (iz - ix) * coupling[1], (ix - iy) * coupling[2])
+        tau_dis = inertia * q_ddot[3:6] - gyro - ctl["torque"]
+        truth = lyap.UavTruth(m_true, inertia, f_dis, tau_dis)
+        sig["ctl"].append(ctl)
+        sig["q_ddot"].append(q_ddot)
+        sig["truth"].append(truth)
+        sig["thrust_vector"].append(thrust_vec)
+    x_dot = ca.vertcat(*x_dot_parts)
+    out = {"x_dot": x_dot, "p_ee": p_ee, "pose": pose, "tension": tension, "refs": refs, **sig}
+    if not with_lyapunov:
+        return out
+    lyap_terms = []
+    for i in range(2):
+        q, q_dot, _ = agents[i]
+        pl, cp = plants[i], controllers[i]
+        a_true = ca.vertcat(pl.arm.link_mass, tension[i][2])
+        terms = _agent_terms(
+            q, q_dot, sig["q_ddot"][i], sig["ctl"][i], cp, pl.arm, a_true, sig["truth"][i], gravity
+        )
+        lyap_terms.append(terms)
+    # one forward sweep for every quantity whose time derivative is needed
+    stacked = ca.vertcat(
+        *[
+            ca.vertcat(t["V_uav"], t["V_arm"], tr.force, tr.torque)
+            for t, tr in zip(lyap_terms, sig["truth"], strict=False)
+        ]
+    )
+    rates = _total_rate(stacked, x, x_dot, load_ref)
+    for i in range(2):
+        r = rates[8 * i : 8 * i + 8]
+        terms, ctl, truth = lyap_terms[i], sig["ctl"][i], sig["truth"][i]
+        est, gains = ctl["estimates"], controllers[i].backstepping
+        terms["V_dot_uav"], terms["V_dot_arm"] = r[0], r[1]
+        terms["lag"] = ca.dot(ctl["e2"], sig["thrust_vector"][i] - ctl["u"]) / truth.mass
+        dist = ca.dot((truth.force - est.force) / gains.gamma_force, r[2:5]) / truth.mass
+        dist += ca.dot((truth.torque - est.torque) / (gains.gamma_torque * truth.inertia), r[5:8])
+        terms["disturbance_rate"] = dist
+    out["lyapunov"] = lyap_terms
+    return out
+
+
+def design_closed_loop(
+    x: SX,
+    load_ref: SX,
+    arms: list[ArmModel],
+    truths: list[DesignTruth],
+    controllers: list[ControllerParams],
+    load: LoadParams,
+    gravity: SX,
+    with_lyapunov: bool = True,
+) -> dict[str, SX]:
+    """Closed loop of both agents, each on the controllers' design model (matched case)."""
+    refs = load_mod.ee_desired_trajectory(
+        load_ref, load.length, load.cable_length_1, load.cable_length_2
+    )
+    x_dot_parts, sig = [], {k: [] for k in ("ctl", "q_ddot", "truth", "thrust_vector")}
+    p_ee = []
+    agents = [split_agent(x[agent_slice(i)]) for i in range(2)]
+    for i in range(2):
+        q, q_dot, xc = agents[i]
+        tr, cp = truths[i], controllers[i]
+        ctl = agent_controller(q, q_dot, xc, refs[i]["p"], refs[i]["v"], refs[i]["a"], cp)
+        zeta_ddot = quad.translational_acceleration_from_force(ctl["u"], tr.force, tr.mass, gravity)
+        euler_ddot = quad.attitude_acceleration(q_dot[3:6], ctl["torque"], tr.torque, tr.inertia)
+        up_body = rotation_matrix(q[3:6]).T @ E3
+        eta_ddot = arm_mod.joint_acceleration(
+            q[6:9],
+            q_dot[6:9],
+            ctl["joint_torque"],
+            -tr.tip_load * up_body,
+            arms[i],
+            gravity * up_body,
+        )
+        q_ddot = ca.vertcat(zeta_ddot, euler_ddot, eta_ddot)
+        x_dot_parts += [q_dot, q_ddot, ctl["xc_dot"]]
+        sig["ctl"].append(ctl)
+        sig["q_ddot"].append(q_ddot)
+        sig["truth"].append(lyap.UavTruth(tr.mass, tr.inertia, tr.force, tr.torque))
+        sig["thrust_vector"].append(ctl["u"])
+        p_ee.append(am.ee_position(q, arms[i]))
+    x_dot = ca.vertcat(*x_dot_parts)
+    pose = load_mod.load_pose_from_ee(
+        p_ee[0], p_ee[1], load.length, load.cable_length_1, load.cable_length_2
+    )
+    out = {"x_dot": x_dot, "p_ee": p_ee, "pose": pose, "refs": refs, **sig}
+    if not with_lyapunov:
+        return out
+    lyap_terms = []
+    for i in range(2):
+        q, q_dot, _ = agents[i]
+        ctl, truth, tr = sig["ctl"][i], sig["truth"][i], truths[i]
+        a_true = ca.vertcat(arms[i].link_mass, tr.tip_load)
+        terms = _agent_terms(
+            q, q_dot, sig["q_ddot"][i], ctl, controllers[i], arms[i], a_true, truth, gravity
+        )
+        terms["lag"] = ca.SX(0)
+        terms["disturbance_rate"] = ca.SX(0)
+        lyap_terms.append(terms)
+    stacked = ca.vertcat(*[ca.vertcat(t["V_uav"], t["V_arm"]) for t in lyap_terms])
+    rates = _total_rate(stacked, x, x_dot, load_ref)
+    for i in range(2):
+        lyap_terms[i]["V_dot_uav"], lyap_terms[i]["V_dot_arm"] = rates[2 * i], rates[2 * i + 1]
+    out["lyapunov"] = lyap_terms
+    return out

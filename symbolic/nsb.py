@@ -1,0 +1,192 @@
+"""Null-space-based (NSB) reference generator (paper eqs. (13)-(16), NOTES.md).
+
+Tasks act on the controlled coordinates ``q_c = [x, y, z, psi, eta1, eta2, eta3]`` (14):
+
+1. main task: end-effector position, ``v1 = Jc^+ (p_dot_d + Lambda (p_d - p(q_c)))`` (16);
+2. obstacle avoidance for the quadrotor body (distance to a point or a vertical pole);
+3. arm joint limits;
+4. a rest posture for yaw and joints, which fixes the remaining redundancy.
+
+Lower-priority velocities are projected into the null space of the higher ones,
+``v = v1 + N1 (v2 + N2 (v3 + N3 v4))``, ``Ni = I - Ji^+ Ji``. Subtasks switch on
+smoothly (a quintic blend of the distance), never with a hard switch (NOTES.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from symbolic import aerial_manipulator as am
+from symbolic.arm import ArmModel
+
+SX = ca.SX
+
+
+@dataclass(frozen=True)
+class NsbGains:
+    """Symbols of the NSB parameters.
+
+    Attributes
+    ----------
+    main_gain : SX (3,)
+        ``Lambda_NSB`` per axis [1/s].
+    obstacle : SX (3,)
+        Obstacle position (a point, or a point on the pole's axis) [m].
+    obstacle_vertical_weight : SX
+        1 for a point obstacle, 0 for an infinite vertical pole [-].
+    activation_radius : SX
+        ``R``: the obstacle task is active inside this distance and drives towards it [m].
+    blend_width : SX
+        The task fades in between ``R`` and ``R - blend_width`` [m].
+    obstacle_gain : SX
+        Gain of the obstacle task [1/s].
+    obstacle_above_main : SX
+        0: main task first (the paper); 1: obstacle avoidance outranks tracking [-].
+    joint_lower, joint_upper : SX (3,)
+        Joint limits [rad].
+    joint_margin : SX
+        The joint-limit task activates within this margin of a limit [rad].
+    joint_gain : SX
+        Gain of the joint-limit task [1/s].
+    rest_posture : SX (4,)
+        Rest ``[psi, eta1, eta2, eta3]`` [rad].
+    rest_gain : SX
+        Gain of the rest-posture task [1/s].
+    damping_max : SX
+        Largest damping ``lambda`` of the pseudo-inverse [m].
+    damping_threshold : SX
+        Damping starts below this value of ``sqrt(det(Jc Jc^T))`` [m^3].
+    """
+
+    main_gain: SX
+    obstacle: SX
+    obstacle_vertical_weight: SX
+    activation_radius: SX
+    blend_width: SX
+    obstacle_gain: SX
+    obstacle_above_main: SX
+    joint_lower: SX
+    joint_upper: SX
+    joint_margin: SX
+    joint_gain: SX
+    rest_posture: SX
+    rest_gain: SX
+    damping_max: SX
+    damping_threshold: SX
+
+
+def smoothstep(x: SX) -> SX:
+    """Quintic blend, 0 for x <= 0, 1 for x >= 1, C2 everywhere."""
+    t = ca.fmin(ca.fmax(x, 0), 1)
+    return t * t * t * (t * (6 * t - 15) + 10)
+
+
+def nsb_coordinates(q_c: SX) -> SX:
+    """Nine generalised coordinates with roll and pitch set to zero.
+
+    Why: (16) drops ``Ju q_dot_u``; feeding the NSB the measured roll and pitch closes a
+    loop through the fast attitude dynamics that diverged in the prototype (NOTES.md),
+    so the main task sees the end-effector of the level vehicle.
+    """
+    return ca.vertcat(q_c[0:3], 0, 0, q_c[3], q_c[4:7])
+
+
+def damped_pseudo_inverse(jac: SX, damping_max: SX, threshold: SX) -> tuple[SX, SX]:
+    """Right pseudo-inverse ``J^T (J J^T + lambda^2 I)^-1`` with variable damping.
+
+    ``lambda^2 = damping_max^2 (1 - w / threshold)^2`` while the manipulability
+    ``w = sqrt(det(J J^T))`` is below ``threshold``, else 0 (exact inverse (16)).
+    Returns the inverse and ``lambda^2``. For ``Jc`` of (15) ``J J^T >= I`` (its UAV
+    columns are the identity), so with a threshold below 1 the damping never acts there.
+    """
+    jjt = jac @ jac.T
+    w = ca.sqrt(ca.fmax(ca.det(jjt), 0))
+    ratio = ca.fmax(1 - w / threshold, 0)
+    lam2 = damping_max**2 * ratio**2
+    inv = ca.inv(jjt + lam2 * ca.SX.eye(jac.shape[0]))
+    return jac.T @ inv, lam2
+
+
+def row_pseudo_inverse(row: SX) -> SX:
+    """Pseudo-inverse of a nonzero 1xn Jacobian."""
+    return row.T / ca.dot(row, row)
+
+
+def obstacle_distance(p_uav: SX, obstacle: SX, vertical_weight: SX) -> SX:
+    """Distance from the quadrotor to the obstacle [m]: to a point, or to a vertical pole."""
+    d = p_uav - obstacle
+    return ca.sqrt(d[0] ** 2 + d[1] ** 2 + vertical_weight * d[2] ** 2)
+
+
+def nsb_velocity(q_c: SX, p_d: SX, v_d: SX, arm: ArmModel, gains: NsbGains) -> dict[str, SX]:
+    """Desired velocity of the controlled coordinates ``q_dot_cd`` (16) with the subtasks.
+
+    Parameters
+    ----------
+    q_c : SX (7,)
+        Measured ``[x, y, z, psi, eta]`` [m, rad].
+    p_d, v_d : SX (3,)
+        Desired end-effector position [m] and velocity [m/s] from (6).
+    arm : ArmModel
+        The controller's (nominal) arm geometry.
+    gains : NsbGains
+        Task parameters.
+
+    Returns
+    -------
+    dict
+        ``q_dot_cd`` (7,), the main-task error ``e_main`` (3,), ``Jc``, ``N1``, the
+        subtask velocity ``v_sub`` (already projected into ``N1``), the obstacle
+        distance and activation, the joint-limit activations and ``lambda^2``.
+    """
+    q9 = nsb_coordinates(q_c)
+    p = am.ee_position(q9, arm)
+    jc = ca.jacobian(p, q_c)
+    jc_pinv, lam2 = damped_pseudo_inverse(jc, gains.damping_max, gains.damping_threshold)
+    eye7 = ca.SX.eye(7)
+    e_main = p_d - p
+    v_main = jc_pinv @ (v_d + gains.main_gain * e_main)
+    n_main = eye7 - jc_pinv @ jc
+
+    # obstacle: sigma = distance, desired R, active inside R
+    dist = obstacle_distance(q_c[0:3], gains.obstacle, gains.obstacle_vertical_weight)
+    j_obs = ca.jacobian(dist, q_c)
+    h_obs = smoothstep((gains.activation_radius - dist) / gains.blend_width)
+    j_obs_pinv = row_pseudo_inverse(j_obs)
+    v_obs = h_obs * j_obs_pinv * gains.obstacle_gain * (gains.activation_radius - dist)
+    n_obs = eye7 - h_obs * (j_obs_pinv @ j_obs)
+
+    # joint limits: each joint pulled back to the edge of its margin, active near a limit
+    eta = q_c[4:7]
+    h_hi = smoothstep((eta - (gains.joint_upper - gains.joint_margin)) / (0.5 * gains.joint_margin))
+    h_lo = smoothstep(((gains.joint_lower + gains.joint_margin) - eta) / (0.5 * gains.joint_margin))
+    target_hi = gains.joint_upper - gains.joint_margin
+    target_lo = gains.joint_lower + gains.joint_margin
+    v_joint_arm = gains.joint_gain * (h_hi * (target_hi - eta) + h_lo * (target_lo - eta))
+    h_joint = h_hi + h_lo  # never both: the margins do not overlap for a sane range
+    v_joint = ca.vertcat(ca.SX.zeros(4), v_joint_arm)
+    n_joint = eye7 - ca.diag(ca.vertcat(ca.SX.zeros(4), h_joint))
+
+    # rest posture for yaw and joints
+    rest = gains.rest_posture - ca.vertcat(q_c[3], eta)
+    v_rest = ca.vertcat(ca.SX.zeros(3), gains.rest_gain * rest)
+
+    v_low = v_joint + n_joint @ v_rest
+    below = v_main + n_main @ (v_obs + n_obs @ v_low)  # paper: tracking first
+    above = v_obs + n_obs @ (v_main + n_main @ v_low)  # option: avoidance first
+    w = gains.obstacle_above_main
+    q_dot_cd = (1 - w) * below + w * above
+    return {
+        "q_dot_cd": q_dot_cd,
+        "e_main": e_main,
+        "ee_level": p,
+        "Jc": jc,
+        "N1": n_main,
+        "v_sub": below - v_main,
+        "obstacle_distance": dist,
+        "obstacle_activation": h_obs,
+        "joint_activation": h_joint,
+        "damping": lam2,
+    }
