@@ -17,6 +17,7 @@ from codegen.unpack import (
     load_params,
     uav_inertia,
 )
+from symbolic import aerial_manipulator as am
 from symbolic import closed_loop as cl
 from symbolic.controller import ESTIMATE_SLICE
 
@@ -100,6 +101,7 @@ def record_layout(kind: str) -> list[tuple[str, tuple[int, ...]]]:
         ("nsb_damping", (1, N)),
         ("estimates", (n_est, N)),
         ("estimates_true", (n_est, N)),
+        ("inertia_locked_arm", (3, N)),
         ("V", (1, N)),
         ("V_uav", (1, N)),
         ("V_arm", (1, N)),
@@ -140,7 +142,21 @@ def _record(plant: Plant, ex: dict) -> dict[str, SX]:
         truth_estimates.append(
             ca.vertcat(tr.mass, tr.inertia, tr.theta, tr.force, tr.torque, arm.link_mass, tip)
         )
+
+    def locked_inertia(i):
+        # diagonal of the Euler-angle block of the multibody inertia: the inertia the
+        # attitude loops see with the joints held, at the current pose (paper plant)
+        if plant.kind != "paper":
+            return design_truth(plant.inputs["truth"][:, i]).inertia
+        q = agents[i][0]
+        uav = plant.inputs["uav"][:, i]
+        m = am.mass_matrix(
+            q, UAV.get(uav, "mass"), uav_inertia(uav), arm_model(plant.inputs["arm"][:, i])
+        )
+        return ca.diag(m[3:6, 3:6])
+
     rec = {
+        "inertia_locked_arm": cols(locked_inertia),
         "load_pos": pose["centre"],
         "load_att": ca.vertcat(pose["alpha"], pose["beta"]),
         "load_pos_des": load_ref[0:3],
@@ -234,12 +250,7 @@ def _step(rhs: ca.Function, plant: Plant, kind: str) -> ca.Function:
     params = {k: ca.MX.sym(k, v.sparsity()) for k, v in plant.inputs.items()}
     args = dict(params)
     if kind == "paper":
-        m_l = ca.if_else(
-            t >= events[EVENTS.index("load_mass_step_time")],
-            events[EVENTS.index("load_mass_after")],
-            params["load"][LOAD.index("mass")],
-        )
-        args["load"] = ca.vertcat(m_l, params["load"][1:])
+        args["load"] = _event_load(params["load"], events, t)
     fixed = list(args.values())
     k1 = rhs(x, refs[:, 0], *fixed)
     k2 = rhs(x + 0.5 * h * k1, refs[:, 1], *fixed)
@@ -269,11 +280,38 @@ def _chunk(step: ca.Function, kind: str) -> ca.Function:
 
 
 def _record_map(record: ca.Function, kind: str) -> ca.Function:
-    """``record`` over ``CHUNK_STEPS`` states at once."""
+    """``record`` over ``CHUNK_STEPS`` states at once, with the load-mass event applied."""
     mapped = record.map(CHUNK_STEPS)
     xs = ca.MX.sym("x", record.size1_in(0), CHUNK_STEPS)
     refs = ca.MX.sym("load_ref", cl.N_REF, CHUNK_STEPS)
+    t_row = ca.MX.sym("t", 1, CHUNK_STEPS)
+    events = ca.MX.sym("events", EVENTS.size)
     fixed = [ca.MX.sym(record.name_in(i), record.sparsity_in(i)) for i in range(2, record.n_in())]
-    out = mapped(xs, refs, *[ca.repmat(p, 1, CHUNK_STEPS) for p in fixed])
-    names = ["x", "load_ref"] + [record.name_in(i) for i in range(2, record.n_in())]
-    return ca.Function(f"{kind}_record_chunk", [xs, refs, *fixed], [out], names, ["record"])
+    args = []
+    for sym in fixed:
+        if sym.name() == "load" and kind == "paper":
+            args.append(_event_load(sym, events, t_row))
+        else:
+            args.append(ca.repmat(sym, 1, CHUNK_STEPS))
+    out = mapped(xs, refs, *args)
+    names = (
+        ["x", "load_ref", "t"] + [record.name_in(i) for i in range(2, record.n_in())] + ["events"]
+    )
+    return ca.Function(
+        f"{kind}_record_chunk", [xs, refs, t_row, *fixed, events], [out], names, ["record"]
+    )
+
+
+def _event_load(load: ca.MX, events: ca.MX, t: ca.MX) -> ca.MX:
+    """The ``load`` vector in effect at times ``t`` (a scalar or a row): one column per time.
+
+    The mass switches at ``load_mass_step_time``; a step uses the value at its start.
+    """
+    n = t.size2()
+    mass = ca.if_else(
+        t >= events[EVENTS.index("load_mass_step_time")],
+        ca.repmat(events[EVENTS.index("load_mass_after")], 1, n),
+        ca.repmat(load[LOAD.index("mass")], 1, n),
+    )
+    rest = ca.repmat(load[1:], 1, n)
+    return ca.vertcat(mass, rest)

@@ -33,6 +33,8 @@ class RunResult:
     """True when a non-finite state stopped the run."""
     stop_time: float
     """Time the run ended [s]."""
+    step_stats: dict | None = None
+    """Lyapunov statistics over every integration step, when asked for."""
 
 
 class ClosedLoop:
@@ -77,13 +79,16 @@ class ClosedLoop:
         )
         rec_fixed = [
             np.asfortranarray(np.asarray(params[p.name], dtype=float))
-            for p in self.record_chunk.inputs[2:]
+            for p in self.record_chunk.inputs[3:]
         ]
         self._rx = np.zeros((n_x, self.k), order="F")
         self._rref = np.zeros((20, self.k), order="F")
+        self._rt = np.zeros((1, self.k), order="F")
         n_rec = self.record_chunk.outputs[0].shape[0]
         self._rout = np.zeros((n_rec, self.k), order="F")
-        self._record_call = self.record_chunk.bind([self._rx, self._rref, *rec_fixed], [self._rout])
+        self._record_call = self.record_chunk.bind(
+            [self._rx, self._rref, self._rt, *rec_fixed], [self._rout]
+        )
 
     def _records(self, t: np.ndarray, x: np.ndarray) -> np.ndarray:
         """Record rows for states ``x`` (T, n_x) at times ``t``, in batches of ``k``."""
@@ -93,16 +98,23 @@ class ClosedLoop:
             n = min(self.k, t.size - start)
             self._rx[:, :n] = x[start : start + n].T
             self._rref[:, :n] = refs[start : start + n].T
+            self._rt[0, :n] = t[start : start + n]
             if n < self.k:  # pad a last partial batch with copies; their rows are dropped
                 self._rx[:, n:] = self._rx[:, n - 1 : n]
                 self._rref[:, n:] = self._rref[:, n - 1 : n]
+                self._rt[0, n:] = self._rt[0, n - 1]
             self._record_call()
             out[start : start + n] = self._rout[:, :n].T
         return out
 
-    def run(self, x0: np.ndarray, duration: float, record_every: int = 1) -> RunResult:
+    def run(
+        self, x0: np.ndarray, duration: float, record_every: int = 1, stats_every_step: bool = False
+    ) -> RunResult:
         """Integrate from ``x0`` for ``duration`` seconds; record every ``record_every`` steps.
 
+        With ``stats_every_step`` the record function also runs over every state of every
+        chunk (in C, a chunk at a time) and ``step_stats`` holds the worst ``V_dot``,
+        ``V_dot / (1 + V)`` and the count of steps with ``V_dot > 0``.
         Stops at the first chunk that produces a non-finite state, keeping what was
         computed before it.
         """
@@ -114,6 +126,9 @@ class ClosedLoop:
         x = np.array(x0, dtype=float)
         done, stopped = 0, False
         k = self.k
+        stats = {"max_vdot": -np.inf, "max_vdot_ratio": -np.inf, "positive_steps": 0, "steps": 0}
+        if stats_every_step:
+            self._accumulate(stats, np.zeros(1), x[None, :])
         while done < n_steps:
             if n_steps - done >= k:
                 ks = done + np.arange(k)
@@ -134,6 +149,8 @@ class ClosedLoop:
             if not np.all(np.isfinite(block)):
                 stopped = True
                 break
+            if stats_every_step:
+                self._accumulate(stats, (done + 1 + np.arange(m)) * self.dt, block.T)
             steps = done + 1 + np.arange(m)
             keep = steps % record_every == 0
             xs[steps[keep] // record_every] = block[:, keep].T
@@ -143,4 +160,14 @@ class ClosedLoop:
         xs = xs[:n_kept]
         t = np.arange(n_kept) * record_every * self.dt
         signals = unpack(self.layout, self._records(t, xs))
-        return RunResult(t, xs, signals, done, stopped, done * self.dt)
+        return RunResult(
+            t, xs, signals, done, stopped, done * self.dt, stats if stats_every_step else None
+        )
+
+    def _accumulate(self, stats: dict, t: np.ndarray, x: np.ndarray) -> None:
+        sig = unpack(self.layout, self._records(t, x))
+        v, v_dot = sig["V"], sig["Vdot"]
+        stats["max_vdot"] = max(stats["max_vdot"], float(v_dot.max()))
+        stats["max_vdot_ratio"] = max(stats["max_vdot_ratio"], float((v_dot / (1 + v)).max()))
+        stats["positive_steps"] += int((v_dot > 0).any(axis=1).sum())
+        stats["steps"] += int(v.shape[0])

@@ -17,7 +17,8 @@ For both, ``V`` per agent (quadrotor (21) + arm) is a function of the state, and
 ``V_dot`` is its derivative along the closed-loop vector field (``jtimes``), split as
 nominal (22) + residual. For the paper plant the design model's unknowns are defined
 from the plant itself (module ``lyapunov``):
-``m = m_uav + sum m_k``, ``I`` = quadrotor inertia,
+``m = m_uav + sum m_k``, ``I`` = the whole aerial manipulator's inertia with the joints
+held at the rest posture (``locked_inertia``),
 ``F_dis = m zeta_ddot - R mu3 F + m g mu3``, ``tau_dis = I Phi_ddot - (I_y - I_z)
 theta_dot psi_dot - tau`` (and cyclic), tip load = vertical cable tension. The residual
 is then exactly ``lag + disturbance_rate + arm_coupling``:
@@ -83,6 +84,18 @@ class LoadParams:
     length: SX
     cable_length_1: SX
     cable_length_2: SX
+
+
+def locked_inertia(plant: AgentPlant, eta: SX) -> SX:
+    """Inertia of the whole aerial manipulator about its body axes, joints held at ``eta``.
+
+    The diagonal of the Euler-angle block of the multibody inertia at level attitude. It is
+    the design model's "true" ``I`` for the paper plant, as ``m`` is the whole aerial
+    manipulator's mass (Section II: "m denotes the mass of the entire aerial manipulator").
+    """
+    q = ca.SX.sym("q_locked", 9)
+    m = am.mass_matrix(q, plant.uav_mass, plant.uav_inertia, plant.arm)
+    return ca.substitute(ca.diag(m[3:6, 3:6]), q, ca.vertcat(ca.SX.zeros(6), eta))
 
 
 def agent_slice(i: int) -> slice:
@@ -195,7 +208,7 @@ def paper_closed_loop(
         thrust_vec = rot @ E3 * ctl["thrust"]
         f_dis = m_true * q_ddot[0:3] - thrust_vec + m_true * gravity * E3
         coupling = euler_couplings(q_dot[3:6])
-        inertia = pl.uav_inertia
+        inertia = locked_inertia(pl, controllers[i].nsb.rest_posture[1:4])
         ix, iy, iz = inertia[0], inertia[1], inertia[2]
         gyro = ca.vertcat((iy - iz) * coupling[0], (iz - ix) * coupling[1], (ix - iy) * coupling[2])
         tau_dis = inertia * q_ddot[3:6] - gyro - ctl["torque"]

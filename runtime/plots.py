@@ -1,0 +1,291 @@
+"""The figures of a run, after the paper's Figs. 4-9, plus the Lyapunov function."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from runtime.engine import RunResult  # noqa: E402
+from runtime.scenario import Scenario  # noqa: E402
+
+AGENT_COLORS = ("tab:blue", "tab:orange")
+FIGURES = (
+    "fig4_paths_3d.png",
+    "fig5_load_tracking.png",
+    "fig6_uav1_estimates.png",
+    "fig7_obstacle_distance.png",
+    "fig8_uav_tracking_errors.png",
+    "fig9_arm_joints.png",
+    "fig10_lyapunov.png",
+)
+
+
+def _mark_step(ax, sc: Scenario):
+    if sc.plant == "paper":
+        ax.axvline(sc.events.load_mass_step_time_s, color="0.5", ls=":", lw=1)
+
+
+def fig_paths(sc: Scenario, res: RunResult, path: Path):
+    """Fig. 4: 3-D paths of load, end-effectors and quadrotors, with the obstacle."""
+    s = res.signals
+    fig = plt.figure(figsize=(9, 7))
+    ax = fig.add_subplot(projection="3d")
+    ax.plot(*s["load_pos_des"].T, "k--", lw=1, label="load, desired")
+    ax.plot(*s["load_pos"].T, "k", lw=1.5, label="load")
+    for i in range(2):
+        c = AGENT_COLORS[i]
+        ax.plot(*s["uav_pos"][:, i].T, color=c, lw=1.5, label=f"UAV{i + 1}")
+        ax.plot(*s["ee_pos"][:, i].T, color=c, lw=1, ls="-.", label=f"end-effector {i + 1}")
+    # the bar every 10 s
+    for k in np.linspace(0, res.t.size - 1, 7).astype(int):
+        a1, a2 = s["ee_pos"][k, 0] - [0, 0, 0.5], s["ee_pos"][k, 1] - [0, 0, 0.5]
+        ax.plot(*np.stack([a1, a2]).T, color="0.6", lw=2)
+    o = np.array(sc.obstacle.position_m)
+    z = np.linspace(s["load_pos"][:, 2].min() - 0.5, s["uav_pos"][..., 2].max() + 0.3, 2)
+    th = np.linspace(0, 2 * np.pi, 60)
+    radius_r = sc.obstacle.safety_distance_m
+    radius_big = sc.agents[0].controller.activation_radius_m
+    if sc.obstacle.shape == "pole":
+        ax.plot([o[0], o[0]], [o[1], o[1]], z, color="red", lw=3, label="obstacle (pole)")
+        for zz in (z[0], np.mean(s["uav_pos"][..., 2])):
+            ax.plot(o[0] + radius_r * np.cos(th), o[1] + radius_r * np.sin(th), zz, "r", lw=0.8)
+            ax.plot(
+                o[0] + radius_big * np.cos(th), o[1] + radius_big * np.sin(th), zz, "r:", lw=0.8
+            )
+    else:
+        ax.scatter(*o, color="red", s=40, label="obstacle (point)")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.set_title("Paths of the load, end-effectors and quadrotors (circles: r solid, R dotted)")
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def fig_load(sc: Scenario, res: RunResult, path: Path):
+    """Fig. 5: load position and attitude against the desired ones, and the error."""
+    s, t = res.signals, res.t
+    fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
+    labels = ["x [m]", "y [m]", "z [m]"]
+    for k in range(3):
+        ax = axes[k, 0]
+        ax.plot(t, s["load_pos_des"][:, k], "k--", lw=1, label="desired")
+        ax.plot(t, s["load_pos"][:, k], "tab:green", lw=1.2, label="load")
+        ax.set_ylabel(labels[k])
+        _mark_step(ax, sc)
+    axes[0, 0].legend(fontsize=8)
+    for k, name in enumerate(("alpha", "beta")):
+        ax = axes[k, 1]
+        ax.plot(t, np.degrees(s["load_att_des"][:, k]), "k--", lw=1, label="desired")
+        ax.plot(t, np.degrees(s["load_att"][:, k]), "tab:green", lw=1.2, label="load")
+        ax.set_ylabel(f"{name} [deg]")
+        _mark_step(ax, sc)
+    err = np.linalg.norm(s["load_pos"] - s["load_pos_des"], axis=1)
+    ax = axes[2, 1]
+    ax.plot(t, 100 * err, "tab:red", lw=1)
+    ax.axhline(2.0, color="0.5", ls="--", lw=0.8)
+    ax.set_ylabel("|position error| [cm]")
+    _mark_step(ax, sc)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle("Load position and attitude (dotted line: load-mass step)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def fig_estimates(sc: Scenario, res: RunResult, path: Path, agent: int = 0):
+    """Fig. 6: UAV1's estimates against the true values, and the interaction forces."""
+    s, t = res.signals, res.t
+    est, true = s["estimates"][:, agent], s["estimates_true"][:, agent]
+    fig, axes = plt.subplots(3, 3, figsize=(13, 9), sharex=True)
+    groups = [
+        ("m [kg]", [0], ["m"]),
+        ("I [kg m^2]", [1, 2, 3], ["Ix", "Iy", "Iz"]),
+        ("Theta [-]", [4, 5, 6], ["phi", "theta", "psi"]),
+        ("F_dis [N] (world)", [7, 8, 9], ["x", "y", "z"]),
+        ("tau_dis [N m] (body)", [10, 11, 12], ["x", "y", "z"]),
+        ("arm link masses [kg]", [13, 14, 15], ["m1", "m2", "m3"]),
+        ("tip load [N]", [16], ["f_tip"]),
+    ]
+    colors = ("tab:blue", "tab:orange", "tab:green")
+    for ax, (title, idx, names) in zip(axes.flat, groups, strict=False):
+        for j, (k, n) in enumerate(zip(idx, names, strict=True)):
+            ax.plot(t, est[:, k], color=colors[j], lw=1.2, label=f"{n} estimate")
+            ax.plot(t, true[:, k], color=colors[j], lw=0.8, ls="--", label=f"{n} true")
+        if idx == [1, 2, 3] and sc.plant == "paper":
+            locked = s["inertia_locked_arm"][:, agent]
+            for j in range(3):
+                ax.plot(
+                    t,
+                    locked[:, j],
+                    color=colors[j],
+                    lw=0.8,
+                    ls=":",
+                    label=f"{names[j]} with arm held",
+                )
+        ax.set_ylabel(title)
+        _mark_step(ax, sc)
+        ax.legend(fontsize=6, ncol=2)
+    ax = axes.flat[7]
+    ax.plot(t, s["tension"][:, agent, 2], "k", lw=1, label="cable tension z")
+    ax.plot(t, np.linalg.norm(s["tension"][:, agent], axis=1), "k:", lw=1, label="|tension|")
+    ax.set_ylabel("cable force [N]")
+    ax.legend(fontsize=7)
+    _mark_step(ax, sc)
+    ax = axes.flat[8]
+    ax.plot(t, s["thrust"][:, agent], "tab:purple", lw=1)
+    ax.set_ylabel("thrust [N]")
+    _mark_step(ax, sc)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle(
+        f"UAV{agent + 1}: estimates (solid) vs true / interaction values (dashed). The true "
+        "F_dis, tau_dis are the plant's actual interaction forces"
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def fig_distance(sc: Scenario, res: RunResult, path: Path):
+    """Fig. 7: UAV-obstacle distance with R and r."""
+    s, t = res.signals, res.t
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    for i in range(2):
+        ax.plot(t, s["obstacle_distance"][:, i], color=AGENT_COLORS[i], label=f"UAV{i + 1}")
+        act = s["obstacle_activation"][:, i] > 0
+        if act.any():
+            ax.fill_between(
+                t,
+                0,
+                1,
+                where=act,
+                color=AGENT_COLORS[i],
+                alpha=0.12,
+                transform=ax.get_xaxis_transform(),
+                label=f"UAV{i + 1} task active",
+            )
+    big_r = sc.agents[0].controller.activation_radius_m
+    ax.axhline(big_r, color="tab:red", ls=":", label=f"R = {big_r} m (activation)")
+    ax.axhline(
+        sc.obstacle.safety_distance_m,
+        color="tab:red",
+        label=f"r = {sc.obstacle.safety_distance_m} m (safety)",
+    )
+    ax.set_ylim(0, min(4.0, float(s["obstacle_distance"].max()) + 0.2))
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("distance to obstacle [m]")
+    ax.set_title("Distance between the quadrotors and the obstacle")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def fig_uav_errors(sc: Scenario, res: RunResult, path: Path):
+    """Fig. 8: quadrotor tracking errors (position and attitude)."""
+    s, t = res.signals, res.t
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True)
+    for i in range(2):
+        e = s["uav_pos"][:, i] - s["uav_pos_des"][:, i]
+        for k, n in enumerate("xyz"):
+            axes[0, i].plot(t, 100 * e[:, k], lw=1, label=f"e_{n}")
+        ea = np.degrees(s["uav_euler"][:, i] - s["uav_euler_des"][:, i])
+        for k, n in enumerate(("roll", "pitch", "yaw")):
+            axes[1, i].plot(t, ea[:, k], lw=1, label=n)
+        axes[0, i].set_title(f"UAV{i + 1}")
+        axes[0, i].set_ylabel("position error [cm]")
+        axes[1, i].set_ylabel("attitude error [deg]")
+        axes[1, i].set_xlabel("t [s]")
+        for ax in axes[:, i]:
+            ax.legend(fontsize=7)
+            _mark_step(ax, sc)
+    fig.suptitle("Quadrotor tracking errors (actual minus NSB reference)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def fig_joints(sc: Scenario, res: RunResult, path: Path):
+    """Fig. 9: arm joint angles against the NSB references."""
+    s, t = res.signals, res.t
+    fig, axes = plt.subplots(3, 2, figsize=(11, 7), sharex=True)
+    for i in range(2):
+        for k in range(3):
+            ax = axes[k, i]
+            ax.plot(t, np.degrees(s["eta_des"][:, i, k]), "k--", lw=1, label="reference")
+            ax.plot(t, np.degrees(s["eta"][:, i, k]), color=AGENT_COLORS[i], lw=1.2, label="joint")
+            ax.set_ylabel(f"eta{k + 1} [deg]")
+            _mark_step(ax, sc)
+        axes[0, i].set_title(f"arm {i + 1}")
+        axes[0, i].legend(fontsize=8)
+        axes[-1, i].set_xlabel("t [s]")
+    fig.suptitle("Arm joint tracking")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def fig_lyapunov(sc: Scenario, res: RunResult, path: Path):
+    """V per agent, and V_dot split into the nominal part (22) and the attributed residual."""
+    s, t = res.signals, res.t
+    fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
+    for i in range(2):
+        axes[0, i].semilogy(t, np.maximum(s["V"][:, i], 1e-16), color=AGENT_COLORS[i])
+        axes[0, i].set_ylabel("V")
+        axes[0, i].set_title(f"agent {i + 1}")
+        axes[1, i].plot(t, s["Vdot"][:, i], "k", lw=1, label="V_dot")
+        axes[1, i].plot(
+            t, s["Vdot_nominal"][:, i], "tab:green", lw=1, label="nominal -sum c e^2 (22)"
+        )
+        axes[1, i].set_ylabel("V_dot [1/s] (symlog)")
+        axes[1, i].set_yscale("symlog", linthresh=1e-3)
+        axes[2, i].set_yscale("symlog", linthresh=1e-3)
+        axes[1, i].legend(fontsize=7)
+        for name, c in (
+            ("lag", "tab:red"),
+            ("disturbance_rate", "tab:purple"),
+            ("arm_coupling", "tab:brown"),
+        ):
+            axes[2, i].plot(
+                t, s[f"residual_{name}"][:, i], color=c, lw=1, label=name.replace("_", " ")
+            )
+        axes[2, i].set_ylabel("residual of V_dot [1/s] (symlog)")
+        axes[2, i].set_xlabel("t [s]")
+        axes[2, i].legend(fontsize=7)
+        for ax in axes[:, i]:
+            _mark_step(ax, sc)
+    fig.suptitle(
+        "Lyapunov function (21) + arm; V_dot = nominal + residual "
+        "(attitude lag, disturbance rate, arm coupling)"
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def make_figures(out_dir: Path, sc: Scenario, res: RunResult) -> list[Path]:
+    """Write every figure into ``out_dir``; returns their paths."""
+    makers = (
+        fig_paths,
+        fig_load,
+        fig_estimates,
+        fig_distance,
+        fig_uav_errors,
+        fig_joints,
+        fig_lyapunov,
+    )
+    paths = []
+    for name, maker in zip(FIGURES, makers, strict=True):
+        p = Path(out_dir) / name
+        maker(sc, res, p)
+        paths.append(p)
+    return paths

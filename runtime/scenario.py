@@ -1,0 +1,399 @@
+"""Scenario files (TOML) -> typed parameters, parameter arrays and the initial state.
+
+Every table maps onto a dataclass of ``runtime.params``; unknown keys, wrong types,
+non-finite numbers and non-positive physical quantities are reported as one line naming
+the file and the key path (``ScenarioError``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import tomllib
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from runtime.params import (
+    ArmParams,
+    ControllerGains,
+    DesignTruthParams,
+    LoadParams,
+    ObstacleParams,
+    UavParams,
+    WorldParams,
+    pack,
+    pack_agents,
+)
+from runtime.trajectory import Waypoints
+
+PLANTS = ("paper", "design")
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be used; the message names the file and the key."""
+
+
+@dataclass
+class SimulationParams:
+    """Integration settings."""
+
+    duration_s: float = 60.0
+    """Simulated time [s]."""
+    dt_s: float = 0.001
+    """RK4 step [s] (1 kHz)."""
+    record_every: int = 10
+    """Record every n-th step."""
+    lyapunov_every_step: bool = False
+    """Evaluate V and V_dot at every step for the statistics (not only at records)."""
+    settle_time_s: float = 5.0
+    """Metrics of the tracking error start here [s]."""
+
+
+@dataclass
+class EventParams:
+    """The load-mass step (paper Section V)."""
+
+    load_mass_after_kg: float = 0.2
+    """Load mass after the step [kg]."""
+    load_mass_step_time_s: float = 40.0
+    """Time of the step [s]."""
+
+
+@dataclass
+class InitialParams:
+    """One agent's initial state and initial estimates."""
+
+    eta_rad: tuple[float, float, float] = (0.0, -0.6, -0.3)
+    """Initial joint angles [rad]."""
+    psi_rad: float = 0.0
+    """Initial yaw [rad]."""
+    offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Quadrotor offset from the hover point that puts the end-effector on target [m]."""
+    m_hat_kg: float = 1.2
+    """Initial mass estimate [kg]."""
+    inertia_hat_kg_m2: tuple[float, float, float] = (3.2e-3, 3.2e-3, 5e-3)
+    """Initial inertia estimates [kg m^2]."""
+    theta_hat: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Initial Theta estimates [-]."""
+    force_hat_n: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Initial disturbance-force estimate [N]."""
+    torque_hat_n_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Initial disturbance-torque estimate [N m]."""
+    link_mass_hat_kg: tuple[float, float, float] = (0.1, 0.1, 0.1)
+    """Initial link-mass estimates [kg]."""
+    tip_load_hat_n: float = 0.0
+    """Initial tip-load estimate [N]."""
+
+    def estimates(self) -> np.ndarray:
+        """The 17 initial estimates in state order."""
+        return np.array(
+            [
+                self.m_hat_kg,
+                *self.inertia_hat_kg_m2,
+                *self.theta_hat,
+                *self.force_hat_n,
+                *self.torque_hat_n_m,
+                *self.link_mass_hat_kg,
+                self.tip_load_hat_n,
+            ],
+            dtype=float,
+        )
+
+
+@dataclass
+class AgentConfig:
+    """Everything about one aerial manipulator."""
+
+    uav: UavParams = field(default_factory=UavParams)
+    arm: ArmParams = field(default_factory=ArmParams)
+    arm_nominal: ArmParams | None = None
+    """The controller's arm model; the true arm when not given."""
+    controller: ControllerGains = field(default_factory=ControllerGains)
+    initial: InitialParams = field(default_factory=InitialParams)
+    truth: DesignTruthParams = field(default_factory=DesignTruthParams)
+    """Unknowns of the design model (used by ``plant = "design"`` only)."""
+
+
+@dataclass
+class Scenario:
+    """A whole scenario file."""
+
+    name: str
+    path: Path
+    description: str
+    plant: str
+    simulation: SimulationParams
+    trajectory: Waypoints
+    load: LoadParams
+    events: EventParams
+    world: WorldParams
+    obstacle: ObstacleParams
+    agents: list[AgentConfig]
+
+    def param_arrays(self, field_names) -> dict[str, np.ndarray]:
+        """Parameter vectors in manifest order; ``field_names(vector)`` gives the order."""
+        f = field_names
+        arms_nominal = [a.arm_nominal or a.arm for a in self.agents]
+        out = {
+            "uav": pack_agents(f("uav"), [a.uav for a in self.agents], "uav"),
+            "arm": pack_agents(f("arm"), [a.arm for a in self.agents], "arm"),
+            "arm_nominal": pack_agents(f("arm"), arms_nominal, "arm"),
+            "ctrl": pack_agents(f("ctrl"), [a.controller for a in self.agents], "ctrl"),
+            "truth": pack_agents(f("truth"), [a.truth for a in self.agents], "truth"),
+            "load": pack(f("load"), self.load.fields(), "load"),
+            "world": pack(f("world"), self.world.fields(), "world"),
+            "obstacle": pack(f("obstacle"), self.obstacle.fields(), "obstacle"),
+        }
+        if self.plant == "paper":
+            out["events"] = np.array(
+                [self.events.load_mass_after_kg, self.events.load_mass_step_time_s]
+            )
+        else:  # no load in the design model: an event that never fires
+            out["events"] = np.array([self.load.mass_kg, math.inf])
+        return out
+
+
+def _fail(file: Path, key: str, msg: str) -> typing.NoReturn:
+    raise ScenarioError(f"{file}: {key}: {msg}")
+
+
+# Key-name fragments of quantities that must be > 0 (or >= 0); estimates (``*_hat*``) are free.
+_POSITIVE = (
+    "mass",
+    "inertia",
+    "length",
+    "dt_s",
+    "duration",
+    "gravity",
+    "record_every",
+    "safety_distance",
+    "activation_radius",
+    "blend_width",
+    "filter",
+    "gamma",
+    "c1",
+    "c2",
+    "c_att",
+    "nsb_gain",
+    "arm_kd",
+    "arm_lambda",
+    "damping_threshold",
+    "joint_margin",
+)
+_NON_NEGATIVE = (
+    "com_fraction",
+    "obstacle_gain",
+    "joint_gain",
+    "rest_gain",
+    "damping_max",
+    "settle",
+)
+
+
+def _check_number(file: Path, key: str, value, name: str, kind: type):
+    if kind is bool:
+        if not isinstance(value, bool):
+            _fail(file, key, f"expected true or false, got {value!r}")
+        return value
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        _fail(file, key, f"expected a number, got {value!r}")
+    if kind is int and not isinstance(value, int):
+        _fail(file, key, f"expected an integer, got {value!r}")
+    if not math.isfinite(value):
+        _fail(file, key, f"must be finite, got {value!r}")
+    if "_hat" not in name:
+        if any(p in name for p in _POSITIVE) and value <= 0:
+            _fail(file, key, f"must be > 0, got {value!r}")
+        if any(p in name for p in _NON_NEGATIVE) and value < 0:
+            _fail(file, key, f"must be >= 0, got {value!r}")
+    return kind(value)
+
+
+def _convert(file: Path, key: str, name: str, value, hint):
+    origin = typing.get_origin(hint)
+    if origin is tuple:
+        args = typing.get_args(hint)
+        if not isinstance(value, list):
+            _fail(file, key, f"expected a list, got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(
+                _convert(file, f"{key}[{i}]", name, v, args[0]) for i, v in enumerate(value)
+            )
+        if len(value) != len(args):
+            _fail(file, key, f"expected {len(args)} values, got {len(value)}")
+        return tuple(
+            _convert(file, f"{key}[{i}]", name, v, a)
+            for i, (v, a) in enumerate(zip(value, args, strict=True))
+        )
+    if hint is str:
+        if not isinstance(value, str):
+            _fail(file, key, f"expected a string, got {value!r}")
+        return value
+    if hint in (float, int, bool):
+        return _check_number(file, key, value, name, hint)
+    raise TypeError(f"unsupported field type {hint}")  # a programming error, not user input
+
+
+def build(cls, table, file: Path, prefix: str):
+    """A dataclass ``cls`` from a TOML table, checking every key."""
+    if not isinstance(table, dict):
+        _fail(file, prefix, f"expected a table, got {table!r}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    kwargs = {}
+    for key, value in table.items():
+        path = f"{prefix}.{key}" if prefix else key
+        if key not in fields:
+            close = difflib.get_close_matches(key, list(fields), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            _fail(file, path, f"unknown key{hint}")
+        kwargs[key] = _convert(file, path, key, value, hints[key])
+    return cls(**kwargs)
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def _agent(file: Path, table: dict, prefix: str) -> AgentConfig:
+    known = {f.name for f in dataclasses.fields(AgentConfig)}
+    for key in table:
+        if key not in known:
+            close = difflib.get_close_matches(key, list(known), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            _fail(file, f"{prefix}.{key}", f"unknown key{hint}")
+    cfg = AgentConfig(
+        uav=build(UavParams, table.get("uav", {}), file, f"{prefix}.uav"),
+        arm=build(ArmParams, table.get("arm", {}), file, f"{prefix}.arm"),
+        controller=build(
+            ControllerGains, table.get("controller", {}), file, f"{prefix}.controller"
+        ),
+        initial=build(InitialParams, table.get("initial", {}), file, f"{prefix}.initial"),
+        truth=build(DesignTruthParams, table.get("truth", {}), file, f"{prefix}.truth"),
+    )
+    if "arm_nominal" in table:
+        cfg.arm_nominal = build(ArmParams, table["arm_nominal"], file, f"{prefix}.arm_nominal")
+    return cfg
+
+
+def _trajectory(file: Path, table) -> Waypoints:
+    if not isinstance(table, dict):
+        _fail(file, "trajectory", "expected a table with times_s and poses")
+    for key in table:
+        if key not in ("times_s", "poses"):
+            _fail(file, f"trajectory.{key}", "unknown key (expected times_s, poses)")
+    for key in ("times_s", "poses"):
+        if key not in table:
+            _fail(file, f"trajectory.{key}", "missing required key")
+    times = _convert(file, "trajectory.times_s", "times_s", table["times_s"], tuple[float, ...])
+    if not isinstance(table["poses"], list) or len(table["poses"]) != len(times):
+        _fail(file, "trajectory.poses", f"expected {len(times)} poses, one per time")
+    poses = [
+        _convert(
+            file, f"trajectory.poses[{i}]", "pose", p, tuple[float, float, float, float, float]
+        )
+        for i, p in enumerate(table["poses"])
+    ]
+    if not times or times[0] != 0.0:
+        _fail(file, "trajectory.times_s[0]", "the first waypoint must be at 0 s")
+    for i in range(1, len(times)):
+        if times[i] <= times[i - 1]:
+            _fail(file, f"trajectory.times_s[{i}]", "waypoint times must increase strictly")
+    return Waypoints(np.array(times), np.array(poses))
+
+
+TOP_KEYS = (
+    "name",
+    "description",
+    "plant",
+    "simulation",
+    "trajectory",
+    "load",
+    "events",
+    "world",
+    "obstacle",
+    "agents",
+)
+
+
+def apply_override(data: dict, assignment: str, file: Path) -> None:
+    """Apply ``dotted.key=value`` (value in TOML syntax) to the parsed scenario ``data``."""
+    if "=" not in assignment:
+        raise ScenarioError(
+            f"--set {assignment}: expected KEY=VALUE, e.g. simulation.duration_s=10"
+        )
+    key, _, text = assignment.partition("=")
+    try:
+        value = tomllib.loads(f"v = {text.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        raise ScenarioError(f"--set {key}: {text!r} is not a TOML value") from None
+    node = data
+    parts = key.strip().split(".")
+    for part in parts[:-1]:
+        node = node.setdefault(part, {})
+        if not isinstance(node, dict):
+            raise ScenarioError(f"{file}: {key}: {part} is not a table")
+    node[parts[-1]] = value
+
+
+def load_scenario(path: Path, overrides: list[str] | None = None) -> Scenario:
+    """Read and check a scenario file, with optional ``KEY=VALUE`` overrides."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such scenario file") from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read: {exc.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
+    for assignment in overrides or []:
+        apply_override(data, assignment, path)
+    for key in data:
+        if key not in TOP_KEYS:
+            close = difflib.get_close_matches(key, TOP_KEYS, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            _fail(path, key, f"unknown key{hint}")
+    for key in ("name", "plant", "trajectory"):
+        if key not in data:
+            _fail(path, key, "missing required key")
+    name = _convert(path, "name", "name", data["name"], str)
+    plant = _convert(path, "plant", "plant", data["plant"], str)
+    if plant not in PLANTS:
+        _fail(path, "plant", f"expected one of {', '.join(PLANTS)}, got {plant!r}")
+    agents_table = data.get("agents", {})
+    if not isinstance(agents_table, dict):
+        _fail(path, "agents", "expected a table")
+    for key in agents_table:
+        if key not in ("common", "1", "2"):
+            _fail(path, f"agents.{key}", "unknown key (expected common, 1, 2)")
+    common = agents_table.get("common", {})
+    agents = [
+        _agent(path, _merge(common, agents_table.get(str(i), {})), f"agents.{i}") for i in (1, 2)
+    ]
+    obstacle = build(ObstacleParams, data.get("obstacle", {}), path, "obstacle")
+    if obstacle.shape not in ("pole", "point"):
+        _fail(path, "obstacle.shape", f"expected 'pole' or 'point', got {obstacle.shape!r}")
+    sc = Scenario(
+        name=name,
+        path=path,
+        description=_convert(path, "description", "description", data.get("description", ""), str),
+        plant=plant,
+        simulation=build(SimulationParams, data.get("simulation", {}), path, "simulation"),
+        trajectory=_trajectory(path, data["trajectory"]),
+        load=build(LoadParams, data.get("load", {}), path, "load"),
+        events=build(EventParams, data.get("events", {}), path, "events"),
+        world=build(WorldParams, data.get("world", {}), path, "world"),
+        obstacle=obstacle,
+        agents=agents,
+    )
+    return sc
