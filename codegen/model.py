@@ -16,13 +16,21 @@ SX = ca.SX
 
 
 def make(name: str, inputs: dict[str, SX], outputs: dict[str, SX]) -> ca.Function:
-    """A Function with named inputs and dense named outputs."""
+    """A Function with named inputs and dense named outputs.
+
+    Common subexpressions are eliminated over all outputs together (``casadi.cse``):
+    the symbolic derivations repeat work (mass matrices, Jacobians) that the C need
+    compute only once.
+    """
+    dense = [ca.densify(ca.SX(v)) for v in outputs.values()]
+    stacked = ca.cse(ca.vertcat(*[ca.vec(v) for v in dense])) if dense else ca.SX()
+    parts, offset = [], 0
+    for v in dense:
+        n = v.numel()
+        parts.append(ca.reshape(stacked[offset : offset + n], v.size1(), v.size2()))
+        offset += n
     return ca.Function(
-        name,
-        list(inputs.values()),
-        [ca.densify(v) for v in outputs.values()],
-        list(inputs.keys()),
-        list(outputs.keys()),
+        name, list(inputs.values()), parts, list(inputs.keys()), list(outputs.keys())
     )
 
 

@@ -65,7 +65,7 @@ def kinetic_energy(q: SX, q_dot: SX, uav_mass: SX, uav_inertia: SX, arm: ArmMode
     jws = arm_mod.link_angular_jacobians(eta)
     inertias = arm_mod.link_inertia_body(eta, arm)
     for k in range(3):
-        v = ca.jacobian(coms[k], q) @ q_dot
+        v = ca.jtimes(coms[k], q, q_dot)
         w = omega_b + jws[k] @ eta_dot  # link rate in the body frame
         t += 0.5 * arm.link_mass[k] * ca.dot(v, v) + 0.5 * ca.dot(w, inertias[k] @ w)
     return t
@@ -115,14 +115,15 @@ def accelerations(
 ) -> SX:
     """``q_ddot`` from ``M(q) q_ddot + h(q, q_dot) = Q`` (Euler-Lagrange).
 
-    ``h = (dM q_dot/dq) q_dot - dT/dq + dU/dq``. The translational block of ``M`` is the
-    total mass times the identity, so ``zeta_ddot`` is eliminated first and a 6x6
+    ``h = d/dt(dT/dq_dot)|_(q_ddot = 0) - dT/dq + dU/dq``, the first term a directional
+    derivative (``jtimes``) rather than a full Jacobian. The translational block of ``M``
+    is the total mass times the identity, so ``zeta_ddot`` is eliminated first and a 6x6
     system is solved for the angular and joint accelerations (Schur complement).
     """
     m = mass_matrix(q, uav_mass, uav_inertia, arm)
     t = kinetic_energy(q, q_dot, uav_mass, uav_inertia, arm)
     u = potential_energy(q, uav_mass, arm, gravity)
-    h = ca.jacobian(m @ q_dot, q) @ q_dot - ca.gradient(t, q) + ca.gradient(u, q)
+    h = ca.jtimes(ca.gradient(t, q_dot), q, q_dot) - ca.gradient(t, q) + ca.gradient(u, q)
     b = generalized_force(q, thrust, torque, joint_torque, force_ee, arm) - h
     m_total = uav_mass + arm.link_mass[0] + arm.link_mass[1] + arm.link_mass[2]
     a = m[0:3, 3:9]

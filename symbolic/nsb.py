@@ -145,10 +145,12 @@ def nsb_velocity(q_c: SX, p_d: SX, v_d: SX, arm: ArmModel, gains: NsbGains) -> d
     p = am.ee_position(q9, arm)
     jc = ca.jacobian(p, q_c)
     jc_pinv, lam2 = damped_pseudo_inverse(jc, gains.damping_max, gains.damping_threshold)
-    eye7 = ca.SX.eye(7)
     e_main = p_d - p
     v_main = jc_pinv @ (v_d + gains.main_gain * e_main)
-    n_main = eye7 - jc_pinv @ jc
+
+    # Projectors applied as v - J^+ (J v): matrix-vector products only (cheaper C than 7x7).
+    def n_main(v: SX) -> SX:
+        return v - jc_pinv @ (jc @ v)
 
     # obstacle: sigma = distance, desired R, active inside R
     dist = obstacle_distance(q_c[0:3], gains.obstacle, gains.obstacle_vertical_weight)
@@ -156,7 +158,9 @@ def nsb_velocity(q_c: SX, p_d: SX, v_d: SX, arm: ArmModel, gains: NsbGains) -> d
     h_obs = smoothstep((gains.activation_radius - dist) / gains.blend_width)
     j_obs_pinv = row_pseudo_inverse(j_obs)
     v_obs = h_obs * j_obs_pinv * gains.obstacle_gain * (gains.activation_radius - dist)
-    n_obs = eye7 - h_obs * (j_obs_pinv @ j_obs)
+
+    def n_obs(v: SX) -> SX:
+        return v - h_obs * j_obs_pinv * (j_obs @ v)
 
     # joint limits: each joint pulled back to the edge of its margin, active near a limit
     eta = q_c[4:7]
@@ -167,15 +171,15 @@ def nsb_velocity(q_c: SX, p_d: SX, v_d: SX, arm: ArmModel, gains: NsbGains) -> d
     v_joint_arm = gains.joint_gain * (h_hi * (target_hi - eta) + h_lo * (target_lo - eta))
     h_joint = h_hi + h_lo  # never both: the margins do not overlap for a sane range
     v_joint = ca.vertcat(ca.SX.zeros(4), v_joint_arm)
-    n_joint = eye7 - ca.diag(ca.vertcat(ca.SX.zeros(4), h_joint))
+    keep_joint = ca.vertcat(ca.SX.ones(4), 1 - h_joint)  # N_joint = diag(keep_joint)
 
     # rest posture for yaw and joints
     rest = gains.rest_posture - ca.vertcat(q_c[3], eta)
     v_rest = ca.vertcat(ca.SX.zeros(3), gains.rest_gain * rest)
 
-    v_low = v_joint + n_joint @ v_rest
-    below = v_main + n_main @ (v_obs + n_obs @ v_low)  # paper: tracking first
-    above = v_obs + n_obs @ (v_main + n_main @ v_low)  # option: avoidance first
+    v_low = v_joint + keep_joint * v_rest
+    below = v_main + n_main(v_obs + n_obs(v_low))  # paper: tracking first
+    above = v_obs + n_obs(v_main + n_main(v_low))  # option: avoidance first
     w = gains.obstacle_above_main
     q_dot_cd = (1 - w) * below + w * above
     return {
@@ -183,7 +187,7 @@ def nsb_velocity(q_c: SX, p_d: SX, v_d: SX, arm: ArmModel, gains: NsbGains) -> d
         "e_main": e_main,
         "ee_level": p,
         "Jc": jc,
-        "N1": n_main,
+        "N1": ca.SX.eye(7) - jc_pinv @ jc,
         "v_sub": below - v_main,
         "obstacle_distance": dist,
         "obstacle_activation": h_obs,
