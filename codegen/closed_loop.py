@@ -37,6 +37,8 @@ class Plant:
         self.kind = kind
         self.x = SX.sym("x", cl.N_AGENT * N)
         self.load_ref = SX.sym("load_ref", cl.N_REF)
+        self.wind = SX.sym("wind", 3, N)
+        self.wind_rate = SX.sym("wind_rate", 3, N)
         self.inputs: dict[str, SX] = {}
         if kind == "paper":
             self.inputs["uav"] = _per_agent(UAV)
@@ -65,11 +67,28 @@ class Plant:
                 for i in range(N)
             ]
             return cl.paper_closed_loop(
-                self.x, self.load_ref, plants, ctrls, load, g, with_lyapunov
+                self.x,
+                self.load_ref,
+                self.wind,
+                self.wind_rate,
+                plants,
+                ctrls,
+                load,
+                g,
+                with_lyapunov,
             )
         truths = [design_truth(p["truth"][:, i]) for i in range(N)]
         return cl.design_closed_loop(
-            self.x, self.load_ref, arms, truths, ctrls, load, g, with_lyapunov
+            self.x,
+            self.load_ref,
+            self.wind,
+            self.wind_rate,
+            arms,
+            truths,
+            ctrls,
+            load,
+            g,
+            with_lyapunov,
         )
 
 
@@ -216,89 +235,132 @@ def _flatten(rec: dict[str, SX], layout) -> SX:
 
 
 def functions() -> list[ca.Function]:
-    """RHS, Lyapunov, record and RK4 functions for both plants."""
+    """RHS, record, RK4 step and chunk functions for both plants."""
     out = []
     for kind in ("paper", "design"):
         plant = Plant(kind)
-        base_inputs = {"x": plant.x, "load_ref": plant.load_ref, **plant.inputs}
+        x, ref, wind = plant.x, plant.load_ref, plant.wind
         ex_fast = plant.build(with_lyapunov=False)
-        rhs = make(f"{kind}_rhs", base_inputs, {"x_dot": ex_fast["x_dot"]})
-        out.append(rhs)
-
+        rhs_inputs = {"x": x, "load_ref": ref, "wind": wind, **plant.inputs}
+        rhs = make(f"{kind}_rhs", rhs_inputs, {"x_dot": ex_fast["x_dot"]})
         ex = plant.build(with_lyapunov=True)
-        rec = _record(plant, ex)
-        layout = record_layout(kind)
-        out.append(make(f"{kind}_record", base_inputs, {"record": _flatten(rec, layout)}))
-
+        rec_inputs = {
+            "x": x,
+            "load_ref": ref,
+            "wind": wind,
+            "wind_rate": plant.wind_rate,
+            **plant.inputs,
+        }
+        record = make(
+            f"{kind}_record",
+            rec_inputs,
+            {"record": _flatten(_record(plant, ex), record_layout(kind))},
+        )
         step = _step(rhs, plant, kind)
-        out += [step, _chunk(step, kind), _record_map(out[-1], kind)]
+        out += [rhs, record, step, _chunk(step, kind), _record_map(record, plant, kind)]
     return out
+
+
+def _mx_params(plant: Plant) -> dict[str, ca.MX]:
+    return {k: ca.MX.sym(k, v.sparsity()) for k, v in plant.inputs.items()}
 
 
 def _step(rhs: ca.Function, plant: Plant, kind: str) -> ca.Function:
     """One RK4 step calling ``rhs`` four times (MX, so the C calls rather than inlines it).
 
-    For the paper plant the load mass of the whole step is chosen at its start from the
-    ``events`` vector, so the mass step happens exactly at the first step starting at or
-    after ``load_mass_step_time``.
+    ``load_ref_stages`` (20x3) and ``wind_stages`` (6x3: both agents' forces, stacked) are
+    the inputs at ``t``, ``t + dt/2`` and ``t + dt``. For the paper plant the load mass of
+    the whole step is chosen at its start from ``events``, so the mass step happens exactly
+    at the first step starting at or after ``load_mass_step_time``.
     """
     x = ca.MX.sym("x", rhs.size1_in(0))
     t = ca.MX.sym("t")
     h = ca.MX.sym("dt")
-    refs = ca.MX.sym("load_ref_stages", cl.N_REF, 3)  # at t, t + h/2, t + h
+    refs = ca.MX.sym("load_ref_stages", cl.N_REF, 3)
+    winds = ca.MX.sym("wind_stages", 3 * N, 3)
     events = ca.MX.sym("events", EVENTS.size)
-    params = {k: ca.MX.sym(k, v.sparsity()) for k, v in plant.inputs.items()}
+    params = _mx_params(plant)
     args = dict(params)
     if kind == "paper":
         args["load"] = _event_load(params["load"], events, t)
     fixed = list(args.values())
-    k1 = rhs(x, refs[:, 0], *fixed)
-    k2 = rhs(x + 0.5 * h * k1, refs[:, 1], *fixed)
-    k3 = rhs(x + 0.5 * h * k2, refs[:, 1], *fixed)
-    k4 = rhs(x + h * k3, refs[:, 2], *fixed)
+
+    def f(xx, k):
+        return rhs(xx, refs[:, k], ca.reshape(winds[:, k], 3, N), *fixed)
+
+    k1 = f(x, 0)
+    k2 = f(x + 0.5 * h * k1, 1)
+    k3 = f(x + 0.5 * h * k2, 1)
+    k4 = f(x + h * k3, 2)
     x_next = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    names = ["x", "t", "dt", "load_ref_stages", *params, "events"]
-    return ca.Function(
-        f"{kind}_step", [x, t, h, refs, *params.values(), events], [x_next], names, ["x_next"]
-    )
+    ins = {
+        "x": x,
+        "t": t,
+        "dt": h,
+        "load_ref_stages": refs,
+        "wind_stages": winds,
+        **params,
+        "events": events,
+    }
+    return ca.Function(f"{kind}_step", list(ins.values()), [x_next], list(ins), ["x_next"])
 
 
 def _chunk(step: ca.Function, kind: str) -> ca.Function:
     """``CHUNK_STEPS`` RK4 steps in one call; returns every state (n x K)."""
     acc = step.mapaccum(f"{kind}_step_acc", CHUNK_STEPS)
-    x0 = ca.MX.sym("x0", step.size1_in(0))
-    t_row = ca.MX.sym("t", 1, CHUNK_STEPS)
-    dt = ca.MX.sym("dt")
-    refs = ca.MX.sym("load_ref_stages", cl.N_REF, 3 * CHUNK_STEPS)
-    fixed = [ca.MX.sym(step.name_in(i), step.sparsity_in(i)) for i in range(4, step.n_in())]
-    args = [x0, t_row, ca.repmat(dt, 1, CHUNK_STEPS), refs] + [
-        ca.repmat(p, 1, CHUNK_STEPS) for p in fixed
+    k = CHUNK_STEPS
+    ins = {
+        "x0": ca.MX.sym("x0", step.size1_in(0)),
+        "t": ca.MX.sym("t", 1, k),
+        "dt": ca.MX.sym("dt"),
+        "load_ref_stages": ca.MX.sym("load_ref_stages", cl.N_REF, 3 * k),
+        "wind_stages": ca.MX.sym("wind_stages", 3 * N, 3 * k),
+    }
+    fixed = {
+        step.name_in(i): ca.MX.sym(step.name_in(i), step.sparsity_in(i))
+        for i in range(5, step.n_in())
+    }
+    args = [
+        ins["x0"],
+        ins["t"],
+        ca.repmat(ins["dt"], 1, k),
+        ins["load_ref_stages"],
+        ins["wind_stages"],
     ]
-    xs = acc(*args)
-    names = ["x0", "t", "dt", "load_ref_stages"] + [step.name_in(i) for i in range(4, step.n_in())]
-    return ca.Function(f"{kind}_chunk", [x0, t_row, dt, refs, *fixed], [xs], names, ["x"])
+    args += [ca.repmat(p, 1, k) for p in fixed.values()]
+    ins.update(fixed)
+    return ca.Function(f"{kind}_chunk", list(ins.values()), [acc(*args)], list(ins), ["x"])
 
 
-def _record_map(record: ca.Function, kind: str) -> ca.Function:
+def _record_map(record: ca.Function, plant: Plant, kind: str) -> ca.Function:
     """``record`` over ``CHUNK_STEPS`` states at once, with the load-mass event applied."""
-    mapped = record.map(CHUNK_STEPS)
-    xs = ca.MX.sym("x", record.size1_in(0), CHUNK_STEPS)
-    refs = ca.MX.sym("load_ref", cl.N_REF, CHUNK_STEPS)
-    t_row = ca.MX.sym("t", 1, CHUNK_STEPS)
+    k = CHUNK_STEPS
+    mapped = record.map(k)
+    ins = {
+        "x": ca.MX.sym("x", record.size1_in(0), k),
+        "load_ref": ca.MX.sym("load_ref", cl.N_REF, k),
+        "t": ca.MX.sym("t", 1, k),
+        "wind": ca.MX.sym("wind", 3 * N, k),
+        "wind_rate": ca.MX.sym("wind_rate", 3 * N, k),
+    }
+    params = _mx_params(plant)
     events = ca.MX.sym("events", EVENTS.size)
-    fixed = [ca.MX.sym(record.name_in(i), record.sparsity_in(i)) for i in range(2, record.n_in())]
-    args = []
-    for sym in fixed:
-        if sym.name() == "load" and kind == "paper":
-            args.append(_event_load(sym, events, t_row))
+    # (6, K) -> (3, 2K): each step's 3x2 wind matrix, column-major, side by side
+    args = [
+        ins["x"],
+        ins["load_ref"],
+        ca.reshape(ins["wind"], 3, N * k),
+        ca.reshape(ins["wind_rate"], 3, N * k),
+    ]
+    for name, sym in params.items():
+        if name == "load" and kind == "paper":
+            args.append(_event_load(sym, events, ins["t"]))
         else:
-            args.append(ca.repmat(sym, 1, CHUNK_STEPS))
-    out = mapped(xs, refs, *args)
-    names = (
-        ["x", "load_ref", "t"] + [record.name_in(i) for i in range(2, record.n_in())] + ["events"]
-    )
+            args.append(ca.repmat(sym, 1, k))
+    ins.update(params)
+    ins["events"] = events
     return ca.Function(
-        f"{kind}_record_chunk", [xs, refs, t_row, *fixed, events], [out], names, ["record"]
+        f"{kind}_record_chunk", list(ins.values()), [mapped(*args)], list(ins), ["record"]
     )
 
 

@@ -149,9 +149,10 @@ def functions() -> list[ca.Function]:
 
     joint_torque = SX.sym("joint_torque", 3)
     force_ee = SX.sym("force_ee", 3)
+    force_uav = SX.sym("force_uav", 3)
     m_q = UAV.get(p_uav, "mass")
     acc = am.accelerations(
-        q, q_dot, thrust, torque, joint_torque, force_ee, m_q, uav_inertia(p_uav), arm, g
+        q, q_dot, thrust, torque, joint_torque, force_ee, m_q, uav_inertia(p_uav), arm, g, force_uav
     )
     out.append(
         make(
@@ -163,6 +164,7 @@ def functions() -> list[ca.Function]:
                 "torque": torque,
                 "joint_torque": joint_torque,
                 "force_ee": force_ee,
+                "force_uav": force_uav,
                 "uav": p_uav,
                 "arm": p_arm,
                 "world": p_world,

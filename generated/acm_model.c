@@ -4461,7 +4461,7 @@ CASADI_SYMBOL_EXPORT int quadrotor_dynamics_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* aerial_manipulator_dynamics:(q[9],q_dot[9],thrust,torque[3],joint_torque[3],force_ee[3],uav[4],arm[21],world)->(q_ddot[9]) */
+/* aerial_manipulator_dynamics:(q[9],q_dot[9],thrust,torque[3],joint_torque[3],force_ee[3],force_uav[3],uav[4],arm[21],world)->(q_ddot[9]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -4509,20 +4509,22 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a010=arg[2]? arg[2][0] : 0;
   a011=(a009*a010);
   a012=arg[5]? arg[5][0] : 0;
-  a011=(a011+a012);
+  a013=arg[6]? arg[6][0] : 0;
+  a013=(a012+a013);
+  a011=(a011+a013);
   a013=5.0000000000000000e-01;
-  a014=arg[7]? arg[7][2] : 0;
+  a014=arg[8]? arg[8][2] : 0;
   a015=(a013*a014);
-  a016=arg[7]? arg[7][19] : 0;
+  a016=arg[8]? arg[8][19] : 0;
   a017=arg[0]? arg[0][6] : 0;
   a018=sin(a017);
   a019=arg[0]? arg[0][7] : 0;
   a020=sin(a019);
   a021=(a018*a020);
-  a022=arg[7]? arg[7][4] : 0;
+  a022=arg[8]? arg[8][4] : 0;
   a023=(a021*a022);
   a023=(a016-a023);
-  a024=arg[7]? arg[7][8] : 0;
+  a024=arg[8]? arg[8][8] : 0;
   a019=cos(a019);
   a025=(a018*a019);
   a026=arg[0]? arg[0][8] : 0;
@@ -4531,7 +4533,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=cos(a026);
   a029=(a021*a026);
   a028=(a028+a029);
-  a029=arg[7]? arg[7][5] : 0;
+  a029=arg[8]? arg[8][5] : 0;
   a030=(a028*a029);
   a030=(a023-a030);
   a031=(a030-a023);
@@ -4659,7 +4661,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a068=(a067*a073);
   a064=(a064+a068);
   a043=(a043-a064);
-  a064=arg[7]? arg[7][18] : 0;
+  a064=arg[8]? arg[8][18] : 0;
   a068=(a017*a020);
   a074=(a068*a022);
   a074=(a064-a074);
@@ -4762,8 +4764,8 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a092=(a024*a092);
   a092=(a090+a092);
   a094=(a083*a092);
-  a097=arg[7]? arg[7][20] : 0;
-  a098=arg[7]? arg[7][3] : 0;
+  a097=arg[8]? arg[8][20] : 0;
+  a098=arg[8]? arg[8][3] : 0;
   a098=(a097-a098);
   a099=(a019*a022);
   a099=(a098-a099);
@@ -4818,9 +4820,9 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a043=(a043+a094);
   a043=(2.*a043);
   a043=(a015*a043);
-  a094=arg[7]? arg[7][1] : 0;
+  a094=arg[8]? arg[8][1] : 0;
   a104=(a013*a094);
-  a076=arg[7]? arg[7][7] : 0;
+  a076=arg[8]? arg[8][7] : 0;
   a023=(a023-a016);
   a023=(a076*a023);
   a023=(a016+a023);
@@ -4862,12 +4864,12 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a072=(2.*a072);
   a072=(a104*a072);
   a070=(a043+a072);
-  a105=arg[7]? arg[7][0] : 0;
+  a105=arg[8]? arg[8][0] : 0;
   a106=(a013*a105);
   a039=(a016*a039);
   a081=(a064*a081);
   a039=(a039-a081);
-  a081=arg[7]? arg[7][6] : 0;
+  a081=arg[8]? arg[8][6] : 0;
   a098=(a098-a097);
   a081=(a081*a098);
   a097=(a097+a081);
@@ -5021,40 +5023,40 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a131=(a077*a026);
   a135=(a068*a027);
   a131=(a131-a135);
-  a135=arg[7]? arg[7][15] : 0;
+  a135=arg[8]? arg[8][15] : 0;
   a136=(a131*a135);
   a137=(a136*a131);
-  a138=arg[7]? arg[7][16] : 0;
+  a138=arg[8]? arg[8][16] : 0;
   a139=(a018*a138);
   a140=(a139*a018);
   a137=(a137+a140);
-  a140=arg[7]? arg[7][17] : 0;
+  a140=arg[8]? arg[8][17] : 0;
   a141=(a078*a140);
   a142=(a141*a078);
   a137=(a137+a142);
-  a142=arg[7]? arg[7][12] : 0;
+  a142=arg[8]? arg[8][12] : 0;
   a143=(a077*a142);
   a144=(a143*a077);
-  a145=arg[7]? arg[7][13] : 0;
+  a145=arg[8]? arg[8][13] : 0;
   a146=(a018*a145);
   a147=(a146*a018);
   a144=(a144+a147);
-  a147=arg[7]? arg[7][14] : 0;
+  a147=arg[8]? arg[8][14] : 0;
   a148=(a068*a147);
   a149=(a148*a068);
   a144=(a144+a149);
   a149=(a137+a144);
-  a150=arg[7]? arg[7][9] : 0;
+  a150=arg[8]? arg[8][9] : 0;
   a151=(a017*a150);
   a152=(a151*a017);
-  a153=arg[7]? arg[7][10] : 0;
+  a153=arg[8]? arg[8][10] : 0;
   a154=(a018*a153);
   a155=(a154*a018);
   a152=(a152+a155);
   a155=(a013*a152);
   a149=(a149+a155);
   a149=(a149+a155);
-  a155=arg[6]? arg[6][1] : 0;
+  a155=arg[7]? arg[7][1] : 0;
   a156=(a013*a155);
   a149=(a149+a156);
   a149=(a149+a156);
@@ -5068,7 +5070,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a158=(a158+a129);
   a159=casadi_sq(a158);
   a156=(a156+a159);
-  a159=arg[6]? arg[6][0] : 0;
+  a159=arg[7]? arg[7][0] : 0;
   a160=(a159+a105);
   a160=(a160+a094);
   a160=(a160+a014);
@@ -6782,7 +6784,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a315=(a315+a320);
   a320=(a196*a317);
   a315=(a315+a320);
-  a320=arg[6]? arg[6][2] : 0;
+  a320=arg[7]? arg[7][2] : 0;
   a322=(a320*a273);
   a322=(a013*a322);
   a315=(a315+a322);
@@ -6821,13 +6823,13 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a328=(a177*a308);
   a326=(a326+a328);
   a324=(a324+a326);
-  a326=arg[7]? arg[7][11] : 0;
+  a326=arg[8]? arg[8][11] : 0;
   a328=(a326*a264);
   a328=(a013*a328);
   a329=(a326*a265);
   a328=(a328+a329);
   a324=(a324+a328);
-  a328=arg[6]? arg[6][3] : 0;
+  a328=arg[7]? arg[7][3] : 0;
   a329=(a328*a261);
   a329=(a013*a329);
   a324=(a324+a329);
@@ -6845,7 +6847,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a261=(a003*a261);
   a215=(a215-a261);
   a223=(a223-a215);
-  a215=arg[8]? arg[8][0] : 0;
+  a215=arg[9]? arg[9][0] : 0;
   a014=(a014*a215);
   a261=(a031*a014);
   a094=(a094*a215);
@@ -6868,14 +6870,18 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a168=(a168-a223);
   a223=(a070*a011);
   a329=(a111*a010);
-  a329=(a329+a065);
+  a331=arg[6]? arg[6][1] : 0;
+  a331=(a065+a331);
+  a329=(a329+a331);
   a331=(a015+a104);
   a331=(a331+a106);
   a329=(a329-a331);
   a331=(a157*a329);
   a223=(a223+a331);
   a010=(a081*a010);
-  a010=(a010+a192);
+  a331=arg[6]? arg[6][2] : 0;
+  a331=(a192+a331);
+  a010=(a010+a331);
   a331=(a236+a252);
   a331=(a331+a042);
   a332=(a014+a094);
@@ -11179,7 +11185,7 @@ CASADI_SYMBOL_EXPORT void aerial_manipulator_dynamics_incref(void) {
 CASADI_SYMBOL_EXPORT void aerial_manipulator_dynamics_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int aerial_manipulator_dynamics_n_in(void) { return 9;}
+CASADI_SYMBOL_EXPORT casadi_int aerial_manipulator_dynamics_n_in(void) { return 10;}
 
 CASADI_SYMBOL_EXPORT casadi_int aerial_manipulator_dynamics_n_out(void) { return 1;}
 
@@ -11197,9 +11203,10 @@ CASADI_SYMBOL_EXPORT const char* aerial_manipulator_dynamics_name_in(casadi_int 
     case 3: return "torque";
     case 4: return "joint_torque";
     case 5: return "force_ee";
-    case 6: return "uav";
-    case 7: return "arm";
-    case 8: return "world";
+    case 6: return "force_uav";
+    case 7: return "uav";
+    case 8: return "arm";
+    case 9: return "world";
     default: return 0;
   }
 }
@@ -11219,9 +11226,10 @@ CASADI_SYMBOL_EXPORT const casadi_int* aerial_manipulator_dynamics_sparsity_in(c
     case 3: return casadi_s0;
     case 4: return casadi_s0;
     case 5: return casadi_s0;
-    case 6: return casadi_s8;
-    case 7: return casadi_s2;
-    case 8: return casadi_s3;
+    case 6: return casadi_s0;
+    case 7: return casadi_s8;
+    case 8: return casadi_s2;
+    case 9: return casadi_s3;
     default: return 0;
   }
 }
@@ -11234,7 +11242,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* aerial_manipulator_dynamics_sparsity_out(
 }
 
 CASADI_SYMBOL_EXPORT int aerial_manipulator_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 9;
+  if (sz_arg) *sz_arg = 10;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -11242,7 +11250,7 @@ CASADI_SYMBOL_EXPORT int aerial_manipulator_dynamics_work(casadi_int *sz_arg, ca
 }
 
 CASADI_SYMBOL_EXPORT int aerial_manipulator_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 9*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);

@@ -1,7 +1,7 @@
 """The closed-loop integrator: chunks of RK4 steps in the generated C, recorded in batches.
 
 Python runs once per chunk of ``chunk_steps`` steps (100 by default): it copies the next
-reference samples into a bound buffer, calls the C chunk, and hands every
+reference and wind samples into bound buffers, calls the C chunk, and hands every
 ``record_every``-th state to the generated record function, which also runs in C over a
 whole batch. No Python runs per step.
 """
@@ -12,9 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from runtime.library import Library
+from runtime.library import Function, Library
 from runtime.records import unpack
 from runtime.trajectory import Waypoints
+from runtime.wind import WindParams, stacked
 
 
 @dataclass
@@ -37,6 +38,23 @@ class RunResult:
     """Lyapunov statistics over every integration step, when asked for."""
 
 
+def _bind(fn: Function, buffers: dict[str, np.ndarray], params: dict[str, np.ndarray], out: list):
+    """Bind ``fn``'s inputs by name: per-call buffers first, then fixed parameters."""
+    ins = []
+    for port in fn.inputs:
+        if port.name in buffers:
+            ins.append(buffers[port.name])
+        else:
+            ins.append(
+                np.asfortranarray(np.asarray(params[port.name], dtype=float)).reshape(
+                    port.shape, order="F"
+                )
+            )
+            if port.shape[1] == 1:
+                ins[-1] = ins[-1].reshape(-1)
+    return fn.bind(ins, out)
+
+
 class ClosedLoop:
     """Integrate the ``paper`` or ``design`` closed loop with fixed-step RK4 in C."""
 
@@ -47,64 +65,65 @@ class ClosedLoop:
         params: dict[str, np.ndarray],
         trajectory: Waypoints,
         dt: float,
+        winds: list[WindParams] | None = None,
     ):
         self.lib, self.kind, self.dt, self.trajectory = lib, kind, float(dt), trajectory
-        self.k = int(lib.manifest["chunk_steps"])
+        self.winds = winds or [WindParams(), WindParams()]
+        k = self.k = int(lib.manifest["chunk_steps"])
         self.layout = lib.manifest["records"][kind]
-        self.chunk = lib.function(f"{kind}_chunk")
-        self.step = lib.function(f"{kind}_step")
-        self.record_chunk = lib.function(f"{kind}_record_chunk")
-        n_x = self.chunk.inputs[0].size
-        self.n_x = n_x
-        self._x0 = np.zeros(n_x)
-        self._t = np.zeros((1, self.k), order="F")
-        self._dt = np.array([self.dt])
-        self._refs = np.zeros((20, 3 * self.k), order="F")
-        self._xs = np.zeros((n_x, self.k), order="F")
-        fixed = [
-            np.asfortranarray(np.asarray(params[p.name], dtype=float))
-            for p in self.chunk.inputs[4:]
-        ]
-        self._fixed = fixed
-        self._chunk_call = self.chunk.bind(
-            [self._x0, self._t, self._dt, self._refs, *fixed], [self._xs]
-        )
+        chunk = lib.function(f"{kind}_chunk")
+        step = lib.function(f"{kind}_step")
+        record = lib.function(f"{kind}_record_chunk")
+        n_x = self.n_x = chunk.inputs[0].size
+        dt_buf = np.array([self.dt])
+        self._c = {
+            "x0": np.zeros(n_x),
+            "t": np.zeros((1, k), order="F"),
+            "dt": dt_buf,
+            "load_ref_stages": np.zeros((20, 3 * k), order="F"),
+            "wind_stages": np.zeros((6, 3 * k), order="F"),
+        }
+        self._xs = np.zeros((n_x, k), order="F")
+        self._chunk_call = _bind(chunk, self._c, params, [self._xs])
         # single steps for a horizon that is not a whole number of chunks
-        self._x1 = np.zeros(n_x)
-        self._t1 = np.zeros(1)
-        self._refs1 = np.zeros((20, 3), order="F")
-        self._x1_next = np.zeros(n_x)
-        self._step_call = self.step.bind(
-            [self._x1, self._t1, self._dt, self._refs1, *fixed], [self._x1_next]
-        )
-        rec_fixed = [
-            np.asfortranarray(np.asarray(params[p.name], dtype=float))
-            for p in self.record_chunk.inputs[3:]
-        ]
-        self._rx = np.zeros((n_x, self.k), order="F")
-        self._rref = np.zeros((20, self.k), order="F")
-        self._rt = np.zeros((1, self.k), order="F")
-        n_rec = self.record_chunk.outputs[0].shape[0]
-        self._rout = np.zeros((n_rec, self.k), order="F")
-        self._record_call = self.record_chunk.bind(
-            [self._rx, self._rref, self._rt, *rec_fixed], [self._rout]
-        )
+        self._s = {
+            "x": np.zeros(n_x),
+            "t": np.zeros(1),
+            "dt": dt_buf,
+            "load_ref_stages": np.zeros((20, 3), order="F"),
+            "wind_stages": np.zeros((6, 3), order="F"),
+        }
+        self._x_next = np.zeros(n_x)
+        self._step_call = _bind(step, self._s, params, [self._x_next])
+        self._r = {
+            "x": np.zeros((n_x, k), order="F"),
+            "load_ref": np.zeros((20, k), order="F"),
+            "t": np.zeros((1, k), order="F"),
+            "wind": np.zeros((6, k), order="F"),
+            "wind_rate": np.zeros((6, k), order="F"),
+        }
+        self._rout = np.zeros((record.outputs[0].shape[0], k), order="F")
+        self._record_call = _bind(record, self._r, params, [self._rout])
 
     def _records(self, t: np.ndarray, x: np.ndarray) -> np.ndarray:
         """Record rows for states ``x`` (T, n_x) at times ``t``, in batches of ``k``."""
         out = np.zeros((t.size, self._rout.shape[0]))
         refs = self.trajectory.evaluate(t)
+        wind, rate = stacked(self.winds, t)
+        r = self._r
         for start in range(0, t.size, self.k):
             n = min(self.k, t.size - start)
-            self._rx[:, :n] = x[start : start + n].T
-            self._rref[:, :n] = refs[start : start + n].T
-            self._rt[0, :n] = t[start : start + n]
+            sl = slice(start, start + n)
+            r["x"][:, :n] = x[sl].T
+            r["load_ref"][:, :n] = refs[sl].T
+            r["t"][0, :n] = t[sl]
+            r["wind"][:, :n] = wind[sl].T
+            r["wind_rate"][:, :n] = rate[sl].T
             if n < self.k:  # pad a last partial batch with copies; their rows are dropped
-                self._rx[:, n:] = self._rx[:, n - 1 : n]
-                self._rref[:, n:] = self._rref[:, n - 1 : n]
-                self._rt[0, n:] = self._rt[0, n - 1]
+                for buf in r.values():
+                    buf[:, n:] = buf[:, n - 1 : n]
             self._record_call()
-            out[start : start + n] = self._rout[:, :n].T
+            out[sl] = self._rout[:, :n].T
         return out
 
     def run(
@@ -119,7 +138,9 @@ class ClosedLoop:
         computed before it.
         """
         n_steps = int(round(duration / self.dt))
-        half = self.trajectory.evaluate(np.arange(2 * n_steps + 1) * (self.dt / 2))
+        t_half = np.arange(2 * n_steps + 1) * (self.dt / 2)
+        half = self.trajectory.evaluate(t_half)
+        wind_half, _ = stacked(self.winds, t_half)
         n_rec = n_steps // record_every + 1
         xs = np.zeros((n_rec, self.n_x))
         xs[0] = x0
@@ -130,28 +151,26 @@ class ClosedLoop:
         if stats_every_step:
             self._accumulate(stats, np.zeros(1), x[None, :])
         while done < n_steps:
-            if n_steps - done >= k:
-                ks = done + np.arange(k)
-                self._x0[:] = x
-                self._t[0, :] = ks * self.dt
-                idx = np.stack([2 * ks, 2 * ks + 1, 2 * ks + 2], axis=1).ravel()
-                self._refs[:, :] = half[idx].T
+            m = k if n_steps - done >= k else 1
+            ks = done + np.arange(m)
+            idx = np.stack([2 * ks, 2 * ks + 1, 2 * ks + 2], axis=1).ravel()
+            buf = self._c if m == k else self._s
+            buf["x0" if m == k else "x"][:] = x
+            buf["t"][0, :] = ks * self.dt
+            buf["load_ref_stages"][:, :] = half[idx].T
+            buf["wind_stages"][:, :] = wind_half[idx].T
+            if m == k:
                 self._chunk_call()
                 block = self._xs
-                m = k
             else:
-                self._x1[:] = x
-                self._t1[0] = done * self.dt
-                self._refs1[:, :] = half[[2 * done, 2 * done + 1, 2 * done + 2]].T
                 self._step_call()
-                block = self._x1_next[:, None]
-                m = 1
+                block = self._x_next[:, None]
             if not np.all(np.isfinite(block)):
                 stopped = True
                 break
-            if stats_every_step:
-                self._accumulate(stats, (done + 1 + np.arange(m)) * self.dt, block.T)
             steps = done + 1 + np.arange(m)
+            if stats_every_step:
+                self._accumulate(stats, steps * self.dt, block.T)
             keep = steps % record_every == 0
             xs[steps[keep] // record_every] = block[:, keep].T
             x = block[:, m - 1].copy()

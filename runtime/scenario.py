@@ -29,6 +29,7 @@ from runtime.params import (
     pack_agents,
 )
 from runtime.trajectory import Waypoints
+from runtime.wind import WindParams
 
 PLANTS = ("paper", "design")
 
@@ -116,6 +117,8 @@ class AgentConfig:
     initial: InitialParams = field(default_factory=InitialParams)
     truth: DesignTruthParams = field(default_factory=DesignTruthParams)
     """Unknowns of the design model (used by ``plant = "design"`` only)."""
+    wind: WindParams = field(default_factory=WindParams)
+    """Wind force on the quadrotor."""
 
 
 @dataclass
@@ -229,6 +232,8 @@ def _convert(file: Path, key: str, name: str, value, hint):
             _convert(file, f"{key}[{i}]", name, v, a)
             for i, (v, a) in enumerate(zip(value, args, strict=True))
         )
+    if dataclasses.is_dataclass(hint):
+        return build(hint, value, file, key)
     if hint is str:
         if not isinstance(value, str):
             _fail(file, key, f"expected a string, got {value!r}")
@@ -277,6 +282,7 @@ def _agent(file: Path, table: dict, prefix: str) -> AgentConfig:
         ),
         initial=build(InitialParams, table.get("initial", {}), file, f"{prefix}.initial"),
         truth=build(DesignTruthParams, table.get("truth", {}), file, f"{prefix}.truth"),
+        wind=build(WindParams, table.get("wind", {}), file, f"{prefix}.wind"),
     )
     if "arm_nominal" in table:
         cfg.arm_nominal = build(ArmParams, table["arm_nominal"], file, f"{prefix}.arm_nominal")

@@ -55,7 +55,9 @@ def run_scenario(
 ) -> tuple[RunResult, float]:
     """Integrate the scenario; returns the result and the wall time of the integration [s]."""
     params = sc.param_arrays(lib.parameter_fields)
-    loop = ClosedLoop(lib, sc.plant, params, sc.trajectory, sc.simulation.dt_s)
+    loop = ClosedLoop(
+        lib, sc.plant, params, sc.trajectory, sc.simulation.dt_s, [a.wind for a in sc.agents]
+    )
     x0 = initial_state(sc, lib, params)
     start = time.perf_counter()
     res = loop.run(

@@ -81,16 +81,26 @@ def potential_energy(q: SX, uav_mass: SX, arm: ArmModel, gravity: SX) -> SX:
 
 
 def generalized_force(
-    q: SX, thrust: SX, torque: SX, joint_torque: SX, force_ee: SX, arm: ArmModel
+    q: SX,
+    thrust: SX,
+    torque: SX,
+    joint_torque: SX,
+    force_ee: SX,
+    arm: ArmModel,
+    force_uav: SX | None = None,
 ) -> SX:
     """Generalised forces of thrust, body torque, joint torques and an end-effector force.
 
-    ``force_ee`` is the world-frame force on the end-effector (the cable's pull) [N].
+    ``force_ee`` is the world-frame force on the end-effector (the cable's pull) [N];
+    ``force_uav`` a world-frame force at the quadrotor's centre of mass (wind) [N].
     """
     _, euler, _ = split(q)
     rot = rotation_matrix(euler)
     q_thrust = ca.vertcat(rot @ E3 * thrust, body_rate_matrix(euler).T @ torque, joint_torque)
-    return q_thrust + ee_jacobian(q, arm).T @ force_ee
+    q_ext = ee_jacobian(q, arm).T @ force_ee
+    if force_uav is not None:
+        q_ext += ca.vertcat(force_uav, ca.SX.zeros(6))
+    return q_thrust + q_ext
 
 
 def mass_matrix(q: SX, uav_mass: SX, uav_inertia: SX, arm: ArmModel) -> SX:
@@ -112,6 +122,7 @@ def accelerations(
     uav_inertia: SX,
     arm: ArmModel,
     gravity: SX,
+    force_uav: SX | None = None,
 ) -> SX:
     """``q_ddot`` from ``M(q) q_ddot + h(q, q_dot) = Q`` (Euler-Lagrange).
 
@@ -124,7 +135,7 @@ def accelerations(
     t = kinetic_energy(q, q_dot, uav_mass, uav_inertia, arm)
     u = potential_energy(q, uav_mass, arm, gravity)
     h = ca.jtimes(ca.gradient(t, q_dot), q, q_dot) - ca.gradient(t, q) + ca.gradient(u, q)
-    b = generalized_force(q, thrust, torque, joint_torque, force_ee, arm) - h
+    b = generalized_force(q, thrust, torque, joint_torque, force_ee, arm, force_uav) - h
     m_total = uav_mass + arm.link_mass[0] + arm.link_mass[1] + arm.link_mass[2]
     a = m[0:3, 3:9]
     d = m[3:9, 3:9]

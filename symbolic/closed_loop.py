@@ -153,15 +153,21 @@ def _agent_terms(q, q_dot, q_ddot, ctl, cp: ControllerParams, true_arm, a_true, 
     }
 
 
-def _total_rate(expr: SX, x: SX, x_dot: SX, load_ref: SX) -> SX:
-    """Time derivative of ``expr(x, load_ref)`` along ``x_dot`` and the load trajectory."""
+def _total_rate(expr: SX, x: SX, x_dot: SX, load_ref: SX, wind: SX, wind_rate: SX) -> SX:
+    """Time derivative of ``expr(x, load_ref, wind)`` along the closed loop and the inputs."""
     ref_dot = ca.vertcat(load_ref[5:20], ca.SX.zeros(5))  # nothing depends on the jerk's rate
-    return ca.jtimes(expr, x, x_dot) + ca.jtimes(expr, load_ref, ref_dot)
+    return (
+        ca.jtimes(expr, x, x_dot)
+        + ca.jtimes(expr, load_ref, ref_dot)
+        + ca.jtimes(expr, ca.vec(wind), ca.vec(wind_rate))
+    )
 
 
 def paper_closed_loop(
     x: SX,
     load_ref: SX,
+    wind: SX,
+    wind_rate: SX,
     plants: list[AgentPlant],
     controllers: list[ControllerParams],
     load: LoadParams,
@@ -170,7 +176,9 @@ def paper_closed_loop(
 ) -> dict[str, SX]:
     """Closed loop with the multibody plant and the quasi-static load.
 
-    Returns ``x_dot`` and named signals for recording (per agent lists).
+    ``wind`` (3x2) is a world-frame force on each quadrotor [N], ``wind_rate`` its time
+    derivative [N/s] (used only by the Lyapunov rate). Returns ``x_dot`` and named
+    signals for recording (per agent lists).
     """
     refs = load_mod.ee_desired_trajectory(
         load_ref, load.length, load.cable_length_1, load.cable_length_2
@@ -201,6 +209,7 @@ def paper_closed_loop(
             pl.uav_inertia,
             pl.arm,
             gravity,
+            wind[:, i],
         )
         x_dot_parts += [q_dot, q_ddot, ctl["xc_dot"]]
         rot = rotation_matrix(q[3:6])
@@ -237,7 +246,7 @@ def paper_closed_loop(
             for t, tr in zip(lyap_terms, sig["truth"], strict=False)
         ]
     )
-    rates = _total_rate(stacked, x, x_dot, load_ref)
+    rates = _total_rate(stacked, x, x_dot, load_ref, wind, wind_rate)
     for i in range(2):
         r = rates[8 * i : 8 * i + 8]
         terms, ctl, truth = lyap_terms[i], sig["ctl"][i], sig["truth"][i]
@@ -254,6 +263,8 @@ def paper_closed_loop(
 def design_closed_loop(
     x: SX,
     load_ref: SX,
+    wind: SX,
+    wind_rate: SX,
     arms: list[ArmModel],
     truths: list[DesignTruth],
     controllers: list[ControllerParams],
@@ -261,7 +272,10 @@ def design_closed_loop(
     gravity: SX,
     with_lyapunov: bool = True,
 ) -> dict[str, SX]:
-    """Closed loop of both agents, each on the controllers' design model (matched case)."""
+    """Closed loop of both agents, each on the controllers' design model (matched case).
+
+    The wind adds to each agent's constant ``F_dis``.
+    """
     refs = load_mod.ee_desired_trajectory(
         load_ref, load.length, load.cable_length_1, load.cable_length_2
     )
@@ -272,7 +286,8 @@ def design_closed_loop(
         q, q_dot, xc = agents[i]
         tr, cp = truths[i], controllers[i]
         ctl = agent_controller(q, q_dot, xc, refs[i]["p"], refs[i]["v"], refs[i]["a"], cp)
-        zeta_ddot = quad.translational_acceleration_from_force(ctl["u"], tr.force, tr.mass, gravity)
+        force = tr.force + wind[:, i]
+        zeta_ddot = quad.translational_acceleration_from_force(ctl["u"], force, tr.mass, gravity)
         euler_ddot = quad.attitude_acceleration(q_dot[3:6], ctl["torque"], tr.torque, tr.inertia)
         up_body = rotation_matrix(q[3:6]).T @ E3
         eta_ddot = arm_mod.joint_acceleration(
@@ -287,7 +302,7 @@ def design_closed_loop(
         x_dot_parts += [q_dot, q_ddot, ctl["xc_dot"]]
         sig["ctl"].append(ctl)
         sig["q_ddot"].append(q_ddot)
-        sig["truth"].append(lyap.UavTruth(tr.mass, tr.inertia, tr.force, tr.torque))
+        sig["truth"].append(lyap.UavTruth(tr.mass, tr.inertia, force, tr.torque))
         sig["thrust_vector"].append(ctl["u"])
         p_ee.append(am.ee_position(q, arms[i]))
     x_dot = ca.vertcat(*x_dot_parts)
@@ -305,11 +320,14 @@ def design_closed_loop(
         terms = _agent_terms(
             q, q_dot, sig["q_ddot"][i], ctl, controllers[i], arms[i], a_true, truth, gravity
         )
-        terms["lag"] = ca.SX(0)
-        terms["disturbance_rate"] = ca.SX(0)
+        terms["lag"] = ca.SX(0)  # the thrust vector is the commanded one
+        est, gains = ctl["estimates"], controllers[i].backstepping
+        terms["disturbance_rate"] = (
+            ca.dot((truth.force - est.force) / gains.gamma_force, wind_rate[:, i]) / truth.mass
+        )
         lyap_terms.append(terms)
     stacked = ca.vertcat(*[ca.vertcat(t["V_uav"], t["V_arm"]) for t in lyap_terms])
-    rates = _total_rate(stacked, x, x_dot, load_ref)
+    rates = _total_rate(stacked, x, x_dot, load_ref, wind, wind_rate)
     for i in range(2):
         lyap_terms[i]["V_dot_uav"], lyap_terms[i]["V_dot_arm"] = rates[2 * i], rates[2 * i + 1]
     out["lyapunov"] = lyap_terms

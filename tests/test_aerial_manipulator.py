@@ -42,6 +42,7 @@ def inputs(vectors, rng):
         "torque": rng.normal(scale=0.1, size=3),
         "joint_torque": rng.normal(scale=0.2, size=3),
         "force_ee": rng.normal(scale=0.5, size=3),
+        "force_uav": rng.normal(scale=0.5, size=3),
         "uav": vectors["uav"],
         "arm": vectors["arm"],
         "world": vectors["world"],
@@ -96,6 +97,7 @@ def test_newton_euler_identity(lib, vectors, rng):
             - uav.mass_kg * g * np.array([0, 0, 1])
             + r["force_mani"]
             + u["force_ee"]
+            + u["force_uav"]
         )
         assert np.abs(lhs - rhs).max() <= 1e-10
         # omega_dot = W Phi_ddot + (dW/dt) Phi_dot, dW/dt by central difference
@@ -120,6 +122,7 @@ def test_unforced_aerial_manipulator_conserves_energy(lib, vectors):
         "torque": np.zeros(3),
         "joint_torque": np.zeros(3),
         "force_ee": np.zeros(3),
+        "force_uav": np.zeros(3),
         "uav": vectors["uav"],
         "arm": vectors["arm"],
         "world": vectors["world"],

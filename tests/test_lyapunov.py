@@ -42,10 +42,12 @@ def random_design_case(rng, vectors):
     return x, load_ref, truth
 
 
-def design_record(lib, vectors, x, load_ref, truth, arm=None):
+def design_record(lib, vectors, x, load_ref, truth, arm=None, wind=None, wind_rate=None):
     f = lib.function("design_record")
     ag = vectors["agents"]
     out = f(
+        wind=np.zeros((3, 2)) if wind is None else wind,
+        wind_rate=np.zeros((3, 2)) if wind_rate is None else wind_rate,
         x=x,
         load_ref=load_ref,
         arm=ag["arm"] if arm is None else arm,
@@ -68,7 +70,10 @@ def test_design_model_vdot_plus_sum_c_e2_is_zero(lib, vectors, rng, part):
         # random arm masses: the unknowns of the arm's adaptive law
         arm = vectors["agents"]["arm"].copy()
         arm[0:3, :] = rng.uniform(0.05, 0.3, (3, 2))
-        r = design_record(lib, vectors, x, load_ref, truth, arm)
+        # a constant wind is one more constant disturbance
+        r = design_record(
+            lib, vectors, x, load_ref, truth, arm, wind=rng.normal(scale=0.3, size=(3, 2))
+        )
         v_dot, nominal = r[f"Vdot_{part}"], r[f"Vdot_nominal_{part}"]
         assert np.all(nominal < 0)
         worst = max(worst, float(np.max(np.abs(v_dot - nominal) / np.abs(nominal))))
@@ -97,6 +102,8 @@ def test_paper_plant_residual_is_exactly_attributed(lib, vectors, rng):
         out = f(
             x=x,
             load_ref=load_ref,
+            wind=rng.normal(scale=0.3, size=(3, 2)),
+            wind_rate=rng.normal(scale=1.0, size=(3, 2)),
             uav=ag["uav"],
             arm=ag["arm"],
             arm_nominal=ag["arm_nominal"],
@@ -143,6 +150,28 @@ def matched_loop(lib, vectors, dt=1e-3):
         offsets=[np.array([0.05, -0.05, 0.1]), np.array([-0.05, 0.05, -0.1])],
     )
     return loop, x0
+
+
+def test_design_model_time_varying_wind_is_the_only_residual(lib, vectors, rng):
+    """A changing wind makes V_dot - nominal = F~^T gamma^-1 F_dot / m, nothing else."""
+    worst = 0.0
+    for _ in range(200):
+        x, load_ref, truth = random_design_case(rng, vectors)
+        rate = rng.normal(size=(3, 2))
+        r = design_record(
+            lib, vectors, x, load_ref, truth, wind=rng.normal(size=(3, 2)), wind_rate=rate
+        )
+        assert np.all(np.abs(r["residual_disturbance_rate"]) > 0)
+        worst = max(
+            worst,
+            float(
+                np.max(
+                    np.abs(r["Vdot_residual"] - r["residual_disturbance_rate"])
+                    / (np.abs(r["Vdot_nominal"]) + np.abs(r["Vdot_residual"]))
+                )
+            ),
+        )
+    assert worst <= IDENTITY_TOL
 
 
 def test_matched_trajectory_vdot_nonpositive_and_v_nonincreasing(lib, vectors):
