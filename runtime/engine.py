@@ -156,7 +156,7 @@ class ClosedLoop:
             idx = np.stack([2 * ks, 2 * ks + 1, 2 * ks + 2], axis=1).ravel()
             buf = self._c if m == k else self._s
             buf["x0" if m == k else "x"][:] = x
-            buf["t"][0, :] = ks * self.dt
+            buf["t"].reshape(-1)[:] = ks * self.dt
             buf["load_ref_stages"][:, :] = half[idx].T
             buf["wind_stages"][:, :] = wind_half[idx].T
             if m == k:

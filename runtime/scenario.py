@@ -329,6 +329,56 @@ TOP_KEYS = (
 )
 
 
+_TABLES = {
+    "simulation": SimulationParams,
+    "load": LoadParams,
+    "events": EventParams,
+    "world": WorldParams,
+    "obstacle": ObstacleParams,
+}
+_AGENT_TABLES = {
+    "uav": UavParams,
+    "arm": ArmParams,
+    "arm_nominal": ArmParams,
+    "controller": ControllerGains,
+    "initial": InitialParams,
+    "truth": DesignTruthParams,
+    "wind": WindParams,
+}
+
+
+def effective_value(data: dict, dotted: str):
+    """The value ``dotted`` takes in parsed scenario ``data``.
+
+    Set there, else inherited from ``agents.common``, else the dataclass default; None for
+    an unknown key.
+    """
+
+    def get(path):
+        node = data
+        for part in path:
+            if not isinstance(node, dict) or part not in node:
+                return None
+            node = node[part]
+        return node
+
+    parts = dotted.split(".")
+    value = get(parts)
+    if value is None and parts[0] == "agents" and len(parts) > 1 and parts[1] != "common":
+        value = get(["agents", "common", *parts[2:]])
+    if value is not None:
+        return value
+    cls = None
+    if len(parts) == 2:
+        cls = _TABLES.get(parts[0])
+    elif len(parts) == 4 and parts[0] == "agents":
+        cls = _AGENT_TABLES.get(parts[2])
+    if cls is None or parts[-1] not in {f.name for f in dataclasses.fields(cls)}:
+        return None
+    default = getattr(cls(), parts[-1])
+    return list(default) if isinstance(default, tuple) else default
+
+
 def apply_override(data: dict, assignment: str, file: Path) -> None:
     """Apply ``dotted.key=value`` (value in TOML syntax) to the parsed scenario ``data``."""
     if "=" not in assignment:
@@ -352,6 +402,15 @@ def apply_override(data: dict, assignment: str, file: Path) -> None:
 def load_scenario(path: Path, overrides: list[str] | None = None) -> Scenario:
     """Read and check a scenario file, with optional ``KEY=VALUE`` overrides."""
     path = Path(path)
+    data = read_scenario_data(path)
+    for assignment in overrides or []:
+        apply_override(data, assignment, path)
+    return scenario_from_data(data, path)
+
+
+def read_scenario_data(path: Path) -> dict:
+    """The parsed TOML of a scenario file (not yet checked)."""
+    path = Path(path)
     try:
         text = path.read_text()
     except FileNotFoundError:
@@ -362,8 +421,12 @@ def load_scenario(path: Path, overrides: list[str] | None = None) -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
-    for assignment in overrides or []:
-        apply_override(data, assignment, path)
+    return data
+
+
+def scenario_from_data(data: dict, path: Path) -> Scenario:
+    """Check parsed scenario data and build the Scenario (errors name ``path``)."""
+    path = Path(path)
     for key in data:
         if key not in TOP_KEYS:
             close = difflib.get_close_matches(key, TOP_KEYS, n=1)

@@ -1,0 +1,305 @@
+"""``python -m runtime.benchmark`` (``make bench``): the closed loop's speed, four ways.
+
+On the paper scenario, in one process, the median of ``--reps`` repetitions of
+
+(a) the project's simulate loop (chunks of RK4 steps in C, records included);
+(b) a bare C loop over the same generated step (``runtime/c/step_loop.c``, compiled here);
+(c) the same step evaluated by CasADi's interpreter, called from Python per step;
+(d) ``scipy.integrate.solve_ivp`` (RK45) over the generated right-hand side;
+
+plus the time of ``codegen`` and of compiling its output, the peak memory of a full run,
+and, with ``--campaign-runs``, the throughput of a campaign. (c) and (d) run a shorter
+horizon (``--slow-horizon``); every speed is reported as a real-time factor. This is a
+benchmark, not a test: nothing here asserts on time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from runtime.library import ROOT, Library
+from runtime.scenario import load_scenario
+from runtime.simulate import DEFAULT_SCENARIO, initial_state, run_scenario
+from runtime.wind import stacked
+
+CFLAGS = ["-std=c99", "-O1", "-fPIC"]
+
+
+def _median(xs):
+    return float(statistics.median(xs))
+
+
+def step_inputs(lib, sc, params, n_steps):
+    """Inputs of ``paper_step`` for ``n_steps`` steps: fixed by name, and per-step arrays."""
+    step = lib.function(f"{sc.plant}_step")
+    dt = sc.simulation.dt_s
+    ks = np.arange(n_steps)
+    t_half = np.arange(2 * n_steps + 1) * dt / 2
+    refs = sc.trajectory.evaluate(t_half)
+    winds, _ = stacked([a.wind for a in sc.agents], t_half)
+    idx = np.stack([2 * ks, 2 * ks + 1, 2 * ks + 2], axis=1)
+    per_step = {
+        "t": (ks * dt)[:, None],
+        "load_ref_stages": np.stack([refs[i].T.reshape(-1, order="F") for i in idx]),
+        "wind_stages": np.stack([winds[i].T.reshape(-1, order="F") for i in idx]),
+    }
+    fixed = {p.name: np.asarray(params[p.name], float) for p in step.inputs if p.name in params}
+    fixed["dt"] = np.array([dt])
+    return step, fixed, per_step
+
+
+def bench_bare_c(
+    lib, sc, params, x0, n_steps, reps, work: Path
+) -> tuple[list[float], np.ndarray, float]:
+    """(b): compile the driver against the library and run it; returns times, final x, build time."""
+    step, fixed, per_step = step_inputs(lib, sc, params, n_steps)
+    names = [p.name for p in step.inputs]
+    blob = work / "inputs.bin"
+    with open(blob, "wb") as f:
+        np.array([len(names)], np.int64).tofile(f)
+        np.array([p.size for p in step.inputs], np.int64).tofile(f)
+        np.array([1 if n in per_step else 0 for n in names], np.int64).tofile(f)
+        np.array([n_steps], np.int64).tofile(f)
+        for p in step.inputs:
+            if p.name == "x":
+                np.asarray(x0, float).tofile(f)
+            elif p.name not in per_step:
+                np.asfortranarray(fixed[p.name]).reshape(-1, order="F").astype(float).tofile(f)
+        np.hstack([per_step[n] for n in names if n in per_step]).astype(float).tofile(f)
+    exe = work / "step_loop"
+    lib_dir = ROOT / "generated"
+    start = time.perf_counter()
+    subprocess.run(
+        [
+            "gcc",
+            *CFLAGS,
+            f"-DSTEP={step.name}",
+            f"-DSTEP_WORK={step.name}_work",
+            str(ROOT / "runtime" / "c" / "step_loop.c"),
+            "-o",
+            str(exe),
+            f"-L{lib_dir}",
+            "-lacm",
+            f"-Wl,-rpath,{lib_dir}",
+            "-lm",
+        ],
+        check=True,
+    )
+    build = time.perf_counter() - start
+    out = subprocess.run(
+        [str(exe), str(blob), str(work / "x_final.bin"), str(reps)],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    times = [float(v) for v in out.stdout.split()]
+    return times, np.fromfile(work / "x_final.bin"), build
+
+
+def bench_interpreter(sc, params, x0, n_steps, reps) -> list[float]:
+    """(c): the step as a ``casadi.Function`` (CasADi's virtual machine), one call per step."""
+    import casadi as ca  # only the benchmark's interpreter comparison builds expressions
+
+    from codegen import closed_loop
+
+    step = next(f for f in closed_loop.functions() if f.name() == f"{sc.plant}_step")
+    lib = Library()
+    _, fixed, per_step = step_inputs(lib, sc, params, n_steps)
+    fixed_dm = {k: ca.DM(np.asfortranarray(v)) for k, v in fixed.items()}
+    times = []
+    for _ in range(reps):
+        x = ca.DM(x0)
+        start = time.perf_counter()
+        for k in range(n_steps):
+            args = dict(fixed_dm)
+            args["t"] = per_step["t"][k, 0]
+            args["load_ref_stages"] = ca.DM(
+                per_step["load_ref_stages"][k].reshape(20, 3, order="F")
+            )
+            args["wind_stages"] = ca.DM(per_step["wind_stages"][k].reshape(6, 3, order="F"))
+            args["x"] = x
+            x = step.call(args)["x_next"]
+        times.append(time.perf_counter() - start)
+    return times
+
+
+def bench_solve_ivp(lib, sc, params, x0, horizon, reps) -> tuple[list[float], int]:
+    """(d): adaptive RK45 over the generated right-hand side (bound once, called from SciPy)."""
+    from scipy.integrate import solve_ivp
+
+    rhs = lib.function(f"{sc.plant}_rhs")
+    buf = {"x": np.zeros(x0.size), "load_ref": np.zeros(20), "wind": np.zeros((3, 2), order="F")}
+    ins = [
+        buf[p.name] if p.name in buf else np.asfortranarray(np.asarray(params[p.name], float))
+        for p in rhs.inputs
+    ]
+    ins = [a.reshape(-1) if p.shape[1] == 1 else a for p, a in zip(rhs.inputs, ins, strict=True)]
+    out = np.zeros(x0.size)
+    call = rhs.bind(ins, [out])
+    winds = [a.wind for a in sc.agents]
+    # the load-mass event is outside this horizon; the base load vector applies
+
+    def f(t, x):
+        buf["x"][:] = x
+        buf["load_ref"][:] = sc.trajectory.evaluate([t])[0]
+        buf["wind"][:, :] = stacked(winds, [t])[0].reshape(3, 2, order="F")
+        call()
+        return out.copy()
+
+    times, nfev = [], 0
+    for _ in range(reps):
+        start = time.perf_counter()
+        sol = solve_ivp(f, (0.0, horizon), x0, method="RK45", rtol=1e-6, atol=1e-9)
+        times.append(time.perf_counter() - start)
+        nfev = int(sol.nfev)
+    return times, nfev
+
+
+def bench_codegen(work: Path) -> tuple[float, float]:
+    """Time of ``python -m codegen`` into a fresh folder, and of compiling it (2 jobs)."""
+    out = work / "gen"
+    start = time.perf_counter()
+    subprocess.run(
+        [sys.executable, "-m", "codegen", "--out", str(out)],
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+    )
+    t_gen = time.perf_counter() - start
+    files = sorted(out.glob("*.c"))
+    start = time.perf_counter()
+    procs, running = [], []
+    for c in sorted(files, key=lambda p: -p.stat().st_size):
+        while len(running) >= 2:
+            running = [p for p in running if p.poll() is None]
+            time.sleep(0.01)
+        p = subprocess.Popen(["gcc", *CFLAGS, "-c", str(c), "-o", str(c.with_suffix(".o"))])
+        procs.append(p)
+        running.append(p)
+    for p in procs:
+        if p.wait() != 0:
+            raise RuntimeError("compilation failed")
+    subprocess.run(
+        ["gcc", "-shared", "-o", str(out / "libacm.so"), *map(str, out.glob("*.o")), "-lm"],
+        check=True,
+    )
+    return t_gen, time.perf_counter() - start
+
+
+def peak_memory_mb(scenario: Path) -> float:
+    """Peak resident memory [MB] of a full simulate run (no plots), in a fresh process."""
+    code = (
+        "import resource, sys; from runtime.simulate import main; "
+        f"main(['--scenario', {str(scenario)!r}, '--no-plots', '--out', {tempfile.mkdtemp()!r}]); "
+        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)"
+    )
+    res = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True
+    )
+    return int(res.stderr.strip().splitlines()[-1]) / 1024
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point."""
+    parser = argparse.ArgumentParser(
+        prog="python -m runtime.benchmark",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO)
+    parser.add_argument("--reps", type=int, default=5)
+    parser.add_argument(
+        "--slow-horizon", type=float, default=1.0, help="simulated s for (c) and (d)"
+    )
+    parser.add_argument(
+        "--campaign-runs", type=int, default=0, help="also time a campaign of N runs"
+    )
+    parser.add_argument("--out", type=Path, default=ROOT / "out" / "benchmark.json")
+    args = parser.parse_args(argv)
+    # first, before this process grows: a forked child's peak RSS counts the parent's pages
+    memory_mb = peak_memory_mb(args.scenario)
+    lib = Library()
+    sc = load_scenario(args.scenario)
+    params = sc.param_arrays(lib.parameter_fields)
+    x0 = initial_state(sc, lib, params)
+    horizon = sc.simulation.duration_s
+    n_steps = int(round(horizon / sc.simulation.dt_s))
+    rows = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        t_gen, t_cc = bench_codegen(work)
+        ta = []
+        for _ in range(args.reps):
+            res, wall = run_scenario(sc, lib)
+            ta.append(wall)
+        rows["a_simulate_loop"] = {"horizon_s": horizon, "times_s": ta}
+        tb, xb, _ = bench_bare_c(lib, sc, params, x0, n_steps, args.reps, work)
+        rows["b_bare_c_loop"] = {"horizon_s": horizon, "times_s": tb}
+        rows["b_bare_c_loop"]["final_state_max_diff_vs_a"] = (
+            float(np.abs(xb - res.x[-1]).max())
+            if (n_steps % sc.simulation.record_every == 0)
+            else None
+        )
+        n_slow = int(round(args.slow_horizon / sc.simulation.dt_s))
+        tc = bench_interpreter(sc, params, x0, n_slow, args.reps)
+        rows["c_casadi_interpreter"] = {"horizon_s": args.slow_horizon, "times_s": tc}
+        td, nfev = bench_solve_ivp(lib, sc, params, x0, args.slow_horizon, args.reps)
+        rows["d_solve_ivp_rk45"] = {
+            "horizon_s": args.slow_horizon,
+            "times_s": td,
+            "rhs_evaluations": nfev,
+        }
+    for r in rows.values():
+        r["median_s"] = _median(r["times_s"])
+        r["real_time_factor"] = r["horizon_s"] / r["median_s"]
+    base = rows["b_bare_c_loop"]["real_time_factor"]
+    for r in rows.values():
+        r["speed_vs_bare_c"] = r["real_time_factor"] / base
+    report = {
+        "scenario": str(sc.path),
+        "dt_s": sc.simulation.dt_s,
+        "repetitions": args.reps,
+        "cpu_count": os.cpu_count(),
+        "cflags": " ".join(CFLAGS),
+        "codegen_s": t_gen,
+        "compile_s": t_cc,
+        "rows": rows,
+        "peak_memory_mb_full_run": memory_mb,
+    }
+    if args.campaign_runs:
+        from runtime.campaign import benchmark_campaign
+
+        report["campaign"] = benchmark_campaign(args.campaign_runs)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(report, indent=2) + "\n")
+    print(f"benchmark on {sc.path.name}: dt = {sc.simulation.dt_s} s, median of {args.reps}")
+    print(f"  {'loop':<26}{'horizon':>9}{'median':>11}{'x real time':>13}{'vs (b)':>9}")
+    for name, r in rows.items():
+        print(
+            f"  {name:<26}{r['horizon_s']:>8.1f}s{r['median_s']:>10.3f}s"
+            f"{r['real_time_factor']:>12.1f}x{r['speed_vs_bare_c']:>9.3f}"
+        )
+    print(f"  codegen {t_gen:.1f} s, compile {t_cc:.1f} s (2 jobs, {' '.join(CFLAGS)})")
+    print(f"  peak memory of a full run: {report['peak_memory_mb_full_run']:.0f} MB")
+    if "campaign" in report:
+        c = report["campaign"]
+        print(
+            f"  campaign: {c['runs']} runs of {c['duration_s']} s on {c['workers']} workers: "
+            f"{c['runs_per_s']:.1f} runs/s"
+        )
+    print(f"written to {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,442 @@
+"""``python -m runtime.campaign CAMPAIGN.toml``: Monte Carlo over a scenario.
+
+Each run draws the campaign's parameters from their distributions with its own seed
+``SeedSequence([seed, index])``, so a run's draws do not depend on which worker ran it
+or in which order. Runs execute on local processes (``--workers``, default: all cores)
+or on a Dask cluster (``--scheduler ADDRESS``). Every finished run is appended at once
+to ``runs.jsonl``; ``--resume`` skips the runs already there. The summary gives each
+metric's distribution, the worst runs with the ``--set`` overrides that reproduce them,
+and a figure of the distributions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import math
+import multiprocessing
+import os
+import sys
+import time
+import tomllib
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from runtime.library import ROOT, Library, LibraryError
+from runtime.scenario import (
+    ScenarioError,
+    effective_value,
+    read_scenario_data,
+    scenario_from_data,
+)
+
+DISTRIBUTIONS = {
+    "uniform": ("low", "high"),
+    "normal": ("mean", "std"),
+    "scale_uniform": ("low", "high"),
+    "scale_normal": ("mean", "std"),
+    "choice": ("values",),
+}
+CAMPAIGN_KEYS = ("name", "scenario", "runs", "seed", "duration_s", "record_every", "parameters")
+#: Metrics kept per run, and whether larger is worse (for the worst-run ranking).
+METRICS = {
+    "load_rms_m": True,
+    "load_max_m": True,
+    "load_max_after_step_m": True,
+    "recovery_time_s": True,
+    "min_obstacle_distance_m": False,
+    "max_roll_pitch_rad": True,
+    "thrust_max_n": True,
+    "tension_z_min_n": False,
+    "estimates_max_abs": True,
+}
+
+
+class CampaignError(ScenarioError):
+    """A campaign file that cannot be used; the message names the file and the key."""
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A checked campaign file."""
+
+    name: str
+    path: str
+    scenario: str
+    runs: int
+    seed: int
+    duration_s: float | None
+    record_every: int | None
+    parameters: dict
+
+
+def _fail(path, key, msg):
+    raise CampaignError(f"{path}: {key}: {msg}")
+
+
+def load_campaign(path: Path) -> Campaign:
+    """Read and check a campaign file (its scenario is checked too)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise CampaignError(f"{path}: no such campaign file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise CampaignError(f"{path}: malformed TOML: {exc}") from None
+    for key in data:
+        if key not in CAMPAIGN_KEYS:
+            _fail(path, key, f"unknown key (expected one of {', '.join(CAMPAIGN_KEYS)})")
+    for key in ("name", "scenario", "runs", "seed"):
+        if key not in data:
+            _fail(path, key, "missing required key")
+    if not isinstance(data["runs"], int) or isinstance(data["runs"], bool) or data["runs"] < 1:
+        _fail(path, "runs", f"expected a positive integer, got {data['runs']!r}")
+    if not isinstance(data["seed"], int) or isinstance(data["seed"], bool) or data["seed"] < 0:
+        _fail(path, "seed", f"expected a non-negative integer, got {data['seed']!r}")
+    duration = data.get("duration_s")
+    if duration is not None and (
+        not isinstance(duration, int | float) or not math.isfinite(duration) or duration <= 0
+    ):
+        _fail(path, "duration_s", f"must be a positive number, got {duration!r}")
+    rec = data.get("record_every")
+    if rec is not None and (not isinstance(rec, int) or rec < 1):
+        _fail(path, "record_every", f"expected a positive integer, got {rec!r}")
+    scenario = (path.parent / data["scenario"]).resolve()
+    base = read_scenario_data(scenario)
+    scenario_from_data(copy.deepcopy(base), scenario)  # the base scenario must be valid
+    params = data.get("parameters", {})
+    if not isinstance(params, dict):
+        _fail(path, "parameters", "expected a table")
+    for key, spec in params.items():
+        where = f"parameters.{key}"
+        if not isinstance(spec, dict) or "dist" not in spec:
+            _fail(path, where, "expected a table with 'dist' and its parameters")
+        kind = spec["dist"]
+        if kind not in DISTRIBUTIONS:
+            _fail(
+                path, f"{where}.dist", f"expected one of {', '.join(DISTRIBUTIONS)}, got {kind!r}"
+            )
+        for arg in DISTRIBUTIONS[kind]:
+            if arg not in spec:
+                _fail(path, f"{where}.{arg}", f"missing for dist = {kind!r}")
+        extra = set(spec) - {"dist", *DISTRIBUTIONS[kind]}
+        if extra:
+            _fail(path, f"{where}.{sorted(extra)[0]}", "unknown key")
+        if effective_value(base, key) is None:
+            _fail(path, where, "not a key of the scenario (see runtime/params.py)")
+    return Campaign(
+        name=str(data["name"]),
+        path=str(path),
+        scenario=str(scenario),
+        runs=int(data["runs"]),
+        seed=int(data["seed"]),
+        duration_s=None if duration is None else float(duration),
+        record_every=rec,
+        parameters=params,
+    )
+
+
+def draw(campaign: Campaign, base: dict, index: int) -> dict:
+    """The parameter values of run ``index``: ``{dotted key: value}``, reproducible."""
+    rng = np.random.default_rng(np.random.SeedSequence([campaign.seed, index]))
+    out = {}
+    for key in sorted(campaign.parameters):
+        spec = campaign.parameters[key]
+        kind = spec["dist"]
+        current = effective_value(base, key)
+        shape = np.shape(current)
+        if kind == "uniform":
+            v = rng.uniform(spec["low"], spec["high"], shape)
+        elif kind == "normal":
+            v = rng.normal(spec["mean"], spec["std"], shape)
+        elif kind == "scale_uniform":
+            v = np.asarray(current, float) * rng.uniform(spec["low"], spec["high"])
+        elif kind == "scale_normal":
+            v = np.asarray(current, float) * rng.normal(spec["mean"], spec["std"])
+        else:
+            v = np.asarray(spec["values"])[rng.integers(len(spec["values"]))]
+        out[key] = np.asarray(v).tolist()
+    return out
+
+
+def _set(data: dict, dotted: str, value) -> None:
+    node = data
+    parts = dotted.split(".")
+    for part in parts[:-1]:
+        node = node.setdefault(part, {})
+    node[parts[-1]] = value
+
+
+_WORKER: dict = {}
+
+
+def run_one(campaign: Campaign, index: int) -> dict:
+    """Run ``index`` of the campaign; never raises for a bad draw or a diverged run."""
+    from runtime.simulate import compute_metrics, run_scenario
+
+    if "lib" not in _WORKER:
+        _WORKER["lib"] = Library()
+        _WORKER["base"] = {}
+    base = _WORKER["base"].setdefault(
+        campaign.scenario, read_scenario_data(Path(campaign.scenario))
+    )
+    values = draw(campaign, base, index)
+    data = copy.deepcopy(base)
+    for key, v in values.items():
+        _set(data, key, v)
+    if campaign.record_every is not None:
+        _set(data, "simulation.record_every", campaign.record_every)
+    record = {"index": index, "seed": [campaign.seed, index], "values": values}
+    try:
+        sc = scenario_from_data(data, Path(campaign.scenario))
+    except ScenarioError as exc:
+        return record | {"status": "invalid", "error": str(exc), "metrics": {}}
+    res, wall = run_scenario(sc, _WORKER["lib"], campaign.duration_s)
+    m = compute_metrics(sc, res, wall)
+    lp = m["load_position_error"]
+    flat = {
+        "load_rms_m": lp["after_settle"]["rms_m"],
+        "load_max_m": lp["after_settle"]["max_m"],
+        "load_max_after_step_m": lp.get("after_mass_step", {}).get("max_m"),
+        "recovery_time_s": lp.get("recovery_time_s"),
+        "min_obstacle_distance_m": min(m["obstacle"]["min_distance_m"]),
+        "max_roll_pitch_rad": m["max_roll_pitch_rad"],
+        "thrust_max_n": m["thrust_range_n"][1],
+        "tension_z_min_n": m["tension_z_min_n"],
+        "estimates_max_abs": m["estimates"]["max_abs"],
+    }
+    flat = {k: (None if v is None or not np.isfinite(v) else float(v)) for k, v in flat.items()}
+    return record | {"status": m["status"], "metrics": flat, "wall_time_s": wall}
+
+
+def read_runs(path: Path) -> dict[int, dict]:
+    """Finished runs in ``runs.jsonl`` by index; a torn last line (a kill) is ignored."""
+    runs = {}
+    if path.exists():
+        for line in path.read_text().splitlines():
+            try:
+                rec = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            runs[int(rec["index"])] = rec
+    return runs
+
+
+def execute(campaign: Campaign, indices: list[int], workers: int, scheduler: str | None):
+    """Yield run results as they finish, on Dask, local processes, or in this process."""
+    if scheduler:
+        from distributed import Client
+        from distributed import as_completed as dask_completed
+
+        with Client(scheduler, timeout="30s") as client:
+            futures = client.map(run_one, [campaign] * len(indices), indices, pure=False)
+            for fut in dask_completed(futures):
+                yield fut.result()
+        return
+    if workers <= 1:
+        for i in indices:
+            yield run_one(campaign, i)
+        return
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        futures = [pool.submit(run_one, campaign, i) for i in indices]
+        for fut in as_completed(futures):
+            yield fut.result()
+
+
+def run_campaign(
+    campaign: Campaign,
+    out_dir: Path,
+    workers: int,
+    scheduler: str | None = None,
+    resume: bool = False,
+    progress: bool = True,
+) -> dict:
+    """Run every missing run of the campaign into ``out_dir``; returns the summary."""
+    from tqdm import tqdm
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    runs_path = out_dir / "runs.jsonl"
+    done = read_runs(runs_path) if resume else {}
+    if not resume and runs_path.exists():
+        runs_path.unlink()
+    if resume and runs_path.exists():  # rewrite without a torn last line before appending
+        runs_path.write_text("".join(json.dumps(done[i]) + "\n" for i in sorted(done)))
+    todo = [i for i in range(campaign.runs) if i not in done]
+    failures = sum(1 for r in done.values() if r["status"] != "completed")
+    start = time.perf_counter()
+    bar = tqdm(
+        total=campaign.runs,
+        initial=len(done),
+        unit="run",
+        disable=not progress,
+        desc=campaign.name,
+        dynamic_ncols=True,
+    )
+    with open(runs_path, "a") as f:
+        for rec in execute(campaign, todo, workers, scheduler):
+            f.write(json.dumps(rec) + "\n")
+            f.flush()
+            done[rec["index"]] = rec
+            failures += rec["status"] != "completed"
+            bar.update(1)
+            bar.set_postfix(failures=failures)
+    bar.close()
+    elapsed = time.perf_counter() - start
+    summary = summarize(campaign, done, len(todo), elapsed, workers if not scheduler else None)
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def summarize(
+    campaign: Campaign, runs: dict[int, dict], n_new: int, elapsed: float, workers: int | None
+) -> dict:
+    """Distributions of the metrics and the worst runs."""
+    dist = {}
+    for name in METRICS:
+        vals = np.array(
+            [r["metrics"][name] for r in runs.values() if r["metrics"].get(name) is not None], float
+        )
+        if vals.size:
+            q = np.percentile(vals, [0, 5, 50, 95, 100])
+            dist[name] = {
+                "n": int(vals.size),
+                "mean": float(vals.mean()),
+                "std": float(vals.std()),
+                "min": float(q[0]),
+                "p5": float(q[1]),
+                "median": float(q[2]),
+                "p95": float(q[3]),
+                "max": float(q[4]),
+            }
+    worst = {}
+    for name, larger_worse in METRICS.items():
+        ranked = [r for r in runs.values() if r["metrics"].get(name) is not None]
+        ranked.sort(key=lambda r: r["metrics"][name], reverse=larger_worse)
+        worst[name] = [
+            {
+                "index": r["index"],
+                "seed": r["seed"],
+                "value": r["metrics"][name],
+                "reproduce": " ".join(f"--set {k}={json.dumps(v)}" for k, v in r["values"].items()),
+            }
+            for r in ranked[:3]
+        ]
+    statuses = {}
+    for r in runs.values():
+        statuses[r["status"]] = statuses.get(r["status"], 0) + 1
+    return {
+        "campaign": campaign.name,
+        "scenario": campaign.scenario,
+        "runs": len(runs),
+        "statuses": statuses,
+        "new_runs": n_new,
+        "elapsed_s": elapsed,
+        "runs_per_s": n_new / elapsed if elapsed > 0 else None,
+        "workers": workers,
+        "metrics": dist,
+        "worst": worst,
+    }
+
+
+def plot_summary(runs: dict[int, dict], path: Path) -> None:
+    """Histograms of every metric."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [n for n in METRICS if any(r["metrics"].get(n) is not None for r in runs.values())]
+    cols = 3
+    rows = max(1, math.ceil(len(names) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(12, 3.2 * rows), squeeze=False)
+    for ax, name in zip(axes.flat, names, strict=False):
+        vals = [r["metrics"][name] for r in runs.values() if r["metrics"].get(name) is not None]
+        ax.hist(vals, bins=30, color="tab:blue", alpha=0.8)
+        ax.set_xlabel(name)
+        ax.set_ylabel("runs")
+    for ax in list(axes.flat)[len(names) :]:
+        ax.axis("off")
+    fig.suptitle(f"{len(runs)} runs")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def benchmark_campaign(n_runs: int, workers: int = 2) -> dict:
+    """Throughput of ``n_runs`` runs of 10 s of the example campaign on local workers."""
+    import tempfile
+
+    camp = load_campaign(ROOT / "scenarios" / "campaigns" / "robustness.toml")
+    camp = Campaign(**{**camp.__dict__, "runs": n_runs, "duration_s": 10.0})
+    with tempfile.TemporaryDirectory() as tmp:
+        s = run_campaign(camp, Path(tmp), workers, progress=False)
+    return {
+        "runs": n_runs,
+        "duration_s": 10.0,
+        "workers": workers,
+        "elapsed_s": s["elapsed_s"],
+        "runs_per_s": s["runs_per_s"],
+    }
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point."""
+    parser = _Parser(prog="python -m runtime.campaign", description=__doc__)
+    parser.add_argument("campaign", type=Path, help="campaign TOML file")
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local processes")
+    parser.add_argument(
+        "--scheduler", default=None, help="Dask scheduler address (tcp://host:port)"
+    )
+    parser.add_argument(
+        "--out", type=Path, default=None, help="output folder (default out/campaign/<name>)"
+    )
+    parser.add_argument("--resume", action="store_true", help="continue a stopped campaign")
+    parser.add_argument("--runs", type=int, default=None, help="override the number of runs")
+    parser.add_argument("--no-plots", action="store_true")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    try:
+        camp = load_campaign(args.campaign)
+        if args.runs is not None:
+            if args.runs < 1:
+                raise CampaignError(f"--runs: expected a positive integer, got {args.runs}")
+            camp = Campaign(**{**camp.__dict__, "runs": args.runs})
+        if args.workers < 1:
+            raise CampaignError(f"--workers: expected a positive integer, got {args.workers}")
+        Library()
+    except (ScenarioError, LibraryError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    out = args.out or ROOT / "out" / "campaign" / camp.name
+    if (out / "runs.jsonl").exists() and not args.resume:
+        print(
+            f"error: {out / 'runs.jsonl'} exists: pass --resume to continue it, or another --out",
+            file=sys.stderr,
+        )
+        return 2
+    summary = run_campaign(camp, out, args.workers, args.scheduler, args.resume, not args.quiet)
+    if not args.no_plots:
+        plot_summary(read_runs(out / "runs.jsonl"), out / "distributions.png")
+    print(
+        f"campaign {camp.name}: {summary['runs']} runs {summary['statuses']}, "
+        f"{summary['runs_per_s'] or 0:.1f} runs/s"
+    )
+    for name, d in summary["metrics"].items():
+        print(f"  {name:<26} median {d['median']:.4g}  p95 {d['p95']:.4g}  max {d['max']:.4g}")
+    print(f"results in {out}/")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

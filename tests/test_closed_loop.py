@@ -1,0 +1,71 @@
+"""The chunked C loop against a per-step loop, and the load-mass event's timing."""
+
+import numpy as np
+import pytest
+
+from runtime.engine import ClosedLoop
+from runtime.library import Library
+from runtime.scenario import load_scenario
+from runtime.simulate import initial_state
+from runtime.wind import GustParams, WindParams, stacked
+
+SCENARIO = "scenarios/paper.toml"
+
+
+@pytest.fixture(scope="module")
+def setup():
+    lib = Library()
+    sc = load_scenario(SCENARIO, ["events.load_mass_step_time_s=0.1"])
+    params = sc.param_arrays(lib.parameter_fields)
+    winds = [
+        WindParams(constant_n=(0.1, 0.0, 0.0)),
+        WindParams(gusts=(GustParams(0.05, 0.1, (0.0, 0.3, 0.0)),)),
+    ]
+    return lib, sc, params, winds
+
+
+def per_step(lib, sc, params, winds, x0, n):
+    step = lib.function("paper_step")
+    dt = sc.simulation.dt_s
+    xs = [x0]
+    x = x0
+    for k in range(n):
+        t = np.array([k * dt, (k + 0.5) * dt, (k + 1) * dt])
+        refs = np.asfortranarray(sc.trajectory.evaluate(t).T)
+        wind = np.asfortranarray(stacked(winds, t)[0].T)
+        args = {"x": x, "t": [k * dt], "dt": [dt], "load_ref_stages": refs, "wind_stages": wind}
+        args.update({p: params[p] for p in step.input_names() if p in params})
+        x = step(**args)["x_next"]
+        xs.append(x)
+    return np.array(xs)
+
+
+def test_chunked_loop_equals_per_step_loop(setup):
+    lib, sc, params, winds = setup
+    loop = ClosedLoop(lib, "paper", params, sc.trajectory, sc.simulation.dt_s, winds)
+    x0 = initial_state(sc, lib, params)
+    n = 250  # two chunks of 100 and 50 single steps
+    res = loop.run(x0, n * sc.simulation.dt_s, record_every=1)
+    ref = per_step(lib, sc, params, winds, x0, n)
+    assert res.x.shape == ref.shape
+    assert np.abs(res.x - ref).max() <= 1e-12
+
+
+def test_mass_step_takes_effect_at_its_time(setup):
+    lib, sc, params, winds = setup
+    loop = ClosedLoop(lib, "paper", params, sc.trajectory, sc.simulation.dt_s, winds)
+    res = loop.run(initial_state(sc, lib, params), 0.2, record_every=1)
+    tz = res.signals["tension"][:, 0, 2]
+    k = int(round(0.1 / sc.simulation.dt_s))
+    assert np.all(tz[:k] < 0.5) and np.all(tz[k:] > 0.9)
+    # the state one step after the event already felt the heavier load, the one at it not
+    before = per_step(
+        lib,
+        load_scenario(SCENARIO, ["events.load_mass_step_time_s=100"]),
+        params | {"events": np.array([0.2, 100.0])},
+        winds,
+        res.x[0],
+        k + 1,
+    )
+    assert np.abs(before[k] - res.x[k]).max() <= 1e-12
+    assert np.abs(before[k + 1] - res.x[k + 1]).max() > 1e-9
