@@ -61,7 +61,7 @@ def step_inputs(lib, sc, params, n_steps):
 def bench_bare_c(
     lib, sc, params, x0, n_steps, reps, work: Path
 ) -> tuple[list[float], np.ndarray, float]:
-    """(b): compile the driver against the library and run it; returns times, final x, build time."""
+    """(b): compile the driver, run it; returns the times, the final state and the build time."""
     step, fixed, per_step = step_inputs(lib, sc, params, n_steps)
     names = [p.name for p in step.inputs]
     blob = work / "inputs.bin"
