@@ -144,6 +144,7 @@ def generate(out_dir: Path) -> dict:
             for k in ("paper", "design")
         },
         "chunk_steps": closed_loop.CHUNK_STEPS,
+        "zoh_substeps": closed_loop.ZOH_SUBSTEPS,
         "functions": entries,
     }
     write_if_changed(out_dir / "manifest.json", json.dumps(manifest, indent=1) + "\n")

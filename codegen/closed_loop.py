@@ -8,7 +8,7 @@ from __future__ import annotations
 import casadi as ca
 
 from codegen.model import make
-from codegen.params import ARM, CTRL, EVENTS, LOAD, OBSTACLE, TRUTH, UAV, WORLD
+from codegen.params import ARM, CTRL, EVENTS, LIMITS, LOAD, OBSTACLE, TRUTH, UAV, WORLD
 from codegen.unpack import (
     arm_model,
     controller_params,
@@ -24,6 +24,8 @@ from symbolic.controller import ESTIMATE_SLICE
 SX = ca.SX
 N = 2
 CHUNK_STEPS = 100
+#: Integration steps per controller sample in the zero-order-hold mode (200 Hz at 1 kHz).
+ZOH_SUBSTEPS = 5
 
 
 def _per_agent(vec, name: str | None = None) -> SX:
@@ -36,12 +38,21 @@ class Plant:
     def __init__(self, kind: str):
         self.kind = kind
         self.x = SX.sym("x", cl.N_AGENT * N)
-        self.load_ref = SX.sym("load_ref", cl.N_REF)
-        self.wind = SX.sym("wind", 3, N)
-        self.wind_rate = SX.sym("wind_rate", 3, N)
+        self.exo = cl.Exogenous(
+            load_ref=SX.sym("load_ref", cl.N_REF),
+            wind=SX.sym("wind", 3, N),
+            wind_rate=SX.sym("wind_rate", 3, N),
+            noise=SX.sym("noise", 9, N),
+        )
+        self.held = {
+            "thrust": SX.sym("thrust", N),
+            "torque": SX.sym("torque", 3, N),
+            "joint_torque": SX.sym("joint_torque", 3, N),
+        }
         self.inputs: dict[str, SX] = {}
         if kind == "paper":
             self.inputs["uav"] = _per_agent(UAV)
+            self.inputs["limits"] = _per_agent(LIMITS)
         self.inputs["arm"] = _per_agent(ARM)
         if kind == "design":
             self.inputs["truth"] = _per_agent(TRUTH)
@@ -51,7 +62,12 @@ class Plant:
         self.inputs["world"] = WORLD.symbol()
         self.inputs["obstacle"] = OBSTACLE.symbol()
 
-    def build(self, load_mass: SX | None = None, with_lyapunov: bool = True) -> dict:
+    @property
+    def load_ref(self) -> SX:
+        """The load-reference symbol."""
+        return self.exo.load_ref
+
+    def build(self, with_lyapunov: bool = True, held: bool = False) -> dict:
         """The closed-loop expressions (symbolic/closed_loop.py) for these symbols."""
         p = self.inputs
         ctrls = [
@@ -59,37 +75,26 @@ class Plant:
             for i in range(N)
         ]
         arms = [arm_model(p["arm"][:, i]) for i in range(N)]
-        load = load_params(p["load"], load_mass)
+        load = load_params(p["load"])
         g = gravity(p["world"])
         if self.kind == "paper":
-            plants = [
-                cl.AgentPlant(UAV.get(p["uav"][:, i], "mass"), uav_inertia(p["uav"][:, i]), arms[i])
-                for i in range(N)
-            ]
+            plants = []
+            for i in range(N):
+                lim = p["limits"][:, i]
+                limits = cl.Limits(
+                    LIMITS.get(lim, "thrust_max"),
+                    LIMITS.get_xyz(lim, "torque_max"),
+                    LIMITS.get(lim, "joint_torque_max", 3),
+                )
+                uav = p["uav"][:, i]
+                plants.append(
+                    cl.AgentPlant(UAV.get(uav, "mass"), uav_inertia(uav), arms[i], limits)
+                )
             return cl.paper_closed_loop(
-                self.x,
-                self.load_ref,
-                self.wind,
-                self.wind_rate,
-                plants,
-                ctrls,
-                load,
-                g,
-                with_lyapunov,
+                self.x, self.exo, plants, ctrls, load, g, with_lyapunov, self.held if held else None
             )
         truths = [design_truth(p["truth"][:, i]) for i in range(N)]
-        return cl.design_closed_loop(
-            self.x,
-            self.load_ref,
-            self.wind,
-            self.wind_rate,
-            arms,
-            truths,
-            ctrls,
-            load,
-            g,
-            with_lyapunov,
-        )
+        return cl.design_closed_loop(self.x, self.exo, arms, truths, ctrls, load, g, with_lyapunov)
 
 
 def record_layout(kind: str) -> list[tuple[str, tuple[int, ...]]]:
@@ -112,6 +117,9 @@ def record_layout(kind: str) -> list[tuple[str, tuple[int, ...]]]:
         ("thrust", (1, N)),
         ("torque", (3, N)),
         ("joint_torque", (3, N)),
+        ("thrust_cmd", (1, N)),
+        ("torque_cmd", (3, N)),
+        ("joint_torque_cmd", (3, N)),
         ("thrust_vector_cmd", (3, N)),
         ("tension", (3, N)),
         ("obstacle_distance", (1, N)),
@@ -189,9 +197,12 @@ def _record(plant: Plant, ex: dict) -> dict[str, SX]:
         "ee_pos_des": cols(lambda i: ex["refs"][i]["p"]),
         "eta": cols(lambda i: agents[i][0][6:9]),
         "eta_des": cols(lambda i: ctl[i]["q_cd"][4:7]),
-        "thrust": cols(lambda i: ctl[i]["thrust"]),
-        "torque": cols(lambda i: ctl[i]["torque"]),
-        "joint_torque": cols(lambda i: ctl[i]["joint_torque"]),
+        "thrust": cols(lambda i: ctl[i]["applied_thrust"]),
+        "torque": cols(lambda i: ctl[i]["applied_torque"]),
+        "joint_torque": cols(lambda i: ctl[i]["applied_joint_torque"]),
+        "thrust_cmd": cols(lambda i: ctl[i]["thrust"]),
+        "torque_cmd": cols(lambda i: ctl[i]["torque"]),
+        "joint_torque_cmd": cols(lambda i: ctl[i]["joint_torque"]),
         "thrust_vector_cmd": cols(lambda i: ctl[i]["u"]),
         "tension": cols(lambda i: ex["tension"][i] if "tension" in ex else ca.SX.zeros(3)),
         "obstacle_distance": cols(lambda i: ctl[i]["nsb"]["obstacle_distance"]),
@@ -235,29 +246,30 @@ def _flatten(rec: dict[str, SX], layout) -> SX:
 
 
 def functions() -> list[ca.Function]:
-    """RHS, record, RK4 step and chunk functions for both plants."""
+    """RHS, record, RK4 step and chunk functions for both plants, and the ZOH loop."""
     out = []
     for kind in ("paper", "design"):
         plant = Plant(kind)
-        x, ref, wind = plant.x, plant.load_ref, plant.wind
+        x, exo = plant.x, plant.exo
         ex_fast = plant.build(with_lyapunov=False)
-        rhs_inputs = {"x": x, "load_ref": ref, "wind": wind, **plant.inputs}
-        rhs = make(f"{kind}_rhs", rhs_inputs, {"x_dot": ex_fast["x_dot"]})
+        base = {"x": x, "load_ref": exo.load_ref, "wind": exo.wind, "noise": exo.noise}
+        rhs = make(f"{kind}_rhs", {**base, **plant.inputs}, {"x_dot": ex_fast["x_dot"]})
         ex = plant.build(with_lyapunov=True)
-        rec_inputs = {
-            "x": x,
-            "load_ref": ref,
-            "wind": wind,
-            "wind_rate": plant.wind_rate,
-            **plant.inputs,
-        }
+        rec_inputs = {**base, "wind_rate": exo.wind_rate, **plant.inputs}
+        layout = record_layout(kind)
         record = make(
-            f"{kind}_record",
-            rec_inputs,
-            {"record": _flatten(_record(plant, ex), record_layout(kind))},
+            f"{kind}_record", rec_inputs, {"record": _flatten(_record(plant, ex), layout)}
         )
         step = _step(rhs, plant, kind)
-        out += [rhs, record, step, _chunk(step, kind), _record_map(record, plant, kind)]
+        out += [
+            rhs,
+            record,
+            step,
+            _chunk(step, kind, CHUNK_STEPS),
+            _record_map(record, plant, kind),
+        ]
+        if kind == "paper":
+            out += _zoh_functions(plant, ex_fast)
     return out
 
 
@@ -265,71 +277,132 @@ def _mx_params(plant: Plant) -> dict[str, ca.MX]:
     return {k: ca.MX.sym(k, v.sparsity()) for k, v in plant.inputs.items()}
 
 
+def _mx_exo(n_stages: int) -> dict[str, ca.MX]:
+    return {
+        "load_ref_stages": ca.MX.sym("load_ref_stages", cl.N_REF, n_stages),
+        "wind_stages": ca.MX.sym("wind_stages", 3 * N, n_stages),
+        "noise": ca.MX.sym("noise", 9 * N),
+    }
+
+
+def _rk4(f, x, h, n_sub: int):
+    """``n_sub`` RK4 steps of ``x' = f(x, stage)``, stages 0, 1, ..., 2 n_sub at half steps."""
+    for j in range(n_sub):
+        k1 = f(x, 2 * j)
+        k2 = f(x + 0.5 * h * k1, 2 * j + 1)
+        k3 = f(x + 0.5 * h * k2, 2 * j + 1)
+        k4 = f(x + h * k3, 2 * j + 2)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x
+
+
 def _step(rhs: ca.Function, plant: Plant, kind: str) -> ca.Function:
     """One RK4 step calling ``rhs`` four times (MX, so the C calls rather than inlines it).
 
     ``load_ref_stages`` (20x3) and ``wind_stages`` (6x3: both agents' forces, stacked) are
-    the inputs at ``t``, ``t + dt/2`` and ``t + dt``. For the paper plant the load mass of
-    the whole step is chosen at its start from ``events``, so the mass step happens exactly
-    at the first step starting at or after ``load_mass_step_time``.
+    the inputs at ``t``, ``t + dt/2`` and ``t + dt``; ``noise`` (18) is held over the step.
+    For the paper plant the load mass of the whole step is chosen at its start from
+    ``events``, so the mass step happens exactly at the first step starting at or after
+    ``load_mass_step_time``.
     """
-    x = ca.MX.sym("x", rhs.size1_in(0))
-    t = ca.MX.sym("t")
-    h = ca.MX.sym("dt")
-    refs = ca.MX.sym("load_ref_stages", cl.N_REF, 3)
-    winds = ca.MX.sym("wind_stages", 3 * N, 3)
+    x, t, h = ca.MX.sym("x", rhs.size1_in(0)), ca.MX.sym("t"), ca.MX.sym("dt")
+    exo = _mx_exo(3)
     events = ca.MX.sym("events", EVENTS.size)
     params = _mx_params(plant)
     args = dict(params)
     if kind == "paper":
         args["load"] = _event_load(params["load"], events, t)
     fixed = list(args.values())
+    noise = ca.reshape(exo["noise"], 9, N)
 
     def f(xx, k):
-        return rhs(xx, refs[:, k], ca.reshape(winds[:, k], 3, N), *fixed)
+        wind = ca.reshape(exo["wind_stages"][:, k], 3, N)
+        return rhs(xx, exo["load_ref_stages"][:, k], wind, noise, *fixed)
 
-    k1 = f(x, 0)
-    k2 = f(x + 0.5 * h * k1, 1)
-    k3 = f(x + 0.5 * h * k2, 1)
-    k4 = f(x + h * k3, 2)
-    x_next = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    ins = {
-        "x": x,
-        "t": t,
-        "dt": h,
-        "load_ref_stages": refs,
-        "wind_stages": winds,
-        **params,
-        "events": events,
-    }
-    return ca.Function(f"{kind}_step", list(ins.values()), [x_next], list(ins), ["x_next"])
+    ins = {"x": x, "t": t, "dt": h, **exo, **params, "events": events}
+    return ca.Function(
+        f"{kind}_step", list(ins.values()), [_rk4(f, x, h, 1)], list(ins), ["x_next"]
+    )
 
 
-def _chunk(step: ca.Function, kind: str) -> ca.Function:
-    """``CHUNK_STEPS`` RK4 steps in one call; returns every state (n x K)."""
-    acc = step.mapaccum(f"{kind}_step_acc", CHUNK_STEPS)
-    k = CHUNK_STEPS
-    ins = {
-        "x0": ca.MX.sym("x0", step.size1_in(0)),
-        "t": ca.MX.sym("t", 1, k),
-        "dt": ca.MX.sym("dt"),
-        "load_ref_stages": ca.MX.sym("load_ref_stages", cl.N_REF, 3 * k),
-        "wind_stages": ca.MX.sym("wind_stages", 3 * N, 3 * k),
+def _chunk(step: ca.Function, kind: str, k: int, name: str | None = None) -> ca.Function:
+    """``k`` steps of ``step`` in one call; returns every state (n x k).
+
+    Inputs that change per step (``t``, ``load_ref_stages``, ``wind_stages``, ``noise``)
+    are given for all ``k`` steps side by side; the rest once.
+    """
+    acc = step.mapaccum(f"{name or kind + '_step'}_acc", k)
+    per_step = {"t", "load_ref_stages", "wind_stages", "noise"}
+    ins, args = {}, []
+    for i in range(step.n_in()):
+        n, sp = step.name_in(i), step.sparsity_in(i)
+        if i == 0:
+            ins["x0"] = ca.MX.sym("x0", sp)
+            args.append(ins["x0"])
+        elif n in per_step:
+            ins[n] = ca.MX.sym(n, sp.size1(), sp.size2() * k)
+            args.append(ins[n])
+        else:
+            ins[n] = ca.MX.sym(n, sp)
+            args.append(ca.repmat(ins[n], 1, k))
+    return ca.Function(name or f"{kind}_chunk", list(ins.values()), [acc(*args)], list(ins), ["x"])
+
+
+def _zoh_functions(plant: Plant, ex_fast: dict) -> list[ca.Function]:
+    """The controllers sampled every ``ZOH_SUBSTEPS`` steps, their inputs held in between.
+
+    ``paper_zoh_period``: at the period's start each controller computes its inputs and
+    its state rate from the (noisy) measurement; the plant runs ``ZOH_SUBSTEPS`` RK4 steps
+    with those inputs held; the controller state advances by forward Euler over the period
+    (a discrete-time implementation, as on an embedded computer).
+    """
+    x, exo = plant.x, plant.exo
+    ctl = ex_fast["ctl"]
+    ctrl_out = {
+        "thrust": ca.vertcat(*[c["thrust"] for c in ctl]),
+        "torque": ca.horzcat(*[c["torque"] for c in ctl]),
+        "joint_torque": ca.horzcat(*[c["joint_torque"] for c in ctl]),
+        "xc_dot": ca.vertcat(*[c["xc_dot"] for c in ctl]),
     }
-    fixed = {
-        step.name_in(i): ca.MX.sym(step.name_in(i), step.sparsity_in(i))
-        for i in range(5, step.n_in())
-    }
-    args = [
-        ins["x0"],
-        ins["t"],
-        ca.repmat(ins["dt"], 1, k),
-        ins["load_ref_stages"],
-        ins["wind_stages"],
-    ]
-    args += [ca.repmat(p, 1, k) for p in fixed.values()]
-    ins.update(fixed)
-    return ca.Function(f"{kind}_chunk", list(ins.values()), [acc(*args)], list(ins), ["x"])
+    base = {"x": x, "load_ref": exo.load_ref, "wind": exo.wind, "noise": exo.noise}
+    controllers = make("paper_controllers", {**base, **plant.inputs}, ctrl_out)
+    held_ex = plant.build(with_lyapunov=False, held=True)
+    plant_rhs = make(
+        "paper_plant_rhs", {**base, **plant.held, **plant.inputs}, {"x_dot": held_ex["x_dot"]}
+    )
+
+    n = ZOH_SUBSTEPS
+    xs, t, h = ca.MX.sym("x", x.numel()), ca.MX.sym("t"), ca.MX.sym("dt")
+    exo_mx = _mx_exo(2 * n + 1)
+    events = ca.MX.sym("events", EVENTS.size)
+    params = _mx_params(plant)
+    args = dict(params)
+    args["load"] = _event_load(params["load"], events, t)
+    fixed = list(args.values())
+    noise = ca.reshape(exo_mx["noise"], 9, N)
+    wind0 = ca.reshape(exo_mx["wind_stages"][:, 0], 3, N)
+    c = controllers(xs, exo_mx["load_ref_stages"][:, 0], wind0, noise, *fixed)
+    u = c[:3]
+
+    def f(xx, k):
+        wind = ca.reshape(exo_mx["wind_stages"][:, k], 3, N)
+        return plant_rhs(xx, exo_mx["load_ref_stages"][:, k], wind, noise, *u, *fixed)
+
+    x_end = _rk4(f, xs, h, n)
+    # controller states: forward Euler over the period (the plant rhs leaves them still)
+    mask = ca.DM([0.0] * cl.N_PLANT + [1.0] * (cl.N_AGENT - cl.N_PLANT))
+    mask = ca.repmat(mask, N, 1)
+    xc_step = ca.MX.zeros(x.numel())
+    for i in range(N):
+        lo = cl.N_AGENT * i + cl.N_PLANT
+        xc_step[lo : lo + cl.N_AGENT - cl.N_PLANT] = c[3][
+            (cl.N_AGENT - cl.N_PLANT) * i : (cl.N_AGENT - cl.N_PLANT) * (i + 1)
+        ]
+    x_next = x_end + n * h * xc_step
+    ins = {"x": xs, "t": t, "dt": h, **exo_mx, **params, "events": events}
+    period = ca.Function("paper_zoh_period", list(ins.values()), [x_next], list(ins), ["x_next"])
+    k_periods = CHUNK_STEPS // n
+    return [controllers, plant_rhs, period, _chunk(period, "paper", k_periods, "paper_zoh_chunk")]
 
 
 def _record_map(record: ca.Function, plant: Plant, kind: str) -> ca.Function:
@@ -342,15 +415,20 @@ def _record_map(record: ca.Function, plant: Plant, kind: str) -> ca.Function:
         "t": ca.MX.sym("t", 1, k),
         "wind": ca.MX.sym("wind", 3 * N, k),
         "wind_rate": ca.MX.sym("wind_rate", 3 * N, k),
+        "noise": ca.MX.sym("noise", 9 * N, k),
     }
     params = _mx_params(plant)
     events = ca.MX.sym("events", EVENTS.size)
-    # (6, K) -> (3, 2K): each step's 3x2 wind matrix, column-major, side by side
+
+    def side_by_side(m, rows):  # (rows*N, k) -> (rows, N*k): each step's matrix, column-major
+        return ca.reshape(m, rows, N * k)
+
     args = [
         ins["x"],
         ins["load_ref"],
-        ca.reshape(ins["wind"], 3, N * k),
-        ca.reshape(ins["wind_rate"], 3, N * k),
+        side_by_side(ins["wind"], 3),
+        side_by_side(ins["noise"], 9),
+        side_by_side(ins["wind_rate"], 3),
     ]
     for name, sym in params.items():
         if name == "load" and kind == "paper":

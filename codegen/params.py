@@ -192,3 +192,15 @@ EVENTS = ParamVector(
 )
 
 ALL_VECTORS = (UAV, ARM, LOAD, WORLD, CTRL, OBSTACLE, TRUTH, EVENTS)
+
+LIMITS = ParamVector(
+    "limits",
+    "Actuator limits of one agent; the paper plant saturates the commands (inf: none).",
+    (
+        Field("thrust_max", "N", "largest thrust (thrust is also >= 0)"),
+        *_xyz("torque_max", "N m", "largest body torque magnitude per axis"),
+        *_series("joint_torque_max", 3, "N m", "largest joint torque magnitude"),
+    ),
+)
+
+ALL_VECTORS = (UAV, ARM, LOAD, WORLD, CTRL, OBSTACLE, TRUTH, EVENTS, LIMITS)

@@ -176,7 +176,7 @@ _WORKER: dict = {}
 
 def run_one(campaign: Campaign, index: int) -> dict:
     """Run ``index`` of the campaign; never raises for a bad draw or a diverged run."""
-    from runtime.simulate import compute_metrics, run_scenario
+    from runtime.simulate import apply_stop_conditions, compute_metrics, run_scenario
 
     if "lib" not in _WORKER:
         _WORKER["lib"] = Library()
@@ -193,10 +193,11 @@ def run_one(campaign: Campaign, index: int) -> dict:
     record = {"index": index, "seed": [campaign.seed, index], "values": values}
     try:
         sc = scenario_from_data(data, Path(campaign.scenario))
+        res, wall = run_scenario(sc, _WORKER["lib"], campaign.duration_s)
     except ScenarioError as exc:
         return record | {"status": "invalid", "error": str(exc), "metrics": {}}
-    res, wall = run_scenario(sc, _WORKER["lib"], campaign.duration_s)
-    m = compute_metrics(sc, res, wall)
+    res, stop, flags = apply_stop_conditions(sc, res)
+    m = compute_metrics(sc, res, wall, stop, flags)
     lp = m["load_position_error"]
     flat = {
         "load_rms_m": lp["after_settle"]["rms_m"],

@@ -56,7 +56,12 @@ def _bind(fn: Function, buffers: dict[str, np.ndarray], params: dict[str, np.nda
 
 
 class ClosedLoop:
-    """Integrate the ``paper`` or ``design`` closed loop with fixed-step RK4 in C."""
+    """Integrate the ``paper`` or ``design`` closed loop with fixed-step RK4 in C.
+
+    ``zoh=True`` samples the controllers every ``manifest['zoh_substeps']`` steps and holds
+    their inputs in between (``paper_zoh_chunk``); otherwise they run continuously.
+    ``noise`` (n_steps, 18) is the measurement error of each (macro) step, held over it.
+    """
 
     def __init__(
         self,
@@ -66,60 +71,70 @@ class ClosedLoop:
         trajectory: Waypoints,
         dt: float,
         winds: list[WindParams] | None = None,
+        zoh: bool = False,
     ):
         self.lib, self.kind, self.dt, self.trajectory = lib, kind, float(dt), trajectory
         self.winds = winds or [WindParams(), WindParams()]
-        k = self.k = int(lib.manifest["chunk_steps"])
-        self.layout = lib.manifest["records"][kind]
-        chunk = lib.function(f"{kind}_chunk")
-        step = lib.function(f"{kind}_step")
+        self.sub = int(lib.manifest["zoh_substeps"]) if zoh else 1
+        name = f"{kind}_zoh" if zoh else kind
+        chunk = lib.function(f"{name}_chunk")
+        step = lib.function(f"{name}_period" if zoh else f"{kind}_step")
         record = lib.function(f"{kind}_record_chunk")
+        self.layout = lib.manifest["records"][kind]
+        k = self.k = chunk.inputs[1].shape[1]  # macro steps per chunk
+        self.k_rec = record.inputs[1].shape[1]
         n_x = self.n_x = chunk.inputs[0].size
+        n_stage = 2 * self.sub + 1
         dt_buf = np.array([self.dt])
         self._c = {
             "x0": np.zeros(n_x),
             "t": np.zeros((1, k), order="F"),
             "dt": dt_buf,
-            "load_ref_stages": np.zeros((20, 3 * k), order="F"),
-            "wind_stages": np.zeros((6, 3 * k), order="F"),
+            "load_ref_stages": np.zeros((20, n_stage * k), order="F"),
+            "wind_stages": np.zeros((6, n_stage * k), order="F"),
+            "noise": np.zeros((18, k), order="F"),
         }
         self._xs = np.zeros((n_x, k), order="F")
         self._chunk_call = _bind(chunk, self._c, params, [self._xs])
-        # single steps for a horizon that is not a whole number of chunks
         self._s = {
             "x": np.zeros(n_x),
             "t": np.zeros(1),
             "dt": dt_buf,
-            "load_ref_stages": np.zeros((20, 3), order="F"),
-            "wind_stages": np.zeros((6, 3), order="F"),
+            "load_ref_stages": np.zeros((20, n_stage), order="F"),
+            "wind_stages": np.zeros((6, n_stage), order="F"),
+            "noise": np.zeros(18),
         }
         self._x_next = np.zeros(n_x)
         self._step_call = _bind(step, self._s, params, [self._x_next])
+        kr = self.k_rec
         self._r = {
-            "x": np.zeros((n_x, k), order="F"),
-            "load_ref": np.zeros((20, k), order="F"),
-            "t": np.zeros((1, k), order="F"),
-            "wind": np.zeros((6, k), order="F"),
-            "wind_rate": np.zeros((6, k), order="F"),
+            "x": np.zeros((n_x, kr), order="F"),
+            "load_ref": np.zeros((20, kr), order="F"),
+            "t": np.zeros((1, kr), order="F"),
+            "wind": np.zeros((6, kr), order="F"),
+            "wind_rate": np.zeros((6, kr), order="F"),
+            "noise": np.zeros((18, kr), order="F"),
         }
-        self._rout = np.zeros((record.outputs[0].shape[0], k), order="F")
+        self._rout = np.zeros((record.outputs[0].shape[0], kr), order="F")
         self._record_call = _bind(record, self._r, params, [self._rout])
 
-    def _records(self, t: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """Record rows for states ``x`` (T, n_x) at times ``t``, in batches of ``k``."""
+    def _records(self, t: np.ndarray, x: np.ndarray, noise: np.ndarray | None = None) -> np.ndarray:
+        """Record rows for states ``x`` (T, n_x) at times ``t``, in batches."""
         out = np.zeros((t.size, self._rout.shape[0]))
         refs = self.trajectory.evaluate(t)
         wind, rate = stacked(self.winds, t)
-        r = self._r
-        for start in range(0, t.size, self.k):
-            n = min(self.k, t.size - start)
+        noise = np.zeros((t.size, 18)) if noise is None else noise
+        r, kr = self._r, self.k_rec
+        for start in range(0, t.size, kr):
+            n = min(kr, t.size - start)
             sl = slice(start, start + n)
             r["x"][:, :n] = x[sl].T
             r["load_ref"][:, :n] = refs[sl].T
             r["t"][0, :n] = t[sl]
             r["wind"][:, :n] = wind[sl].T
             r["wind_rate"][:, :n] = rate[sl].T
-            if n < self.k:  # pad a last partial batch with copies; their rows are dropped
+            r["noise"][:, :n] = noise[sl].T
+            if n < kr:  # pad a last partial batch with copies; their rows are dropped
                 for buf in r.values():
                     buf[:, n:] = buf[:, n - 1 : n]
             self._record_call()
@@ -127,64 +142,100 @@ class ClosedLoop:
         return out
 
     def run(
-        self, x0: np.ndarray, duration: float, record_every: int = 1, stats_every_step: bool = False
+        self,
+        x0: np.ndarray,
+        duration: float,
+        record_every: int = 1,
+        stats_every_step: bool = False,
+        noise: np.ndarray | None = None,
     ) -> RunResult:
         """Integrate from ``x0`` for ``duration`` seconds; record every ``record_every`` steps.
 
-        With ``stats_every_step`` the record function also runs over every state of every
-        chunk (in C, a chunk at a time) and ``step_stats`` holds the worst ``V_dot``,
-        ``V_dot / (1 + V)`` and the count of steps with ``V_dot > 0``.
-        Stops at the first chunk that produces a non-finite state, keeping what was
-        computed before it.
+        ``record_every`` counts integration steps and must be a multiple of the controller
+        sample (1, or ``zoh_substeps``). With ``stats_every_step`` the record function also
+        runs over every state (in C, a batch at a time) and ``step_stats`` holds the worst
+        ``V_dot``, ``V_dot / (1 + V)`` and the count of steps with ``V_dot > 0``.
+        A non-finite state stops the run at the first step that produced it, keeping the
+        states before it.
         """
+        sub = self.sub
+        if record_every % sub:
+            raise ValueError(f"record_every = {record_every} is not a multiple of {sub}")
         n_steps = int(round(duration / self.dt))
+        n_steps -= n_steps % sub
+        n_macro = n_steps // sub
+        noise = np.zeros((n_macro, 18)) if noise is None else np.asarray(noise, float)[:n_macro]
         t_half = np.arange(2 * n_steps + 1) * (self.dt / 2)
         half = self.trajectory.evaluate(t_half)
         wind_half, _ = stacked(self.winds, t_half)
-        n_rec = n_steps // record_every + 1
+        rec_macro = record_every // sub
+        n_rec = n_macro // rec_macro + 1
         xs = np.zeros((n_rec, self.n_x))
         xs[0] = x0
         x = np.array(x0, dtype=float)
         done, stopped = 0, False
+        self.first_non_finite = None
         k = self.k
         stats = {"max_vdot": -np.inf, "max_vdot_ratio": -np.inf, "positive_steps": 0, "steps": 0}
         if stats_every_step:
-            self._accumulate(stats, np.zeros(1), x[None, :])
-        while done < n_steps:
-            m = k if n_steps - done >= k else 1
+            self._accumulate(stats, np.zeros(1), x[None, :], noise[:1])
+        stage = np.arange(2 * sub + 1)
+        while done < n_macro:
+            m = k if n_macro - done >= k else 1
             ks = done + np.arange(m)
-            idx = np.stack([2 * ks, 2 * ks + 1, 2 * ks + 2], axis=1).ravel()
+            idx = (2 * sub * ks[:, None] + stage[None, :]).ravel()
             buf = self._c if m == k else self._s
             buf["x0" if m == k else "x"][:] = x
-            buf["t"].reshape(-1)[:] = ks * self.dt
+            buf["t"].reshape(-1)[:] = ks * sub * self.dt
             buf["load_ref_stages"][:, :] = half[idx].T
             buf["wind_stages"][:, :] = wind_half[idx].T
+            buf["noise"].reshape(18, -1, order="F")[:, :] = noise[ks].T
             if m == k:
                 self._chunk_call()
                 block = self._xs
             else:
                 self._step_call()
                 block = self._x_next[:, None]
-            if not np.all(np.isfinite(block)):
+            finite = np.isfinite(block).all(axis=0)
+            if not finite.all():
+                bad = int(np.argmin(finite))
+                self.first_non_finite = (done + bad + 1, int(np.argmin(np.isfinite(block[:, bad]))))
+                block = block[:, :bad]
+                m = bad
                 stopped = True
-                break
             steps = done + 1 + np.arange(m)
-            if stats_every_step:
-                self._accumulate(stats, steps * self.dt, block.T)
-            keep = steps % record_every == 0
-            xs[steps[keep] // record_every] = block[:, keep].T
-            x = block[:, m - 1].copy()
+            if stats_every_step and m:
+                self._accumulate(
+                    stats, steps * sub * self.dt, block.T, noise[np.minimum(steps, n_macro - 1)]
+                )
+            keep = steps % rec_macro == 0
+            xs[steps[keep] // rec_macro] = block[:, keep].T
+            if m:
+                x = block[:, m - 1].copy()
             done += m
-        n_kept = done // record_every + 1
+            if stopped:
+                break
+        n_kept = done // rec_macro + 1
         xs = xs[:n_kept]
         t = np.arange(n_kept) * record_every * self.dt
-        signals = unpack(self.layout, self._records(t, xs))
+        rec_noise = (
+            noise[np.minimum(np.arange(n_kept) * rec_macro, max(n_macro - 1, 0))]
+            if n_macro
+            else None
+        )
+        signals = unpack(self.layout, self._records(t, xs, rec_noise))
         return RunResult(
-            t, xs, signals, done, stopped, done * self.dt, stats if stats_every_step else None
+            t,
+            xs,
+            signals,
+            done * sub,
+            stopped,
+            done * sub * self.dt,
+            stats if stats_every_step else None,
         )
 
-    def _accumulate(self, stats: dict, t: np.ndarray, x: np.ndarray) -> None:
-        sig = unpack(self.layout, self._records(t, x))
+    def _accumulate(self, stats: dict, t: np.ndarray, x: np.ndarray, noise: np.ndarray) -> None:
+        sig = unpack(self.layout, self._records(t, x, noise))
         v, v_dot = sig["V"], sig["Vdot"]
         stats["max_vdot"] = max(stats["max_vdot"], float(v_dot.max()))
         stats["max_vdot_ratio"] = max(stats["max_vdot_ratio"], float((v_dot / (1 + v)).max()))

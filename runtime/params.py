@@ -272,3 +272,37 @@ def pack_agents(field_names: list[str], objs: list, vector: str) -> np.ndarray:
     """Per-agent vectors as a Fortran-ordered ``(size, n_agents)`` matrix."""
     cols = [pack(field_names, o.fields(), vector) for o in objs]
     return np.asfortranarray(np.column_stack(cols))
+
+
+@dataclass
+class LimitsParams:
+    """Actuator limits of one aerial manipulator (``inf``: no limit)."""
+
+    thrust_max_n: float = float("inf")
+    """Largest thrust [N]; the thrust is also never negative."""
+    torque_max_n_m: tuple[float, float, float] = (float("inf"),) * 3
+    """Largest body torque per axis [N m]."""
+    joint_torque_max_n_m: tuple[float, float, float] = (float("inf"),) * 3
+    """Largest joint torque per joint [N m]."""
+
+    def fields(self) -> dict[str, float]:
+        """Values by manifest field name of the ``limits`` vector."""
+        return {
+            "thrust_max": float(self.thrust_max_n),
+            **_xyz("torque_max", self.torque_max_n_m),
+            **_series("joint_torque_max", self.joint_torque_max_n_m),
+        }
+
+
+@dataclass
+class NoiseParams:
+    """Gaussian measurement noise on what one controller measures, held over a step."""
+
+    position_std_m: float = 0.0
+    """Standard deviation of the position error [m]."""
+    angle_std_rad: float = 0.0
+    """Standard deviation of the roll, pitch, yaw error [rad]."""
+    joint_std_rad: float = 0.0
+    """Standard deviation of the joint-angle error [rad]."""
+    seed: int = 0
+    """Seed of this agent's noise sequence."""

@@ -21,7 +21,9 @@ from runtime.params import (
     ArmParams,
     ControllerGains,
     DesignTruthParams,
+    LimitsParams,
     LoadParams,
+    NoiseParams,
     ObstacleParams,
     UavParams,
     WorldParams,
@@ -52,6 +54,23 @@ class SimulationParams:
     """Evaluate V and V_dot at every step for the statistics (not only at records)."""
     settle_time_s: float = 5.0
     """Metrics of the tracking error start here [s]."""
+    controller: str = "continuous"
+    """``"continuous"``, or ``"zoh"``: controllers sampled every 5 steps (200 Hz at 1 kHz),
+    inputs held in between."""
+
+
+@dataclass
+class MonitorParams:
+    """What counts as a failure during a run, and which failures stop it."""
+
+    tilt_limit_rad: float = 1.2
+    """Roll/pitch bound of the model (the Euler singularity is at pi/2) [rad]."""
+    stop_on: tuple[str, ...] = ()
+    """Failures that end the run: any of ``tilt`` (roll/pitch beyond the bound),
+    ``singular`` (the NSB's damped pseudo-inverse active: ``Jc Jc^T`` near singular),
+    ``slack_cable`` (non-positive tension), ``safety_distance`` (closer than r to the
+    obstacle), ``saturation`` (a command beyond an actuator limit). A non-finite state
+    always stops the run."""
 
 
 @dataclass
@@ -119,6 +138,10 @@ class AgentConfig:
     """Unknowns of the design model (used by ``plant = "design"`` only)."""
     wind: WindParams = field(default_factory=WindParams)
     """Wind force on the quadrotor."""
+    limits: LimitsParams = field(default_factory=LimitsParams)
+    """Actuator limits (paper plant)."""
+    noise: NoiseParams = field(default_factory=NoiseParams)
+    """Measurement noise seen by this agent's controller."""
 
 
 @dataclass
@@ -136,6 +159,7 @@ class Scenario:
     world: WorldParams
     obstacle: ObstacleParams
     agents: list[AgentConfig]
+    monitor: MonitorParams = field(default_factory=MonitorParams)
 
     def param_arrays(self, field_names) -> dict[str, np.ndarray]:
         """Parameter vectors in manifest order; ``field_names(vector)`` gives the order."""
@@ -150,6 +174,7 @@ class Scenario:
             "load": pack(f("load"), self.load.fields(), "load"),
             "world": pack(f("world"), self.world.fields(), "world"),
             "obstacle": pack(f("obstacle"), self.obstacle.fields(), "obstacle"),
+            "limits": pack_agents(f("limits"), [a.limits for a in self.agents], "limits"),
         }
         if self.plant == "paper":
             out["events"] = np.array(
@@ -186,6 +211,7 @@ _POSITIVE = (
     "arm_lambda",
     "damping_threshold",
     "joint_margin",
+    "_max_n",
 )
 _NON_NEGATIVE = (
     "com_fraction",
@@ -194,7 +220,11 @@ _NON_NEGATIVE = (
     "rest_gain",
     "damping_max",
     "settle",
+    "_std_",
+    "seed",
 )
+MONITORED = ("tilt", "singular", "slack_cable", "safety_distance", "saturation")
+CONTROLLERS = ("continuous", "zoh")
 
 
 def _check_number(file: Path, key: str, value, name: str, kind: type):
@@ -206,7 +236,11 @@ def _check_number(file: Path, key: str, value, name: str, kind: type):
         _fail(file, key, f"expected a number, got {value!r}")
     if kind is int and not isinstance(value, int):
         _fail(file, key, f"expected an integer, got {value!r}")
-    if not math.isfinite(value):
+    if (
+        not math.isfinite(value)
+        and not (name.endswith("_max_n") or name.endswith("_max_n_m"))
+        or (math.isnan(value) or value == -math.inf)
+    ):
         _fail(file, key, f"must be finite, got {value!r}")
     if "_hat" not in name:
         if any(p in name for p in _POSITIVE) and value <= 0:
@@ -283,6 +317,8 @@ def _agent(file: Path, table: dict, prefix: str) -> AgentConfig:
         initial=build(InitialParams, table.get("initial", {}), file, f"{prefix}.initial"),
         truth=build(DesignTruthParams, table.get("truth", {}), file, f"{prefix}.truth"),
         wind=build(WindParams, table.get("wind", {}), file, f"{prefix}.wind"),
+        limits=build(LimitsParams, table.get("limits", {}), file, f"{prefix}.limits"),
+        noise=build(NoiseParams, table.get("noise", {}), file, f"{prefix}.noise"),
     )
     if "arm_nominal" in table:
         cfg.arm_nominal = build(ArmParams, table["arm_nominal"], file, f"{prefix}.arm_nominal")
@@ -326,6 +362,7 @@ TOP_KEYS = (
     "world",
     "obstacle",
     "agents",
+    "monitor",
 )
 
 
@@ -335,6 +372,7 @@ _TABLES = {
     "events": EventParams,
     "world": WorldParams,
     "obstacle": ObstacleParams,
+    "monitor": MonitorParams,
 }
 _AGENT_TABLES = {
     "uav": UavParams,
@@ -344,6 +382,8 @@ _AGENT_TABLES = {
     "initial": InitialParams,
     "truth": DesignTruthParams,
     "wind": WindParams,
+    "limits": LimitsParams,
+    "noise": NoiseParams,
 }
 
 
@@ -450,6 +490,14 @@ def scenario_from_data(data: dict, path: Path) -> Scenario:
         _agent(path, _merge(common, agents_table.get(str(i), {})), f"agents.{i}") for i in (1, 2)
     ]
     obstacle = build(ObstacleParams, data.get("obstacle", {}), path, "obstacle")
+    monitor = build(MonitorParams, data.get("monitor", {}), path, "monitor")
+    for i, name in enumerate(monitor.stop_on):
+        if name not in MONITORED:
+            _fail(
+                path,
+                f"monitor.stop_on[{i}]",
+                f"expected one of {', '.join(MONITORED)}, got {name!r}",
+            )
     if obstacle.shape not in ("pole", "point"):
         _fail(path, "obstacle.shape", f"expected 'pole' or 'point', got {obstacle.shape!r}")
     sc = Scenario(
@@ -464,5 +512,117 @@ def scenario_from_data(data: dict, path: Path) -> Scenario:
         world=build(WorldParams, data.get("world", {}), path, "world"),
         obstacle=obstacle,
         agents=agents,
+        monitor=monitor,
     )
+    check_consistency(sc)
     return sc
+
+
+def _inertia_ok(diag) -> bool:
+    a, b, c = diag
+    return a + b >= c and b + c >= a and a + c >= b
+
+
+def check_consistency(sc: Scenario) -> None:
+    """Checks that involve more than one value (each error names the key to change)."""
+    f, sim = sc.path, sc.simulation
+    if sim.controller not in CONTROLLERS:
+        _fail(
+            f,
+            "simulation.controller",
+            f"expected one of {', '.join(CONTROLLERS)}, got {sim.controller!r}",
+        )
+    if sim.controller == "zoh":
+        if sc.plant != "paper":
+            _fail(
+                f, "simulation.controller", 'the zero-order-hold controller needs plant = "paper"'
+            )
+        if sim.record_every % 5:
+            _fail(
+                f,
+                "simulation.record_every",
+                "must be a multiple of 5 (the controller sample) with zoh",
+            )
+    if sim.dt_s > 0.01:
+        _fail(
+            f,
+            "simulation.dt_s",
+            f"{sim.dt_s} s is too coarse for the attitude loops (at most 0.01 s)",
+        )
+    if sim.duration_s < sim.dt_s:
+        _fail(f, "simulation.duration_s", "shorter than one step")
+    end = sc.trajectory.end_s
+    if end < sim.duration_s:
+        _fail(
+            f,
+            "trajectory.times_s",
+            f"the trajectory ends at {end} s, before the run's end "
+            f"({sim.duration_s} s): add a final waypoint",
+        )
+    if sc.plant == "paper" and not 0 <= sc.events.load_mass_step_time_s <= sim.duration_s:
+        _fail(
+            f,
+            "events.load_mass_step_time_s",
+            f"{sc.events.load_mass_step_time_s} s is outside the run (0 to {sim.duration_s} s)",
+        )
+    for i, a in enumerate(sc.agents, start=1):
+        p = f"agents.{i}"
+        if not _inertia_ok(a.uav.inertia_kg_m2):
+            _fail(
+                f,
+                f"{p}.uav.inertia_kg_m2",
+                "not a physical inertia: each principal moment must be at "
+                "most the sum of the other two",
+            )
+        for arm_name, arm in (("arm", a.arm), ("arm_nominal", a.arm_nominal)):
+            if arm is None:
+                continue
+            for k, diag in enumerate(arm.link_inertia_kg_m2):
+                if len(diag) != 3:
+                    _fail(f, f"{p}.{arm_name}.link_inertia_kg_m2[{k}]", "expected 3 values")
+                if min(diag) <= 0 or not _inertia_ok(diag):
+                    _fail(
+                        f,
+                        f"{p}.{arm_name}.link_inertia_kg_m2[{k}]",
+                        f"{list(diag)} is not positive "
+                        "definite and physical (moments > 0, each at most the sum of the others)",
+                    )
+            if len(arm.link_inertia_kg_m2) != 3:
+                _fail(f, f"{p}.{arm_name}.link_inertia_kg_m2", "expected 3 links")
+            for k, c in enumerate(arm.com_fraction):
+                if c > 1:
+                    _fail(f, f"{p}.{arm_name}.com_fraction[{k}]", f"must be within [0, 1], got {c}")
+        c = a.controller
+        for k in range(3):
+            lo, hi = c.joint_lower_rad[k], c.joint_upper_rad[k]
+            if lo + 2 * c.joint_margin_rad >= hi:
+                _fail(
+                    f,
+                    f"{p}.controller.joint_upper_rad[{k}]",
+                    f"the range [{lo}, {hi}] rad leaves no "
+                    f"room inside its margins ({c.joint_margin_rad} rad)",
+                )
+            if not lo <= c.rest_eta_rad[k] <= hi:
+                _fail(
+                    f,
+                    f"{p}.controller.rest_eta_rad[{k}]",
+                    f"{c.rest_eta_rad[k]} rad is outside the joint limits [{lo}, {hi}]",
+                )
+            if not lo <= a.initial.eta_rad[k] <= hi:
+                _fail(
+                    f,
+                    f"{p}.initial.eta_rad[{k}]",
+                    f"{a.initial.eta_rad[k]} rad is outside the joint limits [{lo}, {hi}]",
+                )
+        if c.activation_radius_m <= sc.obstacle.safety_distance_m:
+            _fail(
+                f,
+                f"{p}.controller.activation_radius_m",
+                f"R = {c.activation_radius_m} m must exceed the "
+                f"safety distance r = {sc.obstacle.safety_distance_m} m",
+            )
+        if c.blend_width_m >= c.activation_radius_m:
+            _fail(f, f"{p}.controller.blend_width_m", "must be smaller than activation_radius_m")
+        for name, g in enumerate(a.wind.gusts):
+            if g.start_s < 0:
+                _fail(f, f"{p}.wind.gusts[{name}].start_s", "must be >= 0")

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from runtime.engine import ClosedLoop, RunResult
+from runtime.initial import hover_state
 from runtime.library import ROOT, Library, LibraryError
 from runtime.scenario import Scenario, ScenarioError, load_scenario
 
@@ -28,17 +29,34 @@ RECOVERY_BAND_M = 0.02
 
 
 class Status(StrEnum):
-    """How a run ended."""
+    """How a run ended (``metrics.json``: ``status``)."""
 
     COMPLETED = "completed"
     DIVERGED = "diverged"
+    TILT = "tilt_exceeded"
+    SINGULAR = "singular_jacobian"
+    SLACK_CABLE = "slack_cable"
+    SAFETY = "safety_violation"
+    SATURATION = "saturated"
+
+
+MONITOR_STATUS = {
+    "tilt": Status.TILT,
+    "singular": Status.SINGULAR,
+    "slack_cable": Status.SLACK_CABLE,
+    "safety_distance": Status.SAFETY,
+    "saturation": Status.SATURATION,
+}
 
 
 def initial_state(sc: Scenario, lib: Library, params: dict[str, np.ndarray]) -> np.ndarray:
-    """Hover start of the scenario's agents (``runtime.initial``)."""
-    from runtime.initial import hover_state
+    """Hover start of the scenario's agents (``runtime.initial``), checked.
 
-    return hover_state(
+    Raises ScenarioError when the arms cannot hold the bar on taut cables there (the
+    arccos of (7)-(8) out of its domain, or a slack cable) or a quadrotor starts closer
+    to the obstacle than the safety distance.
+    """
+    x0 = hover_state(
         lib,
         params["arm"],
         params["load"],
@@ -48,6 +66,48 @@ def initial_state(sc: Scenario, lib: Library, params: dict[str, np.ndarray]) -> 
         [a.initial.estimates() for a in sc.agents],
         [np.array(a.initial.offset_m) for a in sc.agents],
     )
+    kin = lib.function("ee_kinematics")
+    ee = [kin(q=x0[46 * i : 46 * i + 9], arm=params["arm"][:, i])["ee"] for i in range(2)]
+    load = lib.function("load_from_ee")(
+        ee_1=ee[0], ee_2=ee[1], load=params["load"], world=params["world"]
+    )
+    f = sc.path
+    gap = float(np.linalg.norm(ee[0] - ee[1]))
+    if sc.plant == "paper":
+        if not np.all(np.abs(load["splay_cos"]) < 1):
+            raise ScenarioError(
+                f"{f}: load.cable_length_m: the end-effectors start {gap:.3f} m apart; cables of "
+                f"{sc.load.cable_length_m} m cannot hold a {sc.load.length_m} m bar there "
+                "(the arccos of (7)-(8) leaves its domain)"
+            )
+        for i, t in enumerate((load["tension_1"], load["tension_2"]), start=1):
+            if not (np.isfinite(t).all() and t[2] > 0):
+                raise ScenarioError(f"{f}: agents.{i}.initial.offset_m: cable {i} starts slack")
+    o = np.array(sc.obstacle.position_m)
+    w = np.array([1.0, 1.0, 1.0 if sc.obstacle.shape == "point" else 0.0])
+    for i in range(2):
+        d = float(np.sqrt(np.sum(w * (x0[46 * i : 46 * i + 3] - o) ** 2)))
+        if d < sc.obstacle.safety_distance_m:
+            raise ScenarioError(
+                f"{f}: obstacle.position_m: UAV{i + 1} starts {d:.3f} m from the obstacle, inside "
+                f"the safety distance r = {sc.obstacle.safety_distance_m} m"
+            )
+    return x0
+
+
+def measurement_noise(sc: Scenario, n_steps: int) -> np.ndarray | None:
+    """Seeded per-step measurement errors (n_steps, 18), or None without noise."""
+    if all(
+        a.noise.position_std_m == a.noise.angle_std_rad == a.noise.joint_std_rad == 0
+        for a in sc.agents
+    ):
+        return None
+    cols = []
+    for a in sc.agents:
+        n = a.noise
+        std = np.repeat([n.position_std_m, n.angle_std_rad, n.joint_std_rad], 3)
+        cols.append(np.random.default_rng(n.seed).standard_normal((n_steps, 9)) * std)
+    return np.hstack(cols)
 
 
 def run_scenario(
@@ -55,18 +115,74 @@ def run_scenario(
 ) -> tuple[RunResult, float]:
     """Integrate the scenario; returns the result and the wall time of the integration [s]."""
     params = sc.param_arrays(lib.parameter_fields)
+    zoh = sc.simulation.controller == "zoh"
     loop = ClosedLoop(
-        lib, sc.plant, params, sc.trajectory, sc.simulation.dt_s, [a.wind for a in sc.agents]
+        lib, sc.plant, params, sc.trajectory, sc.simulation.dt_s, [a.wind for a in sc.agents], zoh
     )
     x0 = initial_state(sc, lib, params)
+    horizon = sc.simulation.duration_s if duration is None else duration
+    noise = measurement_noise(sc, int(round(horizon / sc.simulation.dt_s)) // loop.sub + 1)
     start = time.perf_counter()
     res = loop.run(
         x0,
-        sc.simulation.duration_s if duration is None else duration,
+        horizon,
         sc.simulation.record_every,
         stats_every_step=sc.simulation.lyapunov_every_step,
+        noise=noise,
     )
-    return res, time.perf_counter() - start
+    wall = time.perf_counter() - start
+    res.first_non_finite = loop.first_non_finite
+    return res, wall
+
+
+def monitors(sc: Scenario, res: RunResult) -> dict[str, np.ndarray]:
+    """Per recorded sample and agent, whether each monitored failure holds (T, 2) bools."""
+    s = res.signals
+    lim = [a.limits for a in sc.agents]
+    tilt = np.abs(s["uav_euler"][..., :2]).max(axis=-1) > sc.monitor.tilt_limit_rad
+    sat = np.zeros_like(tilt)
+    for i, li in enumerate(lim):
+        sat[:, i] = (
+            (s["thrust_cmd"][:, i] > li.thrust_max_n)
+            | (s["thrust_cmd"][:, i] < 0)
+            | (np.abs(s["torque_cmd"][:, i]) > np.array(li.torque_max_n_m)).any(axis=-1)
+            | (np.abs(s["joint_torque_cmd"][:, i]) > np.array(li.joint_torque_max_n_m)).any(axis=-1)
+        )
+    if sc.plant == "paper":
+        slack = ~(s["tension"][..., 2] > 0) | ~(np.abs(s["splay_cos"]) < 1)
+    else:
+        slack = np.zeros_like(tilt)
+    return {
+        "tilt": tilt,
+        "singular": s["nsb_damping"] > 0,
+        "slack_cable": slack,
+        "safety_distance": s["obstacle_distance"] < sc.obstacle.safety_distance_m,
+        "saturation": sat,
+    }
+
+
+def apply_stop_conditions(sc: Scenario, res: RunResult) -> tuple[RunResult, Status | None, dict]:
+    """Cut the run at the first sample where a ``monitor.stop_on`` failure holds."""
+    flags = monitors(sc, res)
+    first = None
+    for name in sc.monitor.stop_on:
+        hits = np.nonzero(flags[name].any(axis=1))[0]
+        if hits.size and (first is None or hits[0] < first[0]):
+            first = (int(hits[0]), name)
+    if first is None:
+        return res, None, flags
+    k = first[0] + 1
+    cut = RunResult(
+        res.t[:k],
+        res.x[:k],
+        {n: v[:k] for n, v in res.signals.items()},
+        res.steps,
+        res.stopped_early,
+        float(res.t[k - 1]),
+        res.step_stats,
+    )
+    cut.first_non_finite = getattr(res, "first_non_finite", None)
+    return cut, MONITOR_STATUS[first[1]], {n: v[:k] for n, v in flags.items()}
 
 
 def _err_stats(err: np.ndarray) -> dict:
@@ -75,8 +191,44 @@ def _err_stats(err: np.ndarray) -> dict:
     return {"rms_m": float(np.sqrt(np.mean(err**2))), "max_m": float(err.max())}
 
 
-def compute_metrics(sc: Scenario, res: RunResult, wall_s: float) -> dict:
+def _finite_or_none(obj):
+    """``obj`` with every non-finite float replaced by None (JSON has no NaN)."""
+    if isinstance(obj, dict):
+        return {k: _finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite_or_none(v) for v in obj]
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    return obj
+
+
+def non_finite_report(sc: Scenario, res: RunResult, state_names: list[str]) -> dict | None:
+    """When, where and what first became non-finite, or None."""
+    nf = getattr(res, "first_non_finite", None)
+    if nf is None:
+        return None
+    step, index = nf
+    agent, local = divmod(index, len(state_names))
+    dt = sc.simulation.dt_s * (5 if sc.simulation.controller == "zoh" else 1)
+    return {"time_s": step * dt, "agent": agent + 1, "quantity": state_names[local]}
+
+
+def compute_metrics(
+    sc: Scenario,
+    res: RunResult,
+    wall_s: float,
+    stop: Status | None = None,
+    flags: dict | None = None,
+    state_names: list[str] | None = None,
+) -> dict:
     """The scenario's figures of merit (see README: metrics.json)."""
+    m = _metrics(sc, res, wall_s, stop, flags if flags is not None else monitors(sc, res))
+    if state_names is not None:
+        m["non_finite"] = non_finite_report(sc, res, state_names)
+    return _finite_or_none(m)
+
+
+def _metrics(sc: Scenario, res: RunResult, wall_s: float, stop: Status | None, flags: dict) -> dict:
     s, t = res.signals, res.t
     err = np.linalg.norm(s["load_pos"] - s["load_pos_des"], axis=1)
     att_err = np.abs(s["load_att"] - s["load_att_des"])
@@ -84,7 +236,7 @@ def compute_metrics(sc: Scenario, res: RunResult, wall_s: float) -> dict:
     m = {
         "scenario": sc.name,
         "plant": sc.plant,
-        "status": (Status.DIVERGED if res.stopped_early else Status.COMPLETED).value,
+        "status": (Status.DIVERGED if res.stopped_early else (stop or Status.COMPLETED)).value,
         "simulated_s": res.stop_time,
         "steps": res.steps,
         "load_position_error": {
@@ -145,6 +297,16 @@ def compute_metrics(sc: Scenario, res: RunResult, wall_s: float) -> dict:
     m["thrust_range_n"] = [float(s["thrust"].min()), float(s["thrust"].max())]
     m["tension_z_min_n"] = float(s["tension"][..., 2].min()) if sc.plant == "paper" else None
     m["max_roll_pitch_rad"] = float(np.abs(s["uav_euler"][..., :2]).max())
+    dt_rec = float(t[1] - t[0]) if t.size > 1 else 0.0
+    m["failures"] = {
+        name: {
+            "samples": [int(v) for v in f.sum(axis=0)],
+            "time_s": [float(v) * dt_rec for v in f.sum(axis=0)],
+            "first_time_s": float(t[np.argmax(f.any(axis=1))]) if f.any() else None,
+            "stops_run": name in sc.monitor.stop_on,
+        }
+        for name, f in flags.items()
+    }
     m["any_nan"] = bool(not np.all(np.isfinite(res.x)))
     m["wall_time_s"] = wall_s
     m["real_time_factor"] = res.stop_time / wall_s if wall_s > 0 else None
@@ -171,7 +333,7 @@ def write_outputs(
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
     try:
         np.savez_compressed(tmp / "result.npz", **result_arrays(sc, res, lib))
-        (tmp / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+        (tmp / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=False) + "\n")
         if plots:
             from runtime.plots import make_figures
 
@@ -251,8 +413,19 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     out_dir = args.out or ROOT / "out" / sc.name
-    res, wall = run_scenario(sc, lib, args.duration)
-    metrics = compute_metrics(sc, res, wall)
+    try:
+        if args.duration is not None and args.duration > sc.trajectory.end_s:
+            raise ScenarioError(
+                f"--duration: {args.duration} s runs past the trajectory's end "
+                f"({sc.trajectory.end_s} s)"
+            )
+        check_writable(out_dir)
+        res, wall = run_scenario(sc, lib, args.duration)
+    except ScenarioError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    res, stop, flags = apply_stop_conditions(sc, res)
+    metrics = compute_metrics(sc, res, wall, stop, flags, lib.manifest["state"]["agent"])
     try:
         write_outputs(out_dir, sc, res, metrics, lib, plots=not args.no_plots)
     except OSError as exc:
@@ -261,13 +434,39 @@ def main(argv: list[str] | None = None) -> int:
     print(f"scenario {sc.name} ({sc.path})")
     print(summary(metrics))
     print(f"results in {out_dir}/")
-    if res.stopped_early:
+    nf = metrics["non_finite"]
+    if nf is not None:
         print(
-            f"error: non-finite state at t = {res.stop_time:.3f} s; kept what was computed",
+            f"error: non-finite state at t = {nf['time_s']:.3f} s: agent {nf['agent']}, "
+            f"{nf['quantity']} first; kept what was computed before it",
             file=sys.stderr,
         )
         return 1
+    for name, f in metrics["failures"].items():
+        if f["first_time_s"] is not None and not f["stops_run"]:
+            print(
+                f"warning: {name} at t = {f['first_time_s']:.2f} s ({sum(f['samples'])} samples)",
+                file=sys.stderr,
+            )
+    if stop is not None:
+        print(f"error: stopped at t = {res.stop_time:.2f} s: {stop.value}", file=sys.stderr)
+        return 1
     return 0
+
+
+def check_writable(out_dir: Path) -> None:
+    """Raise ScenarioError unless ``out_dir`` can be created and written."""
+    parent = Path(out_dir).resolve().parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        probe = tempfile.NamedTemporaryFile(dir=parent, prefix=".write-test.", delete=True)
+        probe.close()
+    except OSError as exc:
+        raise ScenarioError(
+            f"{out_dir}: output folder cannot be written: {exc.strerror or exc}"
+        ) from None
+    if Path(out_dir).exists() and not Path(out_dir).is_dir():
+        raise ScenarioError(f"{out_dir}: output path exists and is not a folder")
 
 
 if __name__ == "__main__":

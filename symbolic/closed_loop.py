@@ -54,12 +54,46 @@ N_REF = 20
 
 
 @dataclass(frozen=True)
+class Limits:
+    """Actuator limits of one aerial manipulator (the plant saturates the commands).
+
+    ``thrust_max`` [N] (thrust also cannot be negative), ``torque_max`` (3,) [N m] per
+    body axis, ``joint_torque_max`` (3,) [N m] per joint; ``inf`` for none.
+    """
+
+    thrust_max: SX
+    torque_max: SX
+    joint_torque_max: SX
+
+
+@dataclass(frozen=True)
 class AgentPlant:
     """True physical parameters of one aerial manipulator."""
 
     uav_mass: SX
     uav_inertia: SX
     arm: ArmModel
+    limits: Limits
+
+
+@dataclass(frozen=True)
+class Exogenous:
+    """Inputs from outside the loop.
+
+    ``load_ref`` (20,): load pose and three derivatives; ``wind`` (3x2): force on each
+    quadrotor [N], world frame; ``wind_rate`` (3x2) [N/s] (Lyapunov rate only);
+    ``noise`` (9x2): error added to each controller's measured ``q`` [m, rad].
+    """
+
+    load_ref: SX
+    wind: SX
+    wind_rate: SX
+    noise: SX
+
+
+def saturate(value: SX, limit: SX) -> SX:
+    """Clip ``value`` to ``[-limit, limit]`` elementwise."""
+    return ca.fmin(ca.fmax(value, -limit), limit)
 
 
 @dataclass(frozen=True)
@@ -135,9 +169,9 @@ def _agent_terms(q, q_dot, q_ddot, ctl, cp: ControllerParams, true_arm, a_true, 
         eta, eta_dot, eta_dot, q_ddot[6:9], a_true, true_arm, gravity, up_body
     )
     d = needed - ctl["joint_torque"]
-    phi_n = armc.arm_torque_model(
-        eta, eta_dot, eta_dot_r, eta_ddot_r, a_hat, cp.arm, gravity, up_body
-    )
+    # the controller's own model term, as it evaluated it (at the measured state):
+    # tau = Phi_n(a_hat) - K_D s
+    phi_n = ctl["joint_torque"] + cp.arm_kd * s
     phi_t = _arm_true_torque(
         eta, eta_dot, eta_dot_r, eta_ddot_r, a_true, true_arm, gravity, up_body
     )
@@ -153,35 +187,39 @@ def _agent_terms(q, q_dot, q_ddot, ctl, cp: ControllerParams, true_arm, a_true, 
     }
 
 
-def _total_rate(expr: SX, x: SX, x_dot: SX, load_ref: SX, wind: SX, wind_rate: SX) -> SX:
-    """Time derivative of ``expr(x, load_ref, wind)`` along the closed loop and the inputs."""
-    ref_dot = ca.vertcat(load_ref[5:20], ca.SX.zeros(5))  # nothing depends on the jerk's rate
+def _total_rate(expr: SX, x: SX, x_dot: SX, exo: Exogenous) -> SX:
+    """Time derivative of ``expr(x, exo)`` along the closed loop and the inputs.
+
+    The measurement noise is held over a step: it has no rate.
+    """
+    ref_dot = ca.vertcat(exo.load_ref[5:20], ca.SX.zeros(5))  # nothing depends on jerk's rate
     return (
         ca.jtimes(expr, x, x_dot)
-        + ca.jtimes(expr, load_ref, ref_dot)
-        + ca.jtimes(expr, ca.vec(wind), ca.vec(wind_rate))
+        + ca.jtimes(expr, exo.load_ref, ref_dot)
+        + ca.jtimes(expr, ca.vec(exo.wind), ca.vec(exo.wind_rate))
     )
 
 
 def paper_closed_loop(
     x: SX,
-    load_ref: SX,
-    wind: SX,
-    wind_rate: SX,
+    exo: Exogenous,
     plants: list[AgentPlant],
     controllers: list[ControllerParams],
     load: LoadParams,
     gravity: SX,
     with_lyapunov: bool = True,
+    held: dict[str, SX] | None = None,
 ) -> dict[str, SX]:
     """Closed loop with the multibody plant and the quasi-static load.
 
-    ``wind`` (3x2) is a world-frame force on each quadrotor [N], ``wind_rate`` its time
-    derivative [N/s] (used only by the Lyapunov rate). Returns ``x_dot`` and named
-    signals for recording (per agent lists).
+    The plant saturates the commands at each agent's limits. With ``held`` (``thrust``
+    (2,), ``torque`` and ``joint_torque`` (3x2)) the plant is driven by those inputs
+    instead and the controller state does not move (the zero-order-hold plant).
+    Returns ``x_dot`` and named signals for recording (per agent lists).
     """
+    wind = exo.wind
     refs = load_mod.ee_desired_trajectory(
-        load_ref, load.length, load.cable_length_1, load.cable_length_2
+        exo.load_ref, load.length, load.cable_length_1, load.cable_length_2
     )
     agents = [split_agent(x[agent_slice(i)]) for i in range(2)]
     p_ee = [am.ee_position(agents[i][0], plants[i].arm) for i in range(2)]
@@ -194,16 +232,27 @@ def paper_closed_loop(
     x_dot_parts, sig = [], {k: [] for k in ("ctl", "q_ddot", "truth", "thrust_vector")}
     for i in range(2):
         q, q_dot, xc = agents[i]
-        ctl = agent_controller(
-            q, q_dot, xc, refs[i]["p"], refs[i]["v"], refs[i]["a"], controllers[i]
-        )
         pl = plants[i]
+        ctl = agent_controller(
+            q + exo.noise[:, i], q_dot, xc, refs[i]["p"], refs[i]["v"], refs[i]["a"], controllers[i]
+        )
+        if held is None:
+            cmd = (ctl["thrust"], ctl["torque"], ctl["joint_torque"])
+        else:
+            cmd = (held["thrust"][i], held["torque"][:, i], held["joint_torque"][:, i])
+        lim = pl.limits
+        applied = (
+            ca.fmin(ca.fmax(cmd[0], 0), lim.thrust_max),
+            saturate(cmd[1], lim.torque_max),
+            saturate(cmd[2], lim.joint_torque_max),
+        )
+        ctl["applied_thrust"], ctl["applied_torque"], ctl["applied_joint_torque"] = applied
         q_ddot = am.accelerations(
             q,
             q_dot,
-            ctl["thrust"],
-            ctl["torque"],
-            ctl["joint_torque"],
+            applied[0],
+            applied[1],
+            applied[2],
             -tension[i],
             pl.uav_mass,
             pl.uav_inertia,
@@ -211,10 +260,11 @@ def paper_closed_loop(
             gravity,
             wind[:, i],
         )
-        x_dot_parts += [q_dot, q_ddot, ctl["xc_dot"]]
+        xc_dot = ctl["xc_dot"] if held is None else ca.SX.zeros(xc.shape[0])
+        x_dot_parts += [q_dot, q_ddot, xc_dot]
         rot = rotation_matrix(q[3:6])
         m_true = pl.uav_mass + ca.sum1(pl.arm.link_mass)
-        thrust_vec = rot @ E3 * ctl["thrust"]
+        thrust_vec = rot @ E3 * applied[0]
         f_dis = m_true * q_ddot[0:3] - thrust_vec + m_true * gravity * E3
         coupling = euler_couplings(q_dot[3:6])
         inertia = locked_inertia(pl, controllers[i].nsb.rest_posture[1:4])
@@ -246,7 +296,7 @@ def paper_closed_loop(
             for t, tr in zip(lyap_terms, sig["truth"], strict=False)
         ]
     )
-    rates = _total_rate(stacked, x, x_dot, load_ref, wind, wind_rate)
+    rates = _total_rate(stacked, x, x_dot, exo)
     for i in range(2):
         r = rates[8 * i : 8 * i + 8]
         terms, ctl, truth = lyap_terms[i], sig["ctl"][i], sig["truth"][i]
@@ -262,9 +312,7 @@ def paper_closed_loop(
 
 def design_closed_loop(
     x: SX,
-    load_ref: SX,
-    wind: SX,
-    wind_rate: SX,
+    exo: Exogenous,
     arms: list[ArmModel],
     truths: list[DesignTruth],
     controllers: list[ControllerParams],
@@ -276,8 +324,9 @@ def design_closed_loop(
 
     The wind adds to each agent's constant ``F_dis``.
     """
+    wind, wind_rate = exo.wind, exo.wind_rate
     refs = load_mod.ee_desired_trajectory(
-        load_ref, load.length, load.cable_length_1, load.cable_length_2
+        exo.load_ref, load.length, load.cable_length_1, load.cable_length_2
     )
     x_dot_parts, sig = [], {k: [] for k in ("ctl", "q_ddot", "truth", "thrust_vector")}
     p_ee = []
@@ -285,7 +334,11 @@ def design_closed_loop(
     for i in range(2):
         q, q_dot, xc = agents[i]
         tr, cp = truths[i], controllers[i]
-        ctl = agent_controller(q, q_dot, xc, refs[i]["p"], refs[i]["v"], refs[i]["a"], cp)
+        ctl = agent_controller(
+            q + exo.noise[:, i], q_dot, xc, refs[i]["p"], refs[i]["v"], refs[i]["a"], cp
+        )
+        ctl["applied_thrust"] = ctl["thrust"]
+        ctl["applied_torque"], ctl["applied_joint_torque"] = ctl["torque"], ctl["joint_torque"]
         force = tr.force + wind[:, i]
         zeta_ddot = quad.translational_acceleration_from_force(ctl["u"], force, tr.mass, gravity)
         euler_ddot = quad.attitude_acceleration(q_dot[3:6], ctl["torque"], tr.torque, tr.inertia)
@@ -327,7 +380,7 @@ def design_closed_loop(
         )
         lyap_terms.append(terms)
     stacked = ca.vertcat(*[ca.vertcat(t["V_uav"], t["V_arm"]) for t in lyap_terms])
-    rates = _total_rate(stacked, x, x_dot, load_ref, wind, wind_rate)
+    rates = _total_rate(stacked, x, x_dot, exo)
     for i in range(2):
         lyap_terms[i]["V_dot_uav"], lyap_terms[i]["V_dot_arm"] = rates[2 * i], rates[2 * i + 1]
     out["lyapunov"] = lyap_terms

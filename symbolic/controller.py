@@ -97,6 +97,28 @@ def nsb_with_rate(
 def agent_controller(
     q: SX, q_dot: SX, xc: SX, p_d: SX, v_d: SX, a_d: SX, params: ControllerParams
 ) -> dict[str, SX]:
+    """Inputs and controller-state rate of one aerial manipulator (see ``_agent_controller``).
+
+    The measurement ``q`` may be any expression (e.g. with noise added): the controller is
+    built on a fresh symbol, whose Jacobians CasADi can take, then substituted.
+    """
+    qs = SX.sym("q_measured", 9)
+    out = _agent_controller(qs, q_dot, xc, p_d, v_d, a_d, params)
+    flat = [(k, None) for k, v in out.items() if isinstance(v, SX)]
+    flat += [(k, j) for k, v in out.items() if isinstance(v, dict) for j in v]
+    values = [out[k] if j is None else out[k][j] for k, j in flat]
+    subbed = ca.substitute(values, [qs], [q])
+    for (k, j), v in zip(flat, subbed, strict=True):
+        if j is None:
+            out[k] = v
+        else:
+            out[k][j] = v
+    return out
+
+
+def _agent_controller(
+    q: SX, q_dot: SX, xc: SX, p_d: SX, v_d: SX, a_d: SX, params: ControllerParams
+) -> dict[str, SX]:
     """Inputs and controller-state rate of one aerial manipulator.
 
     Parameters

@@ -9,6 +9,7 @@ from runtime.library import Library
 from runtime.params import (
     ControllerGains,
     DesignTruthParams,
+    LimitsParams,
     ModelParams,
     ObstacleParams,
     pack,
@@ -42,6 +43,10 @@ def vectors(lib: Library) -> dict[str, np.ndarray]:
         "arm_nominal": pack_agents(f("arm"), [p.arm, p.arm], "arm"),
         "ctrl": pack_agents(f("ctrl"), gains, "ctrl"),
         "truth": pack_agents(f("truth"), [DesignTruthParams(), DesignTruthParams()], "truth"),
+        # finite limits far above the loads seen: saturation code runs, never binds
+        "limits": pack_agents(
+            f("limits"), [LimitsParams(50.0, (5.0,) * 3, (5.0,) * 3)] * 2, "limits"
+        ),
     }
     return out
 

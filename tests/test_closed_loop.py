@@ -24,29 +24,40 @@ def setup():
     return lib, sc, params, winds
 
 
-def per_step(lib, sc, params, winds, x0, n):
-    step = lib.function("paper_step")
+def per_step(lib, sc, params, winds, x0, n, noise=None, zoh=False):
+    """The same integration, one generated step (or ZOH period) per Python call."""
+    sub = lib.manifest["zoh_substeps"] if zoh else 1
+    step = lib.function("paper_zoh_period" if zoh else "paper_step")
     dt = sc.simulation.dt_s
     xs = [x0]
     x = x0
     for k in range(n):
-        t = np.array([k * dt, (k + 0.5) * dt, (k + 1) * dt])
+        t = (k * sub + np.arange(2 * sub + 1) / 2) * dt
         refs = np.asfortranarray(sc.trajectory.evaluate(t).T)
         wind = np.asfortranarray(stacked(winds, t)[0].T)
-        args = {"x": x, "t": [k * dt], "dt": [dt], "load_ref_stages": refs, "wind_stages": wind}
+        args = {
+            "x": x,
+            "t": [k * sub * dt],
+            "dt": [dt],
+            "load_ref_stages": refs,
+            "wind_stages": wind,
+            "noise": np.zeros(18) if noise is None else noise[k],
+        }
         args.update({p: params[p] for p in step.input_names() if p in params})
         x = step(**args)["x_next"]
         xs.append(x)
     return np.array(xs)
 
 
-def test_chunked_loop_equals_per_step_loop(setup):
+@pytest.mark.parametrize("zoh", [False, True])
+def test_chunked_loop_equals_per_step_loop(setup, zoh):
     lib, sc, params, winds = setup
-    loop = ClosedLoop(lib, "paper", params, sc.trajectory, sc.simulation.dt_s, winds)
+    loop = ClosedLoop(lib, "paper", params, sc.trajectory, sc.simulation.dt_s, winds, zoh=zoh)
     x0 = initial_state(sc, lib, params)
-    n = 250  # two chunks of 100 and 50 single steps
-    res = loop.run(x0, n * sc.simulation.dt_s, record_every=1)
-    ref = per_step(lib, sc, params, winds, x0, n)
+    n = 250  # two chunks of 100 and 50 single steps (ZOH: 50 periods, 2 chunks of 20 and 10 single)
+    noise = np.random.default_rng(7).normal(scale=1e-3, size=(n, 18))
+    res = loop.run(x0, n * sc.simulation.dt_s, record_every=loop.sub, noise=noise)
+    ref = per_step(lib, sc, params, winds, x0, n // loop.sub, noise, zoh)
     assert res.x.shape == ref.shape
     assert np.abs(res.x - ref).max() <= 1e-12
 
@@ -61,7 +72,7 @@ def test_mass_step_takes_effect_at_its_time(setup):
     # the state one step after the event already felt the heavier load, the one at it not
     before = per_step(
         lib,
-        load_scenario(SCENARIO, ["events.load_mass_step_time_s=100"]),
+        sc,
         params | {"events": np.array([0.2, 100.0])},
         winds,
         res.x[0],

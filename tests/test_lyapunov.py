@@ -46,6 +46,7 @@ def design_record(lib, vectors, x, load_ref, truth, arm=None, wind=None, wind_ra
     f = lib.function("design_record")
     ag = vectors["agents"]
     out = f(
+        noise=np.zeros((9, 2)),
         wind=np.zeros((3, 2)) if wind is None else wind,
         wind_rate=np.zeros((3, 2)) if wind_rate is None else wind_rate,
         x=x,
@@ -104,7 +105,9 @@ def test_paper_plant_residual_is_exactly_attributed(lib, vectors, rng):
             load_ref=load_ref,
             wind=rng.normal(scale=0.3, size=(3, 2)),
             wind_rate=rng.normal(scale=1.0, size=(3, 2)),
+            noise=rng.normal(scale=0.01, size=(9, 2)),
             uav=ag["uav"],
+            limits=ag["limits"],
             arm=ag["arm"],
             arm_nominal=ag["arm_nominal"],
             ctrl=ag["ctrl"],
