@@ -9,7 +9,7 @@ BUILD  := generated/build
 SOURCES = $(sort $(wildcard generated/*.c))
 OBJECTS = $(patsubst generated/%.c,$(BUILD)/%.o,$(SOURCES))
 
-.PHONY: help venv codegen lib test run bench lint clean
+.PHONY: help venv codegen lib check-cc test run bench lint clean
 
 help:
 	@echo "make venv     create $(VENV) and install the project with its test tools"
@@ -31,7 +31,10 @@ codegen: $(VENV)/.installed
 	$(PY) -m codegen
 	@$(MAKE) --no-print-directory -j2 lib
 
-lib: generated/libacm.so
+lib: check-cc generated/libacm.so
+
+check-cc:
+	@command -v $(CC) >/dev/null 2>&1 || { echo "error: C compiler '$(CC)' not found: install gcc (e.g. apt-get install gcc) or set CC=" >&2; exit 2; }
 
 $(BUILD)/%.o: generated/%.c
 	@mkdir -p $(BUILD)

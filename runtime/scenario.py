@@ -486,6 +486,7 @@ def scenario_from_data(data: dict, path: Path) -> Scenario:
         if key not in ("common", "1", "2"):
             _fail(path, f"agents.{key}", "unknown key (expected common, 1, 2)")
     common = agents_table.get("common", {})
+    _agent(path, common, "agents.common")  # so that an error in a shared value names its key
     agents = [
         _agent(path, _merge(common, agents_table.get(str(i), {})), f"agents.{i}") for i in (1, 2)
     ]
@@ -514,7 +515,7 @@ def scenario_from_data(data: dict, path: Path) -> Scenario:
         agents=agents,
         monitor=monitor,
     )
-    check_consistency(sc)
+    check_consistency(sc, data)
     return sc
 
 
@@ -523,7 +524,28 @@ def _inertia_ok(diag) -> bool:
     return a + b >= c and b + c >= a and a + c >= b
 
 
-def check_consistency(sc: Scenario) -> None:
+def _agent_key(data: dict, i: int, sub: str) -> str:
+    """``agents.<i>.<sub>`` as written in the file: the agent's own table, else ``common``."""
+    agents = data.get("agents", {})
+    node = agents.get(str(i), {})
+    for part in sub.split("[")[0].split("."):
+        if not isinstance(node, dict) or part not in node:
+            return f"agents.common.{sub}" if effective_common(agents, sub) else f"agents.{i}.{sub}"
+        node = node[part]
+    return f"agents.{i}.{sub}"
+
+
+def effective_common(agents: dict, sub: str) -> bool:
+    """Whether ``agents.common`` sets ``sub``."""
+    node = agents.get("common", {})
+    for part in sub.split("[")[0].split("."):
+        if not isinstance(node, dict) or part not in node:
+            return False
+        node = node[part]
+    return True
+
+
+def check_consistency(sc: Scenario, data: dict) -> None:
     """Checks that involve more than one value (each error names the key to change)."""
     f, sim = sc.path, sc.simulation
     if sim.controller not in CONTROLLERS:
@@ -566,11 +588,10 @@ def check_consistency(sc: Scenario) -> None:
             f"{sc.events.load_mass_step_time_s} s is outside the run (0 to {sim.duration_s} s)",
         )
     for i, a in enumerate(sc.agents, start=1):
-        p = f"agents.{i}"
         if not _inertia_ok(a.uav.inertia_kg_m2):
             _fail(
                 f,
-                f"{p}.uav.inertia_kg_m2",
+                _agent_key(data, i, "uav.inertia_kg_m2"),
                 "not a physical inertia: each principal moment must be at "
                 "most the sum of the other two",
             )
@@ -579,50 +600,62 @@ def check_consistency(sc: Scenario) -> None:
                 continue
             for k, diag in enumerate(arm.link_inertia_kg_m2):
                 if len(diag) != 3:
-                    _fail(f, f"{p}.{arm_name}.link_inertia_kg_m2[{k}]", "expected 3 values")
+                    _fail(
+                        f,
+                        _agent_key(data, i, f"{arm_name}.link_inertia_kg_m2[{k}]"),
+                        "expected 3 values",
+                    )
                 if min(diag) <= 0 or not _inertia_ok(diag):
                     _fail(
                         f,
-                        f"{p}.{arm_name}.link_inertia_kg_m2[{k}]",
+                        _agent_key(data, i, f"{arm_name}.link_inertia_kg_m2[{k}]"),
                         f"{list(diag)} is not positive "
                         "definite and physical (moments > 0, each at most the sum of the others)",
                     )
             if len(arm.link_inertia_kg_m2) != 3:
-                _fail(f, f"{p}.{arm_name}.link_inertia_kg_m2", "expected 3 links")
+                _fail(f, _agent_key(data, i, f"{arm_name}.link_inertia_kg_m2"), "expected 3 links")
             for k, c in enumerate(arm.com_fraction):
                 if c > 1:
-                    _fail(f, f"{p}.{arm_name}.com_fraction[{k}]", f"must be within [0, 1], got {c}")
+                    _fail(
+                        f,
+                        _agent_key(data, i, f"{arm_name}.com_fraction[{k}]"),
+                        f"must be within [0, 1], got {c}",
+                    )
         c = a.controller
         for k in range(3):
             lo, hi = c.joint_lower_rad[k], c.joint_upper_rad[k]
             if lo + 2 * c.joint_margin_rad >= hi:
                 _fail(
                     f,
-                    f"{p}.controller.joint_upper_rad[{k}]",
+                    _agent_key(data, i, f"controller.joint_upper_rad[{k}]"),
                     f"the range [{lo}, {hi}] rad leaves no "
                     f"room inside its margins ({c.joint_margin_rad} rad)",
                 )
             if not lo <= c.rest_eta_rad[k] <= hi:
                 _fail(
                     f,
-                    f"{p}.controller.rest_eta_rad[{k}]",
+                    _agent_key(data, i, f"controller.rest_eta_rad[{k}]"),
                     f"{c.rest_eta_rad[k]} rad is outside the joint limits [{lo}, {hi}]",
                 )
             if not lo <= a.initial.eta_rad[k] <= hi:
                 _fail(
                     f,
-                    f"{p}.initial.eta_rad[{k}]",
+                    _agent_key(data, i, f"initial.eta_rad[{k}]"),
                     f"{a.initial.eta_rad[k]} rad is outside the joint limits [{lo}, {hi}]",
                 )
         if c.activation_radius_m <= sc.obstacle.safety_distance_m:
             _fail(
                 f,
-                f"{p}.controller.activation_radius_m",
+                _agent_key(data, i, "controller.activation_radius_m"),
                 f"R = {c.activation_radius_m} m must exceed the "
                 f"safety distance r = {sc.obstacle.safety_distance_m} m",
             )
         if c.blend_width_m >= c.activation_radius_m:
-            _fail(f, f"{p}.controller.blend_width_m", "must be smaller than activation_radius_m")
+            _fail(
+                f,
+                _agent_key(data, i, "controller.blend_width_m"),
+                "must be smaller than activation_radius_m",
+            )
         for name, g in enumerate(a.wind.gusts):
             if g.start_s < 0:
-                _fail(f, f"{p}.wind.gusts[{name}].start_s", "must be >= 0")
+                _fail(f, _agent_key(data, i, f"wind.gusts[{name}].start_s"), "must be >= 0")

@@ -1,0 +1,265 @@
+"""Every bad input gets one line naming the file and the key, exit code 2, no traceback,
+and nothing written. The CLI runs as a subprocess, as a user would run it."""
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PAPER = (ROOT / "scenarios" / "paper.toml").read_text()
+
+
+def edit(old: str, new: str) -> str:
+    assert old in PAPER, old
+    return PAPER.replace(old, new, 1)
+
+
+# (case id, scenario text, text the one-line message must contain)
+SCENARIO_CASES = [
+    ("malformed-toml", PAPER.replace("[load]", "[load", 1), "malformed TOML"),
+    (
+        "unknown-key-did-you-mean",
+        edit("[simulation]", "[simulaton]"),
+        "simulaton: unknown key (did you mean 'simulation'?)",
+    ),
+    (
+        "unknown-nested-key",
+        edit("link_length_m = [0.4, 0.2, 0.2]", "link_lenght_m = [0.4, 0.2, 0.2]"),
+        "agents.common.arm.link_lenght_m: unknown key (did you mean 'link_length_m'?)",
+    ),
+    ("missing-required-key", edit('plant = "paper"', ""), "plant: missing required key"),
+    (
+        "wrong-type",
+        edit("duration_s = 60.0", 'duration_s = "long"'),
+        "simulation.duration_s: expected a number",
+    ),
+    (
+        "unknown-plant",
+        edit('plant = "paper"', 'plant = "toy"'),
+        "plant: expected one of paper, design",
+    ),
+    (
+        "negative-mass",
+        edit("mass_kg = 0.9", "mass_kg = -0.9"),
+        "agents.common.uav.mass_kg: must be > 0",
+    ),
+    (
+        "zero-length",
+        edit("link_length_m = [0.4, 0.2, 0.2]", "link_length_m = [0.4, 0.0, 0.2]"),
+        "agents.common.arm.link_length_m[1]: must be > 0",
+    ),
+    (
+        "wrong-length",
+        edit("link_length_m = [0.4, 0.2, 0.2]", "link_length_m = [0.4, 0.2]"),
+        "agents.common.arm.link_length_m: expected 3 values",
+    ),
+    (
+        "zero-inertia",
+        edit("inertia_kg_m2 = [3.2e-3, 3.2e-3, 5e-3]", "inertia_kg_m2 = [0.0, 3.2e-3, 5e-3]"),
+        "agents.common.uav.inertia_kg_m2[0]: must be > 0",
+    ),
+    ("zero-time-step", edit("dt_s = 0.001", "dt_s = 0.0"), "simulation.dt_s: must be > 0"),
+    ("coarse-time-step", edit("dt_s = 0.001", "dt_s = 0.05"), "simulation.dt_s"),
+    ("non-finite", edit("mass_kg = 0.1", "mass_kg = nan"), "load.mass_kg: must be finite"),
+    ("infinite", edit("length_m = 2.0", "length_m = inf"), "load.length_m: must be finite"),
+    (
+        "inertia-not-physical",
+        edit(
+            "[0.03, 0.03, 0.03], [0.03, 0.03, 0.03], [0.03, 0.03, 0.03]",
+            "[0.03, 0.03, 0.03], [0.01, 0.01, 0.05], [0.03, 0.03, 0.03]",
+        ),
+        "agents.common.arm.link_inertia_kg_m2[1]: [0.01, 0.01, 0.05] is not positive definite and physical",
+    ),
+    (
+        "inertia-negative",
+        edit(
+            "[0.03, 0.03, 0.03], [0.03, 0.03, 0.03], [0.03, 0.03, 0.03]",
+            "[0.03, 0.03, 0.03], [0.03, -0.03, 0.03], [0.03, 0.03, 0.03]",
+        ),
+        "agents.common.arm.link_inertia_kg_m2[1][1]: must be > 0",
+    ),
+    (
+        "com-outside-link",
+        edit("com_fraction = [0.5, 0.5, 0.5]", "com_fraction = [0.5, 1.5, 0.5]"),
+        "agents.common.arm.com_fraction[1]: must be within [0, 1]",
+    ),
+    (
+        "cables-cannot-reach",
+        PAPER + "\n[agents.2.initial]\noffset_m = [1.5, 0.0, 0.0]\n",
+        "load.cable_length_m: the end-effectors start",
+    ),
+    (
+        "cables-too-close",
+        PAPER + "\n[agents.2.initial]\noffset_m = [-1.2, 0.0, 0.0]\n",
+        "load.cable_length_m: the end-effectors start",
+    ),
+    (
+        "obstacle-at-start",
+        edit("position_m = [2.5, 1.0, 0.5]", "position_m = [-1.2, 0.0, 0.5]"),
+        "obstacle.position_m: UAV1 starts",
+    ),
+    (
+        "trajectory-shorter-than-run",
+        edit("duration_s = 60.0", "duration_s = 80.0"),
+        "trajectory.times_s: the trajectory ends at 60.0 s, before the run's end (80.0 s)",
+    ),
+    (
+        "trajectory-not-differentiable",
+        edit(
+            "times_s = [0.0, 5.0, 20.0, 35.0, 45.0, 60.0]",
+            "times_s = [0.0, 5.0, 20.0, 20.0, 45.0, 60.0]",
+        ),
+        "trajectory.times_s[3]: waypoint times must increase strictly",
+    ),
+    (
+        "trajectory-pose-count",
+        edit(
+            "times_s = [0.0, 5.0, 20.0, 35.0, 45.0, 60.0]", "times_s = [0.0, 5.0, 20.0, 35.0, 60.0]"
+        ),
+        "trajectory.poses: expected 5 poses",
+    ),
+    (
+        "mass-step-outside-run",
+        edit("load_mass_step_time_s = 40.0", "load_mass_step_time_s = 70.0"),
+        "events.load_mass_step_time_s: 70.0 s is outside the run",
+    ),
+    (
+        "joint-limits-inverted",
+        edit("joint_upper_rad = [3.0, 1.5, 2.5]", "joint_upper_rad = [3.0, -1.6, 2.5]"),
+        "agents.common.controller.joint_upper_rad[1]",
+    ),
+    (
+        "rest-outside-limits",
+        edit("rest_eta_rad = [0.0, -0.6, -0.3]", "rest_eta_rad = [0.0, -2.0, -0.3]"),
+        "agents.common.controller.rest_eta_rad[1]",
+    ),
+    (
+        "activation-inside-safety",
+        edit("activation_radius_m = 0.9", "activation_radius_m = 0.5"),
+        "agents.common.controller.activation_radius_m",
+    ),
+    (
+        "unknown-stop-condition",
+        PAPER + '\n[monitor]\nstop_on = ["tilt", "boredom"]\n',
+        "monitor.stop_on[1]",
+    ),
+    (
+        "unknown-controller-mode",
+        edit("lyapunov_every_step = false", 'lyapunov_every_step = false\ncontroller = "fast"'),
+        "simulation.controller: expected one of continuous, zoh",
+    ),
+    (
+        "bool-as-number",
+        edit("obstacle_above_main = false", "obstacle_above_main = 0"),
+        "agents.common.controller.obstacle_above_main: expected true or false",
+    ),
+]
+
+
+def run(args, cwd=ROOT, root_python=sys.executable):
+    return subprocess.run(
+        [root_python, "-m", "runtime.simulate", *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def assert_clean_failure(res, *needles):
+    assert res.returncode == 2, res.stdout + res.stderr
+    assert "Traceback" not in res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1, res.stderr
+    for n in needles:
+        assert n in lines[0], lines[0]
+
+
+@pytest.mark.parametrize("case, text, needle", SCENARIO_CASES, ids=[c[0] for c in SCENARIO_CASES])
+def test_bad_scenario_file(tmp_path, case, text, needle):
+    f = tmp_path / f"{case}.toml"
+    f.write_text(text)
+    out = tmp_path / "out"
+    res = run(["--scenario", str(f), "--out", str(out), "--no-plots"])
+    assert_clean_failure(res, str(f), needle)
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == [f.name]
+
+
+CLI_CASES = [
+    ("unknown-flag", ["--frobnicate"], "unrecognized arguments: --frobnicate"),
+    (
+        "unknown-scenario",
+        ["--scenario", "scenarios/nope.toml"],
+        "scenarios/nope.toml: no such scenario file",
+    ),
+    (
+        "bad-set",
+        ["--set", "simulation.duration_s"],
+        "--set simulation.duration_s: expected KEY=VALUE",
+    ),
+    (
+        "bad-set-value",
+        ["--set", "simulation.duration_s=fast"],
+        "--set simulation.duration_s: 'fast' is not a TOML value",
+    ),
+    ("set-unknown-key", ["--set", "load.weight=3"], "load.weight: unknown key"),
+    ("negative-duration", ["--duration", "-1"], "--duration: must be a positive number"),
+    (
+        "duration-past-trajectory",
+        ["--duration", "100"],
+        "--duration: 100.0 s runs past the trajectory's end",
+    ),
+    ("duration-not-a-number", ["--duration", "soon"], "argument --duration: invalid float value"),
+]
+
+
+@pytest.mark.parametrize("case, args, needle", CLI_CASES, ids=[c[0] for c in CLI_CASES])
+def test_bad_command_line(tmp_path, case, args, needle):
+    res = run([*args, "--out", str(tmp_path / "out"), "--no-plots"])
+    assert_clean_failure(res, needle)
+    assert not (tmp_path / "out").exists()
+
+
+def test_unwritable_output_path(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    res = run(["--out", str(blocker / "out"), "--no-plots", "--duration", "1"])
+    assert_clean_failure(res, str(blocker / "out"), "cannot be written")
+
+
+def copy_repo(tmp_path: Path) -> Path:
+    root = tmp_path / "repo"
+    for d in ("symbolic", "codegen", "runtime", "scenarios", "generated"):
+        shutil.copytree(ROOT / d, root / d, ignore=shutil.ignore_patterns("__pycache__", "build"))
+    return root
+
+
+def test_missing_library_says_make_codegen(tmp_path):
+    root = copy_repo(tmp_path)
+    (root / "generated" / "libacm.so").unlink()
+    assert_clean_failure(run(["--no-plots"], cwd=root), "libacm.so not found: run `make codegen`")
+
+
+def test_stale_library_says_make_codegen(tmp_path):
+    root = copy_repo(tmp_path)
+    p = root / "symbolic" / "nsb.py"
+    p.write_text(p.read_text() + "\n# edited\n")
+    assert_clean_failure(run(["--no-plots"], cwd=root), "stale", "run `make codegen`")
+
+
+def test_casadi_version_mismatch_is_refused(tmp_path):
+    root = copy_repo(tmp_path)
+    m = root / "generated" / "manifest.json"
+    m.write_text(m.read_text().replace('"casadi_version": "3.8.2"', '"casadi_version": "3.6.0"'))
+    assert_clean_failure(run(["--no-plots"], cwd=root), "CasADi 3.6.0", "installed is 3.8.2")
+
+
+def test_no_c_compiler_is_one_clear_line(tmp_path):
+    res = subprocess.run(
+        ["make", "-s", "lib", "CC=/nonexistent/gcc"], cwd=ROOT, capture_output=True, text=True
+    )
+    assert res.returncode != 0
+    assert "C compiler '/nonexistent/gcc' not found" in res.stderr + res.stdout
