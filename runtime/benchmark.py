@@ -52,6 +52,7 @@ def step_inputs(lib, sc, params, n_steps):
         "t": (ks * dt)[:, None],
         "load_ref_stages": np.stack([refs[i].T.reshape(-1, order="F") for i in idx]),
         "wind_stages": np.stack([winds[i].T.reshape(-1, order="F") for i in idx]),
+        "noise": np.zeros((n_steps, 18)),
     }
     fixed = {p.name: np.asarray(params[p.name], float) for p in step.inputs if p.name in params}
     fixed["dt"] = np.array([dt])
@@ -127,6 +128,7 @@ def bench_interpreter(sc, params, x0, n_steps, reps) -> list[float]:
                 per_step["load_ref_stages"][k].reshape(20, 3, order="F")
             )
             args["wind_stages"] = ca.DM(per_step["wind_stages"][k].reshape(6, 3, order="F"))
+            args["noise"] = ca.DM(per_step["noise"][k])
             args["x"] = x
             x = step.call(args)["x_next"]
         times.append(time.perf_counter() - start)
@@ -138,7 +140,12 @@ def bench_solve_ivp(lib, sc, params, x0, horizon, reps) -> tuple[list[float], in
     from scipy.integrate import solve_ivp
 
     rhs = lib.function(f"{sc.plant}_rhs")
-    buf = {"x": np.zeros(x0.size), "load_ref": np.zeros(20), "wind": np.zeros((3, 2), order="F")}
+    buf = {
+        "x": np.zeros(x0.size),
+        "load_ref": np.zeros(20),
+        "wind": np.zeros((3, 2), order="F"),
+        "noise": np.zeros((9, 2), order="F"),
+    }
     ins = [
         buf[p.name] if p.name in buf else np.asfortranarray(np.asarray(params[p.name], float))
         for p in rhs.inputs
@@ -218,6 +225,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO)
     parser.add_argument("--reps", type=int, default=5)
+    parser.add_argument("--horizon", type=float, default=None, help="simulated s for (a), (b)")
     parser.add_argument(
         "--slow-horizon", type=float, default=1.0, help="simulated s for (c) and (d)"
     )
@@ -232,7 +240,7 @@ def main(argv: list[str] | None = None) -> int:
     sc = load_scenario(args.scenario)
     params = sc.param_arrays(lib.parameter_fields)
     x0 = initial_state(sc, lib, params)
-    horizon = sc.simulation.duration_s
+    horizon = sc.simulation.duration_s if args.horizon is None else args.horizon
     n_steps = int(round(horizon / sc.simulation.dt_s))
     rows = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -240,7 +248,7 @@ def main(argv: list[str] | None = None) -> int:
         t_gen, t_cc = bench_codegen(work)
         ta = []
         for _ in range(args.reps):
-            res, wall = run_scenario(sc, lib)
+            res, wall = run_scenario(sc, lib, horizon)
             ta.append(wall)
         rows["a_simulate_loop"] = {"horizon_s": horizon, "times_s": ta}
         tb, xb, _ = bench_bare_c(lib, sc, params, x0, n_steps, args.reps, work)

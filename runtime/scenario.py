@@ -84,6 +84,20 @@ class EventParams:
 
 
 @dataclass
+class CriterionParams:
+    """Pass criterion of a scenario (fault scenarios state theirs); unset checks pass."""
+
+    load_error_max_m: float = math.inf
+    """Largest load position error after the settle time [m]."""
+    load_rms_max_m: float = math.inf
+    """Largest RMS load position error after the settle time [m]."""
+    min_obstacle_distance_m: float = 0.0
+    """Smallest UAV-obstacle distance allowed [m]."""
+    estimates_max_abs: float = math.inf
+    """Bound on every estimate's magnitude (estimates bounded)."""
+
+
+@dataclass
 class InitialParams:
     """One agent's initial state and initial estimates."""
 
@@ -160,6 +174,7 @@ class Scenario:
     obstacle: ObstacleParams
     agents: list[AgentConfig]
     monitor: MonitorParams = field(default_factory=MonitorParams)
+    criterion: CriterionParams = field(default_factory=CriterionParams)
 
     def param_arrays(self, field_names) -> dict[str, np.ndarray]:
         """Parameter vectors in manifest order; ``field_names(vector)`` gives the order."""
@@ -236,11 +251,8 @@ def _check_number(file: Path, key: str, value, name: str, kind: type):
         _fail(file, key, f"expected a number, got {value!r}")
     if kind is int and not isinstance(value, int):
         _fail(file, key, f"expected an integer, got {value!r}")
-    if (
-        not math.isfinite(value)
-        and not (name.endswith("_max_n") or name.endswith("_max_n_m"))
-        or (math.isnan(value) or value == -math.inf)
-    ):
+    unbounded_ok = name.endswith(("_max_n", "_max_n_m", "_max_m", "_max_abs"))  # limits
+    if math.isnan(value) or value == -math.inf or (value == math.inf and not unbounded_ok):
         _fail(file, key, f"must be finite, got {value!r}")
     if "_hat" not in name:
         if any(p in name for p in _POSITIVE) and value <= 0:
@@ -363,6 +375,8 @@ TOP_KEYS = (
     "obstacle",
     "agents",
     "monitor",
+    "criterion",
+    "base",
 )
 
 
@@ -373,6 +387,7 @@ _TABLES = {
     "world": WorldParams,
     "obstacle": ObstacleParams,
     "monitor": MonitorParams,
+    "criterion": CriterionParams,
 }
 _AGENT_TABLES = {
     "uav": UavParams,
@@ -461,6 +476,11 @@ def read_scenario_data(path: Path) -> dict:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
+    if "base" in data:  # a scenario may be a set of changes to another one
+        base = data.pop("base")
+        if not isinstance(base, str):
+            raise ScenarioError(f"{path}: base: expected the path of a scenario file")
+        data = _merge(read_scenario_data(path.parent / base), data)
     return data
 
 
@@ -514,6 +534,7 @@ def scenario_from_data(data: dict, path: Path) -> Scenario:
         obstacle=obstacle,
         agents=agents,
         monitor=monitor,
+        criterion=build(CriterionParams, data.get("criterion", {}), path, "criterion"),
     )
     check_consistency(sc, data)
     return sc

@@ -225,7 +225,30 @@ def compute_metrics(
     m = _metrics(sc, res, wall_s, stop, flags if flags is not None else monitors(sc, res))
     if state_names is not None:
         m["non_finite"] = non_finite_report(sc, res, state_names)
+    m["criterion"] = evaluate_criterion(sc, m)
     return _finite_or_none(m)
+
+
+def evaluate_criterion(sc: Scenario, m: dict) -> dict:
+    """The scenario's pass criterion against the metrics."""
+    c = sc.criterion
+    lp = m["load_position_error"]["after_settle"]
+    est = m["estimates"]
+    checks = {
+        "completed": m["status"] == Status.COMPLETED.value,
+        "load_error_max_m": lp["max_m"] is not None and lp["max_m"] <= c.load_error_max_m,
+        "load_rms_max_m": lp["rms_m"] is not None and lp["rms_m"] <= c.load_rms_max_m,
+        "min_obstacle_distance_m": min(m["obstacle"]["min_distance_m"])
+        >= c.min_obstacle_distance_m,
+        "estimates_max_abs": est["finite"] and est["max_abs"] <= c.estimates_max_abs,
+    }
+    limits = {
+        "load_error_max_m": c.load_error_max_m,
+        "load_rms_max_m": c.load_rms_max_m,
+        "min_obstacle_distance_m": c.min_obstacle_distance_m,
+        "estimates_max_abs": c.estimates_max_abs,
+    }
+    return {"passed": all(checks.values()), "checks": checks, "limits": limits}
 
 
 def _metrics(sc: Scenario, res: RunResult, wall_s: float, stop: Status | None, flags: dict) -> dict:
@@ -433,6 +456,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     print(f"scenario {sc.name} ({sc.path})")
     print(summary(metrics))
+    crit = metrics["criterion"]
+    failed = [k for k, ok in crit["checks"].items() if not ok]
+    print(f"  criterion: {'PASS' if crit['passed'] else 'FAIL (' + ', '.join(failed) + ')'}")
     print(f"results in {out_dir}/")
     nf = metrics["non_finite"]
     if nf is not None:

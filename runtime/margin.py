@@ -1,0 +1,131 @@
+"""``python -m runtime.margin SCENARIO KEY LOW HIGH``: a failure margin by bisection.
+
+Finds the value of one scenario number (``KEY``, a dotted path that may index lists:
+``agents.2.wind.gusts[0].peak_n[1]``; ``--all-elements`` sets every element of a list)
+at which the scenario's ``[criterion]`` switches between pass and fail, assuming one
+switch between ``LOW`` and ``HIGH``. Prints the largest passing and smallest failing
+values found (or the reverse, whichever way round the switch goes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import re
+import sys
+from pathlib import Path
+
+from runtime.library import Library, LibraryError
+from runtime.scenario import ScenarioError, read_scenario_data, scenario_from_data
+
+_PART = re.compile(r"^([A-Za-z0-9_]+)((?:\[\d+\])*)$")
+
+
+def set_value(data: dict, key: str, value: float, all_elements: bool = False) -> None:
+    """Set ``key`` (dots and ``[i]`` indices) in parsed scenario data."""
+    node = data
+    parts = key.split(".")
+    for n, part in enumerate(parts):
+        m = _PART.match(part)
+        if not m:
+            raise ScenarioError(f"{key}: cannot parse {part!r}")
+        name, idx = m.group(1), [int(i) for i in re.findall(r"\[(\d+)\]", m.group(2))]
+        last = n == len(parts) - 1
+        if last and not idx:
+            if all_elements and isinstance(node.get(name), list):
+                node[name] = [value] * len(node[name])
+            else:
+                node[name] = value
+            return
+        node = node.setdefault(name, {} if not idx else [])
+        for j, i in enumerate(idx):
+            if not isinstance(node, list) or i >= len(node):
+                raise ScenarioError(f"{key}: index {i} does not exist in the scenario")
+            if last and j == len(idx) - 1:
+                node[i] = value
+                return
+            node = node[i]
+
+
+def passes(
+    path: Path, key: str, value: float, all_elements: bool, lib: Library
+) -> tuple[bool, dict]:
+    """Whether the scenario with ``key = value`` meets its criterion, and its metrics."""
+    from runtime.simulate import apply_stop_conditions, compute_metrics, run_scenario
+
+    data = copy.deepcopy(read_scenario_data(path))
+    set_value(data, key, value, all_elements)
+    sc = scenario_from_data(data, path)
+    res, wall = run_scenario(sc, lib)
+    res, stop, flags = apply_stop_conditions(sc, res)
+    m = compute_metrics(sc, res, wall, stop, flags)
+    return m["criterion"]["passed"], m
+
+
+def bisect(
+    path: Path,
+    key: str,
+    low: float,
+    high: float,
+    iterations: int,
+    all_elements: bool,
+    lib: Library,
+    log=print,
+) -> dict:
+    """Bisection between ``low`` and ``high``; returns the bracket and the metrics at its ends."""
+    p_low, m_low = passes(path, key, low, all_elements, lib)
+    p_high, m_high = passes(path, key, high, all_elements, lib)
+    verdict = {True: "pass", False: "fail"}
+    log(f"  {key} = {low:g}: {verdict[p_low]};  {high:g}: {verdict[p_high]}")
+    if p_low == p_high:
+        return {"key": key, "switch": None, "low": low, "high": high, "passes": p_low}
+    for _ in range(iterations):
+        mid = 0.5 * (low + high)
+        p_mid, m_mid = passes(path, key, mid, all_elements, lib)
+        log(f"  {key} = {mid:g}: {verdict[p_mid]}")
+        if p_mid == p_low:
+            low, m_low = mid, m_mid
+        else:
+            high, m_high = mid, m_mid
+    good, bad = (low, high) if p_low else (high, low)
+    return {
+        "key": key,
+        "last_pass": good,
+        "first_fail": bad,
+        "criterion_at_fail": (m_high if p_low else m_low)["criterion"]["checks"],
+    }
+
+
+def _log(msg: str) -> None:
+    print(msg, file=sys.stderr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point."""
+    parser = argparse.ArgumentParser(
+        prog="python -m runtime.margin",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("scenario", type=Path)
+    parser.add_argument("key")
+    parser.add_argument("low", type=float)
+    parser.add_argument("high", type=float)
+    parser.add_argument("--iterations", type=int, default=6)
+    parser.add_argument("--all-elements", action="store_true", help="set every element of a list")
+    args = parser.parse_args(argv)
+    try:
+        lib = Library()
+        out = bisect(
+            args.scenario, args.key, args.low, args.high, args.iterations, args.all_elements, lib
+        )
+    except (ScenarioError, LibraryError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(out, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,45 @@
+"""The benchmark runs end to end on a short horizon, and its bare C loop reproduces the
+simulate loop's trajectory (no assertion on time: speed is measured, not tested)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_benchmark_short_run(tmp_path):
+    out = tmp_path / "bench.json"
+    cmd = [
+        sys.executable,
+        "-m",
+        "runtime.benchmark",
+        "--reps",
+        "1",
+        "--horizon",
+        "0.5",
+        "--slow-horizon",
+        "0.02",
+        "--out",
+        str(out),
+    ]
+    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    report = json.loads(out.read_text())
+    rows = report["rows"]
+    assert set(rows) == {
+        "a_simulate_loop",
+        "b_bare_c_loop",
+        "c_casadi_interpreter",
+        "d_solve_ivp_rk45",
+    }
+    for r in rows.values():
+        assert r["median_s"] > 0 and r["real_time_factor"] > 0
+    # the same generated step from C and through the runtime: the same trajectory
+    assert rows["b_bare_c_loop"]["final_state_max_diff_vs_a"] <= 1e-12
+    assert (
+        report["codegen_s"] > 0
+        and report["compile_s"] > 0
+        and report["peak_memory_mb_full_run"] > 0
+    )
