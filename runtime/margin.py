@@ -118,7 +118,14 @@ def main(argv: list[str] | None = None) -> int:
     try:
         lib = Library()
         out = bisect(
-            args.scenario, args.key, args.low, args.high, args.iterations, args.all_elements, lib
+            args.scenario,
+            args.key,
+            args.low,
+            args.high,
+            args.iterations,
+            args.all_elements,
+            lib,
+            _log,
         )
     except (ScenarioError, LibraryError) as exc:
         print(f"error: {exc}", file=sys.stderr)

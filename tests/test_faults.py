@@ -114,3 +114,18 @@ def test_same_seed_reruns_are_bit_identical(tmp_path):
     )
     assert other.returncode == 0
     assert not np.array_equal(np.load(tmp_path / "c" / "result.npz")["state"], ra["state"])
+
+
+def test_margin_key_syntax_sets_nested_list_values():
+    from runtime.margin import set_value
+
+    data = {
+        "agents": {"2": {"wind": {"gusts": [{"peak_n": [0.0, 1.0, 0.0]}]}}},
+        "limits": {"j": [1, 2, 3]},
+    }
+    set_value(data, "agents.2.wind.gusts[0].peak_n[1]", 0.4)
+    assert data["agents"]["2"]["wind"]["gusts"][0]["peak_n"] == [0.0, 0.4, 0.0]
+    set_value(data, "limits.j", 0.5, all_elements=True)
+    assert data["limits"]["j"] == [0.5, 0.5, 0.5]
+    with pytest.raises(ValueError, match="index 3 does not exist"):
+        set_value(data, "limits.j[3]", 1.0)
