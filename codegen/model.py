@@ -169,7 +169,22 @@ def functions() -> list[ca.Function]:
                 "arm": p_arm,
                 "world": p_world,
             },
-            {"q_ddot": acc},
+            {
+                "q_ddot": acc,
+                "q_ddot_hamel": am.accelerations_body(
+                    q,
+                    q_dot,
+                    thrust,
+                    torque,
+                    joint_torque,
+                    force_ee,
+                    m_q,
+                    uav_inertia(p_uav),
+                    arm,
+                    g,
+                    force_uav,
+                ),
+            },
         )
     )
     f_mani, t_mani = am.arm_reaction_on_base(q, q_dot, q_ddot, arm, g)

@@ -171,3 +171,91 @@ def arm_reaction_on_base(q: SX, q_dot: SX, q_ddot: SX, arm: ArmModel, gravity: S
         force -= f_k
         torque -= ca.cross(coms[k] - zeta, f_k) + h_dot
     return force, torque
+
+
+def _body_kinetic_energy(eta: SX, nu: SX, uav_mass: SX, uav_inertia: SX, arm: ArmModel) -> SX:
+    """Kinetic energy in body quasi-velocities ``nu = [v_B, omega_B, eta_dot]`` [J].
+
+    It depends on the joint angles only, not on the base pose: the frame moves with the body.
+    """
+    v, w, eta_dot = nu[0:3], nu[3:6], nu[6:9]
+    t = 0.5 * uav_mass * ca.dot(v, v) + 0.5 * ca.dot(w, ca.diag(uav_inertia) @ w)
+    coms = arm_mod.link_com_positions(eta, arm)
+    jws = arm_mod.link_angular_jacobians(eta)
+    inertias = arm_mod.link_inertia_body(eta, arm)
+    for k in range(3):
+        vk = v + ca.cross(w, coms[k]) + ca.jtimes(coms[k], eta, eta_dot)
+        wk = w + jws[k] @ eta_dot
+        t += 0.5 * arm.link_mass[k] * ca.dot(vk, vk) + 0.5 * ca.dot(wk, inertias[k] @ wk)
+    return t
+
+
+def accelerations_body(
+    q: SX,
+    q_dot: SX,
+    thrust: SX,
+    torque: SX,
+    joint_torque: SX,
+    force_ee: SX,
+    uav_mass: SX,
+    uav_inertia: SX,
+    arm: ArmModel,
+    gravity: SX,
+    force_uav: SX | None = None,
+) -> SX:
+    """``q_ddot`` of the same multibody as ``accelerations``, from the Hamel equations.
+
+    In body quasi-velocities ``nu = [v_B, omega_B, eta_dot]`` (``v_B = R^T zeta_dot``,
+    ``omega_B = W(Phi) Phi_dot``) the inertia ``M(eta)`` depends on the three joint angles
+    only, and with ``p = M nu``:
+    ``d/dt p_v + omega x p_v = F_B``,
+    ``d/dt p_w + omega x p_w + v x p_v = tau_B``,
+    ``d/dt p_eta - dT/deta = tau_eta``. Far cheaper C than the Euler-angle Lagrangian, and
+    an independent derivation of the same accelerations (the tests compare the two).
+    """
+    zeta_dot, euler, eta = q_dot[0:3], q[3:6], q[6:9]
+    euler_dot, eta_dot = q_dot[3:6], q_dot[6:9]
+    rot = rotation_matrix(euler)
+    w_mat = body_rate_matrix(euler)
+    v, w = rot.T @ zeta_dot, w_mat @ euler_dot
+    nu = ca.vertcat(v, w, eta_dot)
+    # kinetic energy on fresh symbols (CasADi differentiates with respect to symbols)
+    se, snu = ca.SX.sym("eta_b", 3), ca.SX.sym("nu_b", 9)
+    t = _body_kinetic_energy(se, snu, uav_mass, uav_inertia, arm)
+    m_sym = ca.jacobian(ca.gradient(t, snu), snu)
+    p_sym = m_sym @ snu
+    bias_sym = ca.jtimes(p_sym, se, snu[6:9]) - ca.vertcat(ca.SX.zeros(6), ca.gradient(t, se))
+    m, p, bias = ca.substitute([m_sym, p_sym, bias_sym], [se, snu], [eta, nu])
+    p_v, p_w = p[0:3], p[3:6]
+    gyro = ca.vertcat(ca.cross(w, p_v), ca.cross(w, p_w) + ca.cross(v, p_v), ca.SX.zeros(3))
+
+    # generalised forces in body coordinates
+    g_b = -gravity * (rot.T @ E3)  # gravitational acceleration in the body frame
+    coms = arm_mod.link_com_positions(eta, arm)
+    f_b = ca.vertcat(0, 0, thrust) + uav_mass * g_b
+    tau_b = torque
+    tau_eta = joint_torque
+    for k in range(3):
+        fk = arm.link_mass[k] * g_b
+        f_b += fk
+        tau_b += ca.cross(coms[k], fk)
+        tau_eta += ca.jacobian(coms[k], eta).T @ fk
+    ee = arm_mod.ee_position_body(eta, arm)
+    fe = rot.T @ force_ee
+    f_b += fe
+    tau_b += ca.cross(ee, fe)
+    tau_eta += ca.jacobian(ee, eta).T @ fe
+    if force_uav is not None:
+        f_b += rot.T @ force_uav
+    rhs = ca.vertcat(f_b, tau_b, tau_eta) - bias - gyro
+
+    # translational block is m_total I: Schur complement, as in ``accelerations``
+    m_total = uav_mass + ca.sum1(arm.link_mass)
+    a, d = m[0:3, 3:9], m[3:9, 3:9]
+    rest = ca.solve(d - a.T @ a / m_total, rhs[3:9] - a.T @ rhs[0:3] / m_total)
+    v_dot = (rhs[0:3] - a @ rest) / m_total
+    w_dot, eta_ddot = rest[0:3], rest[3:6]
+    zeta_ddot = rot @ (v_dot + ca.cross(w, v))
+    w_rate = ca.jtimes(w_mat @ euler_dot, euler, euler_dot)  # W_dot Phi_dot
+    euler_ddot = ca.solve(w_mat, w_dot - w_rate)
+    return ca.vertcat(zeta_ddot, euler_ddot, eta_ddot)

@@ -7,8 +7,9 @@ first three derivatives.
 Two plants:
 
 * ``paper``: each aerial manipulator is the coupled multibody of
-  ``aerial_manipulator`` (exact (3) + (5)), the load is quasi-static (7)-(10) and pulls
-  each end-effector with ``-T_L,i``;
+  ``aerial_manipulator`` (exact (3) + (5), its Hamel form in body velocities, which the
+  tests check against the Euler-angle Lagrangian), the load is quasi-static (7)-(10) and
+  pulls each end-effector with ``-T_L,i``;
 * ``design``: each agent is the controllers' design model: ``m zeta_ddot = u - m g mu3 +
   F_dis`` with the commanded thrust vector, attitude (4), arm (5) with a constant tip
   load; constant unknown ``m``, ``I``, ``F_dis``, ``tau_dis``, link masses, tip load.
@@ -247,7 +248,7 @@ def paper_closed_loop(
             saturate(cmd[2], lim.joint_torque_max),
         )
         ctl["applied_thrust"], ctl["applied_torque"], ctl["applied_joint_torque"] = applied
-        q_ddot = am.accelerations(
+        q_ddot = am.accelerations_body(
             q,
             q_dot,
             applied[0],

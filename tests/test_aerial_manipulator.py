@@ -113,6 +113,22 @@ def test_newton_euler_identity(lib, vectors, rng):
         assert np.abs(lhs - rhs).max() <= 1e-6
 
 
+def test_hamel_form_equals_the_lagrangian(lib, vectors, rng):
+    """Two derivations of the multibody: body quasi-velocities (used by the closed loop) and
+    the Euler-angle Lagrangian, at |roll|, |pitch| <= 0.6 rad (away from the Euler singularity,
+    where the conversion between the two loses digits)."""
+    dyn = lib.function("aerial_manipulator_dynamics")
+    worst = 0.0
+    for _ in range(300):
+        q, q_dot = random_q(rng), rng.normal(size=9)
+        out = dyn(q=q, q_dot=q_dot, **inputs(vectors, rng))
+        worst = max(
+            worst,
+            np.abs(out["q_ddot"] - out["q_ddot_hamel"]).max() / (1 + np.abs(out["q_ddot"]).max()),
+        )
+    assert worst <= 1e-10
+
+
 def test_unforced_aerial_manipulator_conserves_energy(lib, vectors):
     """No thrust, torque or cable: free fall with a swinging arm conserves T + U (RK4, 1 s)."""
     dyn = lib.function("aerial_manipulator_dynamics")
