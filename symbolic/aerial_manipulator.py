@@ -136,12 +136,18 @@ def accelerations(
     u = potential_energy(q, uav_mass, arm, gravity)
     h = ca.jtimes(ca.gradient(t, q_dot), q, q_dot) - ca.gradient(t, q) + ca.gradient(u, q)
     b = generalized_force(q, thrust, torque, joint_torque, force_ee, arm, force_uav) - h
-    m_total = uav_mass + arm.link_mass[0] + arm.link_mass[1] + arm.link_mass[2]
-    a = m[0:3, 3:9]
-    d = m[3:9, 3:9]
+    return solve_mass_matrix(m, b, uav_mass + ca.sum1(arm.link_mass))
+
+
+def solve_mass_matrix(m: SX, b: SX, m_total: SX) -> SX:
+    """``M^-1 b`` for a 9x9 inertia whose translational block is ``m_total I``.
+
+    The translational accelerations are eliminated first (Schur complement): a 6x6
+    symbolic solve instead of 9x9.
+    """
+    a, d = m[0:3, 3:9], m[3:9, 3:9]
     rest = ca.solve(d - a.T @ a / m_total, b[3:9] - a.T @ b[0:3] / m_total)
-    trans = (b[0:3] - a @ rest) / m_total
-    return ca.vertcat(trans, rest)
+    return ca.vertcat((b[0:3] - a @ rest) / m_total, rest)
 
 
 def arm_reaction_on_base(q: SX, q_dot: SX, q_ddot: SX, arm: ArmModel, gravity: SX) -> tuple[SX, SX]:
@@ -249,12 +255,8 @@ def accelerations_body(
         f_b += rot.T @ force_uav
     rhs = ca.vertcat(f_b, tau_b, tau_eta) - bias - gyro
 
-    # translational block is m_total I: Schur complement, as in ``accelerations``
-    m_total = uav_mass + ca.sum1(arm.link_mass)
-    a, d = m[0:3, 3:9], m[3:9, 3:9]
-    rest = ca.solve(d - a.T @ a / m_total, rhs[3:9] - a.T @ rhs[0:3] / m_total)
-    v_dot = (rhs[0:3] - a @ rest) / m_total
-    w_dot, eta_ddot = rest[0:3], rest[3:6]
+    nu_dot = solve_mass_matrix(m, rhs, uav_mass + ca.sum1(arm.link_mass))
+    v_dot, w_dot, eta_ddot = nu_dot[0:3], nu_dot[3:6], nu_dot[6:9]
     zeta_ddot = rot @ (v_dot + ca.cross(w, v))
     w_rate = ca.jtimes(w_mat @ euler_dot, euler, euler_dot)  # W_dot Phi_dot
     euler_ddot = ca.solve(w_mat, w_dot - w_rate)
