@@ -24,6 +24,7 @@ def test_thrust_and_attitude_invert_the_thrust_vector(lib, rng):
             abs(out["theta_d"][0] - theta),
         )
     assert worst <= 1e-12
+    print(f"worst thrust/attitude extraction error: {worst:.2e}")
 
 
 def ctrl_vector(lib, **changes):
@@ -75,6 +76,7 @@ def test_main_task_error_obeys_first_order_dynamics(lib, vectors, rng, near_obst
         active = max(active, out["obstacle_activation"][0])
     assert worst <= 1e-9
     assert (active > 0.5) == near_obstacle
+    print(f"worst |e_dot + Lambda e| (near obstacle: {near_obstacle}): {worst:.2e}")
 
 
 def test_subtask_velocity_lies_in_the_null_space(lib, vectors, rng):
@@ -98,6 +100,7 @@ def test_subtask_velocity_lies_in_the_null_space(lib, vectors, rng):
         assert out["damping"][0] == 0.0  # Jc Jc^T >= I: the exact pseudo-inverse is used
     assert np.median(norms) > 0.1  # the subtasks really act
     assert worst <= 1e-9
+    print(f"worst |Jc v_sub|: {worst:.2e}")
 
 
 def kinematic_run(lib, vectors, ctrl, offset, duration=20.0, dt=0.01):

@@ -128,6 +128,7 @@ def test_paper_plant_residual_is_exactly_attributed(lib, vectors, rng):
         worst = max(worst, float(np.max(np.abs(r["Vdot_residual"] - parts) / scale)))
     assert n_finite == 300
     assert worst <= IDENTITY_TOL
+    print(f"worst relative error of the residual attribution: {worst:.2e}")
 
 
 def matched_loop(lib, vectors, dt=1e-3):
