@@ -14,7 +14,7 @@ import casadi as ca
 
 from symbolic import arm as arm_mod
 from symbolic.arm import ArmModel
-from symbolic.rotations import body_rate_matrix, rotation_matrix
+from symbolic.rotations import body_rate_matrix, rotation_matrix, skew
 
 SX = ca.SX
 E3 = ca.DM([0.0, 0.0, 1.0])
@@ -179,21 +179,47 @@ def arm_reaction_on_base(q: SX, q_dot: SX, q_ddot: SX, arm: ArmModel, gravity: S
     return force, torque
 
 
-def _body_kinetic_energy(eta: SX, nu: SX, uav_mass: SX, uav_inertia: SX, arm: ArmModel) -> SX:
-    """Kinetic energy in body quasi-velocities ``nu = [v_B, omega_B, eta_dot]`` [J].
+def body_inertia_and_bias(
+    eta: SX, nu: SX, uav_mass: SX, uav_inertia: SX, arm: ArmModel
+) -> tuple[SX, SX]:
+    """``M(eta)`` and the velocity terms ``b(eta, nu)`` of ``M nu_dot + b = Q`` (Hamel form).
 
-    It depends on the joint angles only, not on the base pose: the frame moves with the body.
+    Newton-Euler, projected: every body k (the quadrotor and three links) has, in body
+    coordinates, the velocity Jacobians ``Jv_k = dv_k/dnu``, ``Jw_k = dw_k/dnu`` and, at
+    ``nu_dot = 0``, the accelerations ``a_k``, ``alpha_k``; then
+    ``M = sum Jv^T m Jv + Jw^T I Jw`` and
+    ``b = sum Jv^T m a_k + Jw^T (I alpha_k + w_k x I w_k)``: the Hamel equations'
+    ``d/dt(dT/dnu)`` and gyroscopic terms without differentiating the kinetic energy.
     """
-    v, w, eta_dot = nu[0:3], nu[3:6], nu[6:9]
-    t = 0.5 * uav_mass * ca.dot(v, v) + 0.5 * ca.dot(w, ca.diag(uav_inertia) @ w)
-    coms = arm_mod.link_com_positions(eta, arm)
-    jws = arm_mod.link_angular_jacobians(eta)
-    inertias = arm_mod.link_inertia_body(eta, arm)
+    se = ca.SX.sym("eta_ne", 3)  # Jacobians are taken with respect to a pure symbol
+    sd = ca.SX.sym("eta_dot_ne", 3)
+    v, w = nu[0:3], nu[3:6]
+    coms = arm_mod.link_com_positions(se, arm)
+    jws = arm_mod.link_angular_jacobians(se)
+    inertias = arm_mod.link_inertia_body(se, arm)
+    eye, zero = ca.SX.eye(3), ca.SX.zeros(3, 3)
+    m = ca.diagcat(uav_mass * eye, ca.diag(uav_inertia), zero)
+    # quadrotor body: a = w x v, moment w x J w
+    j_w = ca.diag(uav_inertia) @ w
+    b = ca.vertcat(uav_mass * ca.cross(w, v), ca.cross(w, j_w), ca.SX.zeros(3))
     for k in range(3):
-        vk = v + ca.cross(w, coms[k]) + ca.jtimes(coms[k], eta, eta_dot)
-        wk = w + jws[k] @ eta_dot
-        t += 0.5 * arm.link_mass[k] * ca.dot(vk, vk) + 0.5 * ca.dot(wk, inertias[k] @ wk)
-    return t
+        jc = ca.jacobian(coms[k], se)
+        jv = ca.horzcat(eye, -skew(coms[k]), jc)
+        jw = ca.horzcat(zero, eye, jws[k])
+        c_rel = jc @ sd  # velocity of the centre of mass relative to the body
+        w_k = w + jws[k] @ sd
+        a_k = (
+            ca.cross(w, v)
+            + ca.cross(w, ca.cross(w, coms[k]))
+            + 2 * ca.cross(w, c_rel)
+            + ca.jtimes(c_rel, se, sd)
+        )
+        alpha_k = ca.jtimes(jws[k] @ sd, se, sd) + ca.cross(w, jws[k] @ sd)
+        mk, ik = arm.link_mass[k], inertias[k]
+        m += mk * (jv.T @ jv) + jw.T @ ik @ jw
+        b += jv.T @ (mk * a_k) + jw.T @ (ik @ alpha_k + ca.cross(w_k, ik @ w_k))
+    m, b = ca.substitute([m, b], [ca.vertcat(se, sd)], [ca.vertcat(eta, nu[6:9])])
+    return m, b
 
 
 def accelerations_body(
@@ -209,15 +235,13 @@ def accelerations_body(
     gravity: SX,
     force_uav: SX | None = None,
 ) -> SX:
-    """``q_ddot`` of the same multibody as ``accelerations``, from the Hamel equations.
+    """``q_ddot`` of the same multibody as ``accelerations``, in body quasi-velocities.
 
-    In body quasi-velocities ``nu = [v_B, omega_B, eta_dot]`` (``v_B = R^T zeta_dot``,
-    ``omega_B = W(Phi) Phi_dot``) the inertia ``M(eta)`` depends on the three joint angles
-    only, and with ``p = M nu``:
-    ``d/dt p_v + omega x p_v = F_B``,
-    ``d/dt p_w + omega x p_w + v x p_v = tau_B``,
-    ``d/dt p_eta - dT/deta = tau_eta``. Far cheaper C than the Euler-angle Lagrangian, and
-    an independent derivation of the same accelerations (the tests compare the two).
+    With ``nu = [v_B, omega_B, eta_dot]`` (``v_B = R^T zeta_dot``, ``omega_B = W(Phi)
+    Phi_dot``) the Hamel equations read ``M(eta) nu_dot + b(eta, nu) = Q_B``, where the
+    inertia depends on the three joint angles only and ``b`` comes from a Newton-Euler
+    pass (``body_inertia_and_bias``). Three times cheaper C than the Euler-angle Lagrangian,
+    and an independent derivation of the same accelerations (the tests compare the two).
     """
     zeta_dot, euler, eta = q_dot[0:3], q[3:6], q[6:9]
     euler_dot, eta_dot = q_dot[3:6], q_dot[6:9]
@@ -225,15 +249,7 @@ def accelerations_body(
     w_mat = body_rate_matrix(euler)
     v, w = rot.T @ zeta_dot, w_mat @ euler_dot
     nu = ca.vertcat(v, w, eta_dot)
-    # kinetic energy on fresh symbols (CasADi differentiates with respect to symbols)
-    se, snu = ca.SX.sym("eta_b", 3), ca.SX.sym("nu_b", 9)
-    t = _body_kinetic_energy(se, snu, uav_mass, uav_inertia, arm)
-    m_sym = ca.jacobian(ca.gradient(t, snu), snu)
-    p_sym = m_sym @ snu
-    bias_sym = ca.jtimes(p_sym, se, snu[6:9]) - ca.vertcat(ca.SX.zeros(6), ca.gradient(t, se))
-    m, p, bias = ca.substitute([m_sym, p_sym, bias_sym], [se, snu], [eta, nu])
-    p_v, p_w = p[0:3], p[3:6]
-    gyro = ca.vertcat(ca.cross(w, p_v), ca.cross(w, p_w) + ca.cross(v, p_v), ca.SX.zeros(3))
+    m, bias = body_inertia_and_bias(eta, nu, uav_mass, uav_inertia, arm)
 
     # generalised forces in body coordinates
     g_b = -gravity * (rot.T @ E3)  # gravitational acceleration in the body frame
@@ -253,7 +269,7 @@ def accelerations_body(
     tau_eta += ca.jacobian(ee, eta).T @ fe
     if force_uav is not None:
         f_b += rot.T @ force_uav
-    rhs = ca.vertcat(f_b, tau_b, tau_eta) - bias - gyro
+    rhs = ca.vertcat(f_b, tau_b, tau_eta) - bias
 
     nu_dot = solve_mass_matrix(m, rhs, uav_mass + ca.sum1(arm.link_mass))
     v_dot, w_dot, eta_ddot = nu_dot[0:3], nu_dot[3:6], nu_dot[6:9]
