@@ -98,7 +98,11 @@ class Plant:
 
 
 def record_layout(kind: str) -> list[tuple[str, tuple[int, ...]]]:
-    """Names and shapes of one recorded sample; per-agent signals are ``(k, 2)``."""
+    """Names and shapes of one recorded sample; per-agent signals are ``(k, 2)``.
+
+    The same for both plants (``kind`` is kept for the manifest's per-plant entries);
+    the design plant records zero tension and no lag.
+    """
     n_est = ESTIMATE_SLICE.stop - ESTIMATE_SLICE.start
     layout = [
         ("load_pos", (3,)),

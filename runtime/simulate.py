@@ -341,7 +341,6 @@ def result_arrays(sc: Scenario, res: RunResult, lib: Library) -> dict[str, np.nd
     s = res.signals
     out = {"t": res.t, "state": res.x, "obstacle": np.array(sc.obstacle.position_m)}
     out.update({k: v for k, v in s.items()})
-    out["thrust"] = s["thrust"]
     out["estimate_names"] = np.array(lib.manifest["state"]["estimate_names"])
     out["state_names"] = np.array(lib.manifest["state"]["agent"])
     return out

@@ -143,10 +143,6 @@ def split_agent(x_agent: SX) -> tuple[SX, SX, SX]:
     return x_agent[0:9], x_agent[9:18], x_agent[18:N_AGENT]
 
 
-def _arm_true_torque(eta, eta_dot, eta_dot_r, eta_ddot_r, a, arm, gravity, up_body):
-    return armc.arm_torque_model(eta, eta_dot, eta_dot_r, eta_ddot_r, a, arm, gravity, up_body)
-
-
 def _agent_terms(q, q_dot, q_ddot, ctl, cp: ControllerParams, true_arm, a_true, truth, gravity):
     """V, nominal rate and the explicit residual terms that do not need a time derivative."""
     gains = cp.backstepping
@@ -166,14 +162,14 @@ def _agent_terms(q, q_dot, q_ddot, ctl, cp: ControllerParams, true_arm, a_true, 
     eta_dot_r = eta_dot - s
     eta_ddot_r = ctl["q_ddot_cd"][4:7] - cp.arm_lambda * (eta_dot - ctl["q_dot_cd"][4:7])
     # torque the true fixed-base arm model (5) needs for the actual joint acceleration
-    needed = _arm_true_torque(
+    needed = armc.arm_torque_model(
         eta, eta_dot, eta_dot, q_ddot[6:9], a_true, true_arm, gravity, up_body
     )
     d = needed - ctl["joint_torque"]
     # the controller's own model term, as it evaluated it (at the measured state):
     # tau = Phi_n(a_hat) - K_D s
     phi_n = ctl["joint_torque"] + cp.arm_kd * s
-    phi_t = _arm_true_torque(
+    phi_t = armc.arm_torque_model(
         eta, eta_dot, eta_dot_r, eta_ddot_r, a_true, true_arm, gravity, up_body
     )
     arm_coupling = ca.dot(s, d + phi_n - phi_t + ctl["Y"] @ a_tilde)
