@@ -480,7 +480,9 @@ def read_scenario_data(path: Path) -> dict:
         base = data.pop("base")
         if not isinstance(base, str):
             raise ScenarioError(f"{path}: base: expected the path of a scenario file")
-        data = _merge(read_scenario_data(path.parent / base), data)
+        base_data = read_scenario_data(path.parent / base)
+        base_data.pop("criterion", None)  # a derived scenario states its own pass criterion
+        data = _merge(base_data, data)
     return data
 
 

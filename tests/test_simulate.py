@@ -98,6 +98,8 @@ def test_paper_scenario_meets_the_acceptance_bounds(paper_run):
         < 1e-12
     )
     assert m["load_position_error"]["recovery_time_s"] <= 3.0
+    # the scenario file's own criterion states the same bounds
+    assert m["criterion"]["passed"] and m["criterion"]["limits"]["load_rms_max_m"] == 0.01
 
 
 def test_paper_scenario_residual_is_fully_attributed(paper_run):
