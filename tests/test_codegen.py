@@ -47,8 +47,14 @@ def random_inputs(f, vectors, rng):
     if "xc" in values:  # estimates near their physical values keep the thrust well defined
         values["xc"][11:15] = [1.2, 3.2e-3, 3.2e-3, 5e-3]
     if "x" in values and values["x"].size == 92:
-        for i in range(2):
-            values["x"][46 * i + 18 + 11 : 46 * i + 18 + 15] = [1.2, 3.2e-3, 3.2e-3, 5e-3]
+        for i, side in ((0, -1.0), (1, 1.0)):
+            o = 46 * i
+            x = values["x"]
+            # end-effectors about a bar's length apart: the cable geometry (7)-(8) exists
+            x[o : o + 3] = [side + rng.normal(scale=0.02), rng.normal(scale=0.02), 2.0]
+            x[o + 3 : o + 6] = rng.normal(scale=0.05, size=3)
+            x[o + 6 : o + 9] = [0.0, -0.6, -0.3] + rng.normal(scale=0.05, size=3)
+            x[o + 18 + 11 : o + 18 + 15] = [1.2, 3.2e-3, 3.2e-3, 5e-3]
     if "ee_1" in values:  # keep the cable geometry of (7)-(8) inside its domain
         values["ee_1"] = np.array([-1.0, 0.0, 2.0]) + rng.normal(scale=0.05, size=3)
         values["ee_2"] = np.array([1.0, 0.0, 2.0]) + rng.normal(scale=0.05, size=3)
@@ -59,20 +65,14 @@ def random_inputs(f, vectors, rng):
 def test_generated_c_equals_casadi(func, lib, vectors, rng):
     c_fun = lib.function(func.name())
     worst = 0.0
-    finite = 0
     for _ in range(10):
         ins = random_inputs(func, vectors, rng)
         ref = func.call({k: v for k, v in ins.items()})
         out = c_fun(**ins)
         for name, arr in out.items():
             r = np.asarray(ref[name]).reshape(arr.shape, order="F")
-            # NaN where both agree (e.g. the load geometry of a random state): same bits
-            assert np.array_equal(np.isnan(arr), np.isnan(r)), f"{func.name()}:{name}"
-            ok = np.isfinite(r)
-            finite += int(ok.sum())
-            if ok.any():
-                worst = max(worst, float(np.max(np.abs(arr[ok] - r[ok]) / (1 + np.abs(r[ok])))))
-    assert finite > 0
+            assert np.all(np.isfinite(r)), f"{func.name()}:{name} not finite for these inputs"
+            worst = max(worst, float(np.max(np.abs(arr - r) / (1 + np.abs(r)))))
     assert worst <= REL_TOL
 
 
