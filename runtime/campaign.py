@@ -32,6 +32,7 @@ from runtime.scenario import (
     effective_value,
     read_scenario_data,
     scenario_from_data,
+    set_value,
 )
 
 DISTRIBUTIONS = {
@@ -163,14 +164,6 @@ def draw(campaign: Campaign, base: dict, index: int) -> dict:
     return out
 
 
-def _set(data: dict, dotted: str, value) -> None:
-    node = data
-    parts = dotted.split(".")
-    for part in parts[:-1]:
-        node = node.setdefault(part, {})
-    node[parts[-1]] = value
-
-
 _WORKER: dict = {}
 
 
@@ -187,9 +180,9 @@ def run_one(campaign: Campaign, index: int) -> dict:
     values = draw(campaign, base, index)
     data = copy.deepcopy(base)
     for key, v in values.items():
-        _set(data, key, v)
+        set_value(data, key, v)
     if campaign.record_every is not None:
-        _set(data, "simulation.record_every", campaign.record_every)
+        set_value(data, "simulation.record_every", campaign.record_every)
     record = {"index": index, "seed": [campaign.seed, index], "values": values}
     try:
         sc = scenario_from_data(data, Path(campaign.scenario))

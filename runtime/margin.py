@@ -12,40 +12,11 @@ from __future__ import annotations
 import argparse
 import copy
 import json
-import re
 import sys
 from pathlib import Path
 
 from runtime.library import Library, LibraryError
-from runtime.scenario import ScenarioError, read_scenario_data, scenario_from_data
-
-_PART = re.compile(r"^([A-Za-z0-9_]+)((?:\[\d+\])*)$")
-
-
-def set_value(data: dict, key: str, value: float, all_elements: bool = False) -> None:
-    """Set ``key`` (dots and ``[i]`` indices) in parsed scenario data."""
-    node = data
-    parts = key.split(".")
-    for n, part in enumerate(parts):
-        m = _PART.match(part)
-        if not m:
-            raise ScenarioError(f"{key}: cannot parse {part!r}")
-        name, idx = m.group(1), [int(i) for i in re.findall(r"\[(\d+)\]", m.group(2))]
-        last = n == len(parts) - 1
-        if last and not idx:
-            if all_elements and isinstance(node.get(name), list):
-                node[name] = [value] * len(node[name])
-            else:
-                node[name] = value
-            return
-        node = node.setdefault(name, {} if not idx else [])
-        for j, i in enumerate(idx):
-            if not isinstance(node, list) or i >= len(node):
-                raise ScenarioError(f"{key}: index {i} does not exist in the scenario")
-            if last and j == len(idx) - 1:
-                node[i] = value
-                return
-            node = node[i]
+from runtime.scenario import ScenarioError, read_scenario_data, scenario_from_data, set_value
 
 
 def passes(

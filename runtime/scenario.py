@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import re
 import tomllib
 import typing
 from dataclasses import dataclass, field
@@ -402,25 +403,57 @@ _AGENT_TABLES = {
 }
 
 
+_PART = re.compile(r"^([A-Za-z0-9_]+)((?:\[\d+\])*)$")
+
+
+def lookup(data: dict, dotted: str):
+    """The value at ``dotted`` (tables only, an index suffix is ignored) or None."""
+    node = data
+    for part in dotted.split("[")[0].split("."):
+        if not isinstance(node, dict) or part not in node:
+            return None
+        node = node[part]
+    return node
+
+
+def set_value(data: dict, key: str, value, all_elements: bool = False) -> None:
+    """Set ``key`` in parsed scenario data: dotted tables, optional ``[i]`` list indices.
+
+    With ``all_elements`` a list at ``key`` gets ``value`` in every element.
+    """
+    node = data
+    parts = key.strip().split(".")
+    for n, part in enumerate(parts):
+        m = _PART.match(part)
+        if not m or not isinstance(node, dict):
+            raise ScenarioError(f"{key}: {part!r} is not a table or a list element")
+        name, idx = m.group(1), [int(i) for i in re.findall(r"\[(\d+)\]", m.group(2))]
+        last = n == len(parts) - 1
+        if last and not idx:
+            if all_elements and isinstance(node.get(name), list):
+                value = [value] * len(node[name])
+            node[name] = value
+            return
+        node = node.setdefault(name, [] if idx else {})
+        for j, i in enumerate(idx):
+            if not isinstance(node, list) or i >= len(node):
+                raise ScenarioError(f"{key}: index {i} does not exist in the scenario")
+            if last and j == len(idx) - 1:
+                node[i] = value
+                return
+            node = node[i]
+
+
 def effective_value(data: dict, dotted: str):
     """The value ``dotted`` takes in parsed scenario ``data``.
 
     Set there, else inherited from ``agents.common``, else the dataclass default; None for
     an unknown key.
     """
-
-    def get(path):
-        node = data
-        for part in path:
-            if not isinstance(node, dict) or part not in node:
-                return None
-            node = node[part]
-        return node
-
     parts = dotted.split(".")
-    value = get(parts)
+    value = lookup(data, dotted)
     if value is None and parts[0] == "agents" and len(parts) > 1 and parts[1] != "common":
-        value = get(["agents", "common", *parts[2:]])
+        value = lookup(data, ".".join(["agents", "common", *parts[2:]]))
     if value is not None:
         return value
     cls = None
@@ -445,13 +478,10 @@ def apply_override(data: dict, assignment: str, file: Path) -> None:
         value = tomllib.loads(f"v = {text.strip()}")["v"]
     except tomllib.TOMLDecodeError:
         raise ScenarioError(f"--set {key}: {text!r} is not a TOML value") from None
-    node = data
-    parts = key.strip().split(".")
-    for part in parts[:-1]:
-        node = node.setdefault(part, {})
-        if not isinstance(node, dict):
-            raise ScenarioError(f"{file}: {key}: {part} is not a table")
-    node[parts[-1]] = value
+    try:
+        set_value(data, key, value)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{file}: {exc}") from None
 
 
 def load_scenario(path: Path, overrides: list[str] | None = None) -> Scenario:
@@ -549,23 +579,12 @@ def _inertia_ok(diag) -> bool:
 
 def _agent_key(data: dict, i: int, sub: str) -> str:
     """``agents.<i>.<sub>`` as written in the file: the agent's own table, else ``common``."""
-    agents = data.get("agents", {})
-    node = agents.get(str(i), {})
-    for part in sub.split("[")[0].split("."):
-        if not isinstance(node, dict) or part not in node:
-            return f"agents.common.{sub}" if effective_common(agents, sub) else f"agents.{i}.{sub}"
-        node = node[part]
+    if (
+        lookup(data, f"agents.{i}.{sub}") is None
+        and lookup(data, f"agents.common.{sub}") is not None
+    ):
+        return f"agents.common.{sub}"
     return f"agents.{i}.{sub}"
-
-
-def effective_common(agents: dict, sub: str) -> bool:
-    """Whether ``agents.common`` sets ``sub``."""
-    node = agents.get("common", {})
-    for part in sub.split("[")[0].split("."):
-        if not isinstance(node, dict) or part not in node:
-            return False
-        node = node[part]
-    return True
 
 
 def check_consistency(sc: Scenario, data: dict) -> None:

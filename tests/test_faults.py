@@ -117,7 +117,7 @@ def test_same_seed_reruns_are_bit_identical(tmp_path):
 
 
 def test_margin_key_syntax_sets_nested_list_values():
-    from runtime.margin import set_value
+    from runtime.scenario import set_value
 
     data = {
         "agents": {"2": {"wind": {"gusts": [{"peak_n": [0.0, 1.0, 0.0]}]}}},
