@@ -49,9 +49,10 @@ def _source_hash(root: Path, files: list[str]) -> str:
     return h.hexdigest()
 
 
-def _current_sources(root: Path) -> list[str]:
+def _current_sources(root: Path, dirs: list[str]) -> list[str]:
+    # the manifest names the folders (codegen/sources.py); a new file there makes it stale
     files = []
-    for d in ("symbolic", "codegen"):
+    for d in dirs:
         files += [p.relative_to(root).as_posix() for p in (root / d).rglob("*.py")]
     return sorted(files)
 
@@ -168,7 +169,7 @@ class Library:
         if not path.exists():
             raise LibraryError(f"{path} not found: run `make codegen`")
         if check_sources:
-            files = _current_sources(root)
+            files = _current_sources(root, self.manifest["hashed_dirs"])
             if (
                 files != self.manifest["hashed_files"]
                 or _source_hash(root, files) != self.manifest["source_hash"]
