@@ -3,13 +3,28 @@ PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 CC     ?= gcc
-# -O1: measured nearly all of -O3's speed at a third of the compile time (docs/design.md).
-CFLAGS ?= -std=c99 -O1 -fPIC -Wall -Wextra -Werror
-BUILD  := generated/build
-SOURCES = $(sort $(wildcard generated/*.c))
-OBJECTS = $(patsubst generated/%.c,$(BUILD)/%.o,$(SOURCES))
+# Flags chosen by measurement (docs/performance.md). The library is compiled on the machine
+# that runs it, so -march=native is safe; -ffp-contract=off keeps it from fusing multiply-adds,
+# so results are the same bits with or without it. -fvisibility=hidden with CasADi's export
+# macro lets the compiler inline CasADi's helpers (casadi_sq, ...) instead of calling them
+# through the PLT. The records file is evaluated at the record rate only: -O1 halves its
+# compile time at no measurable cost.
+NATIVE := $(shell $(CC) -march=native -E -x c /dev/null >/dev/null 2>&1 && echo -march=native)
+CFLAGS ?= -std=c99 -fPIC -Wall -Wextra -Werror $(NATIVE) -ffp-contract=off -fno-math-errno \
+	-fvisibility=hidden -DGCC_HASCLASSVISIBILITY
+OPT    ?= -O2
+OPT_COLD ?= -O1
+GEN    ?= generated
+BUILD  := $(GEN)/build
+SOURCES = $(sort $(wildcard $(GEN)/*.c))
+OBJECTS = $(patsubst $(GEN)/%.c,$(BUILD)/%.o,$(SOURCES))
+COLD    = $(BUILD)/acm_records.o $(BUILD)/acm_meta.o
+# objects are rebuilt when the compiler or its flags change
+FLAGS_STAMP := $(BUILD)/.flags
+FLAGS_LINE := $(CC) $(CFLAGS) $(OPT) $(OPT_COLD)
 
-.PHONY: help venv codegen lib check-cc test run bench lint clean
+
+.PHONY: help venv codegen lib check-cc test run bench lint clean FORCE
 
 help:
 	@echo "make venv     create $(VENV) and install the project with its test tools"
@@ -31,16 +46,24 @@ codegen: $(VENV)/.installed
 	$(PY) -m codegen
 	@$(MAKE) --no-print-directory -j2 lib
 
-lib: check-cc generated/libacm.so
+lib: check-cc $(GEN)/libacm.so
 
 check-cc:
 	@command -v $(CC) >/dev/null 2>&1 || { echo "error: C compiler '$(CC)' not found: install gcc (e.g. apt-get install gcc) or set CC=" >&2; exit 2; }
 
-$(BUILD)/%.o: generated/%.c
-	@mkdir -p $(BUILD)
-	$(CC) $(CFLAGS) -c $< -o $@
+$(COLD): OPT = $(OPT_COLD)
 
-generated/libacm.so: $(OBJECTS)
+$(FLAGS_STAMP): FORCE
+	@mkdir -p $(BUILD)
+	@echo '$(FLAGS_LINE)' | cmp -s - $@ || echo '$(FLAGS_LINE)' > $@
+
+FORCE:
+
+$(BUILD)/%.o: $(GEN)/%.c $(FLAGS_STAMP)
+	@mkdir -p $(BUILD)
+	$(CC) $(CFLAGS) $(OPT) -c $< -o $@
+
+$(GEN)/libacm.so: $(OBJECTS)
 	$(CC) -shared -o $@ $(OBJECTS) -lm
 	@echo "compiled $@ from $(words $(OBJECTS)) C files"
 

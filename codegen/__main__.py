@@ -121,9 +121,13 @@ def generate(out_dir: Path) -> dict:
             cg.add(f)
             entries.append(describe(f, f"{PREFIX}_{file}"))
         write_if_changed(out_dir / f"{PREFIX}_{file}.c", HEADER + strict_c(cg.dump()))
+    # exported explicitly: the library is compiled with -fvisibility=hidden (Makefile)
+    export = '__attribute__((visibility("default"))) '
     meta = (
         HEADER
+        + export
         + f'const char* {PREFIX}_source_hash(void) {{ return "{digest}"; }}\n'
+        + export
         + f'const char* {PREFIX}_casadi_version(void) {{ return "{ca.__version__}"; }}\n'
     )
     write_if_changed(out_dir / f"{PREFIX}_meta.c", meta)

@@ -104,6 +104,30 @@ def functions() -> list[ca.Function]:
         )
     )
 
+    eta_dot_ref, eta_ddot_ref = SX.sym("eta_dot_ref", 3), SX.sym("eta_ddot_ref", 3)
+    tau_ne = arm_mod.newton_euler_torque(
+        eta, eta_dot, eta_dot_ref, eta_ddot_ref, arm, gravity_body, force_body
+    )
+    out.append(
+        make(
+            "arm_reference_torque",
+            {
+                "eta": eta,
+                "eta_dot": eta_dot,
+                "eta_dot_ref": eta_dot_ref,
+                "eta_ddot_ref": eta_ddot_ref,
+                "arm": p_arm,
+                "gravity_body": gravity_body,
+                "force_ee_body": force_body,
+            },
+            {
+                "tau": tau_ne,
+                "M": ca.jacobian(tau_ne, eta_ddot_ref),
+                "C": ca.jacobian(tau_ne, eta_dot_ref),
+            },
+        )
+    )
+
     jc, ju = am.ee_jacobian_split(q, arm)
     out.append(
         make(

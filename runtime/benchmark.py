@@ -32,7 +32,8 @@ from runtime.scenario import load_scenario
 from runtime.simulate import DEFAULT_SCENARIO, initial_state, run_scenario
 from runtime.wind import stacked
 
-CFLAGS = ["-std=c99", "-O1", "-fPIC"]
+#: flags of the small driver of (b); the library it links is the one `make codegen` built
+DRIVER_CFLAGS = ["-std=c99", "-O1"]
 
 
 def _median(xs):
@@ -83,7 +84,7 @@ def bench_bare_c(
     subprocess.run(
         [
             "gcc",
-            *CFLAGS,
+            *DRIVER_CFLAGS,
             f"-DSTEP={step.name}",
             f"-DSTEP_WORK={step.name}_work",
             str(ROOT / "runtime" / "c" / "step_loop.c"),
@@ -172,6 +173,12 @@ def bench_solve_ivp(lib, sc, params, x0, horizon, reps) -> tuple[list[float], in
     return times, nfev
 
 
+def library_cflags() -> str:
+    """Compiler and flags that built ``generated/libacm.so`` (the Makefile's stamp)."""
+    stamp = ROOT / "generated" / "build" / ".flags"
+    return stamp.read_text().strip() if stamp.exists() else "unknown"
+
+
 def bench_codegen(work: Path) -> tuple[float, float]:
     """Time of ``python -m codegen`` into a fresh folder, and of compiling it (2 jobs)."""
     out = work / "gen"
@@ -183,22 +190,13 @@ def bench_codegen(work: Path) -> tuple[float, float]:
         capture_output=True,
     )
     t_gen = time.perf_counter() - start
-    files = sorted(out.glob("*.c"))
     start = time.perf_counter()
-    procs, running = [], []
-    for c in sorted(files, key=lambda p: -p.stat().st_size):
-        while len(running) >= 2:
-            running = [p for p in running if p.poll() is None]
-            time.sleep(0.01)
-        p = subprocess.Popen(["gcc", *CFLAGS, "-c", str(c), "-o", str(c.with_suffix(".o"))])
-        procs.append(p)
-        running.append(p)
-    for p in procs:
-        if p.wait() != 0:
-            raise RuntimeError("compilation failed")
+    # the same rule and flags as `make codegen`, into the scratch folder
     subprocess.run(
-        ["gcc", "-shared", "-o", str(out / "libacm.so"), *map(str, out.glob("*.o")), "-lm"],
+        ["make", "--no-print-directory", "-s", "-j2", "lib", f"GEN={out}"],
+        cwd=ROOT,
         check=True,
+        capture_output=True,
     )
     return t_gen, time.perf_counter() - start
 
@@ -278,7 +276,7 @@ def main(argv: list[str] | None = None) -> int:
         "dt_s": sc.simulation.dt_s,
         "repetitions": args.reps,
         "cpu_count": os.cpu_count(),
-        "cflags": " ".join(CFLAGS),
+        "cflags": library_cflags(),
         "codegen_s": t_gen,
         "compile_s": t_cc,
         "rows": rows,
@@ -297,7 +295,7 @@ def main(argv: list[str] | None = None) -> int:
             f"  {name:<26}{r['horizon_s']:>8.1f}s{r['median_s']:>10.3f}s"
             f"{r['real_time_factor']:>12.1f}x{r['speed_vs_bare_c']:>9.3f}"
         )
-    print(f"  codegen {t_gen:.1f} s, compile {t_cc:.1f} s (2 jobs, {' '.join(CFLAGS)})")
+    print(f"  codegen {t_gen:.1f} s, compile {t_cc:.1f} s (2 jobs, {library_cflags()})")
     print(f"  peak memory of a full run: {report['peak_memory_mb_full_run']:.0f} MB")
     if "campaign" in report:
         c = report["campaign"]

@@ -14,7 +14,8 @@ import casadi as ca
 
 from symbolic import arm as arm_mod
 from symbolic.arm import ArmModel
-from symbolic.rotations import body_rate_matrix, rotation_matrix, skew
+from symbolic.linalg import spd_solve
+from symbolic.rotations import body_rate_matrix, euler_rate_matrix, rotation_matrix, skew
 
 SX = ca.SX
 E3 = ca.DM([0.0, 0.0, 1.0])
@@ -143,10 +144,10 @@ def solve_mass_matrix(m: SX, b: SX, m_total: SX) -> SX:
     """``M^-1 b`` for a 9x9 inertia whose translational block is ``m_total I``.
 
     The translational accelerations are eliminated first (Schur complement): a 6x6
-    symbolic solve instead of 9x9.
+    symmetric positive definite solve (LDL^T) instead of 9x9.
     """
     a, d = m[0:3, 3:9], m[3:9, 3:9]
-    rest = ca.solve(d - a.T @ a / m_total, b[3:9] - a.T @ b[0:3] / m_total)
+    rest = spd_solve(d - a.T @ a / m_total, b[3:9] - a.T @ b[0:3] / m_total)
     return ca.vertcat((b[0:3] - a @ rest) / m_total, rest)
 
 
@@ -275,5 +276,5 @@ def accelerations_body(
     v_dot, w_dot, eta_ddot = nu_dot[0:3], nu_dot[3:6], nu_dot[6:9]
     zeta_ddot = rot @ (v_dot + ca.cross(w, v))
     w_rate = ca.jtimes(w_mat @ euler_dot, euler, euler_dot)  # W_dot Phi_dot
-    euler_ddot = ca.solve(w_mat, w_dot - w_rate)
+    euler_ddot = euler_rate_matrix(euler) @ (w_dot - w_rate)  # W^-1 in closed form (2)
     return ca.vertcat(zeta_ddot, euler_ddot, eta_ddot)

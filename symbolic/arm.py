@@ -188,3 +188,47 @@ def inverse_dynamics(
     c = coriolis_matrix(eta, eta_dot, arm)
     g = gravity_vector(eta, arm, gravity_body)
     return m @ eta_ddot_ref + c @ eta_dot_ref + g - ee_force_joint_torque(eta, arm, force_ee_body)
+
+
+def newton_euler_torque(
+    eta: SX,
+    eta_dot: SX,
+    eta_dot_ref: SX,
+    eta_ddot_ref: SX,
+    arm: ArmModel,
+    gravity_body: SX,
+    force_ee_body: SX,
+) -> SX:
+    """``M eta_ddot_ref + C_ne(eta, eta_dot) eta_dot_ref + G - J^T f_ee``, Newton-Euler form.
+
+    Summed over links: ``Jv^T m (Jv eta_ddot_ref + Jv_dot eta_dot_ref + g)`` and
+    ``Jw^T (I alpha_ref + omega x I omega_ref)`` with ``omega = Jw eta_dot``,
+    ``omega_ref = Jw eta_dot_ref``, ``alpha_ref = Jw eta_ddot_ref + Jw_dot eta_dot_ref``
+    (Niemeyer-Slotine). ``C_ne`` is not the Christoffel matrix of ``coriolis_matrix`` but
+    ``C_ne eta_dot`` is the same Coriolis vector and ``M_dot - 2 C_ne`` is skew-symmetric,
+    all that the Slotine-Li argument needs. A third of the operations of the Christoffel
+    form (``inverse_dynamics``), which the tests compare it with.
+    """
+    # Jv_dot, Jw_dot are derivatives along eta_dot with eta_dot_ref held: take them with
+    # respect to fresh symbols, since the reference may itself depend on eta.
+    se, sd, sr, sa = (ca.SX.sym(n, 3) for n in ("eta_ne", "eta_dot_ne", "ref_ne", "ref_dd_ne"))
+    coms = link_com_positions(se, arm)
+    jws = link_angular_jacobians(se)
+    rots = link_rotations(se)
+    tau = -ca.jacobian(ee_position_body(se, arm), se).T @ force_ee_body
+    for k in range(3):
+        jv, jw, rot = ca.jacobian(coms[k], se), jws[k], rots[k]
+        diag = ca.diag(arm.link_inertia[3 * k : 3 * k + 3])
+
+        def inertia_times(v: SX, rot: SX = rot, diag: SX = diag) -> SX:
+            return rot @ (diag @ (rot.T @ v))  # I_k v, evaluated in the link frame
+
+        acc = jv @ sa + ca.jtimes(jv @ sr, se, sd)
+        alpha = jw @ sa + ca.jtimes(jw @ sr, se, sd)
+        moment = inertia_times(alpha) + ca.cross(jw @ sd, inertia_times(jw @ sr))
+        tau += jv.T @ (arm.link_mass[k] * (acc + gravity_body)) + jw.T @ moment
+    return ca.substitute(
+        tau,
+        ca.vertcat(se, sd, sr, sa),
+        ca.vertcat(eta, eta_dot, eta_dot_ref, eta_ddot_ref),
+    )

@@ -44,9 +44,11 @@ def arm_torque_model(
     """``M eta_ddot_r + C eta_dot_r + G - J^T f_tip (down)`` as a function of ``params`` (4,).
 
     Affine in ``params``: the link inertias (known) add a part that does not depend on them.
+    Newton-Euler factorisation of ``C`` (``arm.newton_euler_torque``): ``M_dot - 2C`` is
+    skew, as Slotine-Li requires, at a third of the Christoffel form's operations.
     """
     model = replace(arm, link_mass=params[0:3])
-    return arm_mod.inverse_dynamics(
+    return arm_mod.newton_euler_torque(
         eta,
         eta_dot,
         eta_dot_r,

@@ -58,7 +58,8 @@ def rotation_matrix(euler: SX) -> SX:
 def euler_rate_matrix(euler: SX) -> SX:
     """``T(Phi)`` of (2): Euler-angle rates from body rates, ``Phi_dot = T @ omega_B``."""
     phi, theta = euler[0], euler[1]
-    sp, cp, tt, ct = ca.sin(phi), ca.cos(phi), ca.tan(theta), ca.cos(theta)
+    sp, cp, st, ct = ca.sin(phi), ca.cos(phi), ca.sin(theta), ca.cos(theta)
+    tt = st / ct  # not tan(theta): sin and cos are shared with R and W
     return ca.vertcat(
         ca.horzcat(1, sp * tt, cp * tt), ca.horzcat(0, cp, -sp), ca.horzcat(0, sp / ct, cp / ct)
     )
