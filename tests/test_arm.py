@@ -121,7 +121,9 @@ def test_newton_euler_torque_is_a_skew_factorisation_of_5(lib, vectors, rng):
     References: ``arm_dynamics`` (Christoffel C, G as a gradient) and the end-effector
     Jacobian of ``arm_kinematics``; the Newton-Euler form shares no code with them.
     """
-    ne, dyn, kin = (lib.function(n) for n in ("arm_reference_torque", "arm_dynamics", "arm_kinematics"))
+    ne, dyn, kin = (
+        lib.function(n) for n in ("arm_reference_torque", "arm_dynamics", "arm_kinematics")
+    )
     worst = {"tau": 0.0, "M": 0.0, "skew": 0.0}
     for _ in range(300):
         eta, eta_dot, eta_ddot = random_eta(rng), rng.normal(scale=2, size=3), rng.normal(size=3)
@@ -129,8 +131,15 @@ def test_newton_euler_torque_is_a_skew_factorisation_of_5(lib, vectors, rng):
         d = dyn(eta=eta, eta_dot=eta_dot, arm=vectors["arm"], gravity_body=g_body)
         j_ee = kin(eta=eta, arm=vectors["arm"])["ee_jacobian"]
         # with the reference equal to the motion it is the torque (5) needs
-        out = ne(eta=eta, eta_dot=eta_dot, eta_dot_ref=eta_dot, eta_ddot_ref=eta_ddot,
-                 arm=vectors["arm"], gravity_body=g_body, force_ee_body=f_ee)
+        out = ne(
+            eta=eta,
+            eta_dot=eta_dot,
+            eta_dot_ref=eta_dot,
+            eta_ddot_ref=eta_ddot,
+            arm=vectors["arm"],
+            gravity_body=g_body,
+            force_ee_body=f_ee,
+        )
         want = d["M"] @ eta_ddot + d["C"] @ eta_dot + d["G"] - j_ee.T @ f_ee
         worst["tau"] = max(worst["tau"], np.abs(out["tau"] - want).max() / (1 + np.abs(want).max()))
         worst["M"] = max(worst["M"], np.abs(out["M"] - d["M"]).max())
