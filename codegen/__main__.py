@@ -36,7 +36,10 @@ def groups() -> dict[str, list[ca.Function]]:
         "model": model.functions(),
         "controller": controller.functions(),
         # the hot loop and the (large, cold) records compile in parallel, in separate files
-        "closed_loop": [f for f in loop if "record" not in f.name()],
+        "closed_loop": [
+            f for f in loop if "record" not in f.name() and "noiseless" not in f.name()
+        ],
+        "closed_loop_noiseless": [f for f in loop if "noiseless" in f.name()],
         "records": [f for f in loop if "record" in f.name()],
     }
 

@@ -265,12 +265,21 @@ def functions() -> list[ca.Function]:
             f"{kind}_record", rec_inputs, {"record": _flatten(_record(plant, ex), layout)}
         )
         step = _step(rhs, plant, kind)
+        # Exact measurement: with the noise structurally zero the controllers and the plant
+        # share their trigonometry, rotations and arm kinematics (a seventh of the C).
+        quiet = {k: v for k, v in base.items() if k != "noise"}
+        x_dot_exact = ca.substitute(ex_fast["x_dot"], exo.noise, SX.zeros(exo.noise.shape))
+        rhs_exact = make(f"{kind}_noiseless_rhs", {**quiet, **plant.inputs}, {"x_dot": x_dot_exact})
+        step_exact = _step(rhs_exact, plant, f"{kind}_noiseless")
         out += [
             rhs,
             record,
             step,
             _chunk(step, kind, CHUNK_STEPS),
             _record_map(record, plant, kind),
+            rhs_exact,
+            step_exact,
+            _chunk(step_exact, f"{kind}_noiseless", CHUNK_STEPS),
         ]
         if kind == "paper":
             out += _zoh_functions(plant, ex_fast)
@@ -300,32 +309,37 @@ def _rk4(f, x, h, n_sub: int):
     return x
 
 
-def _step(rhs: ca.Function, plant: Plant, kind: str) -> ca.Function:
+def _step(rhs: ca.Function, plant: Plant, name: str) -> ca.Function:
     """One RK4 step calling ``rhs`` four times (MX, so the C calls rather than inlines it).
 
     ``load_ref_stages`` (20x3) and ``wind_stages`` (6x3: both agents' forces, stacked) are
     the inputs at ``t``, ``t + dt/2`` and ``t + dt``; ``noise`` (18) is held over the step.
     For the paper plant the load mass of the whole step is chosen at its start from
     ``events``, so the mass step happens exactly at the first step starting at or after
-    ``load_mass_step_time``.
+    ``load_mass_step_time``. ``name`` is ``kind`` or ``kind_noiseless`` (an ``rhs``
+    without the noise input).
     """
+    kind = name.split("_")[0]
     x, t, h = ca.MX.sym("x", rhs.size1_in(0)), ca.MX.sym("t"), ca.MX.sym("dt")
     exo = _mx_exo(3)
+    with_noise = "noise" in rhs.name_in()
+    if not with_noise:
+        del exo["noise"]
     events = ca.MX.sym("events", EVENTS.size)
     params = _mx_params(plant)
     args = dict(params)
     if kind == "paper":
         args["load"] = _event_load(params["load"], events, t)
     fixed = list(args.values())
-    noise = ca.reshape(exo["noise"], 9, N)
+    noise = [ca.reshape(exo["noise"], 9, N)] if with_noise else []
 
     def f(xx, k):
         wind = ca.reshape(exo["wind_stages"][:, k], 3, N)
-        return rhs(xx, exo["load_ref_stages"][:, k], wind, noise, *fixed)
+        return rhs(xx, exo["load_ref_stages"][:, k], wind, *noise, *fixed)
 
     ins = {"x": x, "t": t, "dt": h, **exo, **params, "events": events}
     return ca.Function(
-        f"{kind}_step", list(ins.values()), [_rk4(f, x, h, 1)], list(ins), ["x_next"]
+        f"{name}_step", list(ins.values()), [_rk4(f, x, h, 1)], list(ins), ["x_next"]
     )
 
 

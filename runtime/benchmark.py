@@ -29,7 +29,7 @@ import numpy as np
 
 from runtime.library import ROOT, Library
 from runtime.scenario import load_scenario
-from runtime.simulate import DEFAULT_SCENARIO, initial_state, run_scenario
+from runtime.simulate import DEFAULT_SCENARIO, initial_state, measurement_noise, run_scenario
 from runtime.wind import stacked
 
 #: flags of the small driver of (b); the library it links is the one `make codegen` built
@@ -40,9 +40,15 @@ def _median(xs):
     return float(statistics.median(xs))
 
 
+def step_name(sc) -> str:
+    """The step function the simulate loop integrates this scenario with (see engine)."""
+    quiet = measurement_noise(sc, 1) is None
+    return f"{sc.plant}_noiseless_step" if quiet else f"{sc.plant}_step"
+
+
 def step_inputs(lib, sc, params, n_steps):
-    """Inputs of ``paper_step`` for ``n_steps`` steps: fixed by name, and per-step arrays."""
-    step = lib.function(f"{sc.plant}_step")
+    """Inputs of the scenario's step for ``n_steps`` steps: fixed by name, per-step arrays."""
+    step = lib.function(step_name(sc))
     dt = sc.simulation.dt_s
     ks = np.arange(n_steps)
     t_half = np.arange(2 * n_steps + 1) * dt / 2
@@ -114,7 +120,7 @@ def bench_interpreter(sc, params, x0, n_steps, reps) -> list[float]:
 
     from codegen import closed_loop
 
-    step = next(f for f in closed_loop.functions() if f.name() == f"{sc.plant}_step")
+    step = next(f for f in closed_loop.functions() if f.name() == step_name(sc))
     lib = Library()
     _, fixed, per_step = step_inputs(lib, sc, params, n_steps)
     fixed_dm = {k: ca.DM(np.asfortranarray(v)) for k, v in fixed.items()}
@@ -129,7 +135,8 @@ def bench_interpreter(sc, params, x0, n_steps, reps) -> list[float]:
                 per_step["load_ref_stages"][k].reshape(20, 3, order="F")
             )
             args["wind_stages"] = ca.DM(per_step["wind_stages"][k].reshape(6, 3, order="F"))
-            args["noise"] = ca.DM(per_step["noise"][k])
+            if "noise" in step.name_in():
+                args["noise"] = ca.DM(per_step["noise"][k])
             args["x"] = x
             x = step.call(args)["x_next"]
         times.append(time.perf_counter() - start)

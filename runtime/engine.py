@@ -77,35 +77,18 @@ class ClosedLoop:
         self.winds = winds or [WindParams(), WindParams()]
         self.sub = int(lib.manifest["zoh_substeps"]) if zoh else 1
         name = f"{kind}_zoh" if zoh else kind
-        chunk = lib.function(f"{name}_chunk")
-        step = lib.function(f"{name}_period" if zoh else f"{kind}_step")
         record = lib.function(f"{kind}_record_chunk")
         self.layout = lib.manifest["records"][kind]
-        k = self.k = chunk.inputs[1].shape[1]  # macro steps per chunk
         self.k_rec = record.inputs[1].shape[1]
-        n_x = self.n_x = chunk.inputs[0].size
-        n_stage = 2 * self.sub + 1
-        dt_buf = np.array([self.dt])
-        self._c = {
-            "x0": np.zeros(n_x),
-            "t": np.zeros((1, k), order="F"),
-            "dt": dt_buf,
-            "load_ref_stages": np.zeros((20, n_stage * k), order="F"),
-            "wind_stages": np.zeros((6, n_stage * k), order="F"),
-            "noise": np.zeros((18, k), order="F"),
-        }
-        self._xs = np.zeros((n_x, k), order="F")
-        self._chunk_call = _bind(chunk, self._c, params, [self._xs])
-        self._s = {
-            "x": np.zeros(n_x),
-            "t": np.zeros(1),
-            "dt": dt_buf,
-            "load_ref_stages": np.zeros((20, n_stage), order="F"),
-            "wind_stages": np.zeros((6, n_stage), order="F"),
-            "noise": np.zeros(18),
-        }
-        self._x_next = np.zeros(n_x)
-        self._step_call = _bind(step, self._s, params, [self._x_next])
+        self._loops = {True: self._bind_loop(lib, name, zoh, params)}
+        # exact measurement: the noiseless functions share work between plant and controller
+        exact = f"{kind}_noiseless"
+        quiet = not zoh and f"{exact}_chunk" in lib.function_names
+        self._loops[False] = (
+            self._bind_loop(lib, exact, zoh, params) if quiet else self._loops[True]
+        )
+        self.k = self._loops[True]["k"]
+        n_x = self.n_x
         kr = self.k_rec
         self._r = {
             "x": np.zeros((n_x, kr), order="F"),
@@ -117,6 +100,42 @@ class ClosedLoop:
         }
         self._rout = np.zeros((record.outputs[0].shape[0], kr), order="F")
         self._record_call = _bind(record, self._r, params, [self._rout])
+
+    def _bind_loop(self, lib: Library, name: str, zoh: bool, params: dict) -> dict:
+        """Buffers bound to a chunk function and to its single step (for a last partial chunk)."""
+        chunk = lib.function(f"{name}_chunk")
+        step = lib.function(f"{name}_period" if zoh else f"{name}_step")
+        k = chunk.inputs[1].shape[1]  # macro steps per chunk
+        n_x = self.n_x = chunk.inputs[0].size
+        n_stage = 2 * self.sub + 1
+        dt_buf = np.array([self.dt])
+        c = {
+            "x0": np.zeros(n_x),
+            "t": np.zeros((1, k), order="F"),
+            "dt": dt_buf,
+            "load_ref_stages": np.zeros((20, n_stage * k), order="F"),
+            "wind_stages": np.zeros((6, n_stage * k), order="F"),
+            "noise": np.zeros((18, k), order="F"),
+        }
+        xs = np.zeros((n_x, k), order="F")
+        st = {
+            "x": np.zeros(n_x),
+            "t": np.zeros(1),
+            "dt": dt_buf,
+            "load_ref_stages": np.zeros((20, n_stage), order="F"),
+            "wind_stages": np.zeros((6, n_stage), order="F"),
+            "noise": np.zeros(18),
+        }
+        x_next = np.zeros(n_x)
+        return {
+            "k": k,
+            "c": c,
+            "xs": xs,
+            "chunk": _bind(chunk, c, params, [xs]),
+            "s": st,
+            "x_next": x_next,
+            "step": _bind(step, st, params, [x_next]),
+        }
 
     def _records(self, t: np.ndarray, x: np.ndarray, noise: np.ndarray | None = None) -> np.ndarray:
         """Record rows for states ``x`` (T, n_x) at times ``t``, in batches."""
@@ -180,22 +199,23 @@ class ClosedLoop:
         if stats_every_step:
             self._accumulate(stats, np.zeros(1), x[None, :], noise[:1])
         stage = np.arange(2 * sub + 1)
+        loop = self._loops[bool(np.any(noise))]
         while done < n_macro:
             m = k if n_macro - done >= k else 1
             ks = done + np.arange(m)
             idx = (2 * sub * ks[:, None] + stage[None, :]).ravel()
-            buf = self._c if m == k else self._s
+            buf = loop["c"] if m == k else loop["s"]
             buf["x0" if m == k else "x"][:] = x
             buf["t"].reshape(-1)[:] = ks * sub * self.dt
             buf["load_ref_stages"][:, :] = half[idx].T
             buf["wind_stages"][:, :] = wind_half[idx].T
             buf["noise"].reshape(18, -1, order="F")[:, :] = noise[ks].T
             if m == k:
-                self._chunk_call()
-                block = self._xs
+                loop["chunk"]()
+                block = loop["xs"]
             else:
-                self._step_call()
-                block = self._x_next[:, None]
+                loop["step"]()
+                block = loop["x_next"][:, None]
             finite = np.isfinite(block).all(axis=0)
             if not finite.all():
                 bad = int(np.argmin(finite))

@@ -50,3 +50,23 @@ def spd_solve(a: SX, b: SX) -> SX:
             x[i] = xi
         cols.append(ca.vertcat(*x))
     return ca.horzcat(*cols)
+
+
+def symmetric_inverse_3x3(a: SX) -> tuple[SX, SX]:
+    """Inverse and determinant of a symmetric 3x3 matrix (cofactors; lower triangle read).
+
+    Six cofactors and one reciprocal, where the generic symbolic inverse forms nine
+    cofactors and divides each by the determinant.
+    """
+    a00, a10, a20, a11, a21, a22 = a[0, 0], a[1, 0], a[2, 0], a[1, 1], a[2, 1], a[2, 2]
+    c00 = a11 * a22 - a21 * a21
+    c10 = a20 * a21 - a10 * a22
+    c20 = a10 * a21 - a11 * a20
+    c11 = a00 * a22 - a20 * a20
+    c21 = a10 * a20 - a00 * a21
+    c22 = a00 * a11 - a10 * a10
+    det = a00 * c00 + a10 * c10 + a20 * c20
+    cof = ca.vertcat(
+        ca.horzcat(c00, c10, c20), ca.horzcat(c10, c11, c21), ca.horzcat(c20, c21, c22)
+    )
+    return cof * (1 / det), det

@@ -14,12 +14,14 @@ smoothly (a quintic blend of the distance), never with a hard switch (NOTES.md).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
 
 from symbolic import aerial_manipulator as am
 from symbolic.arm import ArmModel
+from symbolic.linalg import symmetric_inverse_3x3
 
 SX = ca.SX
 
@@ -93,20 +95,27 @@ def nsb_coordinates(q_c: SX) -> SX:
     return ca.vertcat(q_c[0:3], 0, 0, q_c[3], q_c[4:7])
 
 
-def damped_pseudo_inverse(jac: SX, damping_max: SX, threshold: SX) -> tuple[SX, SX]:
-    """Right pseudo-inverse ``J^T (J J^T + lambda^2 I)^-1`` with variable damping.
+def damped_pseudo_inverse(jac: SX, damping_max: SX, threshold: SX) -> tuple[Callable[[SX], SX], SX]:
+    """Right pseudo-inverse ``J^T (J J^T + lambda^2 I)^-1`` of a 3xn ``J``, variable damping.
 
     ``lambda^2 = damping_max^2 (1 - w / threshold)^2`` while the manipulability
     ``w = sqrt(det(J J^T))`` is below ``threshold``, else 0 (exact inverse (16)).
-    Returns the inverse and ``lambda^2``. For ``Jc`` of (15) ``J J^T >= I`` (its UAV
-    columns are the identity), so with a threshold below 1 the damping never acts there.
+    Returns the pseudo-inverse as an operator ``v -> J^+ v`` (applied as ``J^T (A^-1 v)``:
+    fewer operations than forming the 7x3 matrix, in the C and in its time derivative)
+    and ``lambda^2``. For ``Jc`` of (15) ``J J^T >= I`` (its UAV columns are the identity),
+    so with a threshold below 1 the damping never acts there.
     """
     jjt = jac @ jac.T
-    w = ca.sqrt(ca.fmax(ca.det(jjt), 0))
+    _, det = symmetric_inverse_3x3(jjt)
+    w = ca.sqrt(ca.fmax(det, 0))
     ratio = ca.fmax(1 - w / threshold, 0)
     lam2 = damping_max**2 * ratio**2
-    inv = ca.inv(jjt + lam2 * ca.SX.eye(jac.shape[0]))
-    return jac.T @ inv, lam2
+    inv, _ = symmetric_inverse_3x3(jjt + lam2 * ca.SX.eye(3))
+
+    def apply(v: SX) -> SX:
+        return jac.T @ (inv @ v)
+
+    return apply, lam2
 
 
 def row_pseudo_inverse(row: SX) -> SX:
@@ -146,11 +155,11 @@ def nsb_velocity(q_c: SX, p_d: SX, v_d: SX, arm: ArmModel, gains: NsbGains) -> d
     jc = ca.jacobian(p, q_c)
     jc_pinv, lam2 = damped_pseudo_inverse(jc, gains.damping_max, gains.damping_threshold)
     e_main = p_d - p
-    v_main = jc_pinv @ (v_d + gains.main_gain * e_main)
+    v_main = jc_pinv(v_d + gains.main_gain * e_main)
 
     # Projectors applied as v - J^+ (J v): matrix-vector products only (cheaper C than 7x7).
     def n_main(v: SX) -> SX:
-        return v - jc_pinv @ (jc @ v)
+        return v - jc_pinv(jc @ v)
 
     # obstacle: sigma = distance, desired R, active inside R
     dist = obstacle_distance(q_c[0:3], gains.obstacle, gains.obstacle_vertical_weight)
@@ -187,7 +196,7 @@ def nsb_velocity(q_c: SX, p_d: SX, v_d: SX, arm: ArmModel, gains: NsbGains) -> d
         "e_main": e_main,
         "ee_level": p,
         "Jc": jc,
-        "N1": ca.SX.eye(7) - jc_pinv @ jc,
+        "N1": ca.SX.eye(7) - jc_pinv(jc),
         "v_sub": below - v_main,
         "obstacle_distance": dist,
         "obstacle_activation": h_obs,

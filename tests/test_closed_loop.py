@@ -80,3 +80,36 @@ def test_mass_step_takes_effect_at_its_time(setup):
     )
     assert np.abs(before[k] - res.x[k]).max() <= 1e-12
     assert np.abs(before[k + 1] - res.x[k + 1]).max() > 1e-9
+
+
+@pytest.mark.parametrize("kind", ["paper", "design"])
+def test_noiseless_loop_equals_noisy_step_with_zero_noise(kind):
+    """Without noise the loop runs the ``*_noiseless`` functions, in which the controllers
+    share work with the plant; they must give the noisy step's trajectory at zero noise."""
+    lib = Library()
+    path = SCENARIO if kind == "paper" else "scenarios/matched.toml"
+    sc = load_scenario(path, ["events.load_mass_step_time_s=0.1"])
+    params = sc.param_arrays(lib.parameter_fields)
+    winds = [WindParams(constant_n=(0.1, 0.0, 0.0)), WindParams()]
+    loop = ClosedLoop(lib, kind, params, sc.trajectory, sc.simulation.dt_s, winds)
+    x0 = initial_state(sc, lib, params)
+    n = 150
+    res = loop.run(x0, n * sc.simulation.dt_s, record_every=1)
+    step = lib.function(f"{kind}_step")
+    assert loop._loops[False]["chunk"] is not loop._loops[True]["chunk"]
+    x, worst = x0, 0.0
+    dt = sc.simulation.dt_s
+    for k in range(n):
+        t = (k + np.arange(3) / 2) * dt
+        args = {
+            "x": x,
+            "t": [k * dt],
+            "dt": [dt],
+            "load_ref_stages": np.asfortranarray(sc.trajectory.evaluate(t).T),
+            "wind_stages": np.asfortranarray(stacked(winds, t)[0].T),
+            "noise": np.zeros(18),
+        }
+        args.update({p: params[p] for p in step.input_names() if p in params})
+        x = step(**args)["x_next"]
+        worst = max(worst, float(np.abs(x - res.x[k + 1]).max()))
+    assert worst <= 1e-12
