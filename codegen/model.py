@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import casadi as ca
 
+from codegen.optimize import merge_commuted
 from codegen.params import ARM, LOAD, UAV, WORLD
 from codegen.unpack import arm_model, uav_inertia
 from symbolic import aerial_manipulator as am
@@ -20,7 +21,7 @@ def make(name: str, inputs: dict[str, SX], outputs: dict[str, SX]) -> ca.Functio
 
     Common subexpressions are eliminated over all outputs together (``casadi.cse``):
     the symbolic derivations repeat work (mass matrices, Jacobians) that the C need
-    compute only once.
+    compute only once; ``merge_commuted`` then also merges ``a*b`` with ``b*a``.
     """
     dense = [ca.densify(ca.SX(v)) for v in outputs.values()]
     stacked = ca.cse(ca.vertcat(*[ca.vec(v) for v in dense])) if dense else ca.SX()
@@ -29,8 +30,8 @@ def make(name: str, inputs: dict[str, SX], outputs: dict[str, SX]) -> ca.Functio
         n = v.numel()
         parts.append(ca.reshape(stacked[offset : offset + n], v.size1(), v.size2()))
         offset += n
-    return ca.Function(
-        name, list(inputs.values()), parts, list(inputs.keys()), list(outputs.keys())
+    return merge_commuted(
+        ca.Function(name, list(inputs.values()), parts, list(inputs.keys()), list(outputs.keys()))
     )
 
 

@@ -14,11 +14,19 @@ import casadi as ca
 
 from symbolic import arm as arm_mod
 from symbolic.arm import ArmModel
-from symbolic.linalg import spd_solve
-from symbolic.rotations import body_rate_matrix, euler_rate_matrix, rotation_matrix, skew
+from symbolic.linalg import gram, spd_solve
+from symbolic.rotations import (
+    body_rate_matrix,
+    euler_rate_matrix,
+    rot_y,
+    rot_z,
+    rotation_matrix,
+    skew,
+)
 
 SX = ca.SX
 E3 = ca.DM([0.0, 0.0, 1.0])
+E_Y = ca.DM([0.0, 1.0, 0.0])
 
 #: Column indices of the controlled coordinates ``q_c = [x, y, z, psi, eta1..3]`` (14).
 CONTROLLED = [0, 1, 2, 5, 6, 7, 8]
@@ -185,42 +193,79 @@ def body_inertia_and_bias(
 ) -> tuple[SX, SX]:
     """``M(eta)`` and the velocity terms ``b(eta, nu)`` of ``M nu_dot + b = Q`` (Hamel form).
 
-    Newton-Euler, projected: every body k (the quadrotor and three links) has, in body
-    coordinates, the velocity Jacobians ``Jv_k = dv_k/dnu``, ``Jw_k = dw_k/dnu`` and, at
-    ``nu_dot = 0``, the accelerations ``a_k``, ``alpha_k``; then
+    Newton-Euler, projected: every body k (the quadrotor and three links) has the velocity
+    Jacobians ``Jv_k = [I, -[c_k]x, Jc_k]`` (centre of mass ``c_k``, body frame) and
+    ``Jw_k``, and at ``nu_dot = 0`` the accelerations ``a_k``, ``alpha_k``; then
     ``M = sum Jv^T m Jv + Jw^T I Jw`` and
     ``b = sum Jv^T m a_k + Jw^T (I alpha_k + w_k x I w_k)``: the Hamel equations'
     ``d/dt(dT/dnu)`` and gyroscopic terms without differentiating the kinetic energy.
+
+    Written out by blocks for the C: the translational blocks through the first moment
+    ``h = sum m_k c_k``, the symmetric blocks from their lower triangles, and the rotational
+    terms in each link's own frame, where its inertia is diagonal and the angular velocity
+    and acceleration follow from the joint-by-joint recursion
+    ``w_k = Q_k^T w_(k-1) + z_k eta_dot_k``,
+    ``alpha_k = Q_k^T alpha_(k-1) + (Q_k^T w_(k-1)) x z_k eta_dot_k``.
     """
-    se = ca.SX.sym("eta_ne", 3)  # Jacobians are taken with respect to a pure symbol
+    se = ca.SX.sym("eta_ne", 3)  # derivatives are taken with respect to pure symbols
     sd = ca.SX.sym("eta_dot_ne", 3)
-    v, w = nu[0:3], nu[3:6]
+    sw = ca.SX.sym("w_ne", 3)
+    v = nu[0:3]
     coms = arm_mod.link_com_positions(se, arm)
-    jws = arm_mod.link_angular_jacobians(se)
-    inertias = arm_mod.link_inertia_body(se, arm)
-    eye, zero = ca.SX.eye(3), ca.SX.zeros(3, 3)
-    m = ca.diagcat(uav_mass * eye, ca.diag(uav_inertia), zero)
-    # quadrotor body: a = w x v, moment w x J w
-    j_w = ca.diag(uav_inertia) @ w
-    b = ca.vertcat(uav_mass * ca.cross(w, v), ca.cross(w, j_w), ca.SX.zeros(3))
+    # link k's frame relative to its parent (the body for link 1), and its joint axis there
+    relative = [rot_z(se[0]), rot_y(se[1]), rot_y(se[2])]
+    axes = [E3, E_Y, E_Y]
+    omegas, alphas = [], []
+    omega, alpha = sw, ca.SX.zeros(3)
     for k in range(3):
-        jc = ca.jacobian(coms[k], se)
-        jv = ca.horzcat(eye, -skew(coms[k]), jc)
-        jw = ca.horzcat(zero, eye, jws[k])
+        carried = relative[k].T @ omega
+        alpha = relative[k].T @ alpha + ca.cross(carried, axes[k] * sd[k])
+        omega = carried + axes[k] * sd[k]
+        omegas.append(omega)
+        alphas.append(alpha)
+
+    j_uav = ca.diag(uav_inertia)
+    m_total = uav_mass + ca.sum1(arm.link_mass)
+    first_moment, first_moment_jac = ca.SX.zeros(3), ca.SX.zeros(3, 3)
+    m_ww, m_we, m_ee = j_uav, ca.SX.zeros(3, 3), ca.SX.zeros(3, 3)
+    b_v = uav_mass * ca.cross(sw, v)
+    b_w = ca.cross(sw, j_uav @ sw)
+    b_e = ca.SX.zeros(3)
+    for k in range(3):
+        c, mk = coms[k], arm.link_mass[k]
+        d = arm.link_inertia[3 * k : 3 * k + 3]
+        jc = ca.jacobian(c, se)
         c_rel = jc @ sd  # velocity of the centre of mass relative to the body
-        w_k = w + jws[k] @ sd
+        # link-frame angular velocity = rot_t w + omega_jac eta_dot
+        jac = ca.jacobian(omegas[k], ca.vertcat(sw, sd))
+        rot_t, omega_jac = jac[:, 0:3], jac[:, 3:6]
+        first_moment += mk * c
+        first_moment_jac += mk * jc
+        m_ww += mk * (ca.dot(c, c) * ca.SX.eye(3) - gram(c.T)) + gram(rot_t, d)
+        m_we += mk * ca.horzcat(*[ca.cross(c, jc[:, j]) for j in range(3)])
+        m_we += rot_t.T @ (d * omega_jac)
+        m_ee += mk * gram(jc) + gram(omega_jac, d)
         a_k = (
-            ca.cross(w, v)
-            + ca.cross(w, ca.cross(w, coms[k]))
-            + 2 * ca.cross(w, c_rel)
+            ca.cross(sw, v)
+            + ca.cross(sw, ca.cross(sw, c))
+            + 2 * ca.cross(sw, c_rel)
             + ca.jtimes(c_rel, se, sd)
         )
-        alpha_k = ca.jtimes(jws[k] @ sd, se, sd) + ca.cross(w, jws[k] @ sd)
-        mk, ik = arm.link_mass[k], inertias[k]
-        m += mk * (jv.T @ jv) + jw.T @ ik @ jw
-        b += jv.T @ (mk * a_k) + jw.T @ (ik @ alpha_k + ca.cross(w_k, ik @ w_k))
-    m, b = ca.substitute([m, b], [ca.vertcat(se, sd)], [ca.vertcat(eta, nu[6:9])])
-    return m, b
+        f_k = mk * a_k
+        moment = d * alphas[k] + ca.cross(omegas[k], d * omegas[k])  # link frame
+        b_v += f_k
+        b_w += ca.cross(c, f_k) + rot_t.T @ moment
+        b_e += jc.T @ f_k + omega_jac.T @ moment
+    h_x = skew(first_moment)
+    m = ca.blockcat(
+        [
+            [m_total * ca.SX.eye(3), -h_x, first_moment_jac],
+            [h_x, m_ww, m_we],
+            [first_moment_jac.T, m_we.T, m_ee],
+        ]
+    )
+    b = ca.vertcat(b_v, b_w, b_e)
+    return ca.substitute([m, b], [ca.vertcat(se, sd, sw)], [ca.vertcat(eta, nu[6:9], nu[3:6])])
 
 
 def accelerations_body(

@@ -13,6 +13,22 @@ import casadi as ca
 SX = ca.SX
 
 
+def gram(a: SX, weight: SX | None = None) -> SX:
+    """``a^T diag(weight) a`` (or ``a^T a``), each entry below the diagonal formed once.
+
+    CasADi's product computes entries ``(i, j)`` and ``(j, i)`` separately; here the upper
+    triangle refers to the same expressions.
+    """
+    n = a.shape[1]
+    weighted = a if weight is None else ca.diag(weight) @ a
+    out = ca.SX.zeros(n, n)
+    for i in range(n):
+        for j in range(i + 1):
+            out[i, j] = ca.dot(a[:, i], weighted[:, j])
+            out[j, i] = out[i, j]
+    return out
+
+
 def spd_solve(a: SX, b: SX) -> SX:
     """``a^-1 b`` for a symmetric positive definite ``a`` (n x n), by LDL^T.
 

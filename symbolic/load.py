@@ -55,10 +55,12 @@ def load_pose_from_ee(
     z_1 = p_ee_1[2] - cable_length_1 * ca.sqrt(1 - cos_1**2)
     z_2 = p_ee_2[2] - cable_length_2 * ca.sqrt(1 - cos_2**2)
     l_xy = ca.sqrt(load_length**2 - (z_1 - z_2) ** 2)
-    theta_r = ca.atan2(p_ee_2[1] - p_ee_1[1], p_ee_2[0] - p_ee_1[0])
+    dx, dy = p_ee_2[0] - p_ee_1[0], p_ee_2[1] - p_ee_1[1]
+    theta_r = ca.atan2(dy, dx)
     mid_x = 0.5 * (p_ee_1[0] + p_ee_2[0])
     mid_y = 0.5 * (p_ee_1[1] + p_ee_2[1])
-    half_xy = 0.5 * l_xy * ca.vertcat(ca.cos(theta_r), ca.sin(theta_r))
+    # (cos, sin)(theta_r) without the trigonometry: the unit horizontal direction 1 -> 2
+    half_xy = 0.5 * l_xy * ca.vertcat(dx, dy) / ca.sqrt(dx**2 + dy**2)
     attach_1 = ca.vertcat(mid_x - half_xy[0], mid_y - half_xy[1], z_1)
     attach_2 = ca.vertcat(mid_x + half_xy[0], mid_y + half_xy[1], z_2)
     centre = 0.5 * (attach_1 + attach_2)

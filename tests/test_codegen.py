@@ -155,3 +155,27 @@ def test_missing_library_says_make_codegen(tmp_path):
     (root / "generated" / "libacm.so").unlink()
     with pytest.raises(LibraryError, match="not found: run `make codegen`"):
         Library(root / "generated", root=root)
+
+
+def test_merging_commuted_operands_is_exact():
+    """``merge_commuted`` removes work and leaves every output bit-identical (1000 points)."""
+    import casadi as ca
+
+    from codegen.closed_loop import Plant
+    from codegen.optimize import merge_commuted
+
+    plant = Plant("paper")
+    x_dot = plant.build(with_lyapunov=False)["x_dot"]
+    exo = plant.exo
+    ins = [plant.x, exo.load_ref, exo.wind, exo.noise, *plant.inputs.values()]
+    f = ca.Function("paper_rhs_unmerged", ins, [x_dot], {"cse": True})
+    g = merge_commuted(f)
+    assert g.n_instructions() < 0.98 * f.n_instructions()
+    rng = np.random.default_rng(3)
+    finite = 0
+    for _ in range(1000):
+        args = [rng.uniform(0.1, 1.0, f.sparsity_in(i).shape) for i in range(f.n_in())]
+        a, b = np.array(f(*args)), np.array(g(*args))
+        assert np.array_equal(a, b, equal_nan=True)
+        finite += int(np.isfinite(a).all())
+    assert finite > 100  # the comparison ran on real numbers, not only on NaN
