@@ -152,6 +152,7 @@ def generate(out_dir: Path) -> dict:
             for k in ("paper", "design")
         },
         "chunk_steps": closed_loop.CHUNK_STEPS,
+        "record_batch": closed_loop.RECORD_BATCH,
         "zoh_substeps": closed_loop.ZOH_SUBSTEPS,
         "functions": entries,
     }

@@ -23,7 +23,10 @@ from symbolic.controller import ESTIMATE_SLICE
 
 SX = ca.SX
 N = 2
-CHUNK_STEPS = 100
+#: Integration steps per call of a chunk function: Python runs once per chunk.
+CHUNK_STEPS = 1000
+#: States per call of a record chunk: small, as a last partial batch is padded.
+RECORD_BATCH = 100
 #: Integration steps per controller sample in the zero-order-hold mode (200 Hz at 1 kHz).
 ZOH_SUBSTEPS = 5
 
@@ -424,8 +427,8 @@ def _zoh_functions(plant: Plant, ex_fast: dict) -> list[ca.Function]:
 
 
 def _record_map(record: ca.Function, plant: Plant, kind: str) -> ca.Function:
-    """``record`` over ``CHUNK_STEPS`` states at once, with the load-mass event applied."""
-    k = CHUNK_STEPS
+    """``record`` over ``RECORD_BATCH`` states at once, with the load-mass event applied."""
+    k = RECORD_BATCH
     mapped = record.map(k)
     ins = {
         "x": ca.MX.sym("x", record.size1_in(0), k),

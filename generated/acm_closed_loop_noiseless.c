@@ -22,6 +22,8 @@
 #define casadi_copy CASADI_PREFIX(copy)
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
+#define casadi_f10 CASADI_PREFIX(f10)
+#define casadi_f11 CASADI_PREFIX(f11)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -119,13 +121,13 @@ static const casadi_int casadi_s8[3] = {1, 1, 1};
 static const casadi_int casadi_s9[3] = {20, 3, 1};
 static const casadi_int casadi_s10[3] = {6, 3, 1};
 static const casadi_int casadi_s11[3] = {2, 1, 1};
-static const casadi_int casadi_s12[3] = {1, 100, 1};
-static const casadi_int casadi_s13[3] = {20, 300, 1};
-static const casadi_int casadi_s14[3] = {6, 300, 1};
-static const casadi_int casadi_s15[3] = {92, 100, 1};
+static const casadi_int casadi_s12[3] = {1, 1000, 1};
+static const casadi_int casadi_s13[3] = {20, 3000, 1};
+static const casadi_int casadi_s14[3] = {6, 3000, 1};
+static const casadi_int casadi_s15[3] = {92, 1000, 1};
 static const casadi_int casadi_s16[3] = {11, 2, 1};
 
-static const casadi_real casadi_zeros[6000] = 
+static const casadi_real casadi_zeros[60000] = 
   {0.};
 
 /* paper_noiseless_rhs:(x[92],load_ref[20],wind[3x2],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[55x2],load[4],world,obstacle[4])->(x_dot[92]) */
@@ -7789,7 +7791,7 @@ CASADI_SYMBOL_EXPORT int paper_noiseless_step_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* paper_noiseless_step_acc10:(x[92],t[1x10],dt[1x10],load_ref_stages[20x30],wind_stages[6x30],uav[4x20],limits[7x20],arm[21x20],arm_nominal[21x20],ctrl[55x20],load[4x10],world[1x10],obstacle[4x10],events[2x10])->(x_next[92x10]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real **res1=res+1, *w00=w+1091, w01, w02, *w10=w+1183, w11, *w12=w+1187, *w13=w+1191, *w14=w+1193;
   const casadi_real **arg1=arg+14, *wr00, *wr03, *wr04, *wr05, *wr06, *wr07, *wr08, *wr09;
@@ -8098,7 +8100,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 /* paper_noiseless_step_acc10_acc10:(x[92],t[1x100],dt[1x100],load_ref_stages[20x300],wind_stages[6x300],uav[4x200],limits[7x200],arm[21x200],arm_nominal[21x200],ctrl[55x200],load[4x100],world[1x100],obstacle[4x100],events[2x100])->(x_next[92x100]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real **res1=res+1, *w00=w+1582, *w14=w+1674;
   const casadi_real **arg1=arg+14, *wr00, *wr01, *wr02, *wr03, *wr04, *wr05, *wr06, *wr07, *wr08, *wr09, *wr10;
@@ -8132,7 +8134,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[12]=wr12;
   arg1[13]=wr13;
   res1[0]=w14;
-  if (casadi_f4(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f5(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w14, 920, res[0]);
   casadi_copy(w14+828, 92, w00);
   wr01 = arg[1] ? arg[1]+10 : casadi_zeros;
@@ -8163,7 +8165,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[12]=wr12;
   arg1[13]=wr13;
   res1[0]=w14;
-  if (casadi_f4(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f5(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w14, 920, res[0]+920);
   casadi_copy(w14+828, 92, w00);
   wr01 = arg[1] ? arg[1]+20 : casadi_zeros;
@@ -8194,7 +8196,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[12]=wr12;
   arg1[13]=wr13;
   res1[0]=w14;
-  if (casadi_f4(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f5(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w14, 920, res[0]+1840);
   casadi_copy(w14+828, 92, w00);
   wr01 = arg[1] ? arg[1]+30 : casadi_zeros;
@@ -8225,7 +8227,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[12]=wr12;
   arg1[13]=wr13;
   res1[0]=w14;
-  if (casadi_f4(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f5(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w14, 920, res[0]+2760);
   casadi_copy(w14+828, 92, w00);
   wr01 = arg[1] ? arg[1]+40 : casadi_zeros;
@@ -8256,7 +8258,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[12]=wr12;
   arg1[13]=wr13;
   res1[0]=w14;
-  if (casadi_f4(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f5(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w14, 920, res[0]+3680);
   casadi_copy(w14+828, 92, w00);
   wr01 = arg[1] ? arg[1]+50 : casadi_zeros;
@@ -8287,7 +8289,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[12]=wr12;
   arg1[13]=wr13;
   res1[0]=w14;
-  if (casadi_f4(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f5(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w14, 920, res[0]+4600);
   casadi_copy(w14+828, 92, w00);
   wr01 = arg[1] ? arg[1]+60 : casadi_zeros;
@@ -8318,7 +8320,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[12]=wr12;
   arg1[13]=wr13;
   res1[0]=w14;
-  if (casadi_f4(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f5(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w14, 920, res[0]+5520);
   casadi_copy(w14+828, 92, w00);
   wr01 = arg[1] ? arg[1]+70 : casadi_zeros;
@@ -8349,7 +8351,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[12]=wr12;
   arg1[13]=wr13;
   res1[0]=w14;
-  if (casadi_f4(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f5(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w14, 920, res[0]+6440);
   casadi_copy(w14+828, 92, w00);
   wr01 = arg[1] ? arg[1]+80 : casadi_zeros;
@@ -8380,7 +8382,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[12]=wr12;
   arg1[13]=wr13;
   res1[0]=w14;
-  if (casadi_f4(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f5(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w14, 920, res[0]+7360);
   casadi_copy(w14+828, 92, w00);
   wr01 = arg[1] ? arg[1]+90 : casadi_zeros;
@@ -8411,60 +8413,379 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[12]=wr12;
   arg1[13]=wr13;
   res1[0]=w14;
-  if (casadi_f4(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f5(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w14, 920, res[0]+8280);
   return 0;
 }
 
-/* paper_noiseless_chunk:(x0[92],t[1x100],dt,load_ref_stages[20x300],wind_stages[6x300],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[55x2],load[4],world,obstacle[4],events[2])->(x[92x100]) */
+/* paper_noiseless_step_acc10_acc10_acc10:(x[92],t[1x1000],dt[1x1000],load_ref_stages[20x3000],wind_stages[6x3000],uav[4x2000],limits[7x2000],arm[21x2000],arm_nominal[21x2000],ctrl[55x2000],load[4x1000],world[1x1000],obstacle[4x1000],events[2x1000])->(x_next[92x1000]) */
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real **res1=res+1, *w00=w+5664, *w14=w+5756;
+  const casadi_real **arg1=arg+14, *wr00, *wr01, *wr02, *wr03, *wr04, *wr05, *wr06, *wr07, *wr08, *wr09, *wr10;
+  const casadi_real *wr11, *wr12, *wr13;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  wr01 = arg[1] ? arg[1] : casadi_zeros;
+  wr02 = arg[2] ? arg[2] : casadi_zeros;
+  wr03 = arg[3] ? arg[3] : casadi_zeros;
+  wr04 = arg[4] ? arg[4] : casadi_zeros;
+  wr05 = arg[5] ? arg[5] : casadi_zeros;
+  wr06 = arg[6] ? arg[6] : casadi_zeros;
+  wr07 = arg[7] ? arg[7] : casadi_zeros;
+  wr08 = arg[8] ? arg[8] : casadi_zeros;
+  wr09 = arg[9] ? arg[9] : casadi_zeros;
+  wr10 = arg[10] ? arg[10] : casadi_zeros;
+  wr11 = arg[11] ? arg[11] : casadi_zeros;
+  wr12 = arg[12] ? arg[12] : casadi_zeros;
+  wr13 = arg[13] ? arg[13] : casadi_zeros;
+  arg1[0]=wr00;
+  arg1[1]=wr01;
+  arg1[2]=wr02;
+  arg1[3]=wr03;
+  arg1[4]=wr04;
+  arg1[5]=wr05;
+  arg1[6]=wr06;
+  arg1[7]=wr07;
+  arg1[8]=wr08;
+  arg1[9]=wr09;
+  arg1[10]=wr10;
+  arg1[11]=wr11;
+  arg1[12]=wr12;
+  arg1[13]=wr13;
+  res1[0]=w14;
+  if (casadi_f4(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w14, 9200, res[0]);
+  casadi_copy(w14+9108, 92, w00);
+  wr01 = arg[1] ? arg[1]+100 : casadi_zeros;
+  wr02 = arg[2] ? arg[2]+100 : casadi_zeros;
+  wr03 = arg[3] ? arg[3]+6000 : casadi_zeros;
+  wr04 = arg[4] ? arg[4]+1800 : casadi_zeros;
+  wr05 = arg[5] ? arg[5]+800 : casadi_zeros;
+  wr06 = arg[6] ? arg[6]+1400 : casadi_zeros;
+  wr07 = arg[7] ? arg[7]+4200 : casadi_zeros;
+  wr08 = arg[8] ? arg[8]+4200 : casadi_zeros;
+  wr09 = arg[9] ? arg[9]+11000 : casadi_zeros;
+  wr10 = arg[10] ? arg[10]+400 : casadi_zeros;
+  wr11 = arg[11] ? arg[11]+100 : casadi_zeros;
+  wr12 = arg[12] ? arg[12]+400 : casadi_zeros;
+  wr13 = arg[13] ? arg[13]+200 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  arg1[2]=wr02;
+  arg1[3]=wr03;
+  arg1[4]=wr04;
+  arg1[5]=wr05;
+  arg1[6]=wr06;
+  arg1[7]=wr07;
+  arg1[8]=wr08;
+  arg1[9]=wr09;
+  arg1[10]=wr10;
+  arg1[11]=wr11;
+  arg1[12]=wr12;
+  arg1[13]=wr13;
+  res1[0]=w14;
+  if (casadi_f4(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w14, 9200, res[0]+9200);
+  casadi_copy(w14+9108, 92, w00);
+  wr01 = arg[1] ? arg[1]+200 : casadi_zeros;
+  wr02 = arg[2] ? arg[2]+200 : casadi_zeros;
+  wr03 = arg[3] ? arg[3]+12000 : casadi_zeros;
+  wr04 = arg[4] ? arg[4]+3600 : casadi_zeros;
+  wr05 = arg[5] ? arg[5]+1600 : casadi_zeros;
+  wr06 = arg[6] ? arg[6]+2800 : casadi_zeros;
+  wr07 = arg[7] ? arg[7]+8400 : casadi_zeros;
+  wr08 = arg[8] ? arg[8]+8400 : casadi_zeros;
+  wr09 = arg[9] ? arg[9]+22000 : casadi_zeros;
+  wr10 = arg[10] ? arg[10]+800 : casadi_zeros;
+  wr11 = arg[11] ? arg[11]+200 : casadi_zeros;
+  wr12 = arg[12] ? arg[12]+800 : casadi_zeros;
+  wr13 = arg[13] ? arg[13]+400 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  arg1[2]=wr02;
+  arg1[3]=wr03;
+  arg1[4]=wr04;
+  arg1[5]=wr05;
+  arg1[6]=wr06;
+  arg1[7]=wr07;
+  arg1[8]=wr08;
+  arg1[9]=wr09;
+  arg1[10]=wr10;
+  arg1[11]=wr11;
+  arg1[12]=wr12;
+  arg1[13]=wr13;
+  res1[0]=w14;
+  if (casadi_f4(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w14, 9200, res[0]+18400);
+  casadi_copy(w14+9108, 92, w00);
+  wr01 = arg[1] ? arg[1]+300 : casadi_zeros;
+  wr02 = arg[2] ? arg[2]+300 : casadi_zeros;
+  wr03 = arg[3] ? arg[3]+18000 : casadi_zeros;
+  wr04 = arg[4] ? arg[4]+5400 : casadi_zeros;
+  wr05 = arg[5] ? arg[5]+2400 : casadi_zeros;
+  wr06 = arg[6] ? arg[6]+4200 : casadi_zeros;
+  wr07 = arg[7] ? arg[7]+12600 : casadi_zeros;
+  wr08 = arg[8] ? arg[8]+12600 : casadi_zeros;
+  wr09 = arg[9] ? arg[9]+33000 : casadi_zeros;
+  wr10 = arg[10] ? arg[10]+1200 : casadi_zeros;
+  wr11 = arg[11] ? arg[11]+300 : casadi_zeros;
+  wr12 = arg[12] ? arg[12]+1200 : casadi_zeros;
+  wr13 = arg[13] ? arg[13]+600 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  arg1[2]=wr02;
+  arg1[3]=wr03;
+  arg1[4]=wr04;
+  arg1[5]=wr05;
+  arg1[6]=wr06;
+  arg1[7]=wr07;
+  arg1[8]=wr08;
+  arg1[9]=wr09;
+  arg1[10]=wr10;
+  arg1[11]=wr11;
+  arg1[12]=wr12;
+  arg1[13]=wr13;
+  res1[0]=w14;
+  if (casadi_f4(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w14, 9200, res[0]+27600);
+  casadi_copy(w14+9108, 92, w00);
+  wr01 = arg[1] ? arg[1]+400 : casadi_zeros;
+  wr02 = arg[2] ? arg[2]+400 : casadi_zeros;
+  wr03 = arg[3] ? arg[3]+24000 : casadi_zeros;
+  wr04 = arg[4] ? arg[4]+7200 : casadi_zeros;
+  wr05 = arg[5] ? arg[5]+3200 : casadi_zeros;
+  wr06 = arg[6] ? arg[6]+5600 : casadi_zeros;
+  wr07 = arg[7] ? arg[7]+16800 : casadi_zeros;
+  wr08 = arg[8] ? arg[8]+16800 : casadi_zeros;
+  wr09 = arg[9] ? arg[9]+44000 : casadi_zeros;
+  wr10 = arg[10] ? arg[10]+1600 : casadi_zeros;
+  wr11 = arg[11] ? arg[11]+400 : casadi_zeros;
+  wr12 = arg[12] ? arg[12]+1600 : casadi_zeros;
+  wr13 = arg[13] ? arg[13]+800 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  arg1[2]=wr02;
+  arg1[3]=wr03;
+  arg1[4]=wr04;
+  arg1[5]=wr05;
+  arg1[6]=wr06;
+  arg1[7]=wr07;
+  arg1[8]=wr08;
+  arg1[9]=wr09;
+  arg1[10]=wr10;
+  arg1[11]=wr11;
+  arg1[12]=wr12;
+  arg1[13]=wr13;
+  res1[0]=w14;
+  if (casadi_f4(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w14, 9200, res[0]+36800);
+  casadi_copy(w14+9108, 92, w00);
+  wr01 = arg[1] ? arg[1]+500 : casadi_zeros;
+  wr02 = arg[2] ? arg[2]+500 : casadi_zeros;
+  wr03 = arg[3] ? arg[3]+30000 : casadi_zeros;
+  wr04 = arg[4] ? arg[4]+9000 : casadi_zeros;
+  wr05 = arg[5] ? arg[5]+4000 : casadi_zeros;
+  wr06 = arg[6] ? arg[6]+7000 : casadi_zeros;
+  wr07 = arg[7] ? arg[7]+21000 : casadi_zeros;
+  wr08 = arg[8] ? arg[8]+21000 : casadi_zeros;
+  wr09 = arg[9] ? arg[9]+55000 : casadi_zeros;
+  wr10 = arg[10] ? arg[10]+2000 : casadi_zeros;
+  wr11 = arg[11] ? arg[11]+500 : casadi_zeros;
+  wr12 = arg[12] ? arg[12]+2000 : casadi_zeros;
+  wr13 = arg[13] ? arg[13]+1000 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  arg1[2]=wr02;
+  arg1[3]=wr03;
+  arg1[4]=wr04;
+  arg1[5]=wr05;
+  arg1[6]=wr06;
+  arg1[7]=wr07;
+  arg1[8]=wr08;
+  arg1[9]=wr09;
+  arg1[10]=wr10;
+  arg1[11]=wr11;
+  arg1[12]=wr12;
+  arg1[13]=wr13;
+  res1[0]=w14;
+  if (casadi_f4(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w14, 9200, res[0]+46000);
+  casadi_copy(w14+9108, 92, w00);
+  wr01 = arg[1] ? arg[1]+600 : casadi_zeros;
+  wr02 = arg[2] ? arg[2]+600 : casadi_zeros;
+  wr03 = arg[3] ? arg[3]+36000 : casadi_zeros;
+  wr04 = arg[4] ? arg[4]+10800 : casadi_zeros;
+  wr05 = arg[5] ? arg[5]+4800 : casadi_zeros;
+  wr06 = arg[6] ? arg[6]+8400 : casadi_zeros;
+  wr07 = arg[7] ? arg[7]+25200 : casadi_zeros;
+  wr08 = arg[8] ? arg[8]+25200 : casadi_zeros;
+  wr09 = arg[9] ? arg[9]+66000 : casadi_zeros;
+  wr10 = arg[10] ? arg[10]+2400 : casadi_zeros;
+  wr11 = arg[11] ? arg[11]+600 : casadi_zeros;
+  wr12 = arg[12] ? arg[12]+2400 : casadi_zeros;
+  wr13 = arg[13] ? arg[13]+1200 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  arg1[2]=wr02;
+  arg1[3]=wr03;
+  arg1[4]=wr04;
+  arg1[5]=wr05;
+  arg1[6]=wr06;
+  arg1[7]=wr07;
+  arg1[8]=wr08;
+  arg1[9]=wr09;
+  arg1[10]=wr10;
+  arg1[11]=wr11;
+  arg1[12]=wr12;
+  arg1[13]=wr13;
+  res1[0]=w14;
+  if (casadi_f4(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w14, 9200, res[0]+55200);
+  casadi_copy(w14+9108, 92, w00);
+  wr01 = arg[1] ? arg[1]+700 : casadi_zeros;
+  wr02 = arg[2] ? arg[2]+700 : casadi_zeros;
+  wr03 = arg[3] ? arg[3]+42000 : casadi_zeros;
+  wr04 = arg[4] ? arg[4]+12600 : casadi_zeros;
+  wr05 = arg[5] ? arg[5]+5600 : casadi_zeros;
+  wr06 = arg[6] ? arg[6]+9800 : casadi_zeros;
+  wr07 = arg[7] ? arg[7]+29400 : casadi_zeros;
+  wr08 = arg[8] ? arg[8]+29400 : casadi_zeros;
+  wr09 = arg[9] ? arg[9]+77000 : casadi_zeros;
+  wr10 = arg[10] ? arg[10]+2800 : casadi_zeros;
+  wr11 = arg[11] ? arg[11]+700 : casadi_zeros;
+  wr12 = arg[12] ? arg[12]+2800 : casadi_zeros;
+  wr13 = arg[13] ? arg[13]+1400 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  arg1[2]=wr02;
+  arg1[3]=wr03;
+  arg1[4]=wr04;
+  arg1[5]=wr05;
+  arg1[6]=wr06;
+  arg1[7]=wr07;
+  arg1[8]=wr08;
+  arg1[9]=wr09;
+  arg1[10]=wr10;
+  arg1[11]=wr11;
+  arg1[12]=wr12;
+  arg1[13]=wr13;
+  res1[0]=w14;
+  if (casadi_f4(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w14, 9200, res[0]+64400);
+  casadi_copy(w14+9108, 92, w00);
+  wr01 = arg[1] ? arg[1]+800 : casadi_zeros;
+  wr02 = arg[2] ? arg[2]+800 : casadi_zeros;
+  wr03 = arg[3] ? arg[3]+48000 : casadi_zeros;
+  wr04 = arg[4] ? arg[4]+14400 : casadi_zeros;
+  wr05 = arg[5] ? arg[5]+6400 : casadi_zeros;
+  wr06 = arg[6] ? arg[6]+11200 : casadi_zeros;
+  wr07 = arg[7] ? arg[7]+33600 : casadi_zeros;
+  wr08 = arg[8] ? arg[8]+33600 : casadi_zeros;
+  wr09 = arg[9] ? arg[9]+88000 : casadi_zeros;
+  wr10 = arg[10] ? arg[10]+3200 : casadi_zeros;
+  wr11 = arg[11] ? arg[11]+800 : casadi_zeros;
+  wr12 = arg[12] ? arg[12]+3200 : casadi_zeros;
+  wr13 = arg[13] ? arg[13]+1600 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  arg1[2]=wr02;
+  arg1[3]=wr03;
+  arg1[4]=wr04;
+  arg1[5]=wr05;
+  arg1[6]=wr06;
+  arg1[7]=wr07;
+  arg1[8]=wr08;
+  arg1[9]=wr09;
+  arg1[10]=wr10;
+  arg1[11]=wr11;
+  arg1[12]=wr12;
+  arg1[13]=wr13;
+  res1[0]=w14;
+  if (casadi_f4(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w14, 9200, res[0]+73600);
+  casadi_copy(w14+9108, 92, w00);
+  wr01 = arg[1] ? arg[1]+900 : casadi_zeros;
+  wr02 = arg[2] ? arg[2]+900 : casadi_zeros;
+  wr03 = arg[3] ? arg[3]+54000 : casadi_zeros;
+  wr04 = arg[4] ? arg[4]+16200 : casadi_zeros;
+  wr05 = arg[5] ? arg[5]+7200 : casadi_zeros;
+  wr06 = arg[6] ? arg[6]+12600 : casadi_zeros;
+  wr07 = arg[7] ? arg[7]+37800 : casadi_zeros;
+  wr08 = arg[8] ? arg[8]+37800 : casadi_zeros;
+  wr09 = arg[9] ? arg[9]+99000 : casadi_zeros;
+  wr10 = arg[10] ? arg[10]+3600 : casadi_zeros;
+  wr11 = arg[11] ? arg[11]+900 : casadi_zeros;
+  wr12 = arg[12] ? arg[12]+3600 : casadi_zeros;
+  wr13 = arg[13] ? arg[13]+1800 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  arg1[2]=wr02;
+  arg1[3]=wr03;
+  arg1[4]=wr04;
+  arg1[5]=wr05;
+  arg1[6]=wr06;
+  arg1[7]=wr07;
+  arg1[8]=wr08;
+  arg1[9]=wr09;
+  arg1[10]=wr10;
+  arg1[11]=wr11;
+  arg1[12]=wr12;
+  arg1[13]=wr13;
+  res1[0]=w14;
+  if (casadi_f4(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w14, 9200, res[0]+82800);
+  return 0;
+}
+
+/* paper_noiseless_chunk:(x0[92],t[1x1000],dt,load_ref_stages[20x3000],wind_stages[6x3000],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[55x2],load[4],world,obstacle[4],events[2])->(x[92x1000]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i;
-  casadi_real **res1=res+1, w02, *w03=w+5664, *w07=w+5764, *w09=w+6564, *w11=w+7964, *w12=w+12164, *w14=w+16364, *w15=w+27364, *w16=w+27368, *w17=w+27768, *w18=w+27868;
-  casadi_real *w19=w+28268, *w20=w+28270, *w21=w+28470;
+  casadi_real **res1=res+1, w02, *w03=w+45656, *w07=w+46656, *w09=w+54656, *w11=w+68656, *w12=w+110656, *w14=w+152656, *w15=w+262656, *w16=w+262660, *w17=w+266660, *w18=w+267660;
+  casadi_real *w19=w+271660, *w20=w+271662, *w21=w+273662;
   const casadi_real **arg1=arg+14, *wr00, *wr01, *wr04, *wr05, *wr06, *wr08, *wr10, *wr13;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
   wr01 = arg[1] ? arg[1] : casadi_zeros;
   w02 = arg[2] ? arg[2][0] : 0;
-  for (i=0;i<100;++i) {
+  for (i=0;i<1000;++i) {
     casadi_copy((&w02), 1, w03+ i*1);
   }
   wr04 = arg[3] ? arg[3] : casadi_zeros;
   wr05 = arg[4] ? arg[4] : casadi_zeros;
   wr06 = arg[5] ? arg[5] : casadi_zeros;
-  for (i=0;i<100;++i) {
+  for (i=0;i<1000;++i) {
     casadi_copy(wr06, 8, w07+ i*8);
   }
   wr08 = arg[6] ? arg[6] : casadi_zeros;
-  for (i=0;i<100;++i) {
+  for (i=0;i<1000;++i) {
     casadi_copy(wr08, 14, w09+ i*14);
   }
   wr10 = arg[7] ? arg[7] : casadi_zeros;
-  for (i=0;i<100;++i) {
+  for (i=0;i<1000;++i) {
     casadi_copy(wr10, 42, w11+ i*42);
   }
   wr10 = arg[8] ? arg[8] : casadi_zeros;
-  for (i=0;i<100;++i) {
+  for (i=0;i<1000;++i) {
     casadi_copy(wr10, 42, w12+ i*42);
   }
   wr13 = arg[9] ? arg[9] : casadi_zeros;
-  for (i=0;i<100;++i) {
+  for (i=0;i<1000;++i) {
     casadi_copy(wr13, 110, w14+ i*110);
   }
   casadi_copy(arg[10], 4, w15);
-  for (i=0;i<100;++i) {
+  for (i=0;i<1000;++i) {
     casadi_copy(w15, 4, w16+ i*4);
   }
   w02 = arg[11] ? arg[11][0] : 0;
-  for (i=0;i<100;++i) {
+  for (i=0;i<1000;++i) {
     casadi_copy((&w02), 1, w17+ i*1);
   }
   casadi_copy(arg[12], 4, w15);
-  for (i=0;i<100;++i) {
+  for (i=0;i<1000;++i) {
     casadi_copy(w15, 4, w18+ i*4);
   }
   casadi_copy(arg[13], 2, w19);
-  for (i=0;i<100;++i) {
+  for (i=0;i<1000;++i) {
     casadi_copy(w19, 2, w20+ i*2);
   }
   arg1[0]=wr00;
@@ -8483,7 +8804,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[13]=w20;
   res1[0]=w21;
   if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w21, 9200, res[0]);
+  casadi_copy(w21, 92000, res[0]);
   return 0;
 }
 
@@ -8570,23 +8891,23 @@ CASADI_SYMBOL_EXPORT const casadi_int* paper_noiseless_chunk_sparsity_out(casadi
 }
 
 CASADI_SYMBOL_EXPORT int paper_noiseless_chunk_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 67;
-  if (sz_res) *sz_res = 5;
+  if (sz_arg) *sz_arg = 81;
+  if (sz_res) *sz_res = 6;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 37670;
+  if (sz_w) *sz_w = 365662;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_noiseless_chunk_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 67*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 81*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 37670*sizeof(casadi_real);
+  if (sz_w) *sz_w = 365662*sizeof(casadi_real);
   return 0;
 }
 
 /* design_noiseless_rhs:(x[92],load_ref[20],wind[3x2],arm[21x2],truth[11x2],arm_nominal[21x2],ctrl[55x2],load[4],world,obstacle[4])->(x_dot[92]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -14902,7 +15223,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int design_noiseless_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int design_noiseless_rhs_checkout(void) {
@@ -14992,7 +15313,7 @@ CASADI_SYMBOL_EXPORT int design_noiseless_rhs_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* design_noiseless_step:(x[92],t,dt,load_ref_stages[20x3],wind_stages[6x3],arm[21x2],truth[11x2],arm_nominal[21x2],ctrl[55x2],load[4],world,obstacle[4],events[2])->(x_next[92]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i;
   casadi_real **res1=res+1, *rr, *w00=w+284, w01, w02, *w11=w+376, w12, *w13=w+380, *w14=w+384, w15, *w16=w+476, *w17=w+568;
@@ -15023,7 +15344,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[8]=(&w12);
   arg1[9]=w13;
   res1[0]=w14;
-  if (casadi_f5(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
   w15 = 5.0000000000000000e-01;
   w15 *= w01;
   for (i=0, rr=w16, cs=w14; i<92; ++i) (*rr++)  = (w15*(*cs++));
@@ -15041,7 +15362,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[8]=(&w12);
   arg1[9]=w13;
   res1[0]=w17;
-  if (casadi_f5(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
   for (i=0, rr=w16, cs=w17; i<92; ++i) *rr++ = (2.* *cs++ );
   for (i=0, rr=w14, cs=w16; i<92; ++i) (*rr++) += (*cs++);
   w15 = 5.0000000000000000e-01;
@@ -15061,7 +15382,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[8]=(&w12);
   arg1[9]=w13;
   res1[0]=w16;
-  if (casadi_f5(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
   for (i=0, rr=w17, cs=w16; i<92; ++i) *rr++ = (2.* *cs++ );
   for (i=0, rr=w14, cs=w17; i<92; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w16, cs=w16; i<92; ++i) (*rr++)  = (w01*(*cs++));
@@ -15079,7 +15400,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[8]=(&w12);
   arg1[9]=w13;
   res1[0]=w17;
-  if (casadi_f5(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
   for (i=0, rr=w14, cs=w17; i<92; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w14, cs=w14; i<92; ++i) (*rr++)  = (w02*(*cs++));
   for (i=0, rr=w00, cr=wr00, cs=w14; i<92; ++i) (*rr++)  = ((*cr++)+(*cs++));
@@ -15088,7 +15409,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int design_noiseless_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int design_noiseless_step_checkout(void) {
@@ -15184,7 +15505,7 @@ CASADI_SYMBOL_EXPORT int design_noiseless_step_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* design_noiseless_step_acc10:(x[92],t[1x10],dt[1x10],load_ref_stages[20x30],wind_stages[6x30],arm[21x20],truth[11x20],arm_nominal[21x20],ctrl[55x20],load[4x10],world[1x10],obstacle[4x10],events[2x10])->(x_next[92x10]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real **res1=res+1, *w00=w+984, w01, w02, *w09=w+1076, w10, *w11=w+1080, *w12=w+1084, *w13=w+1086;
   const casadi_real **arg1=arg+13, *wr00, *wr03, *wr04, *wr05, *wr06, *wr07, *wr08;
@@ -15215,7 +15536,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[11]=w11;
   arg1[12]=w12;
   res1[0]=w13;
-  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w13, 92, res[0]);
   w01 = arg[1] ? arg[1][1] : 0;
   w02 = arg[2] ? arg[2][1] : 0;
@@ -15243,7 +15564,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[11]=w11;
   arg1[12]=w12;
   res1[0]=w00;
-  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 92, res[0]+92);
   w01 = arg[1] ? arg[1][2] : 0;
   w02 = arg[2] ? arg[2][2] : 0;
@@ -15271,7 +15592,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[11]=w11;
   arg1[12]=w12;
   res1[0]=w13;
-  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w13, 92, res[0]+184);
   w01 = arg[1] ? arg[1][3] : 0;
   w02 = arg[2] ? arg[2][3] : 0;
@@ -15299,7 +15620,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[11]=w11;
   arg1[12]=w12;
   res1[0]=w00;
-  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 92, res[0]+276);
   w01 = arg[1] ? arg[1][4] : 0;
   w02 = arg[2] ? arg[2][4] : 0;
@@ -15327,7 +15648,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[11]=w11;
   arg1[12]=w12;
   res1[0]=w13;
-  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w13, 92, res[0]+368);
   w01 = arg[1] ? arg[1][5] : 0;
   w02 = arg[2] ? arg[2][5] : 0;
@@ -15355,7 +15676,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[11]=w11;
   arg1[12]=w12;
   res1[0]=w00;
-  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 92, res[0]+460);
   w01 = arg[1] ? arg[1][6] : 0;
   w02 = arg[2] ? arg[2][6] : 0;
@@ -15383,7 +15704,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[11]=w11;
   arg1[12]=w12;
   res1[0]=w13;
-  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w13, 92, res[0]+552);
   w01 = arg[1] ? arg[1][7] : 0;
   w02 = arg[2] ? arg[2][7] : 0;
@@ -15411,7 +15732,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[11]=w11;
   arg1[12]=w12;
   res1[0]=w00;
-  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 92, res[0]+644);
   w01 = arg[1] ? arg[1][8] : 0;
   w02 = arg[2] ? arg[2][8] : 0;
@@ -15439,7 +15760,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[11]=w11;
   arg1[12]=w12;
   res1[0]=w13;
-  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w13, 92, res[0]+736);
   w01 = arg[1] ? arg[1][9] : 0;
   w02 = arg[2] ? arg[2][9] : 0;
@@ -15467,13 +15788,13 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[11]=w11;
   arg1[12]=w12;
   res1[0]=w00;
-  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w00, 92, res[0]+828);
   return 0;
 }
 
 /* design_noiseless_step_acc10_acc10:(x[92],t[1x100],dt[1x100],load_ref_stages[20x300],wind_stages[6x300],arm[21x200],truth[11x200],arm_nominal[21x200],ctrl[55x200],load[4x100],world[1x100],obstacle[4x100],events[2x100])->(x_next[92x100]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real **res1=res+1, *w00=w+1475, *w13=w+1567;
   const casadi_real **arg1=arg+13, *wr00, *wr01, *wr02, *wr03, *wr04, *wr05, *wr06, *wr07, *wr08, *wr09, *wr10;
@@ -15505,7 +15826,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[11]=wr11;
   arg1[12]=wr12;
   res1[0]=w13;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f11(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w13, 920, res[0]);
   casadi_copy(w13+828, 92, w00);
   wr01 = arg[1] ? arg[1]+10 : casadi_zeros;
@@ -15534,7 +15855,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[11]=wr11;
   arg1[12]=wr12;
   res1[0]=w13;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f11(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w13, 920, res[0]+920);
   casadi_copy(w13+828, 92, w00);
   wr01 = arg[1] ? arg[1]+20 : casadi_zeros;
@@ -15563,7 +15884,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[11]=wr11;
   arg1[12]=wr12;
   res1[0]=w13;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f11(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w13, 920, res[0]+1840);
   casadi_copy(w13+828, 92, w00);
   wr01 = arg[1] ? arg[1]+30 : casadi_zeros;
@@ -15592,7 +15913,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[11]=wr11;
   arg1[12]=wr12;
   res1[0]=w13;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f11(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w13, 920, res[0]+2760);
   casadi_copy(w13+828, 92, w00);
   wr01 = arg[1] ? arg[1]+40 : casadi_zeros;
@@ -15621,7 +15942,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[11]=wr11;
   arg1[12]=wr12;
   res1[0]=w13;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f11(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w13, 920, res[0]+3680);
   casadi_copy(w13+828, 92, w00);
   wr01 = arg[1] ? arg[1]+50 : casadi_zeros;
@@ -15650,7 +15971,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[11]=wr11;
   arg1[12]=wr12;
   res1[0]=w13;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f11(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w13, 920, res[0]+4600);
   casadi_copy(w13+828, 92, w00);
   wr01 = arg[1] ? arg[1]+60 : casadi_zeros;
@@ -15679,7 +16000,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[11]=wr11;
   arg1[12]=wr12;
   res1[0]=w13;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f11(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w13, 920, res[0]+5520);
   casadi_copy(w13+828, 92, w00);
   wr01 = arg[1] ? arg[1]+70 : casadi_zeros;
@@ -15708,7 +16029,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[11]=wr11;
   arg1[12]=wr12;
   res1[0]=w13;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f11(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w13, 920, res[0]+6440);
   casadi_copy(w13+828, 92, w00);
   wr01 = arg[1] ? arg[1]+80 : casadi_zeros;
@@ -15737,7 +16058,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[11]=wr11;
   arg1[12]=wr12;
   res1[0]=w13;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f11(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w13, 920, res[0]+7360);
   casadi_copy(w13+828, 92, w00);
   wr01 = arg[1] ? arg[1]+90 : casadi_zeros;
@@ -15766,56 +16087,355 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[11]=wr11;
   arg1[12]=wr12;
   res1[0]=w13;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f11(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w13, 920, res[0]+8280);
   return 0;
 }
 
-/* design_noiseless_chunk:(x0[92],t[1x100],dt,load_ref_stages[20x300],wind_stages[6x300],arm[21x2],truth[11x2],arm_nominal[21x2],ctrl[55x2],load[4],world,obstacle[4],events[2])->(x[92x100]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* design_noiseless_step_acc10_acc10_acc10:(x[92],t[1x1000],dt[1x1000],load_ref_stages[20x3000],wind_stages[6x3000],arm[21x2000],truth[11x2000],arm_nominal[21x2000],ctrl[55x2000],load[4x1000],world[1x1000],obstacle[4x1000],events[2x1000])->(x_next[92x1000]) */
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real **res1=res+1, *w00=w+5557, *w13=w+5649;
+  const casadi_real **arg1=arg+13, *wr00, *wr01, *wr02, *wr03, *wr04, *wr05, *wr06, *wr07, *wr08, *wr09, *wr10;
+  const casadi_real *wr11, *wr12;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  wr01 = arg[1] ? arg[1] : casadi_zeros;
+  wr02 = arg[2] ? arg[2] : casadi_zeros;
+  wr03 = arg[3] ? arg[3] : casadi_zeros;
+  wr04 = arg[4] ? arg[4] : casadi_zeros;
+  wr05 = arg[5] ? arg[5] : casadi_zeros;
+  wr06 = arg[6] ? arg[6] : casadi_zeros;
+  wr07 = arg[7] ? arg[7] : casadi_zeros;
+  wr08 = arg[8] ? arg[8] : casadi_zeros;
+  wr09 = arg[9] ? arg[9] : casadi_zeros;
+  wr10 = arg[10] ? arg[10] : casadi_zeros;
+  wr11 = arg[11] ? arg[11] : casadi_zeros;
+  wr12 = arg[12] ? arg[12] : casadi_zeros;
+  arg1[0]=wr00;
+  arg1[1]=wr01;
+  arg1[2]=wr02;
+  arg1[3]=wr03;
+  arg1[4]=wr04;
+  arg1[5]=wr05;
+  arg1[6]=wr06;
+  arg1[7]=wr07;
+  arg1[8]=wr08;
+  arg1[9]=wr09;
+  arg1[10]=wr10;
+  arg1[11]=wr11;
+  arg1[12]=wr12;
+  res1[0]=w13;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w13, 9200, res[0]);
+  casadi_copy(w13+9108, 92, w00);
+  wr01 = arg[1] ? arg[1]+100 : casadi_zeros;
+  wr02 = arg[2] ? arg[2]+100 : casadi_zeros;
+  wr03 = arg[3] ? arg[3]+6000 : casadi_zeros;
+  wr04 = arg[4] ? arg[4]+1800 : casadi_zeros;
+  wr05 = arg[5] ? arg[5]+4200 : casadi_zeros;
+  wr06 = arg[6] ? arg[6]+2200 : casadi_zeros;
+  wr07 = arg[7] ? arg[7]+4200 : casadi_zeros;
+  wr08 = arg[8] ? arg[8]+11000 : casadi_zeros;
+  wr09 = arg[9] ? arg[9]+400 : casadi_zeros;
+  wr10 = arg[10] ? arg[10]+100 : casadi_zeros;
+  wr11 = arg[11] ? arg[11]+400 : casadi_zeros;
+  wr12 = arg[12] ? arg[12]+200 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  arg1[2]=wr02;
+  arg1[3]=wr03;
+  arg1[4]=wr04;
+  arg1[5]=wr05;
+  arg1[6]=wr06;
+  arg1[7]=wr07;
+  arg1[8]=wr08;
+  arg1[9]=wr09;
+  arg1[10]=wr10;
+  arg1[11]=wr11;
+  arg1[12]=wr12;
+  res1[0]=w13;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w13, 9200, res[0]+9200);
+  casadi_copy(w13+9108, 92, w00);
+  wr01 = arg[1] ? arg[1]+200 : casadi_zeros;
+  wr02 = arg[2] ? arg[2]+200 : casadi_zeros;
+  wr03 = arg[3] ? arg[3]+12000 : casadi_zeros;
+  wr04 = arg[4] ? arg[4]+3600 : casadi_zeros;
+  wr05 = arg[5] ? arg[5]+8400 : casadi_zeros;
+  wr06 = arg[6] ? arg[6]+4400 : casadi_zeros;
+  wr07 = arg[7] ? arg[7]+8400 : casadi_zeros;
+  wr08 = arg[8] ? arg[8]+22000 : casadi_zeros;
+  wr09 = arg[9] ? arg[9]+800 : casadi_zeros;
+  wr10 = arg[10] ? arg[10]+200 : casadi_zeros;
+  wr11 = arg[11] ? arg[11]+800 : casadi_zeros;
+  wr12 = arg[12] ? arg[12]+400 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  arg1[2]=wr02;
+  arg1[3]=wr03;
+  arg1[4]=wr04;
+  arg1[5]=wr05;
+  arg1[6]=wr06;
+  arg1[7]=wr07;
+  arg1[8]=wr08;
+  arg1[9]=wr09;
+  arg1[10]=wr10;
+  arg1[11]=wr11;
+  arg1[12]=wr12;
+  res1[0]=w13;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w13, 9200, res[0]+18400);
+  casadi_copy(w13+9108, 92, w00);
+  wr01 = arg[1] ? arg[1]+300 : casadi_zeros;
+  wr02 = arg[2] ? arg[2]+300 : casadi_zeros;
+  wr03 = arg[3] ? arg[3]+18000 : casadi_zeros;
+  wr04 = arg[4] ? arg[4]+5400 : casadi_zeros;
+  wr05 = arg[5] ? arg[5]+12600 : casadi_zeros;
+  wr06 = arg[6] ? arg[6]+6600 : casadi_zeros;
+  wr07 = arg[7] ? arg[7]+12600 : casadi_zeros;
+  wr08 = arg[8] ? arg[8]+33000 : casadi_zeros;
+  wr09 = arg[9] ? arg[9]+1200 : casadi_zeros;
+  wr10 = arg[10] ? arg[10]+300 : casadi_zeros;
+  wr11 = arg[11] ? arg[11]+1200 : casadi_zeros;
+  wr12 = arg[12] ? arg[12]+600 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  arg1[2]=wr02;
+  arg1[3]=wr03;
+  arg1[4]=wr04;
+  arg1[5]=wr05;
+  arg1[6]=wr06;
+  arg1[7]=wr07;
+  arg1[8]=wr08;
+  arg1[9]=wr09;
+  arg1[10]=wr10;
+  arg1[11]=wr11;
+  arg1[12]=wr12;
+  res1[0]=w13;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w13, 9200, res[0]+27600);
+  casadi_copy(w13+9108, 92, w00);
+  wr01 = arg[1] ? arg[1]+400 : casadi_zeros;
+  wr02 = arg[2] ? arg[2]+400 : casadi_zeros;
+  wr03 = arg[3] ? arg[3]+24000 : casadi_zeros;
+  wr04 = arg[4] ? arg[4]+7200 : casadi_zeros;
+  wr05 = arg[5] ? arg[5]+16800 : casadi_zeros;
+  wr06 = arg[6] ? arg[6]+8800 : casadi_zeros;
+  wr07 = arg[7] ? arg[7]+16800 : casadi_zeros;
+  wr08 = arg[8] ? arg[8]+44000 : casadi_zeros;
+  wr09 = arg[9] ? arg[9]+1600 : casadi_zeros;
+  wr10 = arg[10] ? arg[10]+400 : casadi_zeros;
+  wr11 = arg[11] ? arg[11]+1600 : casadi_zeros;
+  wr12 = arg[12] ? arg[12]+800 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  arg1[2]=wr02;
+  arg1[3]=wr03;
+  arg1[4]=wr04;
+  arg1[5]=wr05;
+  arg1[6]=wr06;
+  arg1[7]=wr07;
+  arg1[8]=wr08;
+  arg1[9]=wr09;
+  arg1[10]=wr10;
+  arg1[11]=wr11;
+  arg1[12]=wr12;
+  res1[0]=w13;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w13, 9200, res[0]+36800);
+  casadi_copy(w13+9108, 92, w00);
+  wr01 = arg[1] ? arg[1]+500 : casadi_zeros;
+  wr02 = arg[2] ? arg[2]+500 : casadi_zeros;
+  wr03 = arg[3] ? arg[3]+30000 : casadi_zeros;
+  wr04 = arg[4] ? arg[4]+9000 : casadi_zeros;
+  wr05 = arg[5] ? arg[5]+21000 : casadi_zeros;
+  wr06 = arg[6] ? arg[6]+11000 : casadi_zeros;
+  wr07 = arg[7] ? arg[7]+21000 : casadi_zeros;
+  wr08 = arg[8] ? arg[8]+55000 : casadi_zeros;
+  wr09 = arg[9] ? arg[9]+2000 : casadi_zeros;
+  wr10 = arg[10] ? arg[10]+500 : casadi_zeros;
+  wr11 = arg[11] ? arg[11]+2000 : casadi_zeros;
+  wr12 = arg[12] ? arg[12]+1000 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  arg1[2]=wr02;
+  arg1[3]=wr03;
+  arg1[4]=wr04;
+  arg1[5]=wr05;
+  arg1[6]=wr06;
+  arg1[7]=wr07;
+  arg1[8]=wr08;
+  arg1[9]=wr09;
+  arg1[10]=wr10;
+  arg1[11]=wr11;
+  arg1[12]=wr12;
+  res1[0]=w13;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w13, 9200, res[0]+46000);
+  casadi_copy(w13+9108, 92, w00);
+  wr01 = arg[1] ? arg[1]+600 : casadi_zeros;
+  wr02 = arg[2] ? arg[2]+600 : casadi_zeros;
+  wr03 = arg[3] ? arg[3]+36000 : casadi_zeros;
+  wr04 = arg[4] ? arg[4]+10800 : casadi_zeros;
+  wr05 = arg[5] ? arg[5]+25200 : casadi_zeros;
+  wr06 = arg[6] ? arg[6]+13200 : casadi_zeros;
+  wr07 = arg[7] ? arg[7]+25200 : casadi_zeros;
+  wr08 = arg[8] ? arg[8]+66000 : casadi_zeros;
+  wr09 = arg[9] ? arg[9]+2400 : casadi_zeros;
+  wr10 = arg[10] ? arg[10]+600 : casadi_zeros;
+  wr11 = arg[11] ? arg[11]+2400 : casadi_zeros;
+  wr12 = arg[12] ? arg[12]+1200 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  arg1[2]=wr02;
+  arg1[3]=wr03;
+  arg1[4]=wr04;
+  arg1[5]=wr05;
+  arg1[6]=wr06;
+  arg1[7]=wr07;
+  arg1[8]=wr08;
+  arg1[9]=wr09;
+  arg1[10]=wr10;
+  arg1[11]=wr11;
+  arg1[12]=wr12;
+  res1[0]=w13;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w13, 9200, res[0]+55200);
+  casadi_copy(w13+9108, 92, w00);
+  wr01 = arg[1] ? arg[1]+700 : casadi_zeros;
+  wr02 = arg[2] ? arg[2]+700 : casadi_zeros;
+  wr03 = arg[3] ? arg[3]+42000 : casadi_zeros;
+  wr04 = arg[4] ? arg[4]+12600 : casadi_zeros;
+  wr05 = arg[5] ? arg[5]+29400 : casadi_zeros;
+  wr06 = arg[6] ? arg[6]+15400 : casadi_zeros;
+  wr07 = arg[7] ? arg[7]+29400 : casadi_zeros;
+  wr08 = arg[8] ? arg[8]+77000 : casadi_zeros;
+  wr09 = arg[9] ? arg[9]+2800 : casadi_zeros;
+  wr10 = arg[10] ? arg[10]+700 : casadi_zeros;
+  wr11 = arg[11] ? arg[11]+2800 : casadi_zeros;
+  wr12 = arg[12] ? arg[12]+1400 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  arg1[2]=wr02;
+  arg1[3]=wr03;
+  arg1[4]=wr04;
+  arg1[5]=wr05;
+  arg1[6]=wr06;
+  arg1[7]=wr07;
+  arg1[8]=wr08;
+  arg1[9]=wr09;
+  arg1[10]=wr10;
+  arg1[11]=wr11;
+  arg1[12]=wr12;
+  res1[0]=w13;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w13, 9200, res[0]+64400);
+  casadi_copy(w13+9108, 92, w00);
+  wr01 = arg[1] ? arg[1]+800 : casadi_zeros;
+  wr02 = arg[2] ? arg[2]+800 : casadi_zeros;
+  wr03 = arg[3] ? arg[3]+48000 : casadi_zeros;
+  wr04 = arg[4] ? arg[4]+14400 : casadi_zeros;
+  wr05 = arg[5] ? arg[5]+33600 : casadi_zeros;
+  wr06 = arg[6] ? arg[6]+17600 : casadi_zeros;
+  wr07 = arg[7] ? arg[7]+33600 : casadi_zeros;
+  wr08 = arg[8] ? arg[8]+88000 : casadi_zeros;
+  wr09 = arg[9] ? arg[9]+3200 : casadi_zeros;
+  wr10 = arg[10] ? arg[10]+800 : casadi_zeros;
+  wr11 = arg[11] ? arg[11]+3200 : casadi_zeros;
+  wr12 = arg[12] ? arg[12]+1600 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  arg1[2]=wr02;
+  arg1[3]=wr03;
+  arg1[4]=wr04;
+  arg1[5]=wr05;
+  arg1[6]=wr06;
+  arg1[7]=wr07;
+  arg1[8]=wr08;
+  arg1[9]=wr09;
+  arg1[10]=wr10;
+  arg1[11]=wr11;
+  arg1[12]=wr12;
+  res1[0]=w13;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w13, 9200, res[0]+73600);
+  casadi_copy(w13+9108, 92, w00);
+  wr01 = arg[1] ? arg[1]+900 : casadi_zeros;
+  wr02 = arg[2] ? arg[2]+900 : casadi_zeros;
+  wr03 = arg[3] ? arg[3]+54000 : casadi_zeros;
+  wr04 = arg[4] ? arg[4]+16200 : casadi_zeros;
+  wr05 = arg[5] ? arg[5]+37800 : casadi_zeros;
+  wr06 = arg[6] ? arg[6]+19800 : casadi_zeros;
+  wr07 = arg[7] ? arg[7]+37800 : casadi_zeros;
+  wr08 = arg[8] ? arg[8]+99000 : casadi_zeros;
+  wr09 = arg[9] ? arg[9]+3600 : casadi_zeros;
+  wr10 = arg[10] ? arg[10]+900 : casadi_zeros;
+  wr11 = arg[11] ? arg[11]+3600 : casadi_zeros;
+  wr12 = arg[12] ? arg[12]+1800 : casadi_zeros;
+  arg1[0]=w00;
+  arg1[1]=wr01;
+  arg1[2]=wr02;
+  arg1[3]=wr03;
+  arg1[4]=wr04;
+  arg1[5]=wr05;
+  arg1[6]=wr06;
+  arg1[7]=wr07;
+  arg1[8]=wr08;
+  arg1[9]=wr09;
+  arg1[10]=wr10;
+  arg1[11]=wr11;
+  arg1[12]=wr12;
+  res1[0]=w13;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  if (res[0]) casadi_copy(w13, 9200, res[0]+82800);
+  return 0;
+}
+
+/* design_noiseless_chunk:(x0[92],t[1x1000],dt,load_ref_stages[20x3000],wind_stages[6x3000],arm[21x2],truth[11x2],arm_nominal[21x2],ctrl[55x2],load[4],world,obstacle[4],events[2])->(x[92x1000]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i;
-  casadi_real **res1=res+1, w02, *w03=w+5557, *w07=w+5657, *w09=w+9857, *w10=w+12057, *w12=w+16257, *w13=w+27257, *w14=w+27261, *w15=w+27661, *w16=w+27761, *w17=w+28161;
-  casadi_real *w18=w+28163, *w19=w+28363;
+  casadi_real **res1=res+1, w02, *w03=w+45549, *w07=w+46549, *w09=w+88549, *w10=w+110549, *w12=w+152549, *w13=w+262549, *w14=w+262553, *w15=w+266553, *w16=w+267553, *w17=w+271553;
+  casadi_real *w18=w+271555, *w19=w+273555;
   const casadi_real **arg1=arg+13, *wr00, *wr01, *wr04, *wr05, *wr06, *wr08, *wr11;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
   wr01 = arg[1] ? arg[1] : casadi_zeros;
   w02 = arg[2] ? arg[2][0] : 0;
-  for (i=0;i<100;++i) {
+  for (i=0;i<1000;++i) {
     casadi_copy((&w02), 1, w03+ i*1);
   }
   wr04 = arg[3] ? arg[3] : casadi_zeros;
   wr05 = arg[4] ? arg[4] : casadi_zeros;
   wr06 = arg[5] ? arg[5] : casadi_zeros;
-  for (i=0;i<100;++i) {
+  for (i=0;i<1000;++i) {
     casadi_copy(wr06, 42, w07+ i*42);
   }
   wr08 = arg[6] ? arg[6] : casadi_zeros;
-  for (i=0;i<100;++i) {
+  for (i=0;i<1000;++i) {
     casadi_copy(wr08, 22, w09+ i*22);
   }
   wr06 = arg[7] ? arg[7] : casadi_zeros;
-  for (i=0;i<100;++i) {
+  for (i=0;i<1000;++i) {
     casadi_copy(wr06, 42, w10+ i*42);
   }
   wr11 = arg[8] ? arg[8] : casadi_zeros;
-  for (i=0;i<100;++i) {
+  for (i=0;i<1000;++i) {
     casadi_copy(wr11, 110, w12+ i*110);
   }
   casadi_copy(arg[9], 4, w13);
-  for (i=0;i<100;++i) {
+  for (i=0;i<1000;++i) {
     casadi_copy(w13, 4, w14+ i*4);
   }
   w02 = arg[10] ? arg[10][0] : 0;
-  for (i=0;i<100;++i) {
+  for (i=0;i<1000;++i) {
     casadi_copy((&w02), 1, w15+ i*1);
   }
   casadi_copy(arg[11], 4, w13);
-  for (i=0;i<100;++i) {
+  for (i=0;i<1000;++i) {
     casadi_copy(w13, 4, w16+ i*4);
   }
   casadi_copy(arg[12], 2, w17);
-  for (i=0;i<100;++i) {
+  for (i=0;i<1000;++i) {
     casadi_copy(w17, 2, w18+ i*2);
   }
   arg1[0]=wr00;
@@ -15832,13 +16452,13 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[11]=w16;
   arg1[12]=w18;
   res1[0]=w19;
-  if (casadi_f8(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w19, 9200, res[0]);
+  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w19, 92000, res[0]);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int design_noiseless_chunk(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int design_noiseless_chunk_checkout(void) {
@@ -15918,18 +16538,18 @@ CASADI_SYMBOL_EXPORT const casadi_int* design_noiseless_chunk_sparsity_out(casad
 }
 
 CASADI_SYMBOL_EXPORT int design_noiseless_chunk_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 62;
-  if (sz_res) *sz_res = 5;
+  if (sz_arg) *sz_arg = 75;
+  if (sz_res) *sz_res = 6;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 37563;
+  if (sz_w) *sz_w = 365555;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int design_noiseless_chunk_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 62*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 75*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 37563*sizeof(casadi_real);
+  if (sz_w) *sz_w = 365555*sizeof(casadi_real);
   return 0;
 }
 

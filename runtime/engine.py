@@ -1,6 +1,6 @@
 """The closed-loop integrator: chunks of RK4 steps in the generated C, recorded in batches.
 
-Python runs once per chunk of ``chunk_steps`` steps (100 by default): it copies the next
+Python runs once per chunk of ``chunk_steps`` steps (1000 by default): it copies the next
 reference and wind samples into bound buffers, calls the C chunk, and hands every
 ``record_every``-th state to the generated record function, which also runs in C over a
 whole batch. No Python runs per step.
@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 from runtime.library import Function, Library
 from runtime.records import unpack
@@ -198,17 +199,24 @@ class ClosedLoop:
         stats = {"max_vdot": -np.inf, "max_vdot_ratio": -np.inf, "positive_steps": 0, "steps": 0}
         if stats_every_step:
             self._accumulate(stats, np.zeros(1), x[None, :], noise[:1])
-        stage = np.arange(2 * sub + 1)
+        n_stage = 2 * sub + 1
+        # each macro step's stage samples, as views: (n_macro, 20 or 6, n_stage)
+        ref_windows = sliding_window_view(half, n_stage, axis=0)[:: 2 * sub]
+        wind_windows = sliding_window_view(wind_half, n_stage, axis=0)[:: 2 * sub]
         loop = self._loops[bool(np.any(noise))]
         while done < n_macro:
             m = k if n_macro - done >= k else 1
-            ks = done + np.arange(m)
-            idx = (2 * sub * ks[:, None] + stage[None, :]).ravel()
+            ks = slice(done, done + m)
             buf = loop["c"] if m == k else loop["s"]
             buf["x0" if m == k else "x"][:] = x
-            buf["t"].reshape(-1)[:] = ks * sub * self.dt
-            buf["load_ref_stages"][:, :] = half[idx].T
-            buf["wind_stages"][:, :] = wind_half[idx].T
+            buf["t"].reshape(-1)[:] = np.arange(done, done + m) * sub * self.dt
+            # column j * n_stage + s of a stage buffer is half-step 2 sub (done + j) + s
+            buf["load_ref_stages"].reshape((20, n_stage, m), order="F")[...] = ref_windows[
+                ks
+            ].transpose(1, 2, 0)
+            buf["wind_stages"].reshape((6, n_stage, m), order="F")[...] = wind_windows[
+                ks
+            ].transpose(1, 2, 0)
             buf["noise"].reshape(18, -1, order="F")[:, :] = noise[ks].T
             if m == k:
                 loop["chunk"]()

@@ -52,10 +52,13 @@ class Waypoints:
         ds = 30 * tau**2 * (1 - tau) ** 2 / dur
         dds = 60 * tau * (1 - tau) * (1 - 2 * tau) / dur**2
         ddds = 60 * (1 - 6 * tau + 6 * tau**2) / dur**3
-        inside = ((t >= times[0]) & (t <= times[-1]))[:, None]
+        # t < 0 clips to tau = 0 of the first segment, t past the end to tau = 1 of the last:
+        # the rest poses, with zero rates. Only the jerk needs a mask (it is 60 at tau = 1).
+        ddds = np.where(tau < 1, ddds, 0.0)
         delta = poses[seg + 1] - poses[seg]
-        out[:, 0:5] = np.where(inside, poses[seg] + s[:, None] * delta, poses[-1])
-        out[:, 5:10] = np.where(inside, ds[:, None] * delta, 0.0)
-        out[:, 10:15] = np.where(inside, dds[:, None] * delta, 0.0)
-        out[:, 15:20] = np.where(inside & (tau[:, None] < 1), ddds[:, None] * delta, 0.0)
+        np.multiply(s[:, None], delta, out=out[:, 0:5])
+        out[:, 0:5] += poses[seg]
+        np.multiply(ds[:, None], delta, out=out[:, 5:10])
+        np.multiply(dds[:, None], delta, out=out[:, 10:15])
+        np.multiply(ddds[:, None], delta, out=out[:, 15:20])
         return out

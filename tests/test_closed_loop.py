@@ -54,7 +54,7 @@ def test_chunked_loop_equals_per_step_loop(setup, zoh):
     lib, sc, params, winds = setup
     loop = ClosedLoop(lib, "paper", params, sc.trajectory, sc.simulation.dt_s, winds, zoh=zoh)
     x0 = initial_state(sc, lib, params)
-    n = 250  # two chunks of 100 and 50 single steps (ZOH: 50 periods, 2 chunks of 20 and 10 single)
+    n = 1250  # a chunk of 1000 and 250 single steps (ZOH: 250 periods, a chunk of 200 and 50)
     noise = np.random.default_rng(7).normal(scale=1e-3, size=(n, 18))
     res = loop.run(x0, n * sc.simulation.dt_s, record_every=loop.sub, noise=noise)
     ref = per_step(lib, sc, params, winds, x0, n // loop.sub, noise, zoh)
