@@ -14,7 +14,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from codegen import closed_loop, controller, model
+from codegen import closed_loop, controller, model, two_lane
 from codegen.params import ALL_VECTORS
 from codegen.sources import HASHED_DIRS, hashed_files, source_hash
 
@@ -29,6 +29,11 @@ PREFIX = "acm"
 CODEGEN_OPTIONS = {"records": {"avoid_stack": True}}
 
 
+def _exact(f: ca.Function) -> bool:
+    """Functions of the exact-measurement loop (with the two-lane agent pair it calls)."""
+    return any(k in f.name() for k in ("noiseless", "agent_pair", "coupling"))
+
+
 def groups() -> dict[str, list[ca.Function]]:
     """C file name (without extension) -> the Functions it holds."""
     loop = closed_loop.functions()
@@ -36,10 +41,8 @@ def groups() -> dict[str, list[ca.Function]]:
         "model": model.functions(),
         "controller": controller.functions(),
         # the hot loop and the (large, cold) records compile in parallel, in separate files
-        "closed_loop": [
-            f for f in loop if "record" not in f.name() and "noiseless" not in f.name()
-        ],
-        "closed_loop_noiseless": [f for f in loop if "noiseless" in f.name()],
+        "closed_loop": [f for f in loop if "record" not in f.name() and not _exact(f)],
+        "closed_loop_noiseless": [f for f in loop if _exact(f)],
         "records": [f for f in loop if "record" in f.name()],
     }
 
@@ -123,7 +126,8 @@ def generate(out_dir: Path) -> dict:
         for f in funcs:
             cg.add(f)
             entries.append(describe(f, f"{PREFIX}_{file}"))
-        write_if_changed(out_dir / f"{PREFIX}_{file}.c", HEADER + strict_c(cg.dump()))
+        source = two_lane.install(cg.dump())
+        write_if_changed(out_dir / f"{PREFIX}_{file}.c", HEADER + strict_c(source))
     # exported explicitly: the library is compiled with -fvisibility=hidden (Makefile)
     export = '__attribute__((visibility("default"))) '
     meta = (

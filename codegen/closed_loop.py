@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import casadi as ca
 
+from codegen import two_lane
 from codegen.model import make
 from codegen.params import ARM, CTRL, EVENTS, LIMITS, LOAD, OBSTACLE, TRUTH, UAV, WORLD
 from codegen.unpack import (
@@ -271,8 +272,16 @@ def functions() -> list[ca.Function]:
         # Exact measurement: with the noise structurally zero the controllers and the plant
         # share their trigonometry, rotations and arm kinematics (a seventh of the C).
         quiet = {k: v for k, v in base.items() if k != "noise"}
-        x_dot_exact = ca.substitute(ex_fast["x_dot"], exo.noise, SX.zeros(exo.noise.shape))
-        rhs_exact = make(f"{kind}_noiseless_rhs", {**quiet, **plant.inputs}, {"x_dot": x_dot_exact})
+        if kind == "paper":
+            # both agents in one pass of two SIMD lanes (codegen/two_lane.py)
+            pair_parts = _paper_two_lane(plant)
+            rhs_exact = pair_parts[-1]
+        else:
+            x_dot_exact = ca.substitute(ex_fast["x_dot"], exo.noise, SX.zeros(exo.noise.shape))
+            pair_parts = []
+            rhs_exact = make(
+                f"{kind}_noiseless_rhs", {**quiet, **plant.inputs}, {"x_dot": x_dot_exact}
+            )
         step_exact = _step(rhs_exact, plant, f"{kind}_noiseless")
         out += [
             rhs,
@@ -280,6 +289,7 @@ def functions() -> list[ca.Function]:
             step,
             _chunk(step, kind, CHUNK_STEPS),
             _record_map(record, plant, kind),
+            *pair_parts[:-1],
             rhs_exact,
             step_exact,
             _chunk(step_exact, f"{kind}_noiseless", CHUNK_STEPS),
@@ -287,6 +297,96 @@ def functions() -> list[ca.Function]:
         if kind == "paper":
             out += _zoh_functions(plant, ex_fast)
     return out
+
+
+def _paper_two_lane(plant: Plant) -> list[ca.Function]:
+    """``paper_coupling``, ``paper_agent_pair`` and the noiseless right-hand side they make.
+
+    The load ties the agents together only through each cable's tension and each agent's
+    references (``symbolic.closed_loop.load_coupling``, small); the rest is one agent's
+    closed loop (``agent_closed_loop``) twice, which runs as two SIMD lanes.
+    """
+    # one agent, on single-column parameters
+    xa = SX.sym("x", cl.N_AGENT)
+    single = {
+        "x": xa,
+        "tension": SX.sym("tension", 3),
+        "p_d": SX.sym("p_d", 3),
+        "v_d": SX.sym("v_d", 3),
+        "a_d": SX.sym("a_d", 3),
+        "wind": SX.sym("wind", 3),
+        "uav": UAV.symbol(),
+        "limits": LIMITS.symbol(),
+        "arm": ARM.symbol(),
+        "arm_nominal": ARM.symbol("arm_nominal"),
+        "ctrl": CTRL.symbol(),
+        "world": WORLD.symbol(),
+        "obstacle": OBSTACLE.symbol(),
+    }
+    plants, ctrls = _agent_models(single)
+    agent = cl.agent_closed_loop(
+        xa,
+        single["tension"],
+        {"p": single["p_d"], "v": single["v_d"], "a": single["a_d"]},
+        single["wind"],
+        SX.zeros(9),
+        plants,
+        ctrls,
+        gravity(single["world"]),
+    )
+    one = make("paper_agent", single, {"x_dot": agent["x_dot"]})
+    pair = two_lane.pair_function(one, "paper_agent_pair", {"world", "obstacle"})
+
+    p = plant.inputs
+    arms = [arm_model(p["arm"][:, i]) for i in range(N)]
+    stub = [cl.AgentPlant(None, None, arms[i], None) for i in range(N)]
+    tied = cl.load_coupling(
+        plant.x, plant.load_ref, stub, load_params(p["load"]), gravity(p["world"])
+    )
+    coupling = make(
+        "paper_coupling",
+        {"x": plant.x, "load_ref": plant.load_ref, "arm": p["arm"], "load": p["load"],
+         "world": p["world"]},
+        {
+            "tension": ca.horzcat(*tied["tension"]),
+            **{f"{k}_d": ca.horzcat(*[r[k] for r in tied["refs"]]) for k in ("p", "v", "a")},
+        },
+    )  # fmt: skip
+
+    ins = {
+        "x": ca.MX.sym("x", plant.x.shape[0]),
+        "load_ref": ca.MX.sym("load_ref", cl.N_REF),
+        "wind": ca.MX.sym("wind", 3, N),
+        **_mx_params(plant),
+    }
+    c = coupling(x=ins["x"], load_ref=ins["load_ref"], arm=ins["arm"], load=ins["load"],
+                 world=ins["world"])  # fmt: skip
+    args = {
+        "x": ca.reshape(ins["x"], cl.N_AGENT, N),
+        **{k: c[k] for k in ("tension", "p_d", "v_d", "a_d")},
+        **{k: ins[k] for k in ("wind", "uav", "limits", "arm", "arm_nominal", "ctrl")},
+        "world": ins["world"],
+        "obstacle": ins["obstacle"],
+    }
+    x_dot = ca.vec(pair(**args)["x_dot"])
+    rhs = ca.Function("paper_noiseless_rhs", list(ins.values()), [x_dot], list(ins), ["x_dot"])
+    return [coupling, pair, rhs]
+
+
+def _agent_models(single: dict[str, SX]) -> tuple[cl.AgentPlant, object]:
+    """One agent's plant and controller parameters from single-column parameter symbols."""
+    lim = single["limits"]
+    limits = cl.Limits(
+        LIMITS.get(lim, "thrust_max"),
+        LIMITS.get_xyz(lim, "torque_max"),
+        LIMITS.get(lim, "joint_torque_max", 3),
+    )
+    uav = single["uav"]
+    plant = cl.AgentPlant(UAV.get(uav, "mass"), uav_inertia(uav), arm_model(single["arm"]), limits)
+    ctrl = controller_params(
+        single["ctrl"], single["obstacle"], single["arm_nominal"], single["world"]
+    )
+    return plant, ctrl
 
 
 def _mx_params(plant: Plant) -> dict[str, ca.MX]:

@@ -197,6 +197,74 @@ def _total_rate(expr: SX, x: SX, x_dot: SX, exo: Exogenous) -> SX:
     )
 
 
+def load_coupling(
+    x: SX, load_ref: SX, plants: list[AgentPlant], load: LoadParams, gravity: SX
+) -> dict[str, SX]:
+    """What ties the two agents together: load pose, tensions and references.
+
+    The load pose and cable tensions (7)-(10) follow from both end-effectors; each agent's
+    desired end-effector trajectory from the load's (6).
+    """
+    refs = load_mod.ee_desired_trajectory(
+        load_ref, load.length, load.cable_length_1, load.cable_length_2
+    )
+    p_ee = [am.ee_position(x[agent_slice(i)][0:9], plants[i].arm) for i in range(2)]
+    pose = load_mod.load_pose_from_ee(
+        p_ee[0], p_ee[1], load.length, load.cable_length_1, load.cable_length_2
+    )
+    attach = [pose["attach_1"], pose["attach_2"]]
+    tension = [load_mod.cable_tension(p_ee[i], attach[i], load.mass, gravity) for i in range(2)]
+    return {"refs": refs, "p_ee": p_ee, "pose": pose, "tension": tension}
+
+
+def agent_closed_loop(
+    x_agent: SX,
+    tension: SX,
+    refs: dict[str, SX],
+    wind: SX,
+    noise: SX,
+    plant: AgentPlant,
+    controller: ControllerParams,
+    gravity: SX,
+    held: dict[str, SX] | None = None,
+) -> dict[str, SX]:
+    """One agent of the paper closed loop, given its cable's tension and its references.
+
+    The controller sees ``q + noise``; the plant saturates the commands (or, with
+    ``held``, is driven by held inputs while the controller state stays put) and pulls
+    the end-effector with ``-tension``. Returns ``x_dot`` (46), ``q_ddot`` and the
+    controller's signals ``ctl`` (with the applied inputs).
+    """
+    q, q_dot, xc = split_agent(x_agent)
+    ctl = agent_controller(q + noise, q_dot, xc, refs["p"], refs["v"], refs["a"], controller)
+    if held is None:
+        cmd = (ctl["thrust"], ctl["torque"], ctl["joint_torque"])
+    else:
+        cmd = (held["thrust"], held["torque"], held["joint_torque"])
+    lim = plant.limits
+    applied = (
+        ca.fmin(ca.fmax(cmd[0], 0), lim.thrust_max),
+        saturate(cmd[1], lim.torque_max),
+        saturate(cmd[2], lim.joint_torque_max),
+    )
+    ctl["applied_thrust"], ctl["applied_torque"], ctl["applied_joint_torque"] = applied
+    q_ddot = am.accelerations_body(
+        q,
+        q_dot,
+        applied[0],
+        applied[1],
+        applied[2],
+        -tension,
+        plant.uav_mass,
+        plant.uav_inertia,
+        plant.arm,
+        gravity,
+        wind,
+    )
+    xc_dot = ctl["xc_dot"] if held is None else ca.SX.zeros(xc.shape[0])
+    return {"x_dot": ca.vertcat(q_dot, q_ddot, xc_dot), "q_ddot": q_ddot, "ctl": ctl}
+
+
 def paper_closed_loop(
     x: SX,
     exo: Exogenous,
@@ -214,51 +282,35 @@ def paper_closed_loop(
     instead and the controller state does not move (the zero-order-hold plant).
     Returns ``x_dot`` and named signals for recording (per agent lists).
     """
-    wind = exo.wind
-    refs = load_mod.ee_desired_trajectory(
-        exo.load_ref, load.length, load.cable_length_1, load.cable_length_2
-    )
+    tied = load_coupling(x, exo.load_ref, plants, load, gravity)
+    refs, tension = tied["refs"], tied["tension"]
     agents = [split_agent(x[agent_slice(i)]) for i in range(2)]
-    p_ee = [am.ee_position(agents[i][0], plants[i].arm) for i in range(2)]
-    pose = load_mod.load_pose_from_ee(
-        p_ee[0], p_ee[1], load.length, load.cable_length_1, load.cable_length_2
-    )
-    attach = [pose["attach_1"], pose["attach_2"]]
-    tension = [load_mod.cable_tension(p_ee[i], attach[i], load.mass, gravity) for i in range(2)]
 
     x_dot_parts, sig = [], {k: [] for k in ("ctl", "q_ddot", "truth", "thrust_vector")}
     for i in range(2):
         q, q_dot, xc = agents[i]
         pl = plants[i]
-        ctl = agent_controller(
-            q + exo.noise[:, i], q_dot, xc, refs[i]["p"], refs[i]["v"], refs[i]["a"], controllers[i]
-        )
-        if held is None:
-            cmd = (ctl["thrust"], ctl["torque"], ctl["joint_torque"])
-        else:
-            cmd = (held["thrust"][i], held["torque"][:, i], held["joint_torque"][:, i])
-        lim = pl.limits
-        applied = (
-            ca.fmin(ca.fmax(cmd[0], 0), lim.thrust_max),
-            saturate(cmd[1], lim.torque_max),
-            saturate(cmd[2], lim.joint_torque_max),
-        )
-        ctl["applied_thrust"], ctl["applied_torque"], ctl["applied_joint_torque"] = applied
-        q_ddot = am.accelerations_body(
-            q,
-            q_dot,
-            applied[0],
-            applied[1],
-            applied[2],
-            -tension[i],
-            pl.uav_mass,
-            pl.uav_inertia,
-            pl.arm,
+        held_i = None
+        if held is not None:
+            held_i = {
+                "thrust": held["thrust"][i],
+                "torque": held["torque"][:, i],
+                "joint_torque": held["joint_torque"][:, i],
+            }
+        agent = agent_closed_loop(
+            x[agent_slice(i)],
+            tension[i],
+            refs[i],
+            exo.wind[:, i],
+            exo.noise[:, i],
+            pl,
+            controllers[i],
             gravity,
-            wind[:, i],
+            held_i,
         )
-        xc_dot = ctl["xc_dot"] if held is None else ca.SX.zeros(xc.shape[0])
-        x_dot_parts += [q_dot, q_ddot, xc_dot]
+        ctl, q_ddot = agent["ctl"], agent["q_ddot"]
+        applied = (ctl["applied_thrust"], ctl["applied_torque"], ctl["applied_joint_torque"])
+        x_dot_parts.append(agent["x_dot"])
         rot = rotation_matrix(q[3:6])
         m_true = pl.uav_mass + ca.sum1(pl.arm.link_mass)
         thrust_vec = rot @ E3 * applied[0]
@@ -274,7 +326,14 @@ def paper_closed_loop(
         sig["truth"].append(truth)
         sig["thrust_vector"].append(thrust_vec)
     x_dot = ca.vertcat(*x_dot_parts)
-    out = {"x_dot": x_dot, "p_ee": p_ee, "pose": pose, "tension": tension, "refs": refs, **sig}
+    out = {
+        "x_dot": x_dot,
+        "p_ee": tied["p_ee"],
+        "pose": tied["pose"],
+        "tension": tension,
+        "refs": refs,
+        **sig,
+    }
     if not with_lyapunov:
         return out
     lyap_terms = []

@@ -46,10 +46,10 @@ def random_inputs(f, vectors, rng):
                 )
     if "xc" in values:  # estimates near their physical values keep the thrust well defined
         values["xc"][11:15] = [1.2, 3.2e-3, 3.2e-3, 5e-3]
-    if "x" in values and values["x"].size == 92:
+    if "x" in values and values["x"].size == 92:  # both agents: (92,) or (46, 2)
         for i, side in ((0, -1.0), (1, 1.0)):
             o = 46 * i
-            x = values["x"]
+            x = values["x"].reshape(-1, order="F")  # a view of either layout
             # end-effectors about a bar's length apart: the cable geometry (7)-(8) exists
             x[o : o + 3] = [side + rng.normal(scale=0.02), rng.normal(scale=0.02), 2.0]
             x[o + 3 : o + 6] = rng.normal(scale=0.05, size=3)

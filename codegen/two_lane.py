@@ -1,0 +1,146 @@
+"""Both agents in one pass: the C of one agent's closed loop, rewritten to two SIMD lanes.
+
+The two aerial manipulators run the same expression graph on different data. CasADi's C
+for one agent is a list of single-operation statements (``a7=(a3*a5);``, ``a8=sin(a7);``,
+reads of ``arg``, writes of ``res``); here every temporary becomes a pair of doubles
+(a GCC vector, ``__attribute__((vector_size(16)))``), lane 0 holding agent 1 and lane 1
+agent 2. ``+ - * /`` and negation act on both lanes at once; ``sin``, ``sqrt``, ``fmin``
+and the like are called once per lane, and comparisons give 0 or 1 per lane, as in the
+scalar code. Every lane therefore performs exactly the scalar operations, so the result is
+bit-identical to evaluating the agent twice, at about 60 % of the time (benchmark).
+
+``pair_function`` builds the two-agent Function as CasADi sees it (each per-agent input and
+output gets a second column); ``install`` replaces its generated body by the two-lane one.
+The C-versus-CasADi test of every generated function then checks the rewrite. A statement
+form this module does not know stops code generation, so a CasADi upgrade cannot silently
+change the arithmetic.
+"""
+
+from __future__ import annotations
+
+import re
+
+import casadi as ca
+
+SX = ca.SX
+
+#: Pair Function name -> (one-agent Function, names of inputs both agents share).
+_PAIRS: dict[str, tuple[ca.Function, frozenset[str]]] = {}
+
+PRELUDE = """/* Two-lane (both agents) arithmetic, see codegen/two_lane.py */
+typedef double acm_v2d __attribute__((vector_size(16)));
+#define ACM_V_LE(x, y) __builtin_convertvector(-((x) <= (y)), acm_v2d)
+#define ACM_V1(f, x) ((acm_v2d){f((x)[0]), f((x)[1])})
+#define ACM_V2(f, x, y) ((acm_v2d){f((x)[0], (y)[0]), f((x)[1], (y)[1])})
+"""
+
+_A = r"(a\d+)"
+_NUM = r"([-+0-9.eE]+|-?inf|nan)"
+_RULES = [
+    (rf"{_A}=\({_A}([*+/-]){_A}\);", lambda m: f"{m[1]}=({m[2]}{m[3]}{m[4]});"),
+    (rf"{_A}=\({_A}<={_A}\);", lambda m: f"{m[1]}=ACM_V_LE({m[2]},{m[3]});"),
+    (rf"{_A}=\(-{_A}\);", lambda m: f"{m[1]}=(-{m[2]});"),
+    (rf"{_A}=casadi_sq\({_A}\);", lambda m: f"{m[1]}=({m[2]}*{m[2]});"),
+    (rf"{_A}=casadi_(fmin|fmax)\({_A},{_A}\);", lambda m: f"{m[1]}=ACM_V2({m[2]},{m[3]},{m[4]});"),
+    (rf"{_A}=(sin|cos|tan|sqrt|asin|acos|atan|exp|log|fabs)\({_A}\);",
+     lambda m: f"{m[1]}=ACM_V1({m[2]},{m[3]});"),
+    (rf"{_A}=atan2\({_A},{_A}\);", lambda m: f"{m[1]}=ACM_V2(atan2,{m[2]},{m[3]});"),
+    (rf"{_A}={_NUM};", lambda m: f"{m[1]}=(acm_v2d){{{m[2]},{m[2]}}};"),
+]  # fmt: skip
+_RULES = [(re.compile(rf"^  {p}$"), r) for p, r in _RULES]
+_INPUT = re.compile(rf"^  {_A}=arg\[(\d+)\]\? arg\[\d+\]\[(\d+)\] : 0;$")
+_OUTPUT = re.compile(rf"^  if \(res\[(\d+)\]!=0\) res\[\d+\]\[(\d+)\]={_A};$")
+_DECL = re.compile(r"^  casadi_real (a\d+(?:, a\d+)*);$")
+
+
+def pair_function(agent: ca.Function, name: str, shared: set[str]) -> ca.Function:
+    """The two-agent Function: ``agent`` on column 0 and on column 1 of each input.
+
+    Inputs named in ``shared`` keep their shape and go to both agents; every other input
+    and every output gets two columns (agent 1, agent 2). Registered for ``install``.
+    """
+    ins, names = [], []
+    for i in range(agent.n_in()):
+        n, sp = agent.name_in(i), agent.sparsity_in(i)
+        if not sp.is_dense() or sp.size2() != 1:
+            raise ValueError(f"{agent.name()}: input {n} must be a dense column")
+        ins.append(SX.sym(n, sp.size1(), 1 if n in shared else 2))
+        names.append(n)
+    cols = [
+        agent.call([x if n in shared else x[:, lane] for n, x in zip(names, ins, strict=True)])
+        for lane in range(2)
+    ]
+    outs = [ca.horzcat(cols[0][j], cols[1][j]) for j in range(agent.n_out())]
+    pair = ca.Function(name, ins, outs, names, agent.name_out(), {"cse": True})
+    _PAIRS[name] = (agent, frozenset(shared))
+    return pair
+
+
+def _function_body(source: str, public: str) -> tuple[int, int, str]:
+    """Start, end and text of the ``casadi_fK`` block that public function ``public`` calls."""
+    call = re.search(
+        rf"^CASADI_SYMBOL_EXPORT int {public}\(const casadi_real\*\* arg.*?\)\{{\n"
+        rf"  return (casadi_f\d+)\(arg, res, iw, w, mem\);",
+        source,
+        re.MULTILINE,
+    )
+    if call is None:
+        raise ValueError(f"generated C has no public function {public}")
+    head = re.search(rf"^static int {call[1]}\(.*\) \{{\n", source, re.MULTILINE)
+    end = source.index("\n}\n", head.end()) + 3
+    return head.start(), end, source[head.start() : end]
+
+
+def _two_lane_body(agent: ca.Function, shared: frozenset[str], fname: str) -> str:
+    """The two-lane C of ``agent``'s body, as a function ``fname`` with the pair's layout."""
+    cg = ca.CodeGenerator(f"{agent.name()}_one_lane.c", {"with_header": False})
+    cg.add(agent)
+    _, _, single = _function_body(cg.dump(), agent.name())
+    n_in = [agent.sparsity_in(i).nnz() for i in range(agent.n_in())]
+    n_out = [agent.sparsity_out(i).nnz() for i in range(agent.n_out())]
+    lane_in = [0 if agent.name_in(i) in shared else n_in[i] for i in range(agent.n_in())]
+    out = [
+        f"static int {fname}(const casadi_real** arg, casadi_real** res, casadi_int* iw, "
+        "casadi_real* w, int mem) {",
+    ]  # strict_c (codegen/__main__.py) adds the (void) casts of the unused arguments
+    for line in single.splitlines()[1:]:
+        if line in ("}", "  return 0;"):
+            out.append(line)
+            continue
+        if m := _DECL.match(line):
+            out.append(f"  acm_v2d {m[1]};")
+        elif m := _INPUT.match(line):
+            i, j = int(m[2]), int(m[3])
+            out.append(
+                f"  {m[1]}=(acm_v2d){{arg[{i}] ? arg[{i}][{j}] : 0, "
+                f"arg[{i}] ? arg[{i}][{j + lane_in[i]}] : 0}};"
+            )
+        elif m := _OUTPUT.match(line):
+            i, j = int(m[1]), int(m[2])
+            out.append(
+                f"  if (res[{i}]) {{ res[{i}][{j}]={m[3]}[0]; "
+                f"res[{i}][{j + n_out[i]}]={m[3]}[1]; }}"
+            )
+        else:
+            for pattern, rewrite in _RULES:
+                if m := pattern.match(line):
+                    out.append(f"  {rewrite(m)}")
+                    break
+            else:
+                raise ValueError(f"two_lane: unknown C statement in {agent.name()}: {line!r}")
+    return "\n".join(out) + "\n"
+
+
+def install(source: str) -> str:
+    """Replace the body of every registered pair Function in ``source`` by its two lanes."""
+    present = [name for name in sorted(_PAIRS) if f"int {name}(" in source]
+    if not present:
+        return source
+    for name in present:
+        agent, shared = _PAIRS[name]
+        start, end, block = _function_body(source, name)
+        fname = re.match(r"static int (casadi_f\d+)\(", block)[1]
+        source = source[:start] + _two_lane_body(agent, shared, fname) + source[end:]
+    include = "#include <math.h>\n"
+    at = source.index(include) + len(include)
+    return source[:at] + PRELUDE + source[at:]
