@@ -9,6 +9,7 @@ import casadi as ca
 
 from codegen import two_lane
 from codegen.model import make
+from codegen.optimize import trigonometry_as_input
 from codegen.params import ARM, CTRL, EVENTS, LIMITS, LOAD, OBSTACLE, TRUTH, UAV, WORLD
 from codegen.unpack import (
     arm_model,
@@ -335,6 +336,8 @@ def _paper_two_lane(plant: Plant) -> list[ca.Function]:
         gravity(single["world"]),
     )
     one = make("paper_agent", single, {"x_dot": agent["x_dot"]})
+    # the coupling already takes sine and cosine of every attitude and joint angle
+    one = trigonometry_as_input(one, "x", ANGLES, "trig")
     pair = two_lane.pair_function(one, "paper_agent_pair", {"world", "obstacle"})
 
     p = plant.inputs
@@ -350,6 +353,7 @@ def _paper_two_lane(plant: Plant) -> list[ca.Function]:
         {
             "tension": ca.horzcat(*tied["tension"]),
             **{f"{k}_d": ca.horzcat(*[r[k] for r in tied["refs"]]) for k in ("p", "v", "a")},
+            "trig": ca.horzcat(*[_trig(plant.x[cl.agent_slice(i)]) for i in range(N)]),
         },
     )  # fmt: skip
 
@@ -367,10 +371,21 @@ def _paper_two_lane(plant: Plant) -> list[ca.Function]:
         **{k: ins[k] for k in ("wind", "uav", "limits", "arm", "arm_nominal", "ctrl")},
         "world": ins["world"],
         "obstacle": ins["obstacle"],
+        "trig": c["trig"],
     }
     x_dot = ca.vec(pair(**args)["x_dot"])
     rhs = ca.Function("paper_noiseless_rhs", list(ins.values()), [x_dot], list(ins), ["x_dot"])
     return [coupling, pair, rhs]
+
+
+#: Entries of an agent's state whose sine and cosine the dynamics use: roll, pitch, yaw
+#: and the three joints.
+ANGLES = [3, 4, 5, 6, 7, 8]
+
+
+def _trig(x_agent: SX) -> SX:
+    """``[sin, cos]`` of each of an agent's ``ANGLES``, interleaved (``trigonometry_as_input``)."""
+    return ca.vertcat(*[f(x_agent[k]) for k in ANGLES for f in (ca.sin, ca.cos)])
 
 
 def _agent_models(single: dict[str, SX]) -> tuple[cl.AgentPlant, object]:

@@ -91,6 +91,41 @@ def _function_body(source: str, public: str) -> tuple[int, int, str]:
     return head.start(), end, source[head.start() : end]
 
 
+_TRIG = re.compile(rf"^  {_A}=(sin|cos)\({_A}\);$")
+_TARGET = re.compile(rf"^  {_A}=")
+
+
+def _sincos_pairs(lines: list[str]) -> dict[int, str]:
+    """Statements to replace so that ``sin(a)`` and ``cos(a)`` of one value share a call.
+
+    CasADi reuses its temporaries, so a pair must read the same temporary with no
+    assignment to it in between. The first statement of a pair computes both (glibc's
+    ``sincos`` gives the values of ``sin`` and ``cos``, which GCC itself relies on when it
+    merges them) into fresh temporaries; both statements then read those.
+    """
+    version: dict[str, int] = {}
+    seen: dict[tuple[str, int], dict[str, tuple[int, str]]] = {}
+    for k, line in enumerate(lines):
+        if m := _TRIG.match(line):
+            key = (m[3], version.get(m[3], 0))
+            seen.setdefault(key, {})[m[2]] = (k, m[1])
+        if m := _TARGET.match(line):
+            version[m[1]] = version.get(m[1], 0) + 1
+    out: dict[int, str] = {}
+    for i, ((arg, _), fn) in enumerate(
+        sorted(((key, v) for key, v in seen.items() if len(v) == 2), key=lambda t: t[1]["sin"][0])
+    ):
+        (k_sin, t_sin), (k_cos, t_cos) = fn["sin"], fn["cos"]
+        first, second = sorted([(k_sin, t_sin, "sin"), (k_cos, t_cos, "cos")])
+        out[first[0]] = (
+            f"  {{ double s0, c0, s1, c1; __builtin_sincos({arg}[0], &s0, &c0); "
+            f"__builtin_sincos({arg}[1], &s1, &c1); acm_sin{i}=(acm_v2d){{s0, s1}}; "
+            f"acm_cos{i}=(acm_v2d){{c0, c1}}; }} {first[1]}=acm_{first[2]}{i};"
+        )
+        out[second[0]] = f"  {second[1]}=acm_{second[2]}{i};"
+    return out
+
+
 def _two_lane_body(agent: ca.Function, shared: frozenset[str], fname: str) -> str:
     """The two-lane C of ``agent``'s body, as a function ``fname`` with the pair's layout."""
     cg = ca.CodeGenerator(f"{agent.name()}_one_lane.c", {"with_header": False})
@@ -103,12 +138,20 @@ def _two_lane_body(agent: ca.Function, shared: frozenset[str], fname: str) -> st
         f"static int {fname}(const casadi_real** arg, casadi_real** res, casadi_int* iw, "
         "casadi_real* w, int mem) {",
     ]  # strict_c (codegen/__main__.py) adds the (void) casts of the unused arguments
-    for line in single.splitlines()[1:]:
+    lines = single.splitlines()[1:]
+    paired = _sincos_pairs(lines)
+    for k, line in enumerate(lines):
+        if k in paired:
+            out.append(paired[k])
+            continue
         if line in ("}", "  return 0;"):
             out.append(line)
             continue
         if m := _DECL.match(line):
             out.append(f"  acm_v2d {m[1]};")
+            if not any(ln.startswith("  casadi_real") for ln in lines[k + 1 :]):
+                n_pairs = sum(1 for v in paired.values() if "__builtin_sincos" in v)
+                out += [f"  acm_v2d acm_sin{i}, acm_cos{i};" for i in range(n_pairs)]
         elif m := _INPUT.match(line):
             i, j = int(m[2]), int(m[3])
             out.append(
