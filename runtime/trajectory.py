@@ -39,26 +39,41 @@ class Waypoints:
         """Pose and its first three derivatives at times ``t``: array (len(t), 20)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         out = np.zeros((t.size, 20))
-        times, poses = self.times_s, self.poses
-        out[:, 0:5] = poses[-1]
+        times = self.times_s
         if times.size == 1:
-            out[:, 0:5] = poses[0]
+            out[:, 0:5] = self.poses[0]
             return out
         seg = np.clip(np.searchsorted(times, t, side="right") - 1, 0, times.size - 2)
-        t0, t1 = times[seg], times[seg + 1]
-        dur = t1 - t0
+        if t.size > 1 and np.all(t[1:] >= t[:-1]):
+            # sorted times (the simulation's case): segment by segment on contiguous runs,
+            # without gathering the waypoints per sample
+            bounds = np.searchsorted(seg, np.arange(times.size), side="left")
+            for i in range(times.size - 1):
+                if bounds[i + 1] > bounds[i]:
+                    self._fill(out, t, i, slice(bounds[i], bounds[i + 1]))
+        else:
+            self._fill(out, t, seg, slice(None))
+        return out
+
+    def _fill(self, out: np.ndarray, t: np.ndarray, seg, rows: slice) -> None:
+        """Rows ``rows`` of ``evaluate``'s output on segment ``seg`` (an index, or per row)."""
+        times, poses = self.times_s, self.poses
+        t = t[rows]
+        one = np.isscalar(seg) or np.ndim(seg) == 0
+        seg = seg if one else seg[rows]
+        t0 = times[seg]
+        dur = times[seg + 1] - t0
         tau = np.clip((t - t0) / dur, 0.0, 1.0)
         s = tau**3 * (10 - 15 * tau + 6 * tau**2)
         ds = 30 * tau**2 * (1 - tau) ** 2 / dur
         dds = 60 * tau * (1 - tau) * (1 - 2 * tau) / dur**2
-        ddds = 60 * (1 - 6 * tau + 6 * tau**2) / dur**3
         # t < 0 clips to tau = 0 of the first segment, t past the end to tau = 1 of the last:
         # the rest poses, with zero rates. Only the jerk needs a mask (it is 60 at tau = 1).
-        ddds = np.where(tau < 1, ddds, 0.0)
-        delta = poses[seg + 1] - poses[seg]
-        np.multiply(s[:, None], delta, out=out[:, 0:5])
-        out[:, 0:5] += poses[seg]
-        np.multiply(ds[:, None], delta, out=out[:, 5:10])
-        np.multiply(dds[:, None], delta, out=out[:, 10:15])
-        np.multiply(ddds[:, None], delta, out=out[:, 15:20])
-        return out
+        ddds = np.where(tau < 1, 60 * (1 - 6 * tau + 6 * tau**2) / dur**3, 0.0)
+        start, delta = poses[seg], poses[seg + 1] - poses[seg]
+        block = out[rows]
+        np.multiply(s[:, None], delta, out=block[:, 0:5])
+        block[:, 0:5] += start
+        np.multiply(ds[:, None], delta, out=block[:, 5:10])
+        np.multiply(dds[:, None], delta, out=block[:, 10:15])
+        np.multiply(ddds[:, None], delta, out=block[:, 15:20])
