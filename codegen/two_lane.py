@@ -27,6 +27,9 @@ SX = ca.SX
 #: Pair Function name -> (one-agent Function, names of inputs both agents share).
 _PAIRS: dict[str, tuple[ca.Function, frozenset[str]]] = {}
 
+#: Scalar functions of the same files whose sine-cosine pairs share a call.
+SINCOS_SCALAR = frozenset({"paper_coupling"})
+
 PRELUDE = """/* Two-lane (both agents) arithmetic, see codegen/two_lane.py */
 typedef double acm_v2d __attribute__((vector_size(16)));
 #define ACM_V_LE(x, y) __builtin_convertvector(-((x) <= (y)), acm_v2d)
@@ -95,13 +98,14 @@ _TRIG = re.compile(rf"^  {_A}=(sin|cos)\({_A}\);$")
 _TARGET = re.compile(rf"^  {_A}=")
 
 
-def _sincos_pairs(lines: list[str]) -> dict[int, str]:
+def _sincos_pairs(lines: list[str], lanes: int = 2) -> dict[int, str]:
     """Statements to replace so that ``sin(a)`` and ``cos(a)`` of one value share a call.
 
     CasADi reuses its temporaries, so a pair must read the same temporary with no
     assignment to it in between. The first statement of a pair computes both (glibc's
     ``sincos`` gives the values of ``sin`` and ``cos``, which GCC itself relies on when it
-    merges them) into fresh temporaries; both statements then read those.
+    merges them) into fresh temporaries ``acm_sinK``, ``acm_cosK``; both statements then
+    read those. ``lanes``: 2 for the two-lane code, 1 for scalar CasADi code.
     """
     version: dict[str, int] = {}
     seen: dict[tuple[str, int], dict[str, tuple[int, str]]] = {}
@@ -117,13 +121,38 @@ def _sincos_pairs(lines: list[str]) -> dict[int, str]:
     ):
         (k_sin, t_sin), (k_cos, t_cos) = fn["sin"], fn["cos"]
         first, second = sorted([(k_sin, t_sin, "sin"), (k_cos, t_cos, "cos")])
-        out[first[0]] = (
-            f"  {{ double s0, c0, s1, c1; __builtin_sincos({arg}[0], &s0, &c0); "
-            f"__builtin_sincos({arg}[1], &s1, &c1); acm_sin{i}=(acm_v2d){{s0, s1}}; "
-            f"acm_cos{i}=(acm_v2d){{c0, c1}}; }} {first[1]}=acm_{first[2]}{i};"
-        )
+        if lanes == 2:
+            both = (
+                f"{{ double s0, c0, s1, c1; __builtin_sincos({arg}[0], &s0, &c0); "
+                f"__builtin_sincos({arg}[1], &s1, &c1); acm_sin{i}=(acm_v2d){{s0, s1}}; "
+                f"acm_cos{i}=(acm_v2d){{c0, c1}}; }}"
+            )
+        else:
+            both = f"__builtin_sincos({arg}, &acm_sin{i}, &acm_cos{i});"
+        out[first[0]] = f"  {both} {first[1]}=acm_{first[2]}{i};"
         out[second[0]] = f"  {second[1]}=acm_{second[2]}{i};"
     return out
+
+
+def share_sincos(source: str, public: str) -> str:
+    """In the scalar C of public function ``public``, one ``sincos`` per sine-cosine pair.
+
+    GCC merges such pairs itself only where it proves nothing in between can intervene;
+    in CasADi's long straight-line functions it often does not (measured).
+    """
+    start, end, block = _function_body(source, public)
+    lines = block.splitlines()
+    paired = _sincos_pairs(lines, lanes=1)
+    if not paired:
+        return source
+    decl = max(k for k, ln in enumerate(lines) if ln.startswith("  casadi_real "))
+    out = []
+    for k, line in enumerate(lines):
+        out.append(paired.get(k, line))
+        if k == decl:
+            n = sum(1 for v in paired.values() if "__builtin_sincos" in v)
+            out += [f"  casadi_real acm_sin{i}, acm_cos{i};" for i in range(n)]
+    return source[:start] + "\n".join(out) + "\n" + source[end:]
 
 
 def _two_lane_body(agent: ca.Function, shared: frozenset[str], fname: str) -> str:
@@ -179,6 +208,9 @@ def install(source: str) -> str:
     present = [name for name in sorted(_PAIRS) if f"int {name}(" in source]
     if not present:
         return source
+    for name in sorted(SINCOS_SCALAR):
+        if f"int {name}(" in source:
+            source = share_sincos(source, name)
     for name in present:
         agent, shared = _PAIRS[name]
         start, end, block = _function_body(source, name)
