@@ -187,7 +187,7 @@ class ClosedLoop:
         noise = np.zeros((n_macro, 18)) if noise is None else np.asarray(noise, float)[:n_macro]
         t_half = np.arange(2 * n_steps + 1) * (self.dt / 2)
         half = self.trajectory.evaluate(t_half)
-        wind_half, _ = stacked(self.winds, t_half)
+        wind_half, _ = stacked(self.winds, t_half, rate=False)
         rec_macro = record_every // sub
         n_rec = n_macro // rec_macro + 1
         xs = np.zeros((n_rec, self.n_x))
@@ -224,8 +224,10 @@ class ClosedLoop:
             else:
                 loop["step"]()
                 block = loop["x_next"][:, None]
-            finite = np.isfinite(block).all(axis=0)
-            if not finite.all():
+            # NaN and inf persist in the state once there (each component integrates its own
+            # rate), so the last column tells whether the chunk needs scanning
+            finite = None if np.isfinite(block[:, -1]).all() else np.isfinite(block).all(axis=0)
+            if finite is not None and not finite.all():
                 bad = int(np.argmin(finite))
                 self.first_non_finite = (done + bad + 1, int(np.argmin(np.isfinite(block[:, bad]))))
                 block = block[:, :bad]

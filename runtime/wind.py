@@ -28,22 +28,42 @@ class WindParams:
     gusts: tuple[GustParams, ...] = field(default_factory=tuple)
     """Gusts added to the constant force."""
 
-    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Force [N] and its rate [N/s] at times ``t``: two arrays (len(t), 3)."""
+    def evaluate(
+        self, t: np.ndarray, force: np.ndarray | None = None, rate: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Force [N] and its rate [N/s] at times ``t``: two arrays (len(t), 3).
+
+        Writes into ``force`` and ``rate`` when given (views are fine); with ``force``
+        given and ``rate`` not, the rate is not computed.
+        """
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        force = np.tile(np.asarray(self.constant_n, dtype=float), (t.size, 1))
-        rate = np.zeros_like(force)
+        want_rate = force is None or rate is not None
+        force = np.empty((t.size, 3)) if force is None else force
+        force[:] = np.asarray(self.constant_n, dtype=float)
+        if want_rate:
+            rate = np.zeros((t.size, 3)) if rate is None else rate
+            rate[:] = 0.0
         for g in self.gusts:
             phase = (t - g.start_s) / g.duration_s
-            inside = ((phase >= 0) & (phase <= 1))[:, None]
+            inside = (phase >= 0) & (phase <= 1)
+            if not inside.any():
+                continue
             peak = np.asarray(g.peak_n, dtype=float)
-            w = 2 * np.pi * phase[:, None]
-            force += np.where(inside, 0.5 * peak * (1 - np.cos(w)), 0.0)
-            rate += np.where(inside, 0.5 * peak * np.sin(w) * 2 * np.pi / g.duration_s, 0.0)
+            w = 2 * np.pi * phase[inside, None]
+            force[inside] += 0.5 * peak * (1 - np.cos(w))
+            if want_rate:
+                rate[inside] += 0.5 * peak * np.sin(w) * 2 * np.pi / g.duration_s
         return force, rate
 
 
-def stacked(winds: list[WindParams], t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Both agents' force and rate side by side: arrays (len(t), 6)."""
-    parts = [w.evaluate(t) for w in winds]
-    return np.hstack([p[0] for p in parts]), np.hstack([p[1] for p in parts])
+def stacked(
+    winds: list[WindParams], t: np.ndarray, rate: bool = True
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Both agents' force and rate side by side: arrays (len(t), 6); no rate if not ``rate``."""
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    force = np.empty((t.size, 3 * len(winds)))
+    rates = np.empty((t.size, 3 * len(winds))) if rate else None
+    for i, w in enumerate(winds):
+        cols = slice(3 * i, 3 * i + 3)
+        w.evaluate(t, force[:, cols], rates[:, cols] if rate else None)
+    return force, rates
