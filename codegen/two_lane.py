@@ -4,10 +4,11 @@ The two aerial manipulators run the same expression graph on different data. Cas
 for one agent is a list of single-operation statements (``a7=(a3*a5);``, ``a8=sin(a7);``,
 reads of ``arg``, writes of ``res``); here every temporary becomes a pair of doubles
 (a GCC vector, ``__attribute__((vector_size(16)))``), lane 0 holding agent 1 and lane 1
-agent 2. ``+ - * /`` and negation act on both lanes at once; ``sin``, ``sqrt``, ``fmin``
-and the like are called once per lane, and comparisons give 0 or 1 per lane, as in the
-scalar code. Every lane therefore performs exactly the scalar operations, so the result is
-bit-identical to evaluating the agent twice, at about 60 % of the time (benchmark).
+agent 2. ``+ - * /``, negation, ``fmin`` and ``fmax`` act on both lanes at once (the last
+two as selects with libm's rules for NaN and signed zeros, tested against libm); ``sin``,
+``sqrt`` and the like are called once per lane, and comparisons give 0 or 1 per lane, as in
+the scalar code. Every lane therefore performs exactly the scalar operations, so the result
+is bit-identical to evaluating the agent twice, in about half the time (docs/performance.md).
 
 ``pair_function`` builds the two-agent Function as CasADi sees it (each per-agent input and
 output gets a second column); ``install`` replaces its generated body by the two-lane one.
@@ -32,7 +33,12 @@ SINCOS_SCALAR = frozenset({"paper_coupling"})
 
 PRELUDE = """/* Two-lane (both agents) arithmetic, see codegen/two_lane.py */
 typedef double acm_v2d __attribute__((vector_size(16)));
+typedef long long acm_v2i __attribute__((vector_size(16)));
 #define ACM_V_LE(x, y) __builtin_convertvector(-((x) <= (y)), acm_v2d)
+#define ACM_V_PICK(m, x, y) ((acm_v2d)(((acm_v2i)(x) & (m)) | ((acm_v2i)(y) & ~(m))))
+/* libm's fmin/fmax: the other argument if one is NaN, the second on a tie (+0, -0) */
+#define ACM_V_FMIN(x, y) ACM_V_PICK(((x) < (y)) | ((y) != (y)), x, y)
+#define ACM_V_FMAX(x, y) ACM_V_PICK(((x) > (y)) | ((y) != (y)), x, y)
 #define ACM_V1(f, x) ((acm_v2d){f((x)[0]), f((x)[1])})
 #define ACM_V2(f, x, y) ((acm_v2d){f((x)[0], (y)[0]), f((x)[1], (y)[1])})
 """
@@ -44,7 +50,8 @@ _RULES = [
     (rf"{_A}=\({_A}<={_A}\);", lambda m: f"{m[1]}=ACM_V_LE({m[2]},{m[3]});"),
     (rf"{_A}=\(-{_A}\);", lambda m: f"{m[1]}=(-{m[2]});"),
     (rf"{_A}=casadi_sq\({_A}\);", lambda m: f"{m[1]}=({m[2]}*{m[2]});"),
-    (rf"{_A}=casadi_(fmin|fmax)\({_A},{_A}\);", lambda m: f"{m[1]}=ACM_V2({m[2]},{m[3]},{m[4]});"),
+    (rf"{_A}=casadi_(fmin|fmax)\({_A},{_A}\);",
+     lambda m: f"{m[1]}=ACM_V_{m[2].upper()}({m[3]},{m[4]});"),
     (rf"{_A}=(sin|cos|tan|sqrt|asin|acos|atan|exp|log|fabs)\({_A}\);",
      lambda m: f"{m[1]}=ACM_V1({m[2]},{m[3]});"),
     (rf"{_A}=atan2\({_A},{_A}\);", lambda m: f"{m[1]}=ACM_V2(atan2,{m[2]},{m[3]});"),

@@ -11,7 +11,12 @@
 #include <math.h>
 /* Two-lane (both agents) arithmetic, see codegen/two_lane.py */
 typedef double acm_v2d __attribute__((vector_size(16)));
+typedef long long acm_v2i __attribute__((vector_size(16)));
 #define ACM_V_LE(x, y) __builtin_convertvector(-((x) <= (y)), acm_v2d)
+#define ACM_V_PICK(m, x, y) ((acm_v2d)(((acm_v2i)(x) & (m)) | ((acm_v2i)(y) & ~(m))))
+/* libm's fmin/fmax: the other argument if one is NaN, the second on a tie (+0, -0) */
+#define ACM_V_FMIN(x, y) ACM_V_PICK(((x) < (y)) | ((y) != (y)), x, y)
+#define ACM_V_FMAX(x, y) ACM_V_PICK(((x) > (y)) | ((y) != (y)), x, y)
 #define ACM_V1(f, x) ((acm_v2d){f((x)[0]), f((x)[1])})
 #define ACM_V2(f, x, y) ((acm_v2d){f((x)[0], (y)[0]), f((x)[1], (y)[1])})
 
@@ -1078,12 +1083,12 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a173=(a168*a172);
   a166=(a166-a173);
   a173=(acm_v2d){0.,0.};
-  a174=ACM_V2(fmax,a166,a173);
+  a174=ACM_V_FMAX(a166,a173);
   a174=ACM_V1(sqrt,a174);
   a175=(acm_v2d){arg[10] ? arg[10][46] : 0, arg[10] ? arg[10][101] : 0};
   a176=(a174/a175);
   a176=(a124-a176);
-  a177=ACM_V2(fmax,a176,a173);
+  a177=ACM_V_FMAX(a176,a173);
   a178=(a177*a177);
   a178=(a144*a178);
   a179=(a143+a178);
@@ -1412,8 +1417,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a120=(acm_v2d){arg[10] ? arg[10][30] : 0, arg[10] ? arg[10][85] : 0};
   a110=(acm_v2d){arg[10] ? arg[10][29] : 0, arg[10] ? arg[10][84] : 0};
   a203=(a143/a110);
-  a204=ACM_V2(fmax,a203,a173);
-  a205=ACM_V2(fmin,a204,a124);
+  a204=ACM_V_FMAX(a203,a173);
+  a205=ACM_V_FMIN(a204,a124);
   a206=(a205*a205);
   a207=(a205*a206);
   a208=(acm_v2d){6.,6.};
@@ -1521,8 +1526,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a225=(acm_v2d){5.0000000000000000e-01,5.0000000000000000e-01};
   a225=(a134*a225);
   a217=(a217/a225);
-  a226=ACM_V2(fmax,a217,a173);
-  a227=ACM_V2(fmin,a226,a124);
+  a226=ACM_V_FMAX(a217,a173);
+  a227=ACM_V_FMIN(a226,a124);
   a228=(a227*a227);
   a229=(a227*a228);
   a230=(a208*a227);
@@ -1536,8 +1541,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a234=(a134+a234);
   a234=(a234-a203);
   a235=(a234/a225);
-  a236=ACM_V2(fmax,a235,a173);
-  a237=ACM_V2(fmin,a236,a124);
+  a236=ACM_V_FMAX(a235,a173);
+  a237=ACM_V_FMIN(a236,a124);
   a238=(a237*a237);
   a239=(a237*a238);
   a240=(a208*a237);
@@ -1562,8 +1567,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a247=(a247-a134);
   a248=(a246-a247);
   a248=(a248/a225);
-  a249=ACM_V2(fmax,a248,a173);
-  a250=ACM_V2(fmin,a249,a124);
+  a249=ACM_V_FMAX(a248,a173);
+  a250=ACM_V_FMIN(a249,a124);
   a251=(a250*a250);
   a252=(a250*a251);
   a253=(a208*a250);
@@ -1577,8 +1582,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a257=(a134+a257);
   a257=(a257-a246);
   a258=(a257/a225);
-  a259=ACM_V2(fmax,a258,a173);
-  a260=ACM_V2(fmin,a259,a124);
+  a259=ACM_V_FMAX(a258,a173);
+  a260=ACM_V_FMIN(a259,a124);
   a261=(a260*a260);
   a262=(a260*a261);
   a263=(a208*a260);
@@ -1603,8 +1608,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a270=(a270-a134);
   a271=(a269-a270);
   a271=(a271/a225);
-  a272=ACM_V2(fmax,a271,a173);
-  a273=ACM_V2(fmin,a272,a124);
+  a272=ACM_V_FMAX(a271,a173);
+  a273=ACM_V_FMIN(a272,a124);
   a274=(a273*a273);
   a275=(a273*a274);
   a276=(a208*a273);
@@ -1618,8 +1623,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a134=(a134+a280);
   a134=(a134-a269);
   a280=(a134/a225);
-  a281=ACM_V2(fmax,a280,a173);
-  a282=ACM_V2(fmin,a281,a124);
+  a281=ACM_V_FMAX(a280,a173);
+  a282=ACM_V_FMIN(a281,a124);
   a283=(a282*a282);
   a284=(a282*a283);
   a285=(a208*a282);
@@ -2248,8 +2253,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a084=(a084-a143);
   a143=(acm_v2d){arg[7] ? arg[7][2] : 0, arg[7] ? arg[7][9] : 0};
   a280=(-a143);
-  a084=ACM_V2(fmax,a084,a280);
-  a084=ACM_V2(fmin,a084,a143);
+  a084=ACM_V_FMAX(a084,a280);
+  a084=ACM_V_FMIN(a084,a143);
   a143=(a032*a052);
   a280=(a023*a028);
   a225=(a031*a280);
@@ -2491,9 +2496,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a123=(a123*a123);
   a216=(a216+a123);
   a216=ACM_V1(sqrt,a216);
-  a123=ACM_V2(fmax,a216,a173);
+  a123=ACM_V_FMAX(a216,a173);
   a272=(acm_v2d){arg[7] ? arg[7][0] : 0, arg[7] ? arg[7][7] : 0};
-  a123=ACM_V2(fmin,a123,a272);
+  a123=ACM_V_FMIN(a123,a272);
   a272=(a021*a280);
   a123=(a123-a272);
   a123=(a123-a225);
@@ -2637,8 +2642,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a248=(a248-a130);
   a130=(acm_v2d){arg[7] ? arg[7][1] : 0, arg[7] ? arg[7][8] : 0};
   a216=(-a130);
-  a248=ACM_V2(fmax,a248,a216);
-  a248=ACM_V2(fmin,a248,a130);
+  a248=ACM_V_FMAX(a248,a216);
+  a248=ACM_V_FMIN(a248,a130);
   a028=(a015*a028);
   a130=(a031*a028);
   a216=(a052*a130);
@@ -2918,8 +2923,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a271=(a271-a092);
   a092=(acm_v2d){arg[7] ? arg[7][3] : 0, arg[7] ? arg[7][10] : 0};
   a221=(-a092);
-  a271=ACM_V2(fmax,a271,a221);
-  a271=ACM_V2(fmin,a271,a092);
+  a271=ACM_V_FMAX(a271,a221);
+  a271=ACM_V_FMIN(a271,a092);
   a130=(a049*a130);
   a032=(a032*a047);
   a130=(a130+a032);
@@ -3480,8 +3485,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a266=(a266-a268);
   a268=(acm_v2d){arg[7] ? arg[7][4] : 0, arg[7] ? arg[7][11] : 0};
   a092=(-a268);
-  a266=ACM_V2(fmax,a266,a092);
-  a266=ACM_V2(fmin,a266,a268);
+  a266=ACM_V_FMAX(a266,a092);
+  a266=ACM_V_FMIN(a266,a268);
   a268=(a034*a128);
   a092=(a077*a216);
   a268=(a268+a092);
@@ -3737,8 +3742,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a067=(a067-a246);
   a246=(acm_v2d){arg[7] ? arg[7][5] : 0, arg[7] ? arg[7][12] : 0};
   a267=(-a246);
-  a067=ACM_V2(fmax,a067,a267);
-  a067=ACM_V2(fmin,a067,a246);
+  a067=ACM_V_FMAX(a067,a267);
+  a067=ACM_V_FMIN(a067,a246);
   a216=(a081*a216);
   a034=(a034*a165);
   a216=(a216-a034);
@@ -3931,8 +3936,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a233=(a233-a183);
   a183=(acm_v2d){arg[7] ? arg[7][6] : 0, arg[7] ? arg[7][13] : 0};
   a076=(-a183);
-  a233=ACM_V2(fmax,a233,a076);
-  a233=ACM_V2(fmin,a233,a183);
+  a233=ACM_V_FMAX(a233,a076);
+  a233=ACM_V_FMIN(a233,a183);
   a225=(a115*a225);
   a036=(a036*a211);
   a225=(a225-a036);

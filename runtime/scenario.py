@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import math
 import re
 import tomllib
@@ -290,11 +291,17 @@ def _convert(file: Path, key: str, name: str, value, hint):
     raise TypeError(f"unsupported field type {hint}")  # a programming error, not user input
 
 
+@functools.cache
+def _type_hints(cls) -> dict:
+    """``typing.get_type_hints`` once per class (campaigns build a scenario per run)."""
+    return typing.get_type_hints(cls)
+
+
 def build(cls, table, file: Path, prefix: str):
     """A dataclass ``cls`` from a TOML table, checking every key."""
     if not isinstance(table, dict):
         _fail(file, prefix, f"expected a table, got {table!r}")
-    hints = typing.get_type_hints(cls)
+    hints = _type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     kwargs = {}
     for key, value in table.items():

@@ -179,3 +179,40 @@ def test_merging_commuted_operands_is_exact():
         assert np.array_equal(a, b, equal_nan=True)
         finite += int(np.isfinite(a).all())
     assert finite > 100  # the comparison ran on real numbers, not only on NaN
+
+
+def test_two_lane_fmin_fmax_match_libm(tmp_path):
+    """The vector fmin/fmax of codegen/two_lane.py give libm's bits, NaN, inf and +-0 too."""
+    from codegen.two_lane import PRELUDE
+
+    program = (
+        "#include <math.h>\n#include <stdio.h>\n#include <string.h>\n"
+        + PRELUDE
+        + r"""
+int main(void) {
+  double v[] = {0.0, -0.0, 1.0, -1.0, NAN, INFINITY, -INFINITY, 1e-300, -2.5};
+  int bad = 0, n = 9;
+  for (int i = 0; i < n; ++i) for (int j = 0; j < n; ++j) {
+    acm_v2d x = {v[i], v[j]}, y = {v[j], v[i]};
+    acm_v2d lo = ACM_V_FMIN(x, y), hi = ACM_V_FMAX(x, y);
+    double want[4] = {fmin(v[i], v[j]), fmin(v[j], v[i]), fmax(v[i], v[j]), fmax(v[j], v[i])};
+    double got[4] = {lo[0], lo[1], hi[0], hi[1]};
+    for (int k = 0; k < 4; ++k) {
+      if (isnan(want[k]) && isnan(got[k])) continue;
+      if (memcmp(&want[k], &got[k], sizeof(double)) != 0) ++bad;
+    }
+  }
+  printf("%d\n", bad);
+  return 0;
+}
+"""
+    )
+    src = tmp_path / "minmax.c"
+    src.write_text(program)
+    exe = tmp_path / "minmax"
+    # -fno-builtin: the comparison is with the C library's fmin, not the compiler's
+    subprocess.run(
+        ["gcc", "-std=c99", "-O0", "-fno-builtin", str(src), "-o", str(exe), "-lm"], check=True
+    )
+    out = subprocess.run([str(exe)], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "0"
