@@ -8,6 +8,7 @@ whole batch. No Python runs per step.
 
 from __future__ import annotations
 
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -204,6 +205,13 @@ class ClosedLoop:
         ref_windows = sliding_window_view(half, n_stage, axis=0)[:: 2 * sub]
         wind_windows = sliding_window_view(wind_half, n_stage, axis=0)[:: 2 * sub]
         loop = self._loops[bool(np.any(noise))]
+        t_rec = np.arange(n_rec) * record_every * self.dt
+        noise_rec = noise[np.minimum(np.arange(n_rec) * rec_macro, max(n_macro - 1, 0))]
+        # Records in full batches on a second thread while the next chunk integrates: both
+        # are C calls, which release the GIL. Not with stats_every_step, which shares buffers.
+        pool = None if stats_every_step else ThreadPoolExecutor(max_workers=1)
+        batches: list[tuple[int, Future]] = []
+        submitted = 0
         while done < n_macro:
             m = k if n_macro - done >= k else 1
             ks = slice(done, done + m)
@@ -243,17 +251,32 @@ class ClosedLoop:
             if m:
                 x = block[:, m - 1].copy()
             done += m
+            if pool is not None:
+                filled = done // rec_macro + 1  # rows of xs written so far
+                upto = submitted + (filled - submitted) // self.k_rec * self.k_rec
+                if upto > submitted:
+                    rows = slice(submitted, upto)
+                    job = pool.submit(self._records, t_rec[rows], xs[rows], noise_rec[rows])
+                    batches.append((submitted, job))
+                    submitted = upto
             if stopped:
                 break
         n_kept = done // rec_macro + 1
-        xs = xs[:n_kept]
-        t = np.arange(n_kept) * record_every * self.dt
-        rec_noise = (
-            noise[np.minimum(np.arange(n_kept) * rec_macro, max(n_macro - 1, 0))]
-            if n_macro
-            else None
-        )
-        signals = unpack(self.layout, self._records(t, xs, rec_noise))
+        xs, t = xs[:n_kept], t_rec[:n_kept]
+        if pool is None:
+            rows = self._records(t, xs, noise_rec[:n_kept])
+        else:
+            with pool:
+                if submitted < n_kept:
+                    rest = slice(submitted, n_kept)
+                    batches.append(
+                        (submitted, pool.submit(self._records, t[rest], xs[rest], noise_rec[rest]))
+                    )
+                rows = np.zeros((n_kept, self._rout.shape[0]))
+                for start, job in batches:
+                    part = job.result()
+                    rows[start : start + part.shape[0]] = part
+        signals = unpack(self.layout, rows)
         return RunResult(
             t,
             xs,

@@ -113,3 +113,16 @@ def test_noiseless_loop_equals_noisy_step_with_zero_noise(kind):
         x = step(**args)["x_next"]
         worst = max(worst, float(np.abs(x - res.x[k + 1]).max()))
     assert worst <= 1e-12
+
+
+def test_records_from_the_background_thread_equal_direct_records(setup):
+    """Records computed batch by batch while the loop runs equal records computed after."""
+    from runtime.records import unpack
+
+    lib, sc, params, winds = setup
+    loop = ClosedLoop(lib, "paper", params, sc.trajectory, sc.simulation.dt_s, winds)
+    res = loop.run(initial_state(sc, lib, params), 2.35, record_every=7)  # 3 chunks, 336 rows
+    direct = unpack(loop.layout, loop._records(res.t, res.x))
+    assert res.t.size == 2350 // 7 + 1
+    for name, value in direct.items():
+        assert np.array_equal(res.signals[name], value, equal_nan=True), name
