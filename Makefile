@@ -21,7 +21,7 @@ OBJECTS = $(patsubst $(GEN)/%.c,$(BUILD)/%.o,$(SOURCES))
 COLD    = $(BUILD)/acm_meta.o
 # objects are rebuilt when the compiler or its flags change
 FLAGS_STAMP := $(BUILD)/.flags
-FLAGS_LINE := $(CC) $(CFLAGS) $(OPT) $(OPT_COLD) $(notdir $(COLD))
+FLAGS_LINE := $(CC) $(CFLAGS) $(OPT) (and $(OPT_COLD) for $(notdir $(COLD)))
 
 
 .PHONY: help venv codegen lib check-cc test run bench lint clean FORCE
@@ -75,7 +75,7 @@ run: codegen
 	$(PY) -m runtime.simulate
 
 bench: codegen
-	$(PY) -m runtime.benchmark
+	$(PY) -m runtime.benchmark --campaign-runs 1000
 
 lint: $(VENV)/.installed
 	$(PY) -m ruff check .
