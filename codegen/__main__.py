@@ -30,7 +30,7 @@ CODEGEN_OPTIONS: dict[str, dict] = {}
 
 def _exact(f: ca.Function) -> bool:
     """Functions of the exact-measurement loop (with the two-lane agent pair it calls)."""
-    return any(k in f.name() for k in ("noiseless", "agent_pair", "coupling"))
+    return "noiseless" in f.name() or f.name() in ("paper_agent_pair", "paper_coupling")
 
 
 def groups() -> dict[str, list[ca.Function]]:

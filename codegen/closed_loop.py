@@ -262,7 +262,14 @@ def functions() -> list[ca.Function]:
         x, exo = plant.x, plant.exo
         ex_fast = plant.build(with_lyapunov=False)
         base = {"x": x, "load_ref": exo.load_ref, "wind": exo.wind, "noise": exo.noise}
-        rhs = make(f"{kind}_rhs", {**base, **plant.inputs}, {"x_dot": ex_fast["x_dot"]})
+        if kind == "paper":
+            # both agents in one pass of two SIMD lanes (codegen/two_lane.py)
+            coupling = _paper_coupling(plant)
+            noisy_pair, rhs = _paper_two_lane(plant, coupling, noisy=True)
+            quiet_pair, rhs_exact = _paper_two_lane(plant, coupling, noisy=False)
+            pair_parts = [noisy_pair, coupling, quiet_pair]
+        else:
+            rhs = make(f"{kind}_rhs", {**base, **plant.inputs}, {"x_dot": ex_fast["x_dot"]})
         ex = plant.build(with_lyapunov=True)
         rec_inputs = {**base, "wind_rate": exo.wind_rate, **plant.inputs}
         layout = record_layout(kind)
@@ -273,11 +280,7 @@ def functions() -> list[ca.Function]:
         # Exact measurement: with the noise structurally zero the controllers and the plant
         # share their trigonometry, rotations and arm kinematics (a seventh of the C).
         quiet = {k: v for k, v in base.items() if k != "noise"}
-        if kind == "paper":
-            # both agents in one pass of two SIMD lanes (codegen/two_lane.py)
-            pair_parts = _paper_two_lane(plant)
-            rhs_exact = pair_parts[-1]
-        else:
+        if kind == "design":
             x_dot_exact = ca.substitute(ex_fast["x_dot"], exo.noise, SX.zeros(exo.noise.shape))
             pair_parts = []
             rhs_exact = make(
@@ -290,7 +293,7 @@ def functions() -> list[ca.Function]:
             step,
             _chunk(step, kind, CHUNK_STEPS),
             _record_map(record, plant, kind),
-            *pair_parts[:-1],
+            *pair_parts,
             rhs_exact,
             step_exact,
             _chunk(step_exact, f"{kind}_noiseless", CHUNK_STEPS),
@@ -300,12 +303,38 @@ def functions() -> list[ca.Function]:
     return out
 
 
-def _paper_two_lane(plant: Plant) -> list[ca.Function]:
-    """``paper_coupling``, ``paper_agent_pair`` and the noiseless right-hand side they make.
+def _paper_coupling(plant: Plant) -> ca.Function:
+    """``paper_coupling``: what ties the agents together (``closed_loop.load_coupling``).
 
-    The load ties the agents together only through each cable's tension and each agent's
-    references (``symbolic.closed_loop.load_coupling``, small); the rest is one agent's
-    closed loop (``agent_closed_loop``) twice, which runs as two SIMD lanes.
+    Each cable's tension, each agent's references, and the sine and cosine of each agent's
+    angles, which the two-lane agents read instead of computing them again.
+    """
+    p = plant.inputs
+    arms = [arm_model(p["arm"][:, i]) for i in range(N)]
+    stub = [cl.AgentPlant(None, None, arms[i], None) for i in range(N)]
+    tied = cl.load_coupling(
+        plant.x, plant.load_ref, stub, load_params(p["load"]), gravity(p["world"])
+    )
+    return make(
+        "paper_coupling",
+        {"x": plant.x, "load_ref": plant.load_ref, "arm": p["arm"], "load": p["load"],
+         "world": p["world"]},
+        {
+            "tension": ca.horzcat(*tied["tension"]),
+            **{f"{k}_d": ca.horzcat(*[r[k] for r in tied["refs"]]) for k in ("p", "v", "a")},
+            "trig": ca.horzcat(*[_trig(plant.x[cl.agent_slice(i)]) for i in range(N)]),
+        },
+    )  # fmt: skip
+
+
+def _paper_two_lane(
+    plant: Plant, coupling: ca.Function, noisy: bool
+) -> tuple[ca.Function, ca.Function]:
+    """The agent pair and the right-hand side ``paper_rhs`` (``paper_noiseless_rhs``).
+
+    The load ties the agents together only through ``coupling`` (small); the rest is one
+    agent's closed loop (``agent_closed_loop``) twice, which runs as two SIMD lanes. With
+    ``noisy`` each agent's controller sees its state plus its column of ``noise``.
     """
     # one agent, on single-column parameters
     xa = SX.sym("x", cl.N_AGENT)
@@ -316,6 +345,7 @@ def _paper_two_lane(plant: Plant) -> list[ca.Function]:
         "v_d": SX.sym("v_d", 3),
         "a_d": SX.sym("a_d", 3),
         "wind": SX.sym("wind", 3),
+        **({"noise": SX.sym("noise", 9)} if noisy else {}),
         "uav": UAV.symbol(),
         "limits": LIMITS.symbol(),
         "arm": ARM.symbol(),
@@ -330,7 +360,7 @@ def _paper_two_lane(plant: Plant) -> list[ca.Function]:
         single["tension"],
         {"p": single["p_d"], "v": single["v_d"], "a": single["a_d"]},
         single["wind"],
-        SX.zeros(9),
+        single["noise"] if noisy else SX.zeros(9),
         plants,
         ctrls,
         gravity(single["world"]),
@@ -338,29 +368,14 @@ def _paper_two_lane(plant: Plant) -> list[ca.Function]:
     one = make("paper_agent", single, {"x_dot": agent["x_dot"]})
     # the coupling already takes sine and cosine of every attitude and joint angle
     one = trigonometry_as_input(one, "x", ANGLES, "trig")
-    pair = two_lane.pair_function(one, "paper_agent_pair", {"world", "obstacle"})
-
-    p = plant.inputs
-    arms = [arm_model(p["arm"][:, i]) for i in range(N)]
-    stub = [cl.AgentPlant(None, None, arms[i], None) for i in range(N)]
-    tied = cl.load_coupling(
-        plant.x, plant.load_ref, stub, load_params(p["load"]), gravity(p["world"])
-    )
-    coupling = make(
-        "paper_coupling",
-        {"x": plant.x, "load_ref": plant.load_ref, "arm": p["arm"], "load": p["load"],
-         "world": p["world"]},
-        {
-            "tension": ca.horzcat(*tied["tension"]),
-            **{f"{k}_d": ca.horzcat(*[r[k] for r in tied["refs"]]) for k in ("p", "v", "a")},
-            "trig": ca.horzcat(*[_trig(plant.x[cl.agent_slice(i)]) for i in range(N)]),
-        },
-    )  # fmt: skip
+    pair_name = "paper_noisy_agent_pair" if noisy else "paper_agent_pair"
+    pair = two_lane.pair_function(one, pair_name, {"world", "obstacle"})
 
     ins = {
         "x": ca.MX.sym("x", plant.x.shape[0]),
         "load_ref": ca.MX.sym("load_ref", cl.N_REF),
         "wind": ca.MX.sym("wind", 3, N),
+        **({"noise": ca.MX.sym("noise", 9, N)} if noisy else {}),
         **_mx_params(plant),
     }
     c = coupling(x=ins["x"], load_ref=ins["load_ref"], arm=ins["arm"], load=ins["load"],
@@ -369,13 +384,14 @@ def _paper_two_lane(plant: Plant) -> list[ca.Function]:
         "x": ca.reshape(ins["x"], cl.N_AGENT, N),
         **{k: c[k] for k in ("tension", "p_d", "v_d", "a_d")},
         **{k: ins[k] for k in ("wind", "uav", "limits", "arm", "arm_nominal", "ctrl")},
+        **({"noise": ins["noise"]} if noisy else {}),
         "world": ins["world"],
         "obstacle": ins["obstacle"],
         "trig": c["trig"],
     }
     x_dot = ca.vec(pair(**args)["x_dot"])
-    rhs = ca.Function("paper_noiseless_rhs", list(ins.values()), [x_dot], list(ins), ["x_dot"])
-    return [coupling, pair, rhs]
+    name = "paper_rhs" if noisy else "paper_noiseless_rhs"
+    return pair, ca.Function(name, list(ins.values()), [x_dot], list(ins), ["x_dot"])
 
 
 #: Entries of an agent's state whose sine and cosine the dynamics use: roll, pitch, yaw

@@ -216,3 +216,33 @@ int main(void) {
     )
     out = subprocess.run([str(exe)], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "0"
+
+
+@pytest.mark.parametrize("name", ["paper_rhs", "paper_noiseless_rhs"])
+def test_two_lane_rhs_equals_the_whole_closed_loop(name, lib, vectors, rng):
+    """The coupling + two-lane agent pair (C) against the closed loop written as one
+    expression (``symbolic.closed_loop.paper_closed_loop``, CasADi), with noise."""
+    import casadi as ca
+
+    from codegen.closed_loop import Plant
+
+    plant = Plant("paper")
+    exo = plant.exo
+    ins = {"x": plant.x, "load_ref": exo.load_ref, "wind": exo.wind, "noise": exo.noise}
+    ins.update(plant.inputs)
+    whole = ca.Function(
+        "whole", list(ins.values()), [plant.build(False)["x_dot"]], list(ins), ["x_dot"]
+    )
+    c_fun = lib.function(name)
+    worst = 0.0
+    for _ in range(20):
+        args = random_inputs(whole, vectors, rng)
+        if name == "paper_noiseless_rhs":
+            args["noise"] = np.zeros((9, 2), order="F")
+        else:
+            args["noise"] = np.asfortranarray(rng.normal(scale=0.01, size=(9, 2)))
+        ref = np.asarray(whole.call(args)["x_dot"]).ravel()
+        out = c_fun(**{k: v for k, v in args.items() if k in c_fun.input_names()})["x_dot"]
+        assert np.all(np.isfinite(ref))
+        worst = max(worst, float(np.max(np.abs(out - ref) / (1 + np.abs(ref)))))
+    assert worst <= REL_TOL
