@@ -280,6 +280,7 @@ def main(argv: list[str] | None = None) -> int:
         r["speed_vs_bare_c"] = r["real_time_factor"] / base
     report = {
         "scenario": str(sc.path),
+        "step_function": step_name(sc),
         "dt_s": sc.simulation.dt_s,
         "repetitions": args.reps,
         "cpu_count": os.cpu_count(),
@@ -295,7 +296,10 @@ def main(argv: list[str] | None = None) -> int:
         report["campaign"] = benchmark_campaign(args.campaign_runs)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=2) + "\n")
-    print(f"benchmark on {sc.path.name}: dt = {sc.simulation.dt_s} s, median of {args.reps}")
+    print(
+        f"benchmark on {sc.path.name} ({step_name(sc)}): dt = {sc.simulation.dt_s} s, "
+        f"median of {args.reps}"
+    )
     print(f"  {'loop':<26}{'horizon':>9}{'median':>11}{'x real time':>13}{'vs (b)':>9}")
     for name, r in rows.items():
         print(
