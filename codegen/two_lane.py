@@ -86,6 +86,11 @@ def pair_function(agent: ca.Function, name: str, shared: set[str]) -> ca.Functio
     return pair
 
 
+def single_of(pair_name: str) -> ca.Function:
+    """The one-agent Function a registered pair was built from."""
+    return _PAIRS[pair_name][0]
+
+
 def _function_body(source: str, public: str) -> tuple[int, int, str]:
     """Start, end and text of the ``casadi_fK`` block that public function ``public`` calls."""
     call = re.search(

@@ -46,8 +46,8 @@ def random_inputs(f, vectors, rng):
                 )
     if "xc" in values:  # estimates near their physical values keep the thrust well defined
         values["xc"][11:15] = [1.2, 3.2e-3, 3.2e-3, 5e-3]
-    if "x" in values and values["x"].size == 92:  # both agents: (92,) or (46, 2)
-        for i, side in ((0, -1.0), (1, 1.0)):
+    if "x" in values and values["x"].size in (46, 92):  # one agent, or both: (92,), (46, 2)
+        for i, side in ((0, -1.0), (1, 1.0))[: values["x"].size // 46]:
             o = 46 * i
             x = values["x"].reshape(-1, order="F")  # a view of either layout
             # end-effectors about a bar's length apart: the cable geometry (7)-(8) exists
@@ -246,3 +246,98 @@ def test_two_lane_rhs_equals_the_whole_closed_loop(name, lib, vectors, rng):
         assert np.all(np.isfinite(ref))
         worst = max(worst, float(np.max(np.abs(out - ref) / (1 + np.abs(ref)))))
     assert worst <= REL_TOL
+
+
+def _compile_shared(tmp_path, name: str, source: str):
+    import ctypes
+
+    c = tmp_path / f"{name}.c"
+    c.write_text(source)
+    so = tmp_path / f"lib{name}.so"
+    subprocess.run(
+        [
+            "gcc",
+            "-std=c99",
+            "-O1",
+            "-fPIC",
+            "-shared",
+            "-ffp-contract=off",
+            str(c),
+            "-o",
+            str(so),
+            "-lm",
+        ],
+        check=True,
+    )
+    return ctypes.CDLL(str(so))
+
+
+def _call(lib, name: str, inputs: list[np.ndarray], n_out: list[int]) -> list[np.ndarray]:
+    """Call a CasADi-convention C function ``name`` of ``lib`` on flat float64 inputs."""
+    import ctypes
+
+    dp = ctypes.POINTER(ctypes.c_double)
+    sizes = [ctypes.c_longlong() for _ in range(4)]
+    getattr(lib, f"{name}_work")(*[ctypes.byref(v) for v in sizes])
+    n_arg, n_res, n_iw, n_w = (max(v.value, 1) for v in sizes)
+    ins = [np.ascontiguousarray(a, dtype=np.float64) for a in inputs]
+    outs = [np.zeros(n) for n in n_out]
+    arg = (dp * n_arg)(*[a.ctypes.data_as(dp) for a in ins])
+    res = (dp * n_res)(*[o.ctypes.data_as(dp) for o in outs])
+    iw = (ctypes.c_longlong * n_iw)()
+    w = (ctypes.c_double * n_w)()
+    assert getattr(lib, name)(arg, res, iw, w, 0) == 0
+    return outs
+
+
+def test_two_lane_pair_is_bit_identical_to_the_scalar_agent_twice(tmp_path, vectors, rng):
+    """The central claim of codegen/two_lane.py: each lane does the scalar operations.
+
+    The one-agent Function compiled as CasADi emits it, called once per agent, against the
+    rewritten two-lane pair called once: every output bit equal (NaN payloads aside), on
+    plausible and on extreme inputs (NaN, inf, signed zeros).
+    """
+    import casadi as ca
+
+    from codegen import two_lane
+
+    all_functions()  # builds and registers the pairs
+    single = two_lane.single_of("paper_agent_pair")
+    cg = ca.CodeGenerator("one.c", {"with_header": False})
+    cg.add(single)
+    one = _compile_shared(tmp_path, "one", cg.dump())
+    pair_fn = next(f for f in all_functions() if f.name() == "paper_agent_pair")
+    cg = ca.CodeGenerator("two.c", {"with_header": False})
+    cg.add(pair_fn)
+    two = _compile_shared(tmp_path, "two", two_lane.install(cg.dump()))
+    shared = {"world", "obstacle"}
+    n_x = single.sparsity_out(0).nnz()
+    finite = 0
+    for case in range(30):
+        lanes = []
+        for _ in range(2):
+            args = random_inputs(single, vectors, rng)
+            flat = [
+                np.asarray(args[single.name_in(i)], float).ravel(order="F")
+                for i in range(single.n_in())
+            ]
+            if case % 10 == 9:  # extreme values in a few entries
+                for a in flat:
+                    a[rng.integers(a.size)] = rng.choice([np.nan, np.inf, -np.inf, 0.0, -0.0])
+            lanes.append(flat)
+        for i in range(single.n_in()):  # shared inputs are the same for both agents
+            if single.name_in(i) in shared:
+                lanes[1][i] = lanes[0][i]
+        scalar = [_call(one, single.name(), lanes[k], [n_x])[0] for k in range(2)]
+        pair_in = [
+            lanes[0][i]
+            if single.name_in(i) in shared
+            else np.concatenate([lanes[0][i], lanes[1][i]])
+            for i in range(single.n_in())
+        ]
+        both = _call(two, "paper_agent_pair", pair_in, [2 * n_x])[0]
+        finite += int(np.isfinite(both).all())
+        assert np.array_equal(both.view(np.uint64), np.concatenate(scalar).view(np.uint64)) or (
+            np.array_equal(both, np.concatenate(scalar), equal_nan=True)
+        ), f"case {case}"
+    assert finite >= 20  # most cases compared real numbers
