@@ -341,3 +341,18 @@ def test_two_lane_pair_is_bit_identical_to_the_scalar_agent_twice(tmp_path, vect
             np.array_equal(both, np.concatenate(scalar), equal_nan=True)
         ), f"case {case}"
     assert finite >= 20  # most cases compared real numbers
+
+
+def test_two_lane_rewrite_refuses_an_unknown_statement():
+    """A C statement form the rewrite does not know stops code generation (here ``<``)."""
+    import casadi as ca
+
+    from codegen import two_lane
+
+    x, y = ca.SX.sym("x"), ca.SX.sym("y")
+    one = ca.Function("probe_one", [x, y], [ca.if_else(x < y, x * y, x + y)], ["x", "y"], ["z"])
+    pair = two_lane.pair_function(one, "probe_pair", set())
+    cg = ca.CodeGenerator("probe.c", {"with_header": False})
+    cg.add(pair)
+    with pytest.raises(ValueError, match="unknown C statement"):
+        two_lane.install(cg.dump())
