@@ -202,11 +202,16 @@ class ClosedLoop:
             self._accumulate(stats, np.zeros(1), x[None, :], noise[:1])
         n_stage = 2 * sub + 1
         # each macro step's stage samples, as views: (n_macro, 20 or 6, n_stage)
-        ref_windows = sliding_window_view(half, n_stage, axis=0)[:: 2 * sub]
-        wind_windows = sliding_window_view(wind_half, n_stage, axis=0)[:: 2 * sub]
+        if n_macro:
+            ref_windows = sliding_window_view(half, n_stage, axis=0)[:: 2 * sub]
+            wind_windows = sliding_window_view(wind_half, n_stage, axis=0)[:: 2 * sub]
         loop = self._loops[bool(np.any(noise))]
         t_rec = np.arange(n_rec) * record_every * self.dt
-        noise_rec = noise[np.minimum(np.arange(n_rec) * rec_macro, max(n_macro - 1, 0))]
+        noise_rec = (
+            noise[np.minimum(np.arange(n_rec) * rec_macro, n_macro - 1)]
+            if n_macro
+            else np.zeros((n_rec, 18))
+        )
         # Records in full batches on a second thread while the next chunk integrates: both
         # are C calls, which release the GIL. Not with stats_every_step, which shares buffers.
         pool = None if stats_every_step else ThreadPoolExecutor(max_workers=1)

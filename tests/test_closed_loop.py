@@ -126,3 +126,12 @@ def test_records_from_the_background_thread_equal_direct_records(setup):
     assert res.t.size == 2350 // 7 + 1
     for name, value in direct.items():
         assert np.array_equal(res.signals[name], value, equal_nan=True), name
+
+
+def test_run_shorter_than_a_step_records_the_initial_state(setup):
+    lib, sc, params, winds = setup
+    loop = ClosedLoop(lib, "paper", params, sc.trajectory, sc.simulation.dt_s, winds)
+    x0 = initial_state(sc, lib, params)
+    res = loop.run(x0, 0.4 * sc.simulation.dt_s, record_every=10)
+    assert res.steps == 0 and res.t.tolist() == [0.0]
+    assert np.array_equal(res.x[0], x0) and np.isfinite(res.signals["V"]).all()
