@@ -217,55 +217,63 @@ class ClosedLoop:
         pool = None if stats_every_step else ThreadPoolExecutor(max_workers=1)
         batches: list[tuple[int, Future]] = []
         submitted = 0
-        while done < n_macro:
-            m = k if n_macro - done >= k else 1
-            ks = slice(done, done + m)
-            buf = loop["c"] if m == k else loop["s"]
-            buf["x0" if m == k else "x"][:] = x
-            buf["t"].reshape(-1)[:] = np.arange(done, done + m) * sub * self.dt
-            # column j * n_stage + s of a stage buffer is half-step 2 sub (done + j) + s
-            buf["load_ref_stages"].reshape((20, n_stage, m), order="F")[...] = ref_windows[
-                ks
-            ].transpose(1, 2, 0)
-            buf["wind_stages"].reshape((6, n_stage, m), order="F")[...] = wind_windows[
-                ks
-            ].transpose(1, 2, 0)
-            buf["noise"].reshape(18, -1, order="F")[:, :] = noise[ks].T
-            if m == k:
-                loop["chunk"]()
-                block = loop["xs"]
-            else:
-                loop["step"]()
-                block = loop["x_next"][:, None]
-            # NaN and inf persist in the state once there (each component integrates its own
-            # rate), so the last column tells whether the chunk needs scanning
-            finite = None if np.isfinite(block[:, -1]).all() else np.isfinite(block).all(axis=0)
-            if finite is not None and not finite.all():
-                bad = int(np.argmin(finite))
-                self.first_non_finite = (done + bad + 1, int(np.argmin(np.isfinite(block[:, bad]))))
-                block = block[:, :bad]
-                m = bad
-                stopped = True
-            steps = done + 1 + np.arange(m)
-            if stats_every_step and m:
-                self._accumulate(
-                    stats, steps * sub * self.dt, block.T, noise[np.minimum(steps, n_macro - 1)]
-                )
-            keep = steps % rec_macro == 0
-            xs[steps[keep] // rec_macro] = block[:, keep].T
-            if m:
-                x = block[:, m - 1].copy()
-            done += m
+        try:
+            while done < n_macro:
+                m = k if n_macro - done >= k else 1
+                ks = slice(done, done + m)
+                buf = loop["c"] if m == k else loop["s"]
+                buf["x0" if m == k else "x"][:] = x
+                buf["t"].reshape(-1)[:] = np.arange(done, done + m) * sub * self.dt
+                # column j * n_stage + s of a stage buffer is half-step 2 sub (done + j) + s
+                buf["load_ref_stages"].reshape((20, n_stage, m), order="F")[...] = ref_windows[
+                    ks
+                ].transpose(1, 2, 0)
+                buf["wind_stages"].reshape((6, n_stage, m), order="F")[...] = wind_windows[
+                    ks
+                ].transpose(1, 2, 0)
+                buf["noise"].reshape(18, -1, order="F")[:, :] = noise[ks].T
+                if m == k:
+                    loop["chunk"]()
+                    block = loop["xs"]
+                else:
+                    loop["step"]()
+                    block = loop["x_next"][:, None]
+                # NaN and inf persist in the state once there (each component integrates its own
+                # rate), so the last column tells whether the chunk needs scanning
+                finite = None if np.isfinite(block[:, -1]).all() else np.isfinite(block).all(axis=0)
+                if finite is not None and not finite.all():
+                    bad = int(np.argmin(finite))
+                    self.first_non_finite = (
+                        done + bad + 1,
+                        int(np.argmin(np.isfinite(block[:, bad]))),
+                    )
+                    block = block[:, :bad]
+                    m = bad
+                    stopped = True
+                steps = done + 1 + np.arange(m)
+                if stats_every_step and m:
+                    self._accumulate(
+                        stats, steps * sub * self.dt, block.T, noise[np.minimum(steps, n_macro - 1)]
+                    )
+                keep = steps % rec_macro == 0
+                xs[steps[keep] // rec_macro] = block[:, keep].T
+                if m:
+                    x = block[:, m - 1].copy()
+                done += m
+                if pool is not None:
+                    filled = done // rec_macro + 1  # rows of xs written so far
+                    upto = submitted + (filled - submitted) // self.k_rec * self.k_rec
+                    if upto > submitted:
+                        rows = slice(submitted, upto)
+                        job = pool.submit(self._records, t_rec[rows], xs[rows], noise_rec[rows])
+                        batches.append((submitted, job))
+                        submitted = upto
+                if stopped:
+                    break
+        except BaseException:  # an interrupt: drop the queued records, do not wait
             if pool is not None:
-                filled = done // rec_macro + 1  # rows of xs written so far
-                upto = submitted + (filled - submitted) // self.k_rec * self.k_rec
-                if upto > submitted:
-                    rows = slice(submitted, upto)
-                    job = pool.submit(self._records, t_rec[rows], xs[rows], noise_rec[rows])
-                    batches.append((submitted, job))
-                    submitted = upto
-            if stopped:
-                break
+                pool.shutdown(wait=False, cancel_futures=True)
+            raise
         n_kept = done // rec_macro + 1
         xs, t = xs[:n_kept], t_rec[:n_kept]
         if pool is None:
