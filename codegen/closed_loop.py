@@ -75,29 +75,20 @@ class Plant:
     def build(self, with_lyapunov: bool = True, held: bool = False) -> dict:
         """The closed-loop expressions (symbolic/closed_loop.py) for these symbols."""
         p = self.inputs
+        load = load_params(p["load"])
+        g = gravity(p["world"])
+        if self.kind == "paper":
+            cols = [{k: v[:, i] if v.shape[1] == N else v for k, v in p.items()} for i in range(N)]
+            plants, ctrls = zip(*[_agent_models(c) for c in cols], strict=True)
+            return cl.paper_closed_loop(
+                self.x, self.exo, list(plants), list(ctrls), load, g, with_lyapunov,
+                self.held if held else None,
+            )  # fmt: skip
         ctrls = [
             controller_params(p["ctrl"][:, i], p["obstacle"], p["arm_nominal"][:, i], p["world"])
             for i in range(N)
         ]
         arms = [arm_model(p["arm"][:, i]) for i in range(N)]
-        load = load_params(p["load"])
-        g = gravity(p["world"])
-        if self.kind == "paper":
-            plants = []
-            for i in range(N):
-                lim = p["limits"][:, i]
-                limits = cl.Limits(
-                    LIMITS.get(lim, "thrust_max"),
-                    LIMITS.get_xyz(lim, "torque_max"),
-                    LIMITS.get(lim, "joint_torque_max", 3),
-                )
-                uav = p["uav"][:, i]
-                plants.append(
-                    cl.AgentPlant(UAV.get(uav, "mass"), uav_inertia(uav), arms[i], limits)
-                )
-            return cl.paper_closed_loop(
-                self.x, self.exo, plants, ctrls, load, g, with_lyapunov, self.held if held else None
-            )
         truths = [design_truth(p["truth"][:, i]) for i in range(N)]
         return cl.design_closed_loop(self.x, self.exo, arms, truths, ctrls, load, g, with_lyapunov)
 
@@ -405,7 +396,10 @@ def _trig(x_agent: SX) -> SX:
 
 
 def _agent_models(single: dict[str, SX]) -> tuple[cl.AgentPlant, object]:
-    """One agent's plant and controller parameters from single-column parameter symbols."""
+    """One agent's plant and controller parameters from its single-column symbols.
+
+    Keys ``uav``, ``limits``, ``arm``, ``arm_nominal``, ``ctrl``, ``obstacle``, ``world``.
+    """
     lim = single["limits"]
     limits = cl.Limits(
         LIMITS.get(lim, "thrust_max"),

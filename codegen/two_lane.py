@@ -110,14 +110,15 @@ _TRIG = re.compile(rf"^  {_A}=(sin|cos)\({_A}\);$")
 _TARGET = re.compile(rf"^  {_A}=")
 
 
-def _sincos_pairs(lines: list[str], lanes: int = 2) -> dict[int, str]:
+def _sincos_pairs(lines: list[str], lanes: int = 2) -> tuple[dict[int, str], int]:
     """Statements to replace so that ``sin(a)`` and ``cos(a)`` of one value share a call.
 
     CasADi reuses its temporaries, so a pair must read the same temporary with no
     assignment to it in between. The first statement of a pair computes both (glibc's
     ``sincos`` gives the values of ``sin`` and ``cos``, which GCC itself relies on when it
     merges them) into fresh temporaries ``acm_sinK``, ``acm_cosK``; both statements then
-    read those. ``lanes``: 2 for the two-lane code, 1 for scalar CasADi code.
+    read those. ``lanes``: 2 for the two-lane code, 1 for scalar CasADi code. Returns the
+    replacement statements by line and the number of pairs (temporaries to declare).
     """
     version: dict[str, int] = {}
     seen: dict[tuple[str, int], dict[str, tuple[int, str]]] = {}
@@ -128,9 +129,10 @@ def _sincos_pairs(lines: list[str], lanes: int = 2) -> dict[int, str]:
         if m := _TARGET.match(line):
             version[m[1]] = version.get(m[1], 0) + 1
     out: dict[int, str] = {}
-    for i, ((arg, _), fn) in enumerate(
-        sorted(((key, v) for key, v in seen.items() if len(v) == 2), key=lambda t: t[1]["sin"][0])
-    ):
+    pairs = sorted(
+        ((key, v) for key, v in seen.items() if len(v) == 2), key=lambda t: t[1]["sin"][0]
+    )
+    for i, ((arg, _), fn) in enumerate(pairs):
         (k_sin, t_sin), (k_cos, t_cos) = fn["sin"], fn["cos"]
         first, second = sorted([(k_sin, t_sin, "sin"), (k_cos, t_cos, "cos")])
         if lanes == 2:
@@ -143,7 +145,7 @@ def _sincos_pairs(lines: list[str], lanes: int = 2) -> dict[int, str]:
             both = f"__builtin_sincos({arg}, &acm_sin{i}, &acm_cos{i});"
         out[first[0]] = f"  {both} {first[1]}=acm_{first[2]}{i};"
         out[second[0]] = f"  {second[1]}=acm_{second[2]}{i};"
-    return out
+    return out, len(pairs)
 
 
 def share_sincos(source: str, public: str) -> str:
@@ -154,7 +156,7 @@ def share_sincos(source: str, public: str) -> str:
     """
     start, end, block = _function_body(source, public)
     lines = block.splitlines()
-    paired = _sincos_pairs(lines, lanes=1)
+    paired, n_pairs = _sincos_pairs(lines, lanes=1)
     if not paired:
         return source
     decl = max(k for k, ln in enumerate(lines) if ln.startswith("  casadi_real "))
@@ -162,8 +164,7 @@ def share_sincos(source: str, public: str) -> str:
     for k, line in enumerate(lines):
         out.append(paired.get(k, line))
         if k == decl:
-            n = sum(1 for v in paired.values() if "__builtin_sincos" in v)
-            out += [f"  casadi_real acm_sin{i}, acm_cos{i};" for i in range(n)]
+            out += [f"  casadi_real acm_sin{i}, acm_cos{i};" for i in range(n_pairs)]
     return source[:start] + "\n".join(out) + "\n" + source[end:]
 
 
@@ -180,7 +181,7 @@ def _two_lane_body(agent: ca.Function, shared: frozenset[str], fname: str) -> st
         "casadi_real* w, int mem) {",
     ]  # strict_c (codegen/__main__.py) adds the (void) casts of the unused arguments
     lines = single.splitlines()[1:]
-    paired = _sincos_pairs(lines)
+    paired, n_pairs = _sincos_pairs(lines)
     for k, line in enumerate(lines):
         if k in paired:
             out.append(paired[k])
@@ -191,7 +192,6 @@ def _two_lane_body(agent: ca.Function, shared: frozenset[str], fname: str) -> st
         if m := _DECL.match(line):
             out.append(f"  acm_v2d {m[1]};")
             if not any(ln.startswith("  casadi_real") for ln in lines[k + 1 :]):
-                n_pairs = sum(1 for v in paired.values() if "__builtin_sincos" in v)
                 out += [f"  acm_v2d acm_sin{i}, acm_cos{i};" for i in range(n_pairs)]
         elif m := _INPUT.match(line):
             i, j = int(m[2]), int(m[3])

@@ -219,22 +219,33 @@ class ClosedLoop:
         submitted = 0
         try:
             while done < n_macro:
-                m = k if n_macro - done >= k else 1
-                ks = slice(done, done + m)
-                buf = loop["c"] if m == k else loop["s"]
-                buf["x0" if m == k else "x"][:] = x
-                buf["t"].reshape(-1)[:] = np.arange(done, done + m) * sub * self.dt
+                m = min(k, n_macro - done)
+                # A last partial chunk runs as a whole chunk whose extra steps repeat the last
+                # inputs and are dropped, unless it is short: one Python call per step costs
+                # about 13 us, a whole chunk about 4.5 ms (measured), so singles below k / 4.
+                whole = m >= k // 4
+                if not whole:
+                    m = 1
+                width = k if whole else 1
+                rows = np.minimum(np.arange(done, done + width), done + m - 1)
+                buf = loop["c"] if whole else loop["s"]
+                buf["x0" if whole else "x"][:] = x
+                buf["t"].reshape(-1)[:] = rows * sub * self.dt
                 # column j * n_stage + s of a stage buffer is half-step 2 sub (done + j) + s
-                buf["load_ref_stages"].reshape((20, n_stage, m), order="F")[...] = ref_windows[
-                    ks
-                ].transpose(1, 2, 0)
-                buf["wind_stages"].reshape((6, n_stage, m), order="F")[...] = wind_windows[
-                    ks
-                ].transpose(1, 2, 0)
-                buf["noise"].reshape(18, -1, order="F")[:, :] = noise[ks].T
-                if m == k:
+                buf["load_ref_stages"].reshape((20, n_stage, width), order="F")[...] = (
+                    ref_windows[rows].transpose(1, 2, 0)
+                    if m < width
+                    else ref_windows[done : done + m].transpose(1, 2, 0)
+                )
+                buf["wind_stages"].reshape((6, n_stage, width), order="F")[...] = (
+                    wind_windows[rows].transpose(1, 2, 0)
+                    if m < width
+                    else wind_windows[done : done + m].transpose(1, 2, 0)
+                )
+                buf["noise"].reshape(18, -1, order="F")[:, :] = noise[rows].T
+                if whole:
                     loop["chunk"]()
-                    block = loop["xs"]
+                    block = loop["xs"][:, :m]
                 else:
                     loop["step"]()
                     block = loop["x_next"][:, None]

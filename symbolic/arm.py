@@ -170,26 +170,6 @@ def joint_acceleration(
     return ca.solve(m, rhs)
 
 
-def inverse_dynamics(
-    eta: SX,
-    eta_dot: SX,
-    eta_dot_ref: SX,
-    eta_ddot_ref: SX,
-    arm: ArmModel,
-    gravity_body: SX,
-    force_ee_body: SX,
-) -> SX:
-    """``M eta_ddot_ref + C(eta, eta_dot) eta_dot_ref + G - J^T f_ee`` (Slotine-Li form).
-
-    With ``eta_dot_ref = eta_dot`` and ``eta_ddot_ref = eta_ddot`` this is the joint
-    torque that (5) needs to produce ``eta_ddot``.
-    """
-    m = mass_matrix(eta, arm)
-    c = coriolis_matrix(eta, eta_dot, arm)
-    g = gravity_vector(eta, arm, gravity_body)
-    return m @ eta_ddot_ref + c @ eta_dot_ref + g - ee_force_joint_torque(eta, arm, force_ee_body)
-
-
 def newton_euler_torque(
     eta: SX,
     eta_dot: SX,
@@ -206,8 +186,9 @@ def newton_euler_torque(
     ``omega_ref = Jw eta_dot_ref``, ``alpha_ref = Jw eta_ddot_ref + Jw_dot eta_dot_ref``
     (Niemeyer-Slotine). ``C_ne`` is not the Christoffel matrix of ``coriolis_matrix`` but
     ``C_ne eta_dot`` is the same Coriolis vector and ``M_dot - 2 C_ne`` is skew-symmetric,
-    all that the Slotine-Li argument needs. A third of the operations of the Christoffel
-    form (``inverse_dynamics``), which the tests compare it with.
+    all that the Slotine-Li argument needs, at a third of the operations of
+    ``M eta_ddot_ref + coriolis_matrix(...) eta_dot_ref + ...``, which the tests compare it
+    with (``arm_dynamics``).
     """
     # Jv_dot, Jw_dot are derivatives along eta_dot with eta_dot_ref held: take them with
     # respect to fresh symbols, since the reference may itself depend on eta.
