@@ -22,7 +22,9 @@ from the plant itself (module ``lyapunov``):
 held at the rest posture (``locked_inertia``),
 ``F_dis = m zeta_ddot - R mu3 F + m g mu3``, ``tau_dis = I Phi_ddot - (I_y - I_z)
 theta_dot psi_dot - tau`` (and cyclic), tip load = vertical cable tension. The residual
-is then exactly ``lag + disturbance_rate + arm_coupling``:
+is then exactly ``lag + disturbance_rate + arm_coupling`` -- an accounting identity about the
+controller, true for any plant since the disturbances are defined by the plant, not evidence
+that the plant is right:
 
 * ``lag = e2^T (R mu3 F - u) / m`` (attitude lags the commanded thrust vector);
 * ``disturbance_rate = F~^T g_F^-1 F_dis_dot / m + sum tau~ tau_dis_dot / (g_tau I)``;
@@ -248,13 +250,15 @@ def agent_closed_loop(
         saturate(cmd[2], lim.joint_torque_max),
     )
     ctl["applied_thrust"], ctl["applied_torque"], ctl["applied_joint_torque"] = applied
+    # (10)-(11): T_L,i is the cable's force on the load; the end-effector is pulled by -T_L,i
+    ctl["cable_force_ee"] = -tension
     q_ddot = am.accelerations_body(
         q,
         q_dot,
         applied[0],
         applied[1],
         applied[2],
-        -tension,
+        ctl["cable_force_ee"],
         plant.uav_mass,
         plant.uav_inertia,
         plant.arm,
@@ -395,6 +399,7 @@ def design_closed_loop(
         )
         ctl["applied_thrust"] = ctl["thrust"]
         ctl["applied_torque"], ctl["applied_joint_torque"] = ctl["torque"], ctl["joint_torque"]
+        ctl["cable_force_ee"] = -tr.tip_load * E3  # world frame: the body-frame pull below
         force = tr.force + wind[:, i]
         zeta_ddot = quad.translational_acceleration_from_force(ctl["u"], force, tr.mass, gravity)
         euler_ddot = quad.attitude_acceleration(q_dot[3:6], ctl["torque"], tr.torque, tr.inertia)

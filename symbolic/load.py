@@ -44,11 +44,21 @@ def load_pose_from_ee(
 
     Notes
     -----
+    The splay of (7)-(8) is measured between ``zeta_me,i - L_str,i mu3`` (the points the
+    cables reach hanging vertically), not between the end-effectors, so that unequal cables
+    round-trip with (6) (beyond the paper; identical to it for equal cables).
     ``theta_R`` of (9) is taken as ``atan2(y_2 - y_1, x_2 - x_1)``: the printed
     ``atan((y_1 - y_2)/(x_1 - x_2))`` is the same angle modulo pi, and atan2 picks the
     branch for which (7)-(8) place attach point 1 on agent 1's side.
     """
-    ee_dis = ca.norm_2(p_ee_1 - p_ee_2)
+    # Unequal cables (beyond the paper): (7)-(8) measure the splay from the distance
+    # between the end-effectors, which equals the bar's length when the cables hang
+    # vertically only if L_str,1 = L_str,2. Measured between the points each cable would
+    # reach hanging vertically, ``zeta_me,i - L_str,i mu3``, it is the bar's length for
+    # vertical cables of any lengths, so (6) -> (7)-(9) round-trips exactly; for equal
+    # lengths the vector is the paper's ``zeta_me,2 - zeta_me,1`` to the bit.
+    gap = p_ee_2 - p_ee_1 - (cable_length_2 - cable_length_1) * E3
+    ee_dis = ca.norm_2(gap)
     cos_1 = (ee_dis - load_length) / (2 * cable_length_1)
     cos_2 = (ee_dis - load_length) / (2 * cable_length_2)
     # sin(acos(c)) = sqrt(1 - c^2): same value, smooth at c = 0 (vertical cables).
