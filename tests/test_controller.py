@@ -81,7 +81,8 @@ def test_main_task_error_obeys_first_order_dynamics(lib, vectors, rng, near_obst
 
 def test_subtask_velocity_lies_in_the_null_space(lib, vectors, rng):
     f = lib.function("nsb_velocity")
-    ctrl = ctrl_vector(lib, joint_upper_rad=(3.0, 0.5, 2.5))  # eta2 near its limit below
+    # eta2 near its limit below; unequal main-task gains per axis
+    ctrl = ctrl_vector(lib, joint_upper_rad=(3.0, 0.5, 2.5), nsb_gain=(0.7, 1.9, 2.6))
     norms, worst = [], 0.0
     for _ in range(300):
         q_c = random_qc(rng, near_obstacle=True)
@@ -103,17 +104,20 @@ def test_subtask_velocity_lies_in_the_null_space(lib, vectors, rng):
     print(f"worst |Jc v_sub|: {worst:.2e}")
 
 
-def kinematic_run(lib, vectors, ctrl, offset, duration=20.0, dt=0.01):
+def kinematic_run(lib, vectors, ctrl, offset, duration=20.0, dt=0.01, q0=None, travel=5.0):
     """NSB alone with perfect inner loops: integrate q_c' = q_dot_cd (RK4).
 
-    The end-effector path runs along x at height 1.5 m, passing the pole at (2.5, 1.0)
-    at horizontal distance ``offset``; the quadrotor starts straight above it.
+    The end-effector path runs ``travel`` metres along x at height 1.5 m, passing the pole at
+    (2.5, 1.0) at horizontal distance ``offset`` (positive: on the -y side); the quadrotor
+    starts straight above it at the rest posture, or at ``q0``. Returns the closest distance
+    to the pole, the largest end-effector error and the trace of ``q_c`` and of the outputs.
     """
     f = lib.function("nsb_velocity")
     kin = lib.function("arm_kinematics")
     rest = np.array(ControllerGains().rest_eta_rad)
     ee_body = kin(eta=rest, arm=vectors["arm"])["ee"]
-    start, goal = np.array([0.0, 1.0 - offset, 1.5]), np.array([5.0, 1.0 - offset, 1.5])
+    start = np.array([0.0, 1.0 - offset, 1.5])
+    goal = start + [travel, 0.0, 0.0]
 
     def path(t):
         tau = min(max(t / duration, 0.0), 1.0)
@@ -127,11 +131,13 @@ def kinematic_run(lib, vectors, ctrl, offset, duration=20.0, dt=0.01):
             q_c=q, p_d=p, v_d=v, arm_nominal=vectors["arm"], ctrl=ctrl, obstacle=vectors["obstacle"]
         )
 
-    q = np.concatenate([start - ee_body, [0.0], rest])
+    q = np.concatenate([start - ee_body, [0.0], rest]) if q0 is None else np.array(q0, float)
     min_dist, max_err = np.inf, 0.0
+    trace, outs = [q], []
     for k in range(int(duration / dt)):
         t = k * dt
         o = rhs(t, q)
+        outs.append(o)
         min_dist = min(min_dist, o["obstacle_distance"][0])
         max_err = max(max_err, np.linalg.norm(o["e_main"]))
         k1 = o["q_dot_cd"]
@@ -139,17 +145,28 @@ def kinematic_run(lib, vectors, ctrl, offset, duration=20.0, dt=0.01):
         k3 = rhs(t + dt / 2, q + dt / 2 * k2)["q_dot_cd"]
         k4 = rhs(t + dt, q + dt * k3)["q_dot_cd"]
         q = q + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return min_dist, max_err
+        trace.append(q)
+    return min_dist, max_err, np.array(trace), outs
 
 
-def test_obstacle_subtask_keeps_the_safety_distance(lib, vectors):
+@pytest.mark.parametrize("offset", [0.45, -0.45], ids=["pass_on_minus_y", "pass_on_plus_y"])
+def test_obstacle_subtask_keeps_the_safety_distance(lib, vectors, offset):
+    """From either side of the pole: the subtask pushes the quadrotor away from it (the side
+    it passes on is kept) and the end-effector stays on its path."""
     r = ObstacleParams().safety_distance_m
     ctrl = ctrl_vector(lib)
-    min_dist, max_err = kinematic_run(lib, vectors, ctrl, offset=0.45)
+    min_dist, max_err, trace, _ = kinematic_run(lib, vectors, ctrl, offset=offset)
     assert min_dist >= r
     assert max_err <= 0.01  # the arm absorbs the detour: tracking unharmed
-    without, _ = kinematic_run(lib, vectors, ctrl_vector(lib, obstacle_gain=0.0), offset=0.45)
+    without, _, trace_without, _ = kinematic_run(
+        lib, vectors, ctrl_vector(lib, obstacle_gain=0.0), offset=offset
+    )
     assert without < r  # the subtask is what keeps the distance
+    # at the closest approach the quadrotor is displaced away from the pole, on its own side
+    k = np.argmin(np.abs(trace_without[:, 0] - 2.5))
+    side = np.sign(trace_without[k, 1] - 1.0)
+    assert side == -np.sign(offset)
+    assert side * (trace[k, 1] - trace_without[k, 1]) > 0.1
 
 
 def test_obstacle_above_main_task_trades_tracking_for_distance(lib, vectors):
@@ -159,9 +176,95 @@ def test_obstacle_above_main_task_trades_tracking_for_distance(lib, vectors):
     safety distance. Avoidance first (option): the distance holds and tracking gives way.
     """
     r = ObstacleParams().safety_distance_m
-    below_dist, below_err = kinematic_run(lib, vectors, ctrl_vector(lib), offset=0.0)
-    above_dist, above_err = kinematic_run(
+    below_dist, below_err, _, _ = kinematic_run(lib, vectors, ctrl_vector(lib), offset=0.0)
+    above_dist, above_err, _, _ = kinematic_run(
         lib, vectors, ctrl_vector(lib, obstacle_above_main=True), offset=0.0
     )
     assert below_dist < r <= above_dist
     assert below_err <= 0.01 < above_err
+
+
+def hover_start(lib, vectors, eta, psi=0.0):
+    """``q_c`` with the end-effector at the start of the path of ``kinematic_run(offset=2)``."""
+    from tests.reference import rz
+
+    ee_body = lib.function("arm_kinematics")(eta=np.array(eta), arm=vectors["arm"])["ee"]
+    return np.concatenate([np.array([0.0, -1.0, 1.5]) - rz(psi) @ ee_body, [psi], eta])
+
+
+@pytest.mark.parametrize("side", ["upper", "lower"])
+def test_joint_limit_subtask_moves_the_joint_out_of_its_margin(lib, vectors, side):
+    """eta3 starts 0.05 rad from a limit (inside the 0.2 rad margin), where the rest posture
+    also wants it: the joint-limit task, outranking the rest posture, moves it away from the
+    limit while the end-effector holds still. Without the task it stays."""
+    limit = {"upper": -0.25, "lower": -0.35}[side]
+    sign = 1.0 if side == "upper" else -1.0
+    start = limit - sign * 0.05
+    limits = {
+        "joint_upper_rad": (3.0, 1.5, limit if side == "upper" else 2.5),
+        "joint_lower_rad": (-3.0, -1.5, limit if side == "lower" else -2.5),
+        "rest_eta_rad": (0.0, -0.6, start),
+    }
+    q0 = hover_start(lib, vectors, [0.0, -0.6, start])
+    runs = {}
+    for gain in (2.0, 0.0):
+        ctrl = ctrl_vector(lib, joint_gain=gain, **limits)
+        _, err, trace, outs = kinematic_run(
+            lib, vectors, ctrl, offset=2.0, duration=10.0, q0=q0, travel=0.0
+        )
+        runs[gain] = (err, trace, outs)
+    err, trace, outs = runs[2.0]
+    assert outs[0]["joint_activation"][2] == 1.0  # engaged from the start
+    # monotone away from the limit, never towards it, until the task's pull towards the
+    # margin's inner edge balances the rest posture's inside the blend: 0.15 rad from the
+    # limit where it started 0.05 rad from it (equilibrium of 2 h (edge - eta) +
+    # (1 - h) (rest - eta), h = 1/2 there)
+    assert np.all(sign * np.diff(trace[:, 6]) <= 1e-12)
+    assert abs(limit - trace[-1, 6]) >= 0.14
+    assert err <= 1e-3  # the main task is untouched
+    _, trace_off, _ = runs[0.0]
+    assert abs(trace_off[-1, 6] - start) <= 1e-6  # without the task the rest posture holds it
+
+
+def test_rest_posture_subtask_restores_the_posture_in_the_null_space(lib, vectors):
+    """Yaw and joints start away from the rest posture with the end-effector on target: the
+    posture returns towards rest (error down by e^-1 within 1/rest_gain s, within a factor)
+    while the end-effector does not move; without the task the posture stays put."""
+    rest = np.array([0.0, *ControllerGains().rest_eta_rad])
+    start = rest + [0.3, -0.25, 0.2, -0.15]
+    q0 = hover_start(lib, vectors, start[1:], psi=start[0])
+    ctrl = ctrl_vector(lib, rest_gain=1.5)
+    _, err, trace, _ = kinematic_run(
+        lib, vectors, ctrl, offset=2.0, duration=4.0, q0=q0, travel=0.0
+    )
+    posture_err = np.linalg.norm(trace[:, 3:7] - rest, axis=1)
+    assert err <= 1e-3
+    assert np.all(np.diff(posture_err) <= 1e-12)  # monotone
+    assert posture_err[-1] <= 0.1 * posture_err[0]
+    _, _, trace_off, _ = kinematic_run(
+        lib, vectors, ctrl_vector(lib, rest_gain=0.0), offset=2.0, duration=4.0, q0=q0, travel=0.0
+    )
+    assert np.abs(trace_off[-1, 3:7] - start).max() <= 1e-6
+
+
+def test_nsb_sees_the_level_vehicle_at_the_measured_yaw(lib, vectors, rng):
+    """The NSB's end-effector is that of the vehicle with roll = pitch = 0 and the measured yaw
+    (nsb_coordinates), from the independent geometry."""
+    from runtime.params import ArmParams
+    from tests.reference import ArmPoE, rz
+
+    f = lib.function("nsb_velocity")
+    poe = ArmPoE(ArmParams())
+    for _ in range(50):
+        q_c = random_qc(rng)
+        out = f(
+            q_c=q_c,
+            p_d=np.zeros(3),
+            v_d=np.zeros(3),
+            arm_nominal=vectors["arm"],
+            ctrl=ctrl_vector(lib),
+            obstacle=vectors["obstacle"],
+        )
+        want = q_c[:3] + rz(q_c[3]) @ poe.points(q_c[4:7])[0][3]
+        assert np.abs(out["ee_level"] - want).max() <= 1e-12
+        assert np.abs(out["e_main"] + want).max() <= 1e-12

@@ -7,21 +7,35 @@ from runtime.engine import ClosedLoop
 from runtime.initial import hover_state
 from runtime.records import unpack
 from runtime.trajectory import Waypoints
+from tests.random_model import (
+    per_agent,
+    random_arm,
+    random_gains,
+    random_load,
+    random_truth,
+    random_uav,
+    vector,
+)
 
 IDENTITY_TOL = 1e-9  # relative error of V_dot + sum c e^2 = 0
 
 
-def random_design_case(rng, vectors):
-    """A random closed-loop state, reference and set of unknowns for the design model."""
-    truth = vectors["agents"]["truth"].copy()
-    for i in range(2):
-        truth[:, i] = [
-            rng.uniform(0.8, 1.6),
-            *rng.uniform(2e-3, 6e-3, 3),
-            *rng.normal(scale=0.5, size=3),
-            *rng.normal(scale=0.05, size=3),
-            rng.uniform(0, 1),
-        ]
+def random_design_case(rng, lib, vectors):
+    """A random closed-loop state, reference, unknowns, arms and unequal gains (design model).
+
+    Returns ``(x, load_ref, params)`` with ``params`` the per-agent parameter matrices
+    (``truth``, ``arm``, ``ctrl``) and the shared ``load``.
+    """
+    truths = [random_truth(rng) for _ in range(2)]
+    arms = [random_arm(rng) for _ in range(2)]
+    gains = [random_gains(rng) for _ in range(2)]
+    params = {
+        "truth": per_agent(lib, "truth", truths),
+        "arm": per_agent(lib, "arm", arms),
+        "ctrl": per_agent(lib, "ctrl", gains),
+        "load": vector(lib, "load", random_load(rng)),
+        "gains": gains,
+    }
     x = np.zeros(92)
     for i in range(2):
         o = 46 * i
@@ -32,86 +46,142 @@ def random_design_case(rng, vectors):
         xc = x[o + 18 : o + 46]
         xc[0:7] = x[[o, o + 1, o + 2, o + 5, o + 6, o + 7, o + 8]] + rng.normal(scale=0.2, size=7)
         xc[7:11] = rng.normal(scale=0.2, size=4)
-        xc[11] = truth[0, i] * rng.uniform(0.7, 1.3)
-        xc[12:15] = truth[1:4, i] * rng.uniform(0.7, 1.3, 3)
+        xc[11] = truths[i].mass_kg * rng.uniform(0.7, 1.3)
+        xc[12:15] = np.array(truths[i].inertia_kg_m2) * rng.uniform(0.7, 1.3, 3)
         xc[15:18] = rng.normal(scale=0.3, size=3)
         xc[18:24] = rng.normal(scale=0.3, size=6)
         xc[24:27] = rng.uniform(0.05, 0.2, 3)
         xc[27] = rng.uniform(0, 1)
     load_ref = rng.normal(scale=0.3, size=20)
-    return x, load_ref, truth
+    return x, load_ref, params
 
 
-def design_record(lib, vectors, x, load_ref, truth, arm=None, wind=None, wind_rate=None):
+def design_record(lib, vectors, x, load_ref, params, wind=None, wind_rate=None):
     f = lib.function("design_record")
-    ag = vectors["agents"]
     out = f(
         noise=np.zeros((9, 2)),
         wind=np.zeros((3, 2)) if wind is None else wind,
         wind_rate=np.zeros((3, 2)) if wind_rate is None else wind_rate,
         x=x,
         load_ref=load_ref,
-        arm=ag["arm"] if arm is None else arm,
-        truth=truth,
-        arm_nominal=ag["arm_nominal"] if arm is None else arm,
-        ctrl=ag["ctrl"],
-        load=vectors["load"],
+        arm=params["arm"],
+        truth=params["truth"],
+        arm_nominal=params["arm"],
+        ctrl=params["ctrl"],
+        load=params["load"],
         world=vectors["world"],
         obstacle=vectors["obstacle"],
     )
     return unpack(lib.manifest["records"]["design"], out["record"])
 
 
+def nominal_rates(lib, vectors, x, load_ref, params, arm_nominal=None):
+    """``-sum c_i e_i^2`` (22) and ``-K_D |s|^2`` per agent, from the errors written out here.
+
+    The errors follow their definitions: ``e1 = zeta - zeta_d``, ``e2 = e1_dot + c1 e1``,
+    ``e3 = phi - phi_d``, ``e4 = e3_dot + c3 e3`` (filter state as reference), likewise theta
+    (c5, c6) and psi (c7, c8); ``s = eta_dot - eta_dot_d + Lambda (eta - eta_d)``. Only the NSB
+    velocity ``q_dot_cd`` comes from the library (``agent_controller``).
+    """
+    refs = lib.function("ee_desired_trajectory")(load_ref=load_ref, load=params["load"])
+    ctl = lib.function("agent_controller")
+    arm_nominal = params["arm"] if arm_nominal is None else arm_nominal
+    uav, arm = [], []
+    for i in range(2):
+        q, q_dot, xc = (
+            x[46 * i : 46 * i + 9],
+            x[46 * i + 9 : 46 * i + 18],
+            x[46 * i + 18 : 46 * i + 46],
+        )
+        out = ctl(
+            q=q, q_dot=q_dot, xc=xc,
+            p_d=refs[f"p_{i + 1}"], v_d=refs[f"v_{i + 1}"], a_d=refs[f"a_{i + 1}"],
+            arm_nominal=arm_nominal[:, i], ctrl=params["ctrl"][:, i],
+            obstacle=vectors["obstacle"], world=vectors["world"],
+        )  # fmt: skip
+        q_dot_cd = out["q_dot_cd"]
+        g = params["gains"][i]
+        c1, c2, (c3, c4, c5, c6, c7, c8) = np.array(g.c1), np.array(g.c2), g.c_att
+        e1 = q[0:3] - xc[0:3]
+        e2 = q_dot[0:3] - q_dot_cd[0:3] + c1 * e1
+        e3, e5, e7 = q[3] - xc[7], q[4] - xc[9], q[5] - xc[3]
+        e4 = q_dot[3] - xc[8] + c3 * e3
+        e6 = q_dot[4] - xc[10] + c5 * e5
+        e8 = q_dot[5] - q_dot_cd[3] + c7 * e7
+        uav.append(
+            -(c1 @ e1**2 + c2 @ e2**2 + c3 * e3**2 + c4 * e4**2 + c5 * e5**2 + c6 * e6**2)
+            - c7 * e7**2
+            - c8 * e8**2
+        )
+        s = q_dot[6:9] - q_dot_cd[4:7] + g.arm_lambda * (q[6:9] - xc[4:7])
+        arm.append(-g.arm_kd * s @ s)
+    return np.array(uav), np.array(arm)
+
+
 @pytest.mark.parametrize("part", ["uav", "arm"])
 def test_design_model_vdot_plus_sum_c_e2_is_zero(lib, vectors, rng, part):
-    """V_dot = -sum c_i e_i^2 (22) and V_dot = -s^T K_D s: 1000 random states each."""
-    worst = 0.0
-    for _ in range(1000):
-        x, load_ref, truth = random_design_case(rng, vectors)
-        # random arm masses: the unknowns of the arm's adaptive law
-        arm = vectors["agents"]["arm"].copy()
-        arm[0:3, :] = rng.uniform(0.05, 0.3, (3, 2))
+    """V_dot = -sum c_i e_i^2 (22) and V_dot = -s^T K_D s: 500 random states each, random arms
+    and unequal gains (every c_i, Lambda_NSB axis and rate different); the nominal rate is
+    computed here from the errors' definitions, not by the library."""
+    worst, worst_nominal = 0.0, 0.0
+    for _ in range(500):
+        x, load_ref, params = random_design_case(rng, lib, vectors)
         # a constant wind is one more constant disturbance
         r = design_record(
-            lib, vectors, x, load_ref, truth, arm, wind=rng.normal(scale=0.3, size=(3, 2))
+            lib, vectors, x, load_ref, params, wind=rng.normal(scale=0.3, size=(3, 2))
         )
         v_dot, nominal = r[f"Vdot_{part}"], r[f"Vdot_nominal_{part}"]
-        assert np.all(nominal < 0)
-        worst = max(worst, float(np.max(np.abs(v_dot - nominal) / np.abs(nominal))))
+        mine = nominal_rates(lib, vectors, x, load_ref, params)[0 if part == "uav" else 1]
+        assert np.all(mine < 0)
+        worst = max(worst, float(np.max(np.abs(v_dot - mine) / np.abs(mine))))
+        worst_nominal = max(worst_nominal, float(np.max(np.abs(nominal - mine) / np.abs(mine))))
     assert worst <= IDENTITY_TOL
+    assert worst_nominal <= IDENTITY_TOL
     print(f"worst relative error of the {part} identity: {worst:.2e}")
 
 
-def random_paper_case(rng, vectors):
-    x, load_ref, _ = random_design_case(rng, vectors)
-    # end-effectors near their nominal spacing keep the cable geometry (7)-(9) defined
-    for i, side in ((0, -1.0), (1, 1.0)):
+def random_paper_case(rng, lib, vectors):
+    """A random state of the paper plant with random vehicles, arms, nominal arms and gains."""
+    x, load_ref, params = random_design_case(rng, lib, vectors)
+    load = random_load(rng)
+    params["load"] = vector(lib, "load", load)
+    params["uav"] = per_agent(lib, "uav", [random_uav(rng) for _ in range(2)])
+    params["arm_nominal"] = per_agent(lib, "arm", [random_arm(rng) for _ in range(2)])
+    # end-effectors near a bar's length apart keep the cable geometry (7)-(9) defined
+    for i, side in ((0, -0.5), (1, 0.5)):
         o = 46 * i
-        x[o : o + 3] = [side * 1.0 + rng.normal(scale=0.05), rng.normal(scale=0.05), 2.0]
+        x[o : o + 3] = [side * load.length_m + rng.normal(scale=0.05), rng.normal(scale=0.05), 2.0]
         x[o + 3 : o + 6] = rng.uniform(-0.2, 0.2, 3)
         x[o + 6 : o + 9] = [0.0, 0.6, -1.2] + rng.normal(scale=0.1, size=3)
-    return x, load_ref
+    return x, load_ref, params
 
 
-def test_paper_plant_residual_is_exactly_attributed(lib, vectors, rng):
-    """For the full plant, V_dot - nominal = lag + disturbance rate + arm coupling."""
+def test_paper_plant_residual_accounting_identity(lib, vectors, rng):
+    """For the full plant, V_dot - nominal = lag + disturbance rate + arm coupling.
+
+    An accounting identity about the controller, not evidence about the plant: the design
+    model's disturbances are *defined* as whatever the plant does beyond it
+    (``F_dis = m zeta_ddot - R mu3 F + m g mu3``, ...), so the split holds for any plant.
+    What it checks is the bookkeeping: every term of V_dot is attributed, none twice.
+    Random vehicles, arms, nominal arms, unequal gains and cables.
+    """
     f = lib.function("paper_record")
     ag = vectors["agents"]
     worst, n_finite = 0.0, 0
     for _ in range(300):
-        x, load_ref = random_paper_case(rng, vectors)
+        x, load_ref, params = random_paper_case(rng, lib, vectors)
         out = f(
             x=x,
             load_ref=load_ref,
             wind=rng.normal(scale=0.3, size=(3, 2)),
             wind_rate=rng.normal(scale=1.0, size=(3, 2)),
             noise=rng.normal(scale=0.01, size=(9, 2)),
-            uav=ag["uav"],
+            uav=params["uav"],
             limits=ag["limits"],
-            arm=ag["arm"],
-            arm_nominal=ag["arm_nominal"],
-            ctrl=ag["ctrl"],
-            load=vectors["load"],
+            arm=params["arm"],
+            arm_nominal=params["arm_nominal"],
+            ctrl=params["ctrl"],
+            load=params["load"],
             world=vectors["world"],
             obstacle=vectors["obstacle"],
         )
@@ -131,11 +201,18 @@ def test_paper_plant_residual_is_exactly_attributed(lib, vectors, rng):
     print(f"worst relative error of the residual attribution: {worst:.2e}")
 
 
-def matched_loop(lib, vectors, dt=1e-3):
+def matched_loop(lib, vectors, rng, dt=1e-3):
+    """The design closed loop with random arms, unknowns, unequal gains and cables."""
     ag = vectors["agents"]
+    arms = per_agent(lib, "arm", [random_arm(rng) for _ in range(2)])
+    load = vector(lib, "load", random_load(rng))
     params = {
         **ag,
-        "load": vectors["load"],
+        "arm": arms,
+        "arm_nominal": arms,
+        "truth": per_agent(lib, "truth", [random_truth(rng) for _ in range(2)]),
+        "ctrl": per_agent(lib, "ctrl", [random_gains(rng) for _ in range(2)]),
+        "load": load,
         "world": vectors["world"],
         "obstacle": vectors["obstacle"],
         "events": vectors["events"],
@@ -145,8 +222,8 @@ def matched_loop(lib, vectors, dt=1e-3):
     est = np.array([1.0, 3e-3, 3e-3, 4e-3, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0.08, 0.12, 0.1, 0.2])
     x0 = hover_state(
         lib,
-        ag["arm"],
-        vectors["load"],
+        arms,
+        load,
         traj,
         [np.array([0.0, -0.6, -0.3])] * 2,
         [0.0, 0.0],
@@ -160,10 +237,10 @@ def test_design_model_time_varying_wind_is_the_only_residual(lib, vectors, rng):
     """A changing wind makes V_dot - nominal = F~^T gamma^-1 F_dot / m, nothing else."""
     worst = 0.0
     for _ in range(200):
-        x, load_ref, truth = random_design_case(rng, vectors)
+        x, load_ref, params = random_design_case(rng, lib, vectors)
         rate = rng.normal(size=(3, 2))
         r = design_record(
-            lib, vectors, x, load_ref, truth, wind=rng.normal(size=(3, 2)), wind_rate=rate
+            lib, vectors, x, load_ref, params, wind=rng.normal(size=(3, 2)), wind_rate=rate
         )
         assert np.all(np.abs(r["residual_disturbance_rate"]) > 0)
         worst = max(
@@ -178,19 +255,22 @@ def test_design_model_time_varying_wind_is_the_only_residual(lib, vectors, rng):
     assert worst <= IDENTITY_TOL
 
 
-def test_matched_trajectory_vdot_nonpositive_and_v_nonincreasing(lib, vectors):
+def test_matched_trajectory_vdot_nonpositive_and_v_nonincreasing(lib, vectors, rng):
     """Along an integrated design-model trajectory: V_dot <= 1e-9 (1 + V) at every step.
 
     V_{k+1} - V_k <= 1e-10 (1 + V_k): RK4 at 1 kHz makes V non-increasing up to its local
     truncation error (measured below 1e-12 here).
     """
-    loop, x0 = matched_loop(lib, vectors)
+    loop, x0 = matched_loop(lib, vectors, rng)
     res = loop.run(x0, 5.0, record_every=1)
     assert not res.stopped_early
     v, v_dot = res.signals["V"], res.signals["Vdot"]
     assert v.shape == (5001, 2)
     assert np.all(v_dot <= 1e-9 * (1 + v))
     assert np.all(np.diff(v, axis=0) <= 1e-10 * (1 + v[:-1]))
-    assert np.all(v[-1] < 0.9 * v[0])  # and it really decreases
+    assert np.all(v[-1] < v[0] - 0.01)  # and it really decreases
+    # V_dot is the rate of the V integrated here: the trapezoidal rule over 5000 steps of
+    # 1 ms reproduces the change of V (its error, measured 3e-7, is bounded by 1e-5)
+    assert np.abs(v[-1] - v[0] - np.trapezoid(v_dot, dx=1e-3, axis=0)).max() <= 1e-5
     # the design model has no residual: V_dot equals the nominal rate
     assert np.abs(v_dot - res.signals["Vdot_nominal"]).max() <= 1e-9 * (1 + np.abs(v_dot).max())

@@ -102,12 +102,28 @@ def test_paper_scenario_meets_the_acceptance_bounds(paper_run):
     assert m["criterion"]["passed"] and m["criterion"]["limits"]["load_rms_max_m"] == 0.01
 
 
-def test_paper_scenario_residual_is_fully_attributed(paper_run):
+def test_paper_run_residual_accounting_identity(paper_run):
+    """Along the run, V_dot - nominal = lag + disturbance rate + arm coupling.
+
+    An accounting identity about the controller (the disturbances are defined from the
+    plant), not evidence about the plant: it holds for a wrong plant too.
+    """
     _, r, _ = paper_run
     parts = r["residual_lag"] + r["residual_disturbance_rate"] + r["residual_arm_coupling"]
     scale = 1 + np.abs(r["Vdot"]) + np.abs(r["Vdot_nominal"])
     assert np.max(np.abs(r["Vdot_residual"] - parts) / scale) <= 1e-9
     assert np.all(r["Vdot_nominal"] <= 0)
+
+
+def test_paper_run_cables_pull_never_push(paper_run):
+    """Along the whole paper run each end-effector is pulled towards its cable's end on the bar,
+    and the cables keep their length to 1e-5 m (measured 1e-7 m: they hang nearly vertically;
+    (7)-(8) are exact only for vertical cables or a level bar)."""
+    from runtime.params import LoadParams
+    from tests.test_balance import assert_cables_pull
+
+    _, r, _ = paper_run
+    assert_cables_pull(r, LoadParams(), length_tol=1e-5)
 
 
 def test_without_the_subtask_the_uav_enters_the_safety_distance(tmp_path):
