@@ -24,7 +24,7 @@ FLAGS_STAMP := $(BUILD)/.flags
 FLAGS_LINE := $(CC) $(CFLAGS) $(OPT) (and $(OPT_COLD) for $(notdir $(COLD)))
 
 
-.PHONY: help venv codegen lib check-cc test run bench lint clean FORCE
+.PHONY: help venv codegen lib check-cc test run bench lint mutate clean FORCE
 
 help:
 	@echo "make venv     create $(VENV) and install the project with its test tools"
@@ -33,6 +33,7 @@ help:
 	@echo "make run      the paper scenario end to end; figures in out/paper/"
 	@echo "make bench    speed benchmark"
 	@echo "make lint     ruff check + format check"
+	@echo "make mutate   plant each listed bug in symbolic/, regenerate, test: every one must be killed"
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -76,6 +77,10 @@ run: codegen
 
 bench: codegen
 	$(PY) -m runtime.benchmark --campaign-runs 1000
+
+# not part of `make test`: about 20 s per mutation (tests/mutate.py lists them)
+mutate: $(VENV)/.installed
+	$(PY) -m tests.mutate
 
 lint: $(VENV)/.installed
 	$(PY) -m ruff check .

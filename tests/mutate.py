@@ -1,0 +1,440 @@
+"""``make mutate``: plant plausible bugs in ``symbolic/`` one at a time; some test must kill each.
+
+Each mutation is a textual edit of one source line (a sign flipped, an index swapped, a frame
+forgotten, a term dropped or doubled, the wrong parameter used). For each, in a scratch copy
+of the repository (the working tree is never touched): apply it, regenerate the C
+(``python -m codegen``), check that the generated code changed (else the mutation is
+meaningless and reported ``NO EFFECT``), compile (``make lib``, ``-O1`` to save time), run
+the relevant test files with ``pytest -x`` and record the first failing test. A mutation
+that no test kills is reported ``SURVIVED``; the exit code is 1 if any survived or had no
+effect. Not part of ``make test`` (about half a minute per mutation).
+
+    python -m tests.mutate [--only NAME ...] [--list] [--jobs N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import filecmp
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+ARM, AM, ROT = "tests/test_arm.py", "tests/test_aerial_manipulator.py", "tests/test_rotations.py"
+LOAD, CTRL = "tests/test_load.py", "tests/test_controller.py"
+LYAP, BAL = "tests/test_lyapunov.py", "tests/test_balance.py"
+
+
+@dataclass(frozen=True)
+class Mutation:
+    """One planted bug: replace ``old`` (which must occur exactly once) by ``new`` in ``file``."""
+
+    name: str
+    file: str
+    old: str
+    new: str
+    tests: tuple[str, ...]
+    """Test files to run, the likeliest killer first."""
+    why: str
+
+
+MUTATIONS = (
+    Mutation(
+        "rotation_xyz_order",
+        "symbolic/rotations.py",
+        "return rot_z(psi) @ rot_y(theta) @ rot_x(phi)",
+        "return rot_x(phi) @ rot_y(theta) @ rot_z(psi)",
+        (ROT, AM),
+        "(1) composed in the wrong order (XYZ instead of ZYX)",
+    ),
+    Mutation(
+        "body_rate_sign",
+        "symbolic/rotations.py",
+        "ca.horzcat(1, 0, -st), ca.horzcat(0, cp, sp * ct)",
+        "ca.horzcat(1, 0, st), ca.horzcat(0, cp, sp * ct)",
+        (AM, ROT),
+        "W of (2) with a sign flipped",
+    ),
+    Mutation(
+        "euler_rate_sign",
+        "symbolic/rotations.py",
+        "ca.horzcat(0, cp, -sp), ca.horzcat(0, sp / ct, cp / ct)",
+        "ca.horzcat(0, cp, sp), ca.horzcat(0, sp / ct, cp / ct)",
+        (ROT, AM),
+        "T of (2) with a sign flipped",
+    ),
+    Mutation(
+        "link_inertia_unrotated",
+        "symbolic/arm.py",
+        "out.append(rots[k] @ diag @ rots[k].T)",
+        "out.append(diag)",
+        (ARM, AM),
+        "link inertia not rotated from its link frame into the body frame",
+    ),
+    Mutation(
+        "com_from_distal_end",
+        "symbolic/arm.py",
+        "return [p[k] + arm.com_fraction[k] * (p[k + 1] - p[k]) for k in range(3)]",
+        "return [p[k + 1] + arm.com_fraction[k] * (p[k] - p[k + 1]) for k in range(3)]",
+        (ARM, AM),
+        "centre of mass measured from the wrong end of its link",
+    ),
+    Mutation(
+        "joint_axis_not_turned",
+        "symbolic/arm.py",
+        "axis_y = rot_z(eta[0]) @ ca.DM([0.0, 1.0, 0.0])",
+        "axis_y = ca.DM([0.0, 1.0, 0.0])",
+        (ARM, AM),
+        "joints 2-3 angular Jacobian about body y, not turned by joint 1",
+    ),
+    Mutation(
+        "link3_rotation_skips_joint2",
+        "symbolic/arm.py",
+        "r3 = r2 @ rot_y(eta[2])",
+        "r3 = r1 @ rot_y(eta[2])",
+        (ARM, AM),
+        "link 3 rotated by joint 1 and 3 only (wrong chain)",
+    ),
+    Mutation(
+        "christoffel_indices_swapped",
+        "symbolic/arm.py",
+        "0.5 * (dmk[k][i, j] + dmk[j][i, k] - dmk[i][j, k])",
+        "0.5 * (dmk[k][i, j] + dmk[i][j, k] - dmk[j][i, k])",
+        (ARM,),
+        "Christoffel symbols with two indices swapped",
+    ),
+    Mutation(
+        "slotine_li_inertia_unrotated",
+        "symbolic/arm.py",
+        "return rot @ (diag @ (rot.T @ v))  # I_k v, evaluated in the link frame",
+        "return diag @ v",
+        (ARM, LYAP),
+        "controller's Newton-Euler model: link inertia not rotated",
+    ),
+    Mutation(
+        "slotine_li_gyroscopic_dropped",
+        "symbolic/arm.py",
+        "moment = inertia_times(alpha) + ca.cross(jw @ sd, inertia_times(jw @ sr))",
+        "moment = inertia_times(alpha)",
+        (ARM, LYAP),
+        "controller's Newton-Euler model without the gyroscopic term",
+    ),
+    Mutation(
+        "fixed_base_tip_force_sign",
+        "symbolic/arm.py",
+        "return ca.jacobian(ee_position_body(eta, arm), eta).T @ force_body",
+        "return -ca.jacobian(ee_position_body(eta, arm), eta).T @ force_body",
+        (ARM, LYAP),
+        "(5)'s J^T T_L with the wrong sign",
+    ),
+    Mutation(
+        "ee_rotation_transposed",
+        "symbolic/aerial_manipulator.py",
+        "return zeta + rotation_matrix(euler) @ arm_mod.ee_position_body(eta, arm)",
+        "return zeta + rotation_matrix(euler).T @ arm_mod.ee_position_body(eta, arm)",
+        (AM, CTRL),
+        "end-effector rotated with R^T (wrong frame)",
+    ),
+    Mutation(
+        "hamel_coriolis_halved",
+        "symbolic/aerial_manipulator.py",
+        "+ 2 * ca.cross(sw, c_rel)",
+        "+ ca.cross(sw, c_rel)",
+        (AM,),
+        "Coriolis term of the links' accelerations halved (Hamel form)",
+    ),
+    Mutation(
+        "hamel_body_gyroscopic_dropped",
+        "symbolic/aerial_manipulator.py",
+        "b_w = ca.cross(sw, j_uav @ sw)",
+        "b_w = ca.SX.zeros(3)",
+        (AM,),
+        "the quadrotor body's gyroscopic term dropped (Hamel form)",
+    ),
+    Mutation(
+        "wind_not_rotated",
+        "symbolic/aerial_manipulator.py",
+        "f_b += rot.T @ force_uav",
+        "f_b += force_uav",
+        (AM,),
+        "world-frame wind added in the body frame",
+    ),
+    Mutation(
+        "body_torque_as_euler_torque",
+        "symbolic/aerial_manipulator.py",
+        "body_rate_matrix(euler).T @ torque, joint_torque)",
+        "torque, joint_torque)",
+        (AM,),
+        "body torques used as Euler-angle generalised forces (Lagrangian)",
+    ),
+    Mutation(
+        "cable_acts_at_last_com",
+        "symbolic/aerial_manipulator.py",
+        "tau_b += ca.cross(ee, fe)",
+        "tau_b += ca.cross(coms[2], fe)",
+        (AM, BAL),
+        "cable force's moment taken at link 3's centre of mass, not the end-effector",
+    ),
+    Mutation(
+        "desired_ee2_uses_cable1",
+        "symbolic/load.py",
+        "return centre - half + cable_length_1 * E3, centre + half + cable_length_2 * E3",
+        "return centre - half + cable_length_1 * E3, centre + half + cable_length_1 * E3",
+        (LOAD, BAL),
+        "agent 2's desired end-effector (6) with cable 1's length",
+    ),
+    Mutation(
+        "pose_ee2_uses_cable1",
+        "symbolic/load.py",
+        "z_2 = p_ee_2[2] - cable_length_2 * ca.sqrt(1 - cos_2**2)",
+        "z_2 = p_ee_2[2] - cable_length_1 * ca.sqrt(1 - cos_2**2)",
+        (LOAD, BAL),
+        "agent 2's attach point (7)-(9) with cable 1's length",
+    ),
+    Mutation(
+        "tension_whole_weight",
+        "symbolic/load.py",
+        "return load_mass * gravity * p / (2 * p[2])",
+        "return load_mass * gravity * p / p[2]",
+        (LOAD, BAL),
+        "(10): each cable carries the whole weight",
+    ),
+    Mutation(
+        "cable_pushes",
+        "symbolic/closed_loop.py",
+        'ctl["cable_force_ee"] = -tension',
+        'ctl["cable_force_ee"] = tension',
+        (BAL,),
+        "the cable pushes the end-effector instead of pulling it",
+    ),
+    Mutation(
+        "tension_from_cable1",
+        "symbolic/closed_loop.py",
+        "load_mod.cable_tension(p_ee[i], attach[i], load.mass, gravity)",
+        "load_mod.cable_tension(p_ee[i], attach[0], load.mass, gravity)",
+        (BAL,),
+        "both cables pull towards attach point 1",
+    ),
+    Mutation(
+        "joint_limit_sign",
+        "symbolic/nsb.py",
+        "(h_hi * (target_hi - eta) + h_lo * (target_lo - eta))",
+        "(h_hi * (eta - target_hi) + h_lo * (eta - target_lo))",
+        (CTRL, BAL),
+        "joint-limit subtask pushes towards the limit",
+    ),
+    Mutation(
+        "obstacle_sign",
+        "symbolic/nsb.py",
+        "gains.obstacle_gain * (gains.activation_radius - dist)",
+        "gains.obstacle_gain * (dist - gains.activation_radius)",
+        (CTRL,),
+        "obstacle subtask pulls towards the obstacle",
+    ),
+    Mutation(
+        "rest_posture_sign",
+        "symbolic/nsb.py",
+        "rest = gains.rest_posture - ca.vertcat(q_c[3], eta)",
+        "rest = ca.vertcat(q_c[3], eta) - gains.rest_posture",
+        (CTRL,),
+        "rest-posture subtask drives away from rest",
+    ),
+    Mutation(
+        "null_space_projector_sign",
+        "symbolic/nsb.py",
+        "return v - jc_pinv(jc @ v)",
+        "return v + jc_pinv(jc @ v)",
+        (CTRL,),
+        "N1 = I + J^+ J: subtasks disturb the main task",
+    ),
+    Mutation(
+        "nsb_yaw_in_roll_slot",
+        "symbolic/nsb.py",
+        "return ca.vertcat(q_c[0:3], 0, 0, q_c[3], q_c[4:7])",
+        "return ca.vertcat(q_c[0:3], q_c[3], 0, 0, q_c[4:7])",
+        (CTRL,),
+        "the NSB's level vehicle takes the yaw as roll (index slip)",
+    ),
+    Mutation(
+        "c2_for_c1",
+        "symbolic/backstepping.py",
+        "e2 = zeta_dot - zeta_dot_d + c1 * e1",
+        "e2 = zeta_dot - zeta_dot_d + c2 * e1",
+        (LYAP,),
+        "c2 used where c1 belongs in e2 (backstepping)",
+    ),
+    Mutation(
+        "c4_for_c3",
+        "symbolic/backstepping.py",
+        "e_b = euler_rate - att_dot_d + c_a * e_a",
+        "e_b = euler_rate - att_dot_d + c_b * e_a",
+        (LYAP,),
+        "c4 (c6, c8) used where c3 (c5, c7) belongs (attitude backstepping)",
+    ),
+    Mutation(
+        "mass_adaptation_sign",
+        "symbolic/backstepping.py",
+        "-gains.gamma_m * ca.dot(e2, f_bar)",
+        "gains.gamma_m * ca.dot(e2, f_bar)",
+        (LYAP,),
+        "(19): m_hat adapts with the wrong sign",
+    ),
+    Mutation(
+        "roll_command_sign",
+        "symbolic/backstepping.py",
+        "phi_d = ca.asin((u[0] * s - u[1] * c) / f)",
+        "phi_d = ca.asin((u[1] * c - u[0] * s) / f)",
+        (CTRL,),
+        "desired roll from the thrust vector with the wrong sign",
+    ),
+    Mutation(
+        "slotine_li_reference_sign",
+        "symbolic/arm_control.py",
+        "eta_ddot_r = eta_ddot_d - lam * (eta_dot - eta_dot_d)",
+        "eta_ddot_r = eta_ddot_d + lam * (eta_dot - eta_dot_d)",
+        (LYAP,),
+        "Slotine-Li reference acceleration with the wrong sign",
+    ),
+    Mutation(
+        "tip_load_upwards",
+        "symbolic/arm_control.py",
+        "return -up_body",
+        "return up_body",
+        (LYAP,),
+        "the tip load's regressor pulls up",
+    ),
+    Mutation(
+        "gyro_coupling_sign",
+        "symbolic/quadrotor.py",
+        "((iz - ix) * p * r + torque[1] + torque_ext[1]) / iy",
+        "((ix - iz) * p * r + torque[1] + torque_ext[1]) / iy",
+        (AM, LYAP),
+        "(4): pitch gyroscopic coupling with the wrong sign",
+    ),
+    Mutation(
+        "lyapunov_mass_term",
+        "symbolic/lyapunov.py",
+        "v += m_t**2 / (gains.gamma_m * truth.mass)",
+        "v += m_t**2 / gains.gamma_m",
+        (LYAP,),
+        "(21): mass-error term without its 1/m",
+    ),
+    Mutation(
+        "command_filter_antidamped",
+        "symbolic/controller.py",
+        "phi_f_ddot = w**2 * (phi_raw - phi_f) - 2 * z * w * phi_f_dot",
+        "phi_f_ddot = w**2 * (phi_raw - phi_f) + 2 * z * w * phi_f_dot",
+        (LYAP, BAL),
+        "roll command filter with negative damping",
+    ),
+)
+
+
+def _copy_tree(dest: Path) -> None:
+    """The tracked and untracked-but-not-ignored files of the repository, into ``dest``."""
+    files = subprocess.run(
+        ["git", "ls-files", "-co", "--exclude-standard"],
+        cwd=ROOT, check=True, capture_output=True, text=True,
+    ).stdout.split()  # fmt: skip
+    for rel in files:
+        src = ROOT / rel
+        if src.is_file():
+            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / rel)
+
+
+def _run(cmd: list[str], cwd: Path, timeout: float = 900) -> subprocess.CompletedProcess:
+    return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout)
+
+
+def _generate(work: Path, out: str) -> None:
+    res = _run([sys.executable, "-m", "codegen", "--out", out], work)
+    if res.returncode:
+        raise RuntimeError(f"codegen failed:\n{res.stderr[-2000:]}")
+
+
+def _same_c(a: Path, b: Path) -> bool:
+    names = sorted(p.name for p in a.glob("*.c"))
+    return names == sorted(p.name for p in b.glob("*.c")) and all(
+        filecmp.cmp(a / n, b / n, shallow=False) for n in names
+    )
+
+
+_FAILED = re.compile(r"^(?:FAILED|ERROR) (\S+)", re.MULTILINE)
+
+
+def run_mutation(m: Mutation, work: Path, baseline: Path, jobs: int) -> tuple[str, str]:
+    """Apply ``m`` in ``work``, regenerate, compile, test; return ``(status, detail)``."""
+    path = work / m.file
+    original = path.read_text()
+    if original.count(m.old) != 1:
+        return "BAD", f"the text to replace occurs {original.count(m.old)} times in {m.file}"
+    path.write_text(original.replace(m.old, m.new))
+    try:
+        _generate(work, "generated")
+        if _same_c(work / "generated", baseline):
+            return "NO EFFECT", "the generated C is unchanged"
+        res = _run(["make", "--no-print-directory", "-s", f"-j{jobs}", "lib", "OPT=-O1"], work)
+        if res.returncode:
+            return "KILLED", "by the C compiler"
+        res = _run(
+            [sys.executable, "-m", "pytest", "-x", "-q", "-rfE", "-p", "no:cacheprovider",
+             *m.tests],
+            work,
+        )  # fmt: skip
+        if res.returncode == 0:
+            return "SURVIVED", f"{' '.join(m.tests)} pass"
+        hit = _FAILED.search(res.stdout)
+        return (
+            "KILLED",
+            f"by {hit.group(1) if hit else 'pytest (exit ' + str(res.returncode) + ')'}",
+        )
+    finally:
+        path.write_text(original)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point."""
+    parser = argparse.ArgumentParser(
+        prog="python -m tests.mutate",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--only", nargs="+", metavar="NAME", help="run only these mutations")
+    parser.add_argument("--list", action="store_true", help="list the mutations and exit")
+    parser.add_argument("--jobs", type=int, default=2, help="compile jobs (default 2)")
+    args = parser.parse_args(argv)
+    chosen = [m for m in MUTATIONS if not args.only or m.name in args.only]
+    if args.list or not chosen:
+        for m in MUTATIONS:
+            print(f"{m.name:32s} {m.file:34s} {m.why}")
+        return 0 if chosen else 2
+    rows, bad = [], 0
+    with tempfile.TemporaryDirectory(prefix="acm-mutate-") as tmp:
+        work = Path(tmp) / "repo"
+        _copy_tree(work)
+        _generate(work, "baseline")
+        print(f"{len(chosen)} mutations in a scratch copy ({work})", flush=True)
+        for m in chosen:
+            start = time.perf_counter()
+            status, detail = run_mutation(m, work, work / "baseline", args.jobs)
+            took = time.perf_counter() - start
+            bad += status != "KILLED"
+            rows.append((m, status, detail, took))
+            print(f"  {status:9s} {m.name:32s} {detail}  ({took:.0f} s)", flush=True)
+    print("\n| mutation | file | planted bug | result |\n| --- | --- | --- | --- |")
+    for m, status, detail, _ in rows:
+        print(f"| `{m.name}` | `{m.file}` | {m.why} | {status.lower()} {detail} |")
+    print(f"\n{len(rows) - bad} of {len(rows)} killed")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
