@@ -209,15 +209,19 @@ def bench_codegen(work: Path) -> tuple[float, float]:
 
 
 def peak_memory_mb(scenario: Path) -> float:
-    """Peak resident memory [MB] of a full simulate run (no plots), in a fresh process."""
-    code = (
-        "import resource, sys; from runtime.simulate import main; "
-        f"main(['--scenario', {str(scenario)!r}, '--no-plots', '--out', {tempfile.mkdtemp()!r}]); "
-        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)"
-    )
-    res = subprocess.run(
-        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True
-    )
+    """Peak resident memory [MB] of a full simulate run (no plots), in a fresh process.
+
+    The run's outputs go to a temporary folder removed afterwards.
+    """
+    with tempfile.TemporaryDirectory(prefix="acm-bench-") as out:
+        code = (
+            "import resource, sys; from runtime.simulate import main; "
+            f"main(['--scenario', {str(scenario)!r}, '--no-plots', '--out', {out!r}]); "
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)"
+        )
+        res = subprocess.run(
+            [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True
+        )
     return int(res.stderr.strip().splitlines()[-1]) / 1024
 
 

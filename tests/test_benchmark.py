@@ -2,6 +2,7 @@
 simulate loop's trajectory (no assertion on time: speed is measured, not tested)."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -24,8 +25,12 @@ def test_benchmark_short_run(tmp_path):
         "--out",
         str(out),
     ]
-    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    scratch = tmp_path / "tmp"  # the benchmark's temporary folder: empty again afterwards
+    scratch.mkdir()
+    env = {**os.environ, "TMPDIR": str(scratch)}
+    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600, env=env)
     assert res.returncode == 0, res.stderr
+    assert list(scratch.iterdir()) == []
     report = json.loads(out.read_text())
     rows = report["rows"]
     assert set(rows) == {
