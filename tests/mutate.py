@@ -1,13 +1,14 @@
-"""``make mutate``: plant plausible bugs in ``symbolic/`` one at a time; some test must kill each.
+"""``make mutate``: plant plausible bugs one at a time; some test must kill each.
 
-Each mutation is a textual edit of one source line (a sign flipped, an index swapped, a frame
-forgotten, a term dropped or doubled, the wrong parameter used). For each, in a scratch copy
+Each mutation is a textual edit of one source line of ``symbolic/`` (or of the parameter
+wiring in ``codegen/``): a sign flipped, an index swapped, a frame forgotten, a term dropped
+or doubled, the wrong parameter used. For each, in a scratch copy
 of the repository (the working tree is never touched): apply it, regenerate the C
 (``python -m codegen``), check that the generated code changed (else the mutation is
 meaningless and reported ``NO EFFECT``), compile (``make lib``, ``-O1`` to save time), run
 the relevant test files with ``pytest -x`` and record the first failing test. A mutation
 that no test kills is reported ``SURVIVED``; the exit code is 1 if any survived or had no
-effect. Not part of ``make test`` (about half a minute per mutation).
+effect. Not part of ``make test`` (about 15 s per mutation here).
 
     python -m tests.mutate [--only NAME ...] [--list] [--jobs N]
 """
@@ -333,6 +334,31 @@ MUTATIONS = (
         "phi_f_ddot = w**2 * (phi_raw - phi_f) + 2 * z * w * phi_f_dot",
         (LYAP, BAL),
         "roll command filter with negative damping",
+    ),
+    # the wiring from parameter vectors to the symbolic model (codegen/)
+    Mutation(
+        "unpack_c1_as_c2",
+        "codegen/unpack.py",
+        'c1=CTRL.get_xyz(ctrl, "c1")',
+        'c1=CTRL.get_xyz(ctrl, "c2")',
+        (LYAP,),
+        "the controller reads c2 for c1 from its parameter vector",
+    ),
+    Mutation(
+        "unpack_cable_1_as_2",
+        "codegen/unpack.py",
+        'cable_length_1=LOAD.get(vec, "cable_length_1")',
+        'cable_length_1=LOAD.get(vec, "cable_length_2")',
+        (LOAD, BAL),
+        "cable 1's length read from cable 2's field",
+    ),
+    Mutation(
+        "mass_step_inverted",
+        "codegen/closed_loop.py",
+        't >= events[EVENTS.index("load_mass_step_time")]',
+        't < events[EVENTS.index("load_mass_step_time")]',
+        (BAL,),
+        "the load-mass step in effect before its time instead of after",
     ),
 )
 

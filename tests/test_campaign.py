@@ -26,20 +26,25 @@ def comparable(runs: dict) -> dict:
 
 
 def test_same_seed_same_metrics_serial_local_and_dask(tmp_path):
+    import dask
     from distributed import LocalCluster
 
     camp = small()
     run_campaign(camp, tmp_path / "serial", workers=1, progress=False)
     run_campaign(camp, tmp_path / "again", workers=1, progress=False)
     run_campaign(camp, tmp_path / "local", workers=2, progress=False)
-    with LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        host="127.0.0.1",
-        dashboard_address=None,
-        processes=True,
-        local_directory=tmp_path / "dask-scratch",  # not the system's temporary folder
-    ) as cluster:
+    scratch = tmp_path / "dask-scratch"  # scheduler and workers: not the system's temp folder
+    with (
+        dask.config.set({"temporary-directory": str(scratch)}),
+        LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            host="127.0.0.1",
+            dashboard_address=None,
+            processes=True,
+            local_directory=scratch,
+        ) as cluster,
+    ):
         run_campaign(
             camp, tmp_path / "dask", workers=1, scheduler=cluster.scheduler_address, progress=False
         )

@@ -1,0 +1,20 @@
+"""The mutation list of ``make mutate`` stays applicable as the code changes (fast; the
+mutation run itself is not part of ``make test``)."""
+
+from pathlib import Path
+
+from tests.mutate import MUTATIONS
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_every_mutation_applies_once_to_its_file():
+    names = [m.name for m in MUTATIONS]
+    assert len(names) == len(set(names))
+    assert len([m for m in MUTATIONS if m.file.startswith("symbolic/")]) >= 20
+    for m in MUTATIONS:
+        text = (ROOT / m.file).read_text()
+        assert text.count(m.old) == 1, m.name
+        assert text.replace(m.old, m.new) != text, m.name
+        for test in m.tests:
+            assert (ROOT / test).is_file(), (m.name, test)
