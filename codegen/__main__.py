@@ -14,7 +14,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from codegen import closed_loop, controller, model, two_lane
+from codegen import closed_loop, controller, model, payload, two_lane
 from codegen.params import ALL_VECTORS
 from codegen.sources import HASHED_DIRS, hashed_files, source_hash
 
@@ -37,7 +37,7 @@ def groups() -> dict[str, list[ca.Function]]:
     """C file name (without extension) -> the Functions it holds."""
     loop = closed_loop.functions()
     return {
-        "model": model.functions(),
+        "model": model.functions() + payload.functions(),
         "controller": controller.functions(),
         # the hot loop and the (large, cold) records compile in parallel, in separate files
         "closed_loop": [f for f in loop if "record" not in f.name() and not _exact(f)],
@@ -152,7 +152,7 @@ def generate(out_dir: Path) -> dict:
         "state": state_layout(),
         "records": {
             k: [{"name": n, "shape": list(s)} for n, s in closed_loop.record_layout(k)]
-            for k in ("paper", "design")
+            for k in ("paper", "design", "swing")
         },
         "chunk_steps": closed_loop.CHUNK_STEPS,
         "record_batch": closed_loop.RECORD_BATCH,

@@ -10,17 +10,31 @@ import casadi as ca
 from codegen import two_lane
 from codegen.model import make
 from codegen.optimize import trigonometry_as_input
-from codegen.params import ARM, CTRL, EVENTS, LIMITS, LOAD, OBSTACLE, TRUTH, UAV, WORLD
+from codegen.params import (
+    ARM,
+    CTRL,
+    EVENTS,
+    LIMITS,
+    LOAD,
+    N_CABLES,
+    OBSTACLE,
+    PAYLOAD,
+    TRUTH,
+    UAV,
+    WORLD,
+)
 from codegen.unpack import (
     arm_model,
     controller_params,
     design_truth,
     gravity,
     load_params,
+    payload_model,
     uav_inertia,
 )
 from symbolic import aerial_manipulator as am
 from symbolic import closed_loop as cl
+from symbolic import payload as payload_mod
 from symbolic.controller import ESTIMATE_SLICE
 
 SX = ca.SX
@@ -37,12 +51,21 @@ def _per_agent(vec, name: str | None = None) -> SX:
     return SX.sym(name or vec.name, vec.size, N)
 
 
+#: Plants whose agents are the multibody aerial manipulators.
+MULTIBODY = ("paper", "swing")
+
+
 class Plant:
-    """Symbols and closed-loop expression builder of one plant kind (``paper`` or ``design``)."""
+    """Symbols and closed-loop expression builder of one plant kind.
+
+    ``paper`` (multibody agents, quasi-static load), ``swing`` (multibody agents, swinging
+    payload: 13 more states) or ``design`` (the controllers' design model).
+    """
 
     def __init__(self, kind: str):
         self.kind = kind
-        self.x = SX.sym("x", cl.N_AGENT * N)
+        n_extra = payload_mod.N_STATE if kind == "swing" else 0
+        self.x = SX.sym("x", cl.N_AGENT * N + n_extra)
         self.exo = cl.Exogenous(
             load_ref=SX.sym("load_ref", cl.N_REF),
             wind=SX.sym("wind", 3, N),
@@ -55,7 +78,7 @@ class Plant:
             "joint_torque": SX.sym("joint_torque", 3, N),
         }
         self.inputs: dict[str, SX] = {}
-        if kind == "paper":
+        if kind in MULTIBODY:
             self.inputs["uav"] = _per_agent(UAV)
             self.inputs["limits"] = _per_agent(LIMITS)
         self.inputs["arm"] = _per_agent(ARM)
@@ -66,6 +89,8 @@ class Plant:
         self.inputs["load"] = LOAD.symbol()
         self.inputs["world"] = WORLD.symbol()
         self.inputs["obstacle"] = OBSTACLE.symbol()
+        if kind == "swing":
+            self.inputs["payload"] = PAYLOAD.symbol()
 
     @property
     def load_ref(self) -> SX:
@@ -77,9 +102,15 @@ class Plant:
         p = self.inputs
         load = load_params(p["load"])
         g = gravity(p["world"])
-        if self.kind == "paper":
+        if self.kind in MULTIBODY:
             cols = [{k: v[:, i] if v.shape[1] == N else v for k, v in p.items()} for i in range(N)]
             plants, ctrls = zip(*[_agent_models(c) for c in cols], strict=True)
+        if self.kind == "swing":
+            payload = payload_model(p["payload"], N_CABLES)
+            return cl.swing_closed_loop(
+                self.x, self.exo, list(plants), list(ctrls), load, payload, g, with_lyapunov
+            )
+        if self.kind == "paper":
             return cl.paper_closed_loop(
                 self.x, self.exo, list(plants), list(ctrls), load, g, with_lyapunov,
                 self.held if held else None,
@@ -96,8 +127,11 @@ class Plant:
 def record_layout(kind: str) -> list[tuple[str, tuple[int, ...]]]:
     """Names and shapes of one recorded sample; per-agent signals are ``(k, 2)``.
 
-    The same for both plants (``kind`` is kept for the manifest's per-plant entries);
-    the design plant records zero tension and no lag.
+    The same for every plant, and the swinging payload's own signals for ``swing``. The
+    design plant records zero tension and no lag. For ``swing``, ``load_pos``/``load_att``
+    are the payload's actual pose, ``tension`` each cable's force on it, ``swing`` its
+    position minus the quasi-static one (7)-(9) of the same end-effectors, ``cable_angle``
+    each cable's angle from the vertical [rad].
     """
     n_est = ESTIMATE_SLICE.stop - ESTIMATE_SLICE.start
     layout = [
@@ -144,6 +178,16 @@ def record_layout(kind: str) -> list[tuple[str, tuple[int, ...]]]:
         ("residual_disturbance_rate", (1, N)),
         ("residual_arm_coupling", (1, N)),
     ]
+    if kind == "swing":
+        layout += [
+            ("payload_quat", (4,)),
+            ("load_pos_quasi_static", (3,)),
+            ("swing", (3,)),
+            ("cable_tension", (1, N)),
+            ("cable_taut", (1, N)),
+            ("cable_angle", (1, N)),
+            ("cable_stretch", (1, N)),
+        ]
     return layout
 
 
@@ -163,7 +207,7 @@ def _record(plant: Plant, ex: dict) -> dict[str, SX]:
     for i in range(N):
         tr = ex["truth"][i]
         arm = arm_model(plant.inputs["arm"][:, i])
-        if plant.kind == "paper":
+        if plant.kind in MULTIBODY:
             tip = ex["tension"][i][2]
         else:
             tip = design_truth(plant.inputs["truth"][:, i]).tip_load
@@ -174,7 +218,7 @@ def _record(plant: Plant, ex: dict) -> dict[str, SX]:
     def locked_inertia(i):
         # diagonal of the Euler-angle block of the multibody inertia: the inertia the
         # attitude loops see with the joints held, at the current pose (paper plant)
-        if plant.kind != "paper":
+        if plant.kind == "design":
             return design_truth(plant.inputs["truth"][:, i]).inertia
         q = agents[i][0]
         uav = plant.inputs["uav"][:, i]
@@ -189,7 +233,9 @@ def _record(plant: Plant, ex: dict) -> dict[str, SX]:
         "load_att": ca.vertcat(pose["alpha"], pose["beta"]),
         "load_pos_des": load_ref[0:3],
         "load_att_des": load_ref[3:5],
-        "splay_cos": ca.vertcat(pose["splay_cos_1"], pose["splay_cos_2"]),
+        "splay_cos": ca.vertcat(
+            *[(ex.get("quasi_static") or pose)[f"splay_cos_{i + 1}"] for i in range(N)]
+        ),
         "uav_pos": cols(lambda i: agents[i][0][0:3]),
         "uav_pos_des": cols(lambda i: ctl[i]["q_cd"][0:3]),
         "uav_euler": cols(lambda i: agents[i][0][3:6]),
@@ -234,6 +280,19 @@ def _record(plant: Plant, ex: dict) -> dict[str, SX]:
         "residual_disturbance_rate": cols(lambda i: lyap[i]["disturbance_rate"] + zeros),
         "residual_arm_coupling": cols(lambda i: lyap[i]["arm_coupling"]),
     }
+    if plant.kind == "swing":
+        cables, quasi = ex["cables"], ex["quasi_static"]
+        rec.update(
+            {
+                "payload_quat": x[cl.payload_slice()][6:10],
+                "load_pos_quasi_static": quasi["centre"],
+                "swing": pose["centre"] - quasi["centre"],
+                "cable_tension": cables["tension"].T,
+                "cable_taut": cables["taut"].T,
+                "cable_angle": cols(lambda i: ca.acos(cables["direction"][2, i])),
+                "cable_stretch": cables["stretch"].T,
+            }
+        )
     return rec
 
 
@@ -248,19 +307,20 @@ def _flatten(rec: dict[str, SX], layout) -> SX:
 
 
 def functions() -> list[ca.Function]:
-    """RHS, record, RK4 step and chunk functions for both plants, and the ZOH loop."""
+    """RHS, record, RK4 step and chunk functions for every plant, and the ZOH loop."""
     out = []
-    for kind in ("paper", "design"):
+    pairs = {noisy: _agent_pair(noisy) for noisy in (True, False)}
+    for kind in ("paper", "design", "swing"):
         plant = Plant(kind)
         x, exo = plant.x, plant.exo
-        ex_fast = plant.build(with_lyapunov=False)
+        ex_fast = plant.build(with_lyapunov=False) if kind != "swing" else None
         base = {"x": x, "load_ref": exo.load_ref, "wind": exo.wind, "noise": exo.noise}
-        if kind == "paper":
+        if kind in MULTIBODY:
             # both agents in one pass of two SIMD lanes (codegen/two_lane.py)
-            coupling = _paper_coupling(plant)
-            noisy_pair, rhs = _paper_two_lane(plant, coupling, noisy=True)
-            quiet_pair, rhs_exact = _paper_two_lane(plant, coupling, noisy=False)
-            pair_parts = [noisy_pair, coupling, quiet_pair]
+            coupling = _paper_coupling(plant) if kind == "paper" else _swing_coupling(plant)
+            rhs = _two_lane_rhs(plant, coupling, pairs[True], noisy=True)
+            rhs_exact = _two_lane_rhs(plant, coupling, pairs[False], noisy=False)
+            pair_parts = [pairs[True], coupling, pairs[False]] if kind == "paper" else [coupling]
         else:
             rhs = make(f"{kind}_rhs", {**base, **plant.inputs}, {"x_dot": ex_fast["x_dot"]})
         ex = plant.build(with_lyapunov=True)
@@ -320,16 +380,12 @@ def _paper_coupling(plant: Plant) -> ca.Function:
     )  # fmt: skip
 
 
-def _paper_two_lane(
-    plant: Plant, coupling: ca.Function, noisy: bool
-) -> tuple[ca.Function, ca.Function]:
-    """The agent pair and the right-hand side ``paper_rhs`` (``paper_noiseless_rhs``).
+def _agent_pair(noisy: bool) -> ca.Function:
+    """One agent's closed loop (``agent_closed_loop``), run for both agents as two SIMD lanes.
 
-    The load ties the agents together only through ``coupling`` (small); the rest is one
-    agent's closed loop (``agent_closed_loop``) twice, which runs as two SIMD lanes. With
-    ``noisy`` each agent's controller sees its state plus its column of ``noise``.
+    With ``noisy`` each agent's controller sees its state plus its column of ``noise``. The
+    same pair serves every multibody plant: only the coupling differs.
     """
-    # one agent, on single-column parameters
     xa = SX.sym("x", cl.N_AGENT)
     single = {
         "x": xa,
@@ -362,8 +418,15 @@ def _paper_two_lane(
     # the coupling already takes sine and cosine of every attitude and joint angle
     one = trigonometry_as_input(one, "x", ANGLES, "trig")
     pair_name = "paper_noisy_agent_pair" if noisy else "paper_agent_pair"
-    pair = two_lane.pair_function(one, pair_name, {"world", "obstacle"})
+    return two_lane.pair_function(one, pair_name, {"world", "obstacle"})
 
+
+def _two_lane_rhs(plant: Plant, coupling: ca.Function, pair: ca.Function, noisy: bool):
+    """``<kind>_rhs`` (``<kind>_noiseless_rhs``): the coupling, then the agent pair.
+
+    The load ties the agents together only through ``coupling`` (small); the rest is the
+    pair. For ``swing`` the coupling also gives the payload's rate, appended.
+    """
     ins = {
         "x": ca.MX.sym("x", plant.x.shape[0]),
         "load_ref": ca.MX.sym("load_ref", cl.N_REF),
@@ -371,10 +434,9 @@ def _paper_two_lane(
         **({"noise": ca.MX.sym("noise", 9, N)} if noisy else {}),
         **_mx_params(plant),
     }
-    c = coupling(x=ins["x"], load_ref=ins["load_ref"], arm=ins["arm"], load=ins["load"],
-                 world=ins["world"])  # fmt: skip
+    c = coupling(**{k: ins[k] for k in coupling.name_in()})
     args = {
-        "x": ca.reshape(ins["x"], cl.N_AGENT, N),
+        "x": ca.reshape(ins["x"][: cl.N_AGENT * N], cl.N_AGENT, N),
         **{k: c[k] for k in ("tension", "p_d", "v_d", "a_d")},
         **{k: ins[k] for k in ("wind", "uav", "limits", "arm", "arm_nominal", "ctrl")},
         **({"noise": ins["noise"]} if noisy else {}),
@@ -383,8 +445,36 @@ def _paper_two_lane(
         "trig": c["trig"],
     }
     x_dot = ca.vec(pair(**args)["x_dot"])
-    name = "paper_rhs" if noisy else "paper_noiseless_rhs"
-    return pair, ca.Function(name, list(ins.values()), [x_dot], list(ins), ["x_dot"])
+    if plant.kind == "swing":
+        x_dot = ca.vertcat(x_dot, c["payload_rate"])
+    name = f"{plant.kind}_rhs" if noisy else f"{plant.kind}_noiseless_rhs"
+    return ca.Function(name, list(ins.values()), [x_dot], list(ins), ["x_dot"])
+
+
+def _swing_coupling(plant: Plant) -> ca.Function:
+    """``swing_coupling``: what ties the agents to the swinging payload.
+
+    The cables' forces on the payload and its rate, the references and each agent's sines
+    and cosines (``closed_loop.swing_coupling``).
+    """
+    p = plant.inputs
+    arms = [arm_model(p["arm"][:, i]) for i in range(N)]
+    stub = [cl.AgentPlant(None, None, arms[i], None) for i in range(N)]
+    tied = cl.swing_coupling(
+        plant.x, plant.load_ref, stub, load_params(p["load"]),
+        payload_model(p["payload"], N_CABLES), gravity(p["world"]),
+    )  # fmt: skip
+    return make(
+        "swing_coupling",
+        {"x": plant.x, "load_ref": plant.load_ref, "arm": p["arm"], "load": p["load"],
+         "payload": p["payload"], "world": p["world"]},
+        {
+            "tension": ca.horzcat(*tied["tension"]),
+            **{f"{k}_d": ca.horzcat(*[r[k] for r in tied["refs"]]) for k in ("p", "v", "a")},
+            "trig": ca.horzcat(*[_trig(plant.x[cl.agent_slice(i)]) for i in range(N)]),
+            "payload_rate": tied["payload_rate"],
+        },
+    )  # fmt: skip
 
 
 #: Entries of an agent's state whose sine and cosine the dynamics use: roll, pitch, yaw
@@ -457,9 +547,7 @@ def _step(rhs: ca.Function, plant: Plant, name: str) -> ca.Function:
         del exo["noise"]
     events = ca.MX.sym("events", EVENTS.size)
     params = _mx_params(plant)
-    args = dict(params)
-    if kind == "paper":
-        args["load"] = _event_load(params["load"], events, t)
+    args = _with_events(kind, params, events, t)
     fixed = list(args.values())
     noise = [ca.reshape(exo["noise"], 9, N)] if with_noise else []
 
@@ -578,16 +666,48 @@ def _record_map(record: ca.Function, plant: Plant, kind: str) -> ca.Function:
         side_by_side(ins["noise"], 9),
         side_by_side(ins["wind_rate"], 3),
     ]
+    timed = _with_events(kind, params, events, ins["t"])
     for name, sym in params.items():
-        if name == "load" and kind == "paper":
-            args.append(_event_load(sym, events, ins["t"]))
-        else:
-            args.append(ca.repmat(sym, 1, k))
+        args.append(timed[name] if timed[name] is not sym else ca.repmat(sym, 1, k))
     ins.update(params)
     ins["events"] = events
     return ca.Function(
         f"{kind}_record_chunk", list(ins.values()), [mapped(*args)], list(ins), ["record"]
     )
+
+
+def _with_events(kind: str, params: dict[str, ca.MX], events: ca.MX, t: ca.MX) -> dict:
+    """The parameters in effect at ``t`` (a scalar or a row of times).
+
+    The load-mass step changes the quasi-static load's mass (``paper``) or the payload's,
+    with its inertia (``swing``); the design plant has no load.
+    """
+    args = dict(params)
+    if kind == "paper":
+        args["load"] = _event_load(params["load"], events, t)
+    if kind == "swing":
+        args["payload"] = _event_payload(params["payload"], events, t)
+    return args
+
+
+def _event_payload(payload: ca.MX, events: ca.MX, t: ca.MX) -> ca.MX:
+    """The ``payload`` vector at times ``t``.
+
+    After the step its mass is ``load_mass_after`` and its inertia tensor scales with it.
+    """
+    n = t.size2()
+    mass = payload[PAYLOAD.index("mass")]
+    ratio = ca.if_else(
+        t >= events[EVENTS.index("load_mass_step_time")],
+        ca.repmat(events[EVENTS.index("load_mass_after")] / mass, 1, n),
+        ca.DM.ones(1, n),
+    )
+    inertia = [PAYLOAD.index(f"inertia_{e}") for e in ("xx", "yy", "zz", "xy", "xz", "yz")]
+    assert inertia == list(range(1, 7))  # mass, then the six inertia entries
+    return ca.vertcat(
+        mass * ratio, ca.repmat(payload[1:7], 1, n) * ca.repmat(ratio, 6, 1),
+        ca.repmat(payload[7:], 1, n),
+    )  # fmt: skip
 
 
 def _event_load(load: ca.MX, events: ca.MX, t: ca.MX) -> ca.MX:

@@ -191,8 +191,6 @@ EVENTS = ParamVector(
     ),
 )
 
-ALL_VECTORS = (UAV, ARM, LOAD, WORLD, CTRL, OBSTACLE, TRUTH, EVENTS)
-
 LIMITS = ParamVector(
     "limits",
     "Actuator limits of one agent; the paper plant saturates the commands (inf: none).",
@@ -203,4 +201,36 @@ LIMITS = ParamVector(
     ),
 )
 
-ALL_VECTORS = (UAV, ARM, LOAD, WORLD, CTRL, OBSTACLE, TRUTH, EVENTS, LIMITS)
+#: Cables of the rigid payload: the paper's bar (the team issue makes N a scenario choice).
+N_CABLES = 2
+
+_INERTIA_ENTRIES = ("xx", "yy", "zz", "xy", "xz", "yz")
+
+
+def payload_vector(n_cables: int) -> ParamVector:
+    """The rigid payload on ``n_cables`` pull-only cables (``symbolic/payload.py``)."""
+    per_cable = []
+    for i in range(1, n_cables + 1):
+        per_cable += [
+            *_xyz(f"attach_{i}", "m", f"attachment point of cable {i}, body frame from the CoM"),
+            Field(f"cable_length_{i}", "m", f"unstretched length of cable {i}"),
+            Field(f"stiffness_{i}", "N/m", f"stiffness of cable {i} (pulls only)"),
+            Field(f"damping_{i}", "N s/m", f"damping of cable {i}, while taut"),
+        ]
+    return ParamVector(
+        "payload",
+        f"Rigid payload on {n_cables} pull-only spring-damper cables.",
+        (
+            Field("mass", "kg", "payload mass"),
+            *[
+                Field(f"inertia_{e}", "kg m^2", f"inertia tensor about the CoM, body frame, {e}")
+                for e in _INERTIA_ENTRIES
+            ],
+            *per_cable,
+        ),
+    )
+
+
+PAYLOAD = payload_vector(N_CABLES)
+
+ALL_VECTORS = (UAV, ARM, LOAD, WORLD, CTRL, OBSTACLE, TRUTH, EVENTS, LIMITS, PAYLOAD)

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import casadi as ca
 
-from codegen.params import ARM, CTRL, LOAD, OBSTACLE, TRUTH, UAV, WORLD
+from codegen.params import ARM, CTRL, LOAD, OBSTACLE, PAYLOAD, TRUTH, UAV, WORLD
 from symbolic import closed_loop as cl
 from symbolic.arm import ArmModel
 from symbolic.backstepping import BacksteppingGains
 from symbolic.controller import ControllerParams
 from symbolic.nsb import NsbGains
+from symbolic.payload import PayloadModel
 
 SX = ca.SX
 
@@ -98,4 +99,23 @@ def design_truth(vec: SX) -> cl.DesignTruth:
         force=TRUTH.get_xyz(vec, "force"),
         torque=TRUTH.get_xyz(vec, "torque"),
         tip_load=TRUTH.get(vec, "tip_load"),
+    )
+
+
+def payload_model(vec: SX, n_cables: int, mass: SX | None = None) -> PayloadModel:
+    """A ``payload`` vector as a PayloadModel; with ``mass`` the inertia scales with it."""
+    nominal = PAYLOAD.get(vec, "mass")
+    xx, yy, zz, xy, xz, yz = (
+        PAYLOAD.get(vec, f"inertia_{e}") for e in ("xx", "yy", "zz", "xy", "xz", "yz")
+    )
+    inertia = ca.vertcat(ca.horzcat(xx, xy, xz), ca.horzcat(xy, yy, yz), ca.horzcat(xz, yz, zz))
+    if mass is not None:
+        inertia = inertia * (mass / nominal)
+    return PayloadModel(
+        mass=nominal if mass is None else mass,
+        inertia=inertia,
+        attach=ca.horzcat(*[PAYLOAD.get_xyz(vec, f"attach_{i + 1}") for i in range(n_cables)]),
+        cable_length=PAYLOAD.get(vec, "cable_length", n_cables),
+        stiffness=PAYLOAD.get(vec, "stiffness", n_cables),
+        damping=PAYLOAD.get(vec, "damping", n_cables),
     )

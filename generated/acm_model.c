@@ -25,6 +25,8 @@
 #define casadi_f11 CASADI_PREFIX(f11)
 #define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f13 CASADI_PREFIX(f13)
+#define casadi_f14 CASADI_PREFIX(f14)
+#define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -33,10 +35,13 @@
 #define casadi_f7 CASADI_PREFIX(f7)
 #define casadi_f8 CASADI_PREFIX(f8)
 #define casadi_f9 CASADI_PREFIX(f9)
+#define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
+#define casadi_s12 CASADI_PREFIX(s12)
+#define casadi_s13 CASADI_PREFIX(s13)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -64,6 +69,15 @@
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
+casadi_real casadi_fmax(casadi_real x, casadi_real y) {
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x>y ? x : y;
+#else
+  return fmax(x, y);
+#endif
+}
+
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void acm_model_casadi_version(int* major, int* minor, int* patch) {
   *major = 3;
@@ -85,6 +99,8 @@ static const casadi_int casadi_s8[3] = {4, 1, 1};
 static const casadi_int casadi_s9[3] = {9, 9, 1};
 static const casadi_int casadi_s10[3] = {5, 1, 1};
 static const casadi_int casadi_s11[3] = {2, 1, 1};
+static const casadi_int casadi_s12[3] = {13, 1, 1};
+static const casadi_int casadi_s13[3] = {19, 1, 1};
 
 /* rotation_matrix:(euler[3])->(R[3x3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -18244,6 +18260,712 @@ CASADI_SYMBOL_EXPORT int load_interaction_work(casadi_int *sz_arg, casadi_int* s
 CASADI_SYMBOL_EXPORT int load_interaction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* payload_dynamics:(x_payload[13],ee_pos[3x2],ee_vel[3x2],payload[19],world)->(x_dot[13],tension[2],force_payload[3x2],stretch[2],taut[2],attach_pos[3x2],rotation[3x3],kinetic_energy,potential_energy,cable_energy) */
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70;
+  a00=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][1]=a01;
+  a02=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][2]=a02;
+  a03=0.;
+  a04=arg[1]? arg[1][0] : 0;
+  a05=arg[0]? arg[0][0] : 0;
+  a06=1.;
+  a07=2.;
+  a08=arg[0]? arg[0][6] : 0;
+  a09=casadi_sq(a08);
+  a10=arg[0]? arg[0][7] : 0;
+  a11=casadi_sq(a10);
+  a09=(a09+a11);
+  a12=arg[0]? arg[0][8] : 0;
+  a13=casadi_sq(a12);
+  a09=(a09+a13);
+  a14=arg[0]? arg[0][9] : 0;
+  a15=casadi_sq(a14);
+  a09=(a09+a15);
+  a07=(a07/a09);
+  a09=(a13+a15);
+  a09=(a07*a09);
+  a09=(a06-a09);
+  a16=arg[3]? arg[3][7] : 0;
+  a17=(a09*a16);
+  a18=(a10*a12);
+  a19=(a08*a14);
+  a20=(a18-a19);
+  a20=(a07*a20);
+  a21=arg[3]? arg[3][8] : 0;
+  a22=(a20*a21);
+  a17=(a17+a22);
+  a22=(a08*a12);
+  a23=(a10*a14);
+  a24=(a22+a23);
+  a24=(a07*a24);
+  a25=arg[3]? arg[3][9] : 0;
+  a26=(a24*a25);
+  a17=(a17+a26);
+  a17=(a05+a17);
+  a04=(a04-a17);
+  a26=casadi_sq(a04);
+  a27=arg[1]? arg[1][1] : 0;
+  a28=arg[0]? arg[0][1] : 0;
+  a18=(a18+a19);
+  a18=(a07*a18);
+  a19=(a16*a18);
+  a15=(a11+a15);
+  a15=(a07*a15);
+  a15=(a06-a15);
+  a29=(a21*a15);
+  a19=(a19+a29);
+  a29=(a12*a14);
+  a30=(a08*a10);
+  a31=(a29-a30);
+  a31=(a07*a31);
+  a32=(a25*a31);
+  a19=(a19+a32);
+  a19=(a28+a19);
+  a27=(a27-a19);
+  a32=casadi_sq(a27);
+  a26=(a26+a32);
+  a32=arg[1]? arg[1][2] : 0;
+  a33=arg[0]? arg[0][2] : 0;
+  a23=(a23-a22);
+  a23=(a07*a23);
+  a22=(a16*a23);
+  a29=(a29+a30);
+  a29=(a07*a29);
+  a30=(a21*a29);
+  a22=(a22+a30);
+  a11=(a11+a13);
+  a07=(a07*a11);
+  a06=(a06-a07);
+  a07=(a25*a06);
+  a22=(a22+a07);
+  a22=(a33+a22);
+  a32=(a32-a22);
+  a07=casadi_sq(a32);
+  a26=(a26+a07);
+  a26=sqrt(a26);
+  a07=arg[3]? arg[3][10] : 0;
+  a07=(a26-a07);
+  a11=(a03<a07);
+  a04=(a04/a26);
+  a13=arg[3]? arg[3][11] : 0;
+  a30=(a07*a13);
+  a34=arg[3]? arg[3][12] : 0;
+  a35=arg[2]? arg[2][0] : 0;
+  a36=arg[0]? arg[0][11] : 0;
+  a37=(a25*a36);
+  a38=arg[0]? arg[0][12] : 0;
+  a39=(a21*a38);
+  a37=(a37-a39);
+  a39=(a09*a37);
+  a40=(a16*a38);
+  a41=arg[0]? arg[0][10] : 0;
+  a42=(a25*a41);
+  a40=(a40-a42);
+  a42=(a20*a40);
+  a39=(a39+a42);
+  a42=(a21*a41);
+  a43=(a16*a36);
+  a42=(a42-a43);
+  a43=(a24*a42);
+  a39=(a39+a43);
+  a39=(a00+a39);
+  a35=(a35-a39);
+  a35=(a04*a35);
+  a27=(a27/a26);
+  a39=arg[2]? arg[2][1] : 0;
+  a43=(a18*a37);
+  a44=(a15*a40);
+  a43=(a43+a44);
+  a44=(a31*a42);
+  a43=(a43+a44);
+  a43=(a01+a43);
+  a39=(a39-a43);
+  a39=(a27*a39);
+  a35=(a35+a39);
+  a32=(a32/a26);
+  a26=arg[2]? arg[2][2] : 0;
+  a37=(a23*a37);
+  a40=(a29*a40);
+  a37=(a37+a40);
+  a42=(a06*a42);
+  a37=(a37+a42);
+  a37=(a02+a37);
+  a26=(a26-a37);
+  a26=(a32*a26);
+  a35=(a35+a26);
+  a34=(a34*a35);
+  a30=(a30+a34);
+  a30=casadi_fmax(a30,a03);
+  a04=(a04*a30);
+  a34=(a11?a04:0);
+  a35=arg[1]? arg[1][3] : 0;
+  a26=arg[3]? arg[3][13] : 0;
+  a37=(a09*a26);
+  a42=arg[3]? arg[3][14] : 0;
+  a40=(a20*a42);
+  a37=(a37+a40);
+  a40=arg[3]? arg[3][15] : 0;
+  a39=(a24*a40);
+  a37=(a37+a39);
+  a05=(a05+a37);
+  a35=(a35-a05);
+  a37=casadi_sq(a35);
+  a39=arg[1]? arg[1][4] : 0;
+  a43=(a18*a26);
+  a44=(a15*a42);
+  a43=(a43+a44);
+  a44=(a31*a40);
+  a43=(a43+a44);
+  a28=(a28+a43);
+  a39=(a39-a28);
+  a43=casadi_sq(a39);
+  a37=(a37+a43);
+  a43=arg[1]? arg[1][5] : 0;
+  a44=(a23*a26);
+  a45=(a29*a42);
+  a44=(a44+a45);
+  a45=(a06*a40);
+  a44=(a44+a45);
+  a44=(a33+a44);
+  a43=(a43-a44);
+  a45=casadi_sq(a43);
+  a37=(a37+a45);
+  a37=sqrt(a37);
+  a45=arg[3]? arg[3][16] : 0;
+  a45=(a37-a45);
+  a46=(a03<a45);
+  a35=(a35/a37);
+  a47=arg[3]? arg[3][17] : 0;
+  a48=(a45*a47);
+  a49=arg[3]? arg[3][18] : 0;
+  a50=arg[2]? arg[2][3] : 0;
+  a51=(a36*a40);
+  a52=(a38*a42);
+  a51=(a51-a52);
+  a52=(a09*a51);
+  a53=(a38*a26);
+  a54=(a41*a40);
+  a53=(a53-a54);
+  a54=(a20*a53);
+  a52=(a52+a54);
+  a54=(a41*a42);
+  a55=(a36*a26);
+  a54=(a54-a55);
+  a55=(a24*a54);
+  a52=(a52+a55);
+  a52=(a00+a52);
+  a50=(a50-a52);
+  a50=(a35*a50);
+  a39=(a39/a37);
+  a52=arg[2]? arg[2][4] : 0;
+  a55=(a18*a51);
+  a56=(a15*a53);
+  a55=(a55+a56);
+  a56=(a31*a54);
+  a55=(a55+a56);
+  a55=(a01+a55);
+  a52=(a52-a55);
+  a52=(a39*a52);
+  a50=(a50+a52);
+  a43=(a43/a37);
+  a37=arg[2]? arg[2][5] : 0;
+  a51=(a23*a51);
+  a53=(a29*a53);
+  a51=(a51+a53);
+  a54=(a06*a54);
+  a51=(a51+a54);
+  a51=(a02+a51);
+  a37=(a37-a51);
+  a37=(a43*a37);
+  a50=(a50+a37);
+  a49=(a49*a50);
+  a48=(a48+a49);
+  a48=casadi_fmax(a48,a03);
+  a35=(a35*a48);
+  a49=(a46?a35:0);
+  a50=(a34+a49);
+  a37=arg[3]? arg[3][0] : 0;
+  a50=(a50/a37);
+  if (res[0]!=0) res[0][3]=a50;
+  a27=(a27*a30);
+  a50=(a11?a27:0);
+  a39=(a39*a48);
+  a51=(a46?a39:0);
+  a54=(a50+a51);
+  a54=(a54/a37);
+  if (res[0]!=0) res[0][4]=a54;
+  a32=(a32*a30);
+  a54=(a11?a32:0);
+  a43=(a43*a48);
+  a53=(a46?a43:0);
+  a52=(a54+a53);
+  a52=(a52/a37);
+  a55=arg[4]? arg[4][0] : 0;
+  a52=(a52-a55);
+  if (res[0]!=0) res[0][5]=a52;
+  a52=5.0000000000000000e-01;
+  a56=(a10*a41);
+  a57=(a12*a36);
+  a56=(a56+a57);
+  a57=(a14*a38);
+  a56=(a56+a57);
+  a56=(a52*a56);
+  a56=(-a56);
+  if (res[0]!=0) res[0][6]=a56;
+  a56=(a08*a41);
+  a57=(a12*a38);
+  a58=(a14*a36);
+  a57=(a57-a58);
+  a56=(a56+a57);
+  a56=(a52*a56);
+  if (res[0]!=0) res[0][7]=a56;
+  a56=(a08*a36);
+  a14=(a14*a41);
+  a57=(a10*a38);
+  a14=(a14-a57);
+  a56=(a56+a14);
+  a56=(a52*a56);
+  if (res[0]!=0) res[0][8]=a56;
+  a08=(a08*a38);
+  a10=(a10*a36);
+  a12=(a12*a41);
+  a10=(a10-a12);
+  a08=(a08+a10);
+  a08=(a52*a08);
+  if (res[0]!=0) res[0][9]=a08;
+  a08=arg[3]? arg[3][2] : 0;
+  a10=arg[3]? arg[3][3] : 0;
+  a12=(a08*a10);
+  a56=arg[3]? arg[3][6] : 0;
+  a14=casadi_sq(a56);
+  a12=(a12-a14);
+  a14=arg[3]? arg[3][1] : 0;
+  a57=(a12*a14);
+  a58=arg[3]? arg[3][4] : 0;
+  a59=arg[3]? arg[3][5] : 0;
+  a60=(a56*a59);
+  a61=(a10*a58);
+  a60=(a60-a61);
+  a61=(a58*a60);
+  a57=(a57+a61);
+  a61=(a56*a58);
+  a62=(a08*a59);
+  a61=(a61-a62);
+  a62=(a59*a61);
+  a57=(a57+a62);
+  a12=(a12/a57);
+  a62=(a24*a04);
+  a63=(a31*a27);
+  a62=(a62+a63);
+  a63=(a06*a32);
+  a62=(a62+a63);
+  a63=(a21*a62);
+  a63=(a11?a63:0);
+  a64=(a20*a04);
+  a65=(a15*a27);
+  a64=(a64+a65);
+  a65=(a29*a32);
+  a64=(a64+a65);
+  a65=(a25*a64);
+  a65=(a11?a65:0);
+  a63=(a63-a65);
+  a65=(a24*a35);
+  a66=(a31*a39);
+  a65=(a65+a66);
+  a66=(a06*a43);
+  a65=(a65+a66);
+  a66=(a42*a65);
+  a66=(a46?a66:0);
+  a67=(a20*a35);
+  a68=(a15*a39);
+  a67=(a67+a68);
+  a68=(a29*a43);
+  a67=(a67+a68);
+  a68=(a40*a67);
+  a68=(a46?a68:0);
+  a66=(a66-a68);
+  a63=(a63+a66);
+  a66=(a41*a59);
+  a68=(a36*a56);
+  a66=(a66+a68);
+  a68=(a38*a10);
+  a66=(a66+a68);
+  a68=(a36*a66);
+  a69=(a41*a58);
+  a70=(a36*a08);
+  a69=(a69+a70);
+  a70=(a38*a56);
+  a69=(a69+a70);
+  a70=(a38*a69);
+  a68=(a68-a70);
+  a63=(a63-a68);
+  a12=(a12*a63);
+  a60=(a60/a57);
+  a04=(a09*a04);
+  a27=(a18*a27);
+  a04=(a04+a27);
+  a32=(a23*a32);
+  a04=(a04+a32);
+  a25=(a25*a04);
+  a25=(a11?a25:0);
+  a62=(a16*a62);
+  a62=(a11?a62:0);
+  a25=(a25-a62);
+  a35=(a09*a35);
+  a39=(a18*a39);
+  a35=(a35+a39);
+  a43=(a23*a43);
+  a35=(a35+a43);
+  a40=(a40*a35);
+  a40=(a46?a40:0);
+  a65=(a26*a65);
+  a65=(a46?a65:0);
+  a40=(a40-a65);
+  a25=(a25+a40);
+  a40=(a41*a14);
+  a65=(a36*a58);
+  a40=(a40+a65);
+  a65=(a38*a59);
+  a40=(a40+a65);
+  a65=(a38*a40);
+  a43=(a41*a66);
+  a65=(a65-a43);
+  a25=(a25-a65);
+  a65=(a60*a25);
+  a12=(a12+a65);
+  a61=(a61/a57);
+  a16=(a16*a64);
+  a16=(a11?a16:0);
+  a21=(a21*a04);
+  a21=(a11?a21:0);
+  a16=(a16-a21);
+  a26=(a26*a67);
+  a26=(a46?a26:0);
+  a42=(a42*a35);
+  a42=(a46?a42:0);
+  a26=(a26-a42);
+  a16=(a16+a26);
+  a26=(a41*a69);
+  a42=(a36*a40);
+  a26=(a26-a42);
+  a16=(a16-a26);
+  a26=(a61*a16);
+  a12=(a12+a26);
+  if (res[0]!=0) res[0][10]=a12;
+  a60=(a63*a60);
+  a10=(a10*a14);
+  a12=casadi_sq(a59);
+  a10=(a10-a12);
+  a10=(a10/a57);
+  a10=(a25*a10);
+  a60=(a60+a10);
+  a59=(a58*a59);
+  a56=(a56*a14);
+  a59=(a59-a56);
+  a59=(a59/a57);
+  a56=(a16*a59);
+  a60=(a60+a56);
+  if (res[0]!=0) res[0][11]=a60;
+  a63=(a63*a61);
+  a25=(a25*a59);
+  a63=(a63+a25);
+  a08=(a08*a14);
+  a58=casadi_sq(a58);
+  a08=(a08-a58);
+  a08=(a08/a57);
+  a16=(a16*a08);
+  a63=(a63+a16);
+  if (res[0]!=0) res[0][12]=a63;
+  a30=(a11?a30:0);
+  if (res[1]!=0) res[1][0]=a30;
+  a48=(a46?a48:0);
+  if (res[1]!=0) res[1][1]=a48;
+  if (res[2]!=0) res[2][0]=a34;
+  if (res[2]!=0) res[2][1]=a50;
+  if (res[2]!=0) res[2][2]=a54;
+  if (res[2]!=0) res[2][3]=a49;
+  if (res[2]!=0) res[2][4]=a51;
+  if (res[2]!=0) res[2][5]=a53;
+  if (res[3]!=0) res[3][0]=a07;
+  if (res[3]!=0) res[3][1]=a45;
+  if (res[4]!=0) res[4][0]=a11;
+  if (res[4]!=0) res[4][1]=a46;
+  if (res[5]!=0) res[5][0]=a17;
+  if (res[5]!=0) res[5][1]=a19;
+  if (res[5]!=0) res[5][2]=a22;
+  if (res[5]!=0) res[5][3]=a05;
+  if (res[5]!=0) res[5][4]=a28;
+  if (res[5]!=0) res[5][5]=a44;
+  if (res[6]!=0) res[6][0]=a09;
+  if (res[6]!=0) res[6][1]=a18;
+  if (res[6]!=0) res[6][2]=a23;
+  if (res[6]!=0) res[6][3]=a20;
+  if (res[6]!=0) res[6][4]=a15;
+  if (res[6]!=0) res[6][5]=a29;
+  if (res[6]!=0) res[6][6]=a24;
+  if (res[6]!=0) res[6][7]=a31;
+  if (res[6]!=0) res[6][8]=a06;
+  a06=(a37*a52);
+  a00=casadi_sq(a00);
+  a01=casadi_sq(a01);
+  a00=(a00+a01);
+  a02=casadi_sq(a02);
+  a00=(a00+a02);
+  a06=(a06*a00);
+  a41=(a41*a40);
+  a36=(a36*a69);
+  a41=(a41+a36);
+  a38=(a38*a66);
+  a41=(a41+a38);
+  a41=(a52*a41);
+  a06=(a06+a41);
+  if (res[7]!=0) res[7][0]=a06;
+  a37=(a37*a55);
+  a33=(a33*a37);
+  if (res[8]!=0) res[8][0]=a33;
+  a13=(a13*a52);
+  a07=casadi_fmax(a07,a03);
+  a07=casadi_sq(a07);
+  a13=(a13*a07);
+  a47=(a47*a52);
+  a45=casadi_fmax(a45,a03);
+  a45=casadi_sq(a45);
+  a47=(a47*a45);
+  a13=(a13+a47);
+  if (res[9]!=0) res[9][0]=a13;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int payload_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f14(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int payload_dynamics_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void payload_dynamics_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void payload_dynamics_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void payload_dynamics_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int payload_dynamics_n_in(void) { return 5;}
+
+CASADI_SYMBOL_EXPORT casadi_int payload_dynamics_n_out(void) { return 10;}
+
+CASADI_SYMBOL_EXPORT casadi_real payload_dynamics_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* payload_dynamics_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x_payload";
+    case 1: return "ee_pos";
+    case 2: return "ee_vel";
+    case 3: return "payload";
+    case 4: return "world";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* payload_dynamics_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_dot";
+    case 1: return "tension";
+    case 2: return "force_payload";
+    case 3: return "stretch";
+    case 4: return "taut";
+    case 5: return "attach_pos";
+    case 6: return "rotation";
+    case 7: return "kinetic_energy";
+    case 8: return "potential_energy";
+    case 9: return "cable_energy";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* payload_dynamics_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    case 1: return casadi_s7;
+    case 2: return casadi_s7;
+    case 3: return casadi_s13;
+    case 4: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* payload_dynamics_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    case 1: return casadi_s11;
+    case 2: return casadi_s7;
+    case 3: return casadi_s11;
+    case 4: return casadi_s11;
+    case 5: return casadi_s7;
+    case 6: return casadi_s1;
+    case 7: return casadi_s3;
+    case 8: return casadi_s3;
+    case 9: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int payload_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5;
+  if (sz_res) *sz_res = 10;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int payload_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 10*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* payload_rest_state:(load_pose[5],payload[19],world)->(x_payload[13]) */
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  a1=arg[1]? arg[1][0] : 0;
+  a2=arg[2]? arg[2][0] : 0;
+  a1=(a1*a2);
+  a2=arg[1]? arg[1][11] : 0;
+  a3=arg[1]? arg[1][17] : 0;
+  a2=(a2+a3);
+  a1=(a1/a2);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][2]=a0;
+  a0=0.;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  a1=arg[0]? arg[0][3] : 0;
+  a2=2.;
+  a1=(a1/a2);
+  a3=cos(a1);
+  a4=arg[0]? arg[0][4] : 0;
+  a4=(a4/a2);
+  a2=cos(a4);
+  a5=(a3*a2);
+  if (res[0]!=0) res[0][6]=a5;
+  a1=sin(a1);
+  a4=sin(a4);
+  a5=(a1*a4);
+  if (res[0]!=0) res[0][7]=a5;
+  a3=(a3*a4);
+  a3=(-a3);
+  if (res[0]!=0) res[0][8]=a3;
+  a2=(a2*a1);
+  if (res[0]!=0) res[0][9]=a2;
+  if (res[0]!=0) res[0][10]=a0;
+  if (res[0]!=0) res[0][11]=a0;
+  if (res[0]!=0) res[0][12]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int payload_rest_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f15(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int payload_rest_state_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void payload_rest_state_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void payload_rest_state_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void payload_rest_state_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int payload_rest_state_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int payload_rest_state_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real payload_rest_state_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* payload_rest_state_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "load_pose";
+    case 1: return "payload";
+    case 2: return "world";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* payload_rest_state_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_payload";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* payload_rest_state_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    case 1: return casadi_s13;
+    case 2: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* payload_rest_state_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int payload_rest_state_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int payload_rest_state_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

@@ -306,3 +306,49 @@ class NoiseParams:
     """Standard deviation of the joint-angle error [rad]."""
     seed: int = 0
     """Seed of this agent's noise sequence."""
+
+
+@dataclass
+class PayloadParams:
+    """A rigid payload on pull-only cables (beyond the paper; ``symbolic/payload.py``).
+
+    Defaults: the paper's bar (0.1 kg, 2 m) as a solid cylinder of 1 cm radius along its body
+    x axis, its cables at its ends. Cable stiffness 1.5e4 N/m: the static stretch under the
+    0.98 N of the heavier (0.2 kg) bar's share is 0.065 mm; the payload's bounce on two
+    cables is then sqrt(2 k / m) = 548 rad/s (0.55 rad per 1 ms RK4 step).
+    """
+
+    mass_kg: float = 0.1
+    """Payload mass [kg]."""
+    inertia_kg_m2: tuple[float, float, float, float, float, float] = (
+        0.1 * 0.01**2 / 2,
+        0.1 * (3 * 0.01**2 + 2.0**2) / 12,
+        0.1 * (3 * 0.01**2 + 2.0**2) / 12,
+        0.0,
+        0.0,
+        0.0,
+    )
+    """Inertia tensor about the centre of mass, body frame ``(xx, yy, zz, xy, xz, yz)``
+    [kg m^2]."""
+    attach_m: tuple[tuple[float, float, float], ...] = ((-1.0, 0.0, 0.0), (1.0, 0.0, 0.0))
+    """Attachment point of each cable, body frame from the centre of mass [m]."""
+    cable_length_m: tuple[float, ...] = (0.5, 0.5)
+    """Unstretched cable lengths [m]."""
+    stiffness_n_m: tuple[float, ...] = (1.5e4, 1.5e4)
+    """Cable stiffness [N/m]."""
+    damping_n_s_m: tuple[float, ...] = (2.0, 2.0)
+    """Cable damping while taut [N s/m]."""
+
+    def fields(self) -> dict[str, float]:
+        """Values by manifest field name of the ``payload`` vector."""
+        out = {"mass": float(self.mass_kg)}
+        names = ("xx", "yy", "zz", "xy", "xz", "yz")
+        out.update(
+            {f"inertia_{n}": float(v) for n, v in zip(names, self.inertia_kg_m2, strict=True)}
+        )
+        for i, point in enumerate(self.attach_m, start=1):
+            out.update(_xyz(f"attach_{i}", point))
+        out.update(_series("cable_length", self.cable_length_m))
+        out.update(_series("stiffness", self.stiffness_n_m))
+        out.update(_series("damping", self.damping_n_s_m))
+        return out

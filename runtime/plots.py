@@ -26,7 +26,7 @@ FIGURES = (
 
 
 def _mark_step(ax, sc: Scenario):
-    if sc.plant == "paper":
+    if sc.plant != "design":
         ax.axvline(sc.events.load_mass_step_time_s, color="0.5", ls=":", lw=1)
 
 
@@ -120,7 +120,7 @@ def fig_estimates(sc: Scenario, res: RunResult, path: Path, agent: int = 0):
         for j, (k, n) in enumerate(zip(idx, names, strict=True)):
             ax.plot(t, est[:, k], color=colors[j], lw=1.2, label=f"{n} estimate")
             ax.plot(t, true[:, k], color=colors[j], lw=0.8, ls="--", label=f"{n} true")
-        if idx == [1, 2, 3] and sc.plant == "paper":
+        if idx == [1, 2, 3] and sc.plant != "design":
             locked = s["inertia_locked_arm"][:, agent]
             for j in range(3):
                 ax.plot(

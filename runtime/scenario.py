@@ -27,6 +27,7 @@ from runtime.params import (
     LoadParams,
     NoiseParams,
     ObstacleParams,
+    PayloadParams,
     UavParams,
     WorldParams,
     pack,
@@ -35,7 +36,7 @@ from runtime.params import (
 from runtime.trajectory import Waypoints
 from runtime.wind import WindParams
 
-PLANTS = ("paper", "design")
+PLANTS = ("paper", "design", "swing")
 
 
 class ScenarioError(ValueError):
@@ -83,6 +84,35 @@ class EventParams:
     """Load mass after the step [kg]."""
     load_mass_step_time_s: float = 40.0
     """Time of the step [s]."""
+
+
+@dataclass
+class PayloadTable:
+    """The swinging payload (``plant = "swing"``); mass, length and cables come from [load].
+
+    The bar is a solid cylinder along its axis, its cables at its two ends.
+    """
+
+    radius_m: float = 0.01
+    """Radius of the bar [m] (its axial inertia ``m r^2 / 2``)."""
+    stiffness_n_m: float = 1.5e4
+    """Stiffness of each cable [N/m] (static stretch 0.065 mm under 0.98 N)."""
+    damping_n_s_m: float = 2.0
+    """Damping of each cable while taut [N s/m]."""
+
+    def params(self, load: LoadParams) -> PayloadParams:
+        """The payload's parameters for the bar of ``load``."""
+        m, length, r = load.mass_kg, load.length_m, self.radius_m
+        transverse = m * (3 * r**2 + length**2) / 12
+        n = len(load.cable_length_m)
+        return PayloadParams(
+            mass_kg=m,
+            inertia_kg_m2=(m * r**2 / 2, transverse, transverse, 0.0, 0.0, 0.0),
+            attach_m=((-length / 2, 0.0, 0.0), (length / 2, 0.0, 0.0)),
+            cable_length_m=tuple(load.cable_length_m),
+            stiffness_n_m=(self.stiffness_n_m,) * n,
+            damping_n_s_m=(self.damping_n_s_m,) * n,
+        )
 
 
 @dataclass
@@ -177,6 +207,7 @@ class Scenario:
     agents: list[AgentConfig]
     monitor: MonitorParams = field(default_factory=MonitorParams)
     criterion: CriterionParams = field(default_factory=CriterionParams)
+    payload: PayloadTable = field(default_factory=PayloadTable)
 
     def param_arrays(self, field_names) -> dict[str, np.ndarray]:
         """Parameter vectors in manifest order; ``field_names(vector)`` gives the order."""
@@ -192,8 +223,9 @@ class Scenario:
             "world": pack(f("world"), self.world.fields(), "world"),
             "obstacle": pack(f("obstacle"), self.obstacle.fields(), "obstacle"),
             "limits": pack_agents(f("limits"), [a.limits for a in self.agents], "limits"),
+            "payload": pack(f("payload"), self.payload.params(self.load).fields(), "payload"),
         }
-        if self.plant == "paper":
+        if self.plant in ("paper", "swing"):
             out["events"] = np.array(
                 [self.events.load_mass_after_kg, self.events.load_mass_step_time_s]
             )
@@ -349,8 +381,8 @@ def _trajectory(file: Path, table) -> Waypoints:
     if not isinstance(table, dict):
         _fail(file, "trajectory", "expected a table with times_s and poses")
     for key in table:
-        if key not in ("times_s", "poses"):
-            _fail(file, f"trajectory.{key}", "unknown key (expected times_s, poses)")
+        if key not in ("times_s", "poses", "pace"):
+            _fail(file, f"trajectory.{key}", "unknown key (expected times_s, poses, pace)")
     for key in ("times_s", "poses"):
         if key not in table:
             _fail(file, f"trajectory.{key}", "missing required key")
@@ -368,10 +400,14 @@ def _trajectory(file: Path, table) -> Waypoints:
     for i in range(1, len(times)):
         if times[i] <= times[i - 1]:
             _fail(file, f"trajectory.times_s[{i}]", "waypoint times must increase strictly")
-    return Waypoints(np.array(times), np.array(poses))
+    pace = _convert(file, "trajectory.pace", "pace", table.get("pace", 1.0), float)
+    if pace <= 0:
+        _fail(file, "trajectory.pace", f"must be > 0, got {pace}")
+    return Waypoints(np.array(times) / pace, np.array(poses))
 
 
 TOP_KEYS = (
+    "payload",
     "name",
     "description",
     "plant",
@@ -389,6 +425,7 @@ TOP_KEYS = (
 
 
 _TABLES = {
+    "payload": PayloadTable,
     "simulation": SimulationParams,
     "load": LoadParams,
     "events": EventParams,
@@ -574,9 +611,23 @@ def scenario_from_data(data: dict, path: Path) -> Scenario:
         agents=agents,
         monitor=monitor,
         criterion=build(CriterionParams, data.get("criterion", {}), path, "criterion"),
+        payload=build(PayloadTable, data.get("payload", {}), path, "payload"),
     )
+    _apply_pace(sc, data)
     check_consistency(sc, data)
     return sc
+
+
+def _apply_pace(sc: Scenario, data: dict) -> None:
+    """``trajectory.pace = k`` flies the trajectory k times faster.
+
+    The waypoint times (already divided by ``_trajectory``), the run's duration and the
+    load-mass step's time are all divided by k.
+    """
+    pace = float(lookup(data, "trajectory.pace") or 1.0)
+    if pace != 1.0:
+        sc.simulation.duration_s /= pace
+        sc.events.load_mass_step_time_s /= pace
 
 
 def _inertia_ok(diag) -> bool:
@@ -630,7 +681,7 @@ def check_consistency(sc: Scenario, data: dict) -> None:
             f"the trajectory ends at {end} s, before the run's end "
             f"({sim.duration_s} s): add a final waypoint",
         )
-    if sc.plant == "paper" and not 0 <= sc.events.load_mass_step_time_s <= sim.duration_s:
+    if sc.plant != "design" and not 0 <= sc.events.load_mass_step_time_s <= sim.duration_s:
         _fail(
             f,
             "events.load_mass_step_time_s",

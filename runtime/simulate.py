@@ -73,7 +73,7 @@ def initial_state(sc: Scenario, lib: Library, params: dict[str, np.ndarray]) -> 
     )
     f = sc.path
     gap = float(np.linalg.norm(ee[0] - ee[1]))
-    if sc.plant == "paper":
+    if sc.plant != "design":
         if not np.all(np.abs(load["splay_cos"]) < 1):
             raise ScenarioError(
                 f"{f}: load.cable_length_m: the end-effectors start {gap:.3f} m apart; cables of "
@@ -83,6 +83,13 @@ def initial_state(sc: Scenario, lib: Library, params: dict[str, np.ndarray]) -> 
         for i, t in enumerate((load["tension_1"], load["tension_2"]), start=1):
             if not (np.isfinite(t).all() and t[2] > 0):
                 raise ScenarioError(f"{f}: agents.{i}.initial.offset_m: cable {i} starts slack")
+    if sc.plant == "swing":  # the payload hangs at rest below the start pose (issue: swing)
+        rest = lib.function("payload_rest_state")(
+            load_pose=sc.trajectory.evaluate([0.0])[0, :5],
+            payload=params["payload"],
+            world=params["world"],
+        )["x_payload"]
+        x0 = np.concatenate([x0, rest])
     o = np.array(sc.obstacle.position_m)
     w = np.array([1.0, 1.0, 1.0 if sc.obstacle.shape == "point" else 0.0])
     for i in range(2):
@@ -150,6 +157,8 @@ def monitors(sc: Scenario, res: RunResult) -> dict[str, np.ndarray]:
         )
     if sc.plant == "paper":
         slack = ~(s["tension"][..., 2] > 0) | ~(np.abs(s["splay_cos"]) < 1)
+    elif sc.plant == "swing":
+        slack = ~(s["cable_taut"] > 0)
     else:
         slack = np.zeros_like(tilt)
     return {
@@ -209,6 +218,14 @@ def non_finite_report(sc: Scenario, res: RunResult, state_names: list[str]) -> d
         return None
     step, index = nf
     agent, local = divmod(index, len(state_names))
+    if agent >= len(sc.agents):  # beyond the agents: the swinging payload's state
+        names = ("x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "wx", "wy", "wz")
+        dt = sc.simulation.dt_s
+        return {
+            "time_s": step * dt,
+            "agent": None,
+            "quantity": f"payload {names[index - len(sc.agents) * len(state_names)]}",
+        }
     dt = sc.simulation.dt_s * (5 if sc.simulation.controller == "zoh" else 1)
     return {"time_s": step * dt, "agent": agent + 1, "quantity": state_names[local]}
 
@@ -269,7 +286,7 @@ def _metrics(sc: Scenario, res: RunResult, wall_s: float, stop: Status | None, f
         "load_attitude_error_max_rad": float(att_err[settled].max()) if settled.any() else None,
     }
     t_step = sc.events.load_mass_step_time_s
-    if sc.plant == "paper" and t_step < res.stop_time:
+    if sc.plant in ("paper", "swing") and t_step < res.stop_time:
         after = t >= t_step
         above = np.nonzero(after & (err >= RECOVERY_BAND_M))[0]
         m["load_position_error"]["after_mass_step"] = _err_stats(err[after])
@@ -318,7 +335,9 @@ def _metrics(sc: Scenario, res: RunResult, wall_s: float, stop: Status | None, f
         "max_abs": float(np.abs(est).max()),
     }
     m["thrust_range_n"] = [float(s["thrust"].min()), float(s["thrust"].max())]
-    m["tension_z_min_n"] = float(s["tension"][..., 2].min()) if sc.plant == "paper" else None
+    m["tension_z_min_n"] = float(s["tension"][..., 2].min()) if sc.plant != "design" else None
+    if sc.plant == "swing":
+        m["swing"] = swing_metrics(s, t, sc.simulation.settle_time_s)
     m["max_roll_pitch_rad"] = float(np.abs(s["uav_euler"][..., :2]).max())
     dt_rec = float(t[1] - t[0]) if t.size > 1 else 0.0
     m["failures"] = {
@@ -334,6 +353,30 @@ def _metrics(sc: Scenario, res: RunResult, wall_s: float, stop: Status | None, f
     m["wall_time_s"] = wall_s
     m["real_time_factor"] = res.stop_time / wall_s if wall_s > 0 else None
     return m
+
+
+def swing_metrics(s: dict, t: np.ndarray, settle_s: float) -> dict:
+    """The swinging payload's figures: swing, slack, tension, cable angles.
+
+    The swing is the payload's position minus the quasi-static position (7)-(9) of the same
+    end-effectors; a slack event is a cable going from taut to slack between two records.
+    """
+    swing = np.linalg.norm(s["swing"], axis=1)
+    settled = t >= settle_s
+    taut = s["cable_taut"] > 0
+    events = [int(v) for v in (taut[:-1] & ~taut[1:]).sum(axis=0)] if t.size > 1 else [0, 0]
+    return {
+        "rms_m": float(np.sqrt(np.mean(swing**2))),
+        "max_m": float(swing.max()),
+        "rms_after_settle_m": float(np.sqrt(np.mean(swing[settled] ** 2)))
+        if settled.any()
+        else None,
+        "slack_events": events,
+        "slack_samples": [int(v) for v in (~taut).sum(axis=0)],
+        "min_tension_n": [float(v) for v in s["cable_tension"].min(axis=0)],
+        "max_tension_n": [float(v) for v in s["cable_tension"].max(axis=0)],
+        "max_cable_angle_rad": [float(v) for v in s["cable_angle"].max(axis=0)],
+    }
 
 
 def result_arrays(sc: Scenario, res: RunResult, lib: Library) -> dict[str, np.ndarray]:

@@ -43,10 +43,12 @@ from symbolic import arm as arm_mod
 from symbolic import arm_control as armc
 from symbolic import load as load_mod
 from symbolic import lyapunov as lyap
+from symbolic import payload as payload_mod
 from symbolic import quadrotor as quad
 from symbolic.arm import ArmModel
 from symbolic.backstepping import euler_couplings
 from symbolic.controller import N_STATE, ControllerParams, agent_controller
+from symbolic.payload import PayloadModel
 from symbolic.rotations import rotation_matrix
 
 SX = ca.SX
@@ -287,7 +289,33 @@ def paper_closed_loop(
     Returns ``x_dot`` and named signals for recording (per agent lists).
     """
     tied = load_coupling(x, exo.load_ref, plants, load, gravity)
-    refs, tension = tied["refs"], tied["tension"]
+    out = _multibody_agents(
+        x, exo, plants, controllers, tied["refs"], tied["tension"], gravity, with_lyapunov, held
+    )
+    out.update({"p_ee": tied["p_ee"], "pose": tied["pose"]})
+    return out
+
+
+def _multibody_agents(
+    x: SX,
+    exo: Exogenous,
+    plants: list[AgentPlant],
+    controllers: list[ControllerParams],
+    refs: list[dict[str, SX]],
+    tension: list[SX],
+    gravity: SX,
+    with_lyapunov: bool,
+    held: dict[str, SX] | None = None,
+    payload_rate: SX | None = None,
+) -> dict[str, SX]:
+    """Both multibody agents pulled by their cables, and the Lyapunov bookkeeping.
+
+    ``tension`` is each cable's force on the load; the design model's unknowns are defined
+    from the agents' motion.
+
+    ``payload_rate``: the rate of state entries after the agents' (the swinging payload),
+    appended to ``x_dot`` so that time derivatives along the loop see it.
+    """
     agents = [split_agent(x[agent_slice(i)]) for i in range(2)]
 
     x_dot_parts, sig = [], {k: [] for k in ("ctl", "q_ddot", "truth", "thrust_vector")}
@@ -329,15 +357,10 @@ def paper_closed_loop(
         sig["q_ddot"].append(q_ddot)
         sig["truth"].append(truth)
         sig["thrust_vector"].append(thrust_vec)
+    if payload_rate is not None:
+        x_dot_parts.append(payload_rate)
     x_dot = ca.vertcat(*x_dot_parts)
-    out = {
-        "x_dot": x_dot,
-        "p_ee": tied["p_ee"],
-        "pose": tied["pose"],
-        "tension": tension,
-        "refs": refs,
-        **sig,
-    }
+    out = {"x_dot": x_dot, "tension": tension, "refs": refs, **sig}
     if not with_lyapunov:
         return out
     lyap_terms = []
@@ -368,6 +391,76 @@ def paper_closed_loop(
         terms["disturbance_rate"] = dist
     out["lyapunov"] = lyap_terms
     return out
+
+
+def swing_closed_loop(
+    x: SX,
+    exo: Exogenous,
+    plants: list[AgentPlant],
+    controllers: list[ControllerParams],
+    load: LoadParams,
+    payload: PayloadModel,
+    gravity: SX,
+    with_lyapunov: bool = True,
+) -> dict[str, SX]:
+    """Closed loop with the multibody agents and the swinging payload on pull-only cables.
+
+    The state is both agents' (``agent_slice``) then the payload's 13 (``payload_slice``).
+    The controllers are the paper's, unchanged: their references come from (6) with the
+    load's nominal geometry (``load``), as if the cables hung vertically.
+    """
+    tied = swing_coupling(x, exo.load_ref, plants, load, payload, gravity)
+    out = _multibody_agents(
+        x, exo, plants, controllers, tied["refs"], tied["tension"], gravity, with_lyapunov,
+        payload_rate=tied["payload_rate"],
+    )  # fmt: skip
+    out.update({k: tied[k] for k in ("p_ee", "pose", "cables", "quasi_static")})
+    return out
+
+
+def payload_slice() -> slice:
+    """Slice of the payload's state in the swinging closed loop's state."""
+    return slice(2 * N_AGENT, 2 * N_AGENT + payload_mod.N_STATE)
+
+
+def swing_coupling(
+    x: SX,
+    load_ref: SX,
+    plants: list[AgentPlant],
+    load: LoadParams,
+    payload: PayloadModel,
+    gravity: SX,
+) -> dict[str, SX]:
+    """What ties the agents to the swinging payload: cable forces, payload rate, references.
+
+    Also the quasi-static pose (7)-(9) of the same end-effectors (the reference the swing is
+    measured from) and the payload's own pose as ``centre``, ``alpha``, ``beta`` of its body
+    x axis (the bar's direction from attachment point 1 to 2).
+    """
+    refs = load_mod.ee_desired_trajectory(
+        load_ref, load.length, load.cable_length_1, load.cable_length_2
+    )
+    x_payload = x[payload_slice()]
+    p_ee, v_ee = [], []
+    for i in range(2):
+        q, q_dot, _ = split_agent(x[agent_slice(i)])
+        p = am.ee_position(q, plants[i].arm)
+        p_ee.append(p)
+        v_ee.append(ca.jtimes(p, q, q_dot))
+    cables = payload_mod.cable_tensions(x_payload, ca.horzcat(*p_ee), ca.horzcat(*v_ee), payload)
+    rate = payload_mod.payload_rate(x_payload, cables["force_payload"], payload, gravity)
+    quasi = load_mod.load_pose_from_ee(
+        p_ee[0], p_ee[1], load.length, load.cable_length_1, load.cable_length_2
+    )
+    return {
+        "refs": refs,
+        "tension": [cables["force_payload"][:, i] for i in range(2)],
+        "payload_rate": rate,
+        "p_ee": p_ee,
+        "cables": cables,
+        "pose": payload_mod.bar_pose(x_payload),
+        "quasi_static": quasi,
+    }
 
 
 def design_closed_loop(

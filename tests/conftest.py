@@ -12,6 +12,7 @@ from runtime.params import (
     LimitsParams,
     ModelParams,
     ObstacleParams,
+    PayloadParams,
     pack,
     pack_agents,
 )
@@ -35,6 +36,7 @@ def vectors(lib: Library) -> dict[str, np.ndarray]:
     out["obstacle"] = pack(f("obstacle"), ObstacleParams().fields(), "obstacle")
     out["truth"] = pack(f("truth"), DesignTruthParams().fields(), "truth")
     out["events"] = np.array([0.2, 40.0])
+    out["payload"] = pack(f("payload"), PayloadParams().fields(), "payload")
     out["arm_nominal"] = out["arm"]
     gains = [ControllerGains(), ControllerGains(gamma_theta=(1e3, 1e3, 1e4))]
     out["agents"] = {

@@ -31,6 +31,7 @@ ROOT = Path(__file__).resolve().parent.parent
 ARM, AM, ROT = "tests/test_arm.py", "tests/test_aerial_manipulator.py", "tests/test_rotations.py"
 LOAD, CTRL = "tests/test_load.py", "tests/test_controller.py"
 LYAP, BAL = "tests/test_lyapunov.py", "tests/test_balance.py"
+PAY, SW = "tests/test_payload.py", "tests/test_swing.py"
 
 
 @dataclass(frozen=True)
@@ -335,6 +336,47 @@ MUTATIONS = (
         (LYAP, BAL),
         "roll command filter with negative damping",
     ),
+    # the swinging payload
+    Mutation(
+        "payload_cable_pushes",
+        "symbolic/payload.py",
+        "force = ca.horzcat(*[tension[i] * dirs[:, i] for i in range(model.n_cables)])",
+        "force = ca.horzcat(*[-tension[i] * dirs[:, i] for i in range(model.n_cables)])",
+        (PAY, SW),
+        "the cables push the payload away from the end-effectors",
+    ),
+    Mutation(
+        "payload_torque_in_world_frame",
+        "symbolic/payload.py",
+        "torque_body += ca.cross(model.attach[:, i], rot.T @ force_payload[:, i])",
+        "torque_body += ca.cross(model.attach[:, i], force_payload[:, i])",
+        (PAY, SW),
+        "cable moments from world-frame forces at body-frame arms",
+    ),
+    Mutation(
+        "quaternion_space_rate",
+        "symbolic/payload.py",
+        "w * omega_body + ca.cross(u, omega_body)",
+        "w * omega_body - ca.cross(u, omega_body)",
+        (PAY,),
+        "quaternion driven by the body rate as if it were the world rate",
+    ),
+    Mutation(
+        "damper_pushes",
+        "symbolic/payload.py",
+        "pull = ca.fmax(model.stiffness[i] * s + model.damping[i] * s_dot, 0)",
+        "pull = model.stiffness[i] * s + model.damping[i] * s_dot",
+        (PAY,),
+        "a taut cable's damper pushes while it shortens",
+    ),
+    Mutation(
+        "payload_inertia_not_scaled",
+        "codegen/closed_loop.py",
+        "ca.repmat(payload[1:7], 1, n) * ca.repmat(ratio, 6, 1)",
+        "ca.repmat(payload[1:7], 1, n)",
+        (SW,),
+        "the load-mass step leaves the payload's inertia as it was",
+    ),
     # the wiring from parameter vectors to the symbolic model (codegen/)
     Mutation(
         "unpack_c1_as_c2",
@@ -355,8 +397,8 @@ MUTATIONS = (
     Mutation(
         "mass_step_inverted",
         "codegen/closed_loop.py",
-        't >= events[EVENTS.index("load_mass_step_time")]',
-        't < events[EVENTS.index("load_mass_step_time")]',
+        't >= events[EVENTS.index("load_mass_step_time")],\n        ca.repmat(events[EVENTS.index("load_mass_after")], 1, n)',
+        't < events[EVENTS.index("load_mass_step_time")],\n        ca.repmat(events[EVENTS.index("load_mass_after")], 1, n)',
         (BAL,),
         "the load-mass step in effect before its time instead of after",
     ),

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from runtime.library import Library
-from runtime.scenario import load_scenario
+from runtime.scenario import PayloadTable, load_scenario
 from runtime.simulate import run_scenario
 from tests.random_model import per_agent, random_arm, random_gains, random_load, random_uav, vector
 from tests.reference import ArmPoE, rotation
@@ -61,10 +61,11 @@ def physical_overrides(uavs, arms, load) -> list[str]:
     return out
 
 
-@pytest.fixture(scope="module")
-def hover():
+@pytest.fixture(scope="module", params=["paper", "swing"])
+def hover(request):
     """50 s hovering a random bar (tilted 0.3 rad in yaw, 0.1 in pitch), its mass doubled at
-    25 s. Returns the run and the parameters it was drawn with."""
+    25 s, on the quasi-static load or swinging on its cables. Returns the run, the
+    parameters it was drawn with and the plant."""
     rng = np.random.default_rng(20261215)
     uavs, arms, load = (
         [random_uav(rng) for _ in range(2)],
@@ -79,11 +80,12 @@ def hover():
         "events.load_mass_step_time_s=25.0",
         f"events.load_mass_after_kg={2 * load.mass_kg}",
         *physical_overrides(uavs, arms, load),
+        f'plant="{request.param}"',
     ]
     sc = load_scenario(SCENARIO, overrides)
     res, _ = run_scenario(sc, Library())
     assert not res.stopped_early
-    return res, uavs, arms, load
+    return res, uavs, arms, load, request.param
 
 
 @pytest.mark.parametrize(
@@ -92,18 +94,27 @@ def hover():
     ids=["before_step", "after_step"],
 )
 def test_hover_thrust_carries_body_arm_and_half_the_bar(hover, window, mass_factor):
-    """F_i = (m_uav + sum m_k + m_L / 2) g at rest: the thrust is the only upward force, the
-    cable pulls down with half the bar's weight (a bar with its centre of mass mid-way between
+    """F_i = (m_uav + sum m_k + m_L / 2) g at rest, on either plant: the thrust is the only
+    upward force, the cable pulls down with half the bar's weight (a bar with its centre of mass mid-way between
     its two attachment points, on vertical cables). After the step: half the added weight more."""
-    res, uavs, arms, load = hover
+    res, uavs, arms, load, plant = hover
     t, s = res.t, res.signals
     during = (t >= window[0]) & (t < window[1])
     m_load = mass_factor * load.mass_kg
     for i in range(2):
         carried = (uavs[i].mass_kg + sum(arms[i].link_mass_kg) + m_load / 2) * G
-        assert np.abs(s["thrust"][during, i] - carried).max() <= THRUST_TOL_N
-        # and the cable's share is half the bar, whatever the cables' lengths
-        assert np.abs(s["tension"][during, i, 2] - m_load * G / 2).max() <= 1e-12
+        thrust, tension_z = s["thrust"][during, i], s["tension"][during, i, 2]
+        if plant == "paper":
+            assert np.abs(thrust - carried).max() <= THRUST_TOL_N
+            # and the cable's share is half the bar, whatever the cables' lengths
+            assert np.abs(tension_z - m_load * G / 2).max() <= 1e-12
+        else:
+            # the bar still swings by 0.1 mm (its pendulum modes are damped only through the
+            # agents), so the balance holds on average over the window (measured 9e-6 N)
+            # and within 1e-3 N at every sample (measured 3.7e-4 N)
+            assert abs(thrust.mean() - carried) <= THRUST_TOL_N
+            assert np.abs(thrust - carried).max() <= 1e-3
+            assert abs(tension_z.mean() - m_load * G / 2) <= THRUST_TOL_N
     # the step itself: each thrust rises by half the added weight
     before = s["thrust"][(t >= 20.0) & (t < 25.0)].mean(axis=0)
     after = s["thrust"][(t >= 45.0) & (t < 50.0)].mean(axis=0)
@@ -118,9 +129,10 @@ def attachment_points(signals, load):
     return [signals["load_pos"] - half, signals["load_pos"] + half]
 
 
-def assert_cables_pull(signals, load, length_tol):
+def assert_cables_pull(signals, load, length_tol, stiffness=None):
     """Every recorded cable force on an end-effector points along its cable, to the bar, and
-    each cable spans its length to within ``length_tol`` [m]."""
+    each cable spans its length to within ``length_tol`` [m]; with ``stiffness`` [N/m] its
+    length stretched by Hooke's law, ``L + |T| / k``."""
     attach = attachment_points(signals, load)
     for i in range(2):
         f = signals["cable_force_ee"][:, i]
@@ -129,13 +141,19 @@ def assert_cables_pull(signals, load, length_tol):
             np.linalg.norm(f, axis=1) * np.linalg.norm(to_bar, axis=1)
         )
         assert np.all(cos >= 1 - 1e-9), cos.min()
-        assert np.abs(np.linalg.norm(to_bar, axis=1) - load.cable_length_m[i]).max() <= length_tol
+        length = load.cable_length_m[i]
+        if stiffness is not None:
+            length = length + np.linalg.norm(f, axis=1) / stiffness
+        assert np.abs(np.linalg.norm(to_bar, axis=1) - length).max() <= length_tol
 
 
 def test_cables_pull_the_end_effectors_towards_the_bar(hover):
-    """At hover the cables hang vertically: their length holds to 1e-4 m (measured 2e-6 m)."""
-    res, _, _, load = hover
-    assert_cables_pull(res.signals, load, length_tol=1e-4)
+    """At hover the cables hang vertically: their length holds to 1e-4 m (measured 2e-6 m on
+    the quasi-static plant; the swinging plant's cables, up to 0.26 mm longer, stretch as
+    Hooke's law says at the default 1.5e4 N/m)."""
+    res, _, _, load, plant = hover
+    stiffness = PayloadTable().stiffness_n_m if plant == "swing" else None
+    assert_cables_pull(res.signals, load, length_tol=1e-4, stiffness=stiffness)
 
 
 def test_closed_loop_is_the_multibody_pulled_by_its_cable(lib, vectors, rng):

@@ -46,8 +46,8 @@ def random_inputs(f, vectors, rng):
                 )
     if "xc" in values:  # estimates near their physical values keep the thrust well defined
         values["xc"][11:15] = [1.2, 3.2e-3, 3.2e-3, 5e-3]
-    if "x" in values and values["x"].size in (46, 92):  # one agent, or both: (92,), (46, 2)
-        for i, side in ((0, -1.0), (1, 1.0))[: values["x"].size // 46]:
+    if "x" in values and values["x"].size in (46, 92, 105):  # one agent, both, + payload
+        for i, side in ((0, -1.0), (1, 1.0))[: min(values["x"].size // 46, 2)]:
             o = 46 * i
             x = values["x"].reshape(-1, order="F")  # a view of either layout
             # end-effectors about a bar's length apart: the cable geometry (7)-(8) exists
@@ -55,6 +55,13 @@ def random_inputs(f, vectors, rng):
             x[o + 3 : o + 6] = rng.normal(scale=0.05, size=3)
             x[o + 6 : o + 9] = [0.0, -0.6, -0.3] + rng.normal(scale=0.05, size=3)
             x[o + 18 + 11 : o + 18 + 15] = [1.2, 3.2e-3, 3.2e-3, 5e-3]
+        if values["x"].size == 105:  # the swinging bar, near where its cables hold it
+            quat = np.array([1.0, *rng.normal(scale=0.05, size=3)])
+            values["x"][92:105] = [*rng.normal(scale=0.05, size=2), 0.75, *rng.normal(scale=0.1, size=3),
+                                   *quat / np.linalg.norm(quat), *rng.normal(scale=0.2, size=3)]  # fmt: skip
+    if "x_payload" in values:
+        quat = rng.normal(size=4)
+        values["x_payload"][6:10] = quat / np.linalg.norm(quat)
     if "ee_1" in values:  # keep the cable geometry of (7)-(8) inside its domain
         values["ee_1"] = np.array([-1.0, 0.0, 2.0]) + rng.normal(scale=0.05, size=3)
         values["ee_2"] = np.array([1.0, 0.0, 2.0]) + rng.normal(scale=0.05, size=3)
@@ -218,15 +225,18 @@ int main(void) {
     assert out.stdout.strip() == "0"
 
 
-@pytest.mark.parametrize("name", ["paper_rhs", "paper_noiseless_rhs"])
+@pytest.mark.parametrize(
+    "name", ["paper_rhs", "paper_noiseless_rhs", "swing_rhs", "swing_noiseless_rhs"]
+)
 def test_two_lane_rhs_equals_the_whole_closed_loop(name, lib, vectors, rng):
     """The coupling + two-lane agent pair (C) against the closed loop written as one
-    expression (``symbolic.closed_loop.paper_closed_loop``, CasADi), with noise."""
+    expression (``symbolic.closed_loop.paper_closed_loop`` or ``swing_closed_loop``,
+    CasADi), with noise."""
     import casadi as ca
 
     from codegen.closed_loop import Plant
 
-    plant = Plant("paper")
+    plant = Plant(name.split("_")[0])
     exo = plant.exo
     ins = {"x": plant.x, "load_ref": exo.load_ref, "wind": exo.wind, "noise": exo.noise}
     ins.update(plant.inputs)
@@ -237,7 +247,7 @@ def test_two_lane_rhs_equals_the_whole_closed_loop(name, lib, vectors, rng):
     worst = 0.0
     for _ in range(20):
         args = random_inputs(whole, vectors, rng)
-        if name == "paper_noiseless_rhs":
+        if "noiseless" in name:
             args["noise"] = np.zeros((9, 2), order="F")
         else:
             args["noise"] = np.asfortranarray(rng.normal(scale=0.01, size=(9, 2)))

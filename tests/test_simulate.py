@@ -149,7 +149,9 @@ def test_matched_scenario_vdot_nonpositive_at_every_step(matched_run):
     assert np.all(np.diff(r["V"], axis=0) <= 1e-10 * (1 + r["V"][:-1]))
 
 
-@pytest.mark.parametrize("scenario", ["scenarios/paper.toml", "scenarios/matched.toml"])
+@pytest.mark.parametrize(
+    "scenario", ["scenarios/paper.toml", "scenarios/matched.toml", "scenarios/paper_swing.toml"]
+)
 def test_short_run_writes_every_figure(tmp_path, scenario):
     res = simulate(tmp_path / "f", "--scenario", scenario, "--duration", "3")
     assert res.returncode == 0, res.stderr

@@ -1,0 +1,65 @@
+"""Named CasADi Functions of the rigid payload on pull-only cables (``symbolic/payload.py``)."""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from codegen.model import make
+from codegen.params import N_CABLES, PAYLOAD, WORLD
+from codegen.unpack import gravity, payload_model
+from symbolic import payload as pl
+
+SX = ca.SX
+
+
+def functions() -> list[ca.Function]:
+    """``payload_dynamics`` and ``payload_rest_state``.
+
+    The first gives the payload's rate, its cables and its energy, end-effectors given.
+    """
+    x = SX.sym("x_payload", pl.N_STATE)
+    ee_pos = SX.sym("ee_pos", 3, N_CABLES)
+    ee_vel = SX.sym("ee_vel", 3, N_CABLES)
+    p_payload, p_world = PAYLOAD.symbol(), WORLD.symbol()
+    model = payload_model(p_payload, N_CABLES)
+    g = gravity(p_world)
+    cables = pl.cable_tensions(x, ee_pos, ee_vel, model)
+    energy = pl.energy(x, ee_pos, model, g)
+    return [
+        make(
+            "payload_dynamics",
+            {
+                "x_payload": x,
+                "ee_pos": ee_pos,
+                "ee_vel": ee_vel,
+                "payload": p_payload,
+                "world": p_world,
+            },
+            {
+                "x_dot": pl.payload_rate(x, cables["force_payload"], model, g),
+                "tension": cables["tension"],
+                "force_payload": cables["force_payload"],
+                "stretch": cables["stretch"],
+                "taut": cables["taut"],
+                "attach_pos": cables["attach_pos"],
+                "rotation": pl.rotation_from_quaternion(x[6:10]),
+                "kinetic_energy": energy["kinetic"],
+                "potential_energy": energy["potential"],
+                "cable_energy": energy["cable"],
+            },
+        )
+    ] + rest_functions()
+
+
+def rest_functions() -> list[ca.Function]:
+    """``payload_rest_state``: the bar hanging at rest at a load pose (the swing run's start)."""
+    pose = SX.sym("load_pose", 5)
+    p_payload, p_world = PAYLOAD.symbol(), WORLD.symbol()
+    model = payload_model(p_payload, N_CABLES)
+    return [
+        make(
+            "payload_rest_state",
+            {"load_pose": pose, "payload": p_payload, "world": p_world},
+            {"x_payload": pl.bar_rest_state(pose, model, gravity(p_world))},
+        )
+    ]

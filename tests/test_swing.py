@@ -1,0 +1,98 @@
+"""The swinging plant in the closed loop: its start, its scenarios, its outputs."""
+
+import numpy as np
+import pytest
+
+from runtime.engine import ClosedLoop
+from runtime.scenario import ScenarioError, load_scenario
+from runtime.simulate import compute_metrics, initial_state, run_scenario
+
+SWING = "scenarios/paper_swing.toml"
+G = 9.81
+
+
+def test_payload_starts_hanging_at_rest(lib):
+    """At t = 0 the bar hangs in static equilibrium below the start pose: each cable carries
+    half its weight along the vertical (1e-9 N) and the payload does not accelerate."""
+    sc = load_scenario(SWING)
+    params = sc.param_arrays(lib.parameter_fields)
+    x0 = initial_state(sc, lib, params)
+    assert x0.size == 92 + 13
+    loop = ClosedLoop(lib, "swing", params, sc.trajectory, sc.simulation.dt_s)
+    s = loop.run(x0, 0.0).signals
+    share = sc.load.mass_kg * G / 2
+    assert np.abs(s["cable_tension"][0] - share).max() <= 1e-9
+    assert np.abs(s["tension"][0][:, :2]).max() <= 1e-12  # vertical
+    assert np.abs(s["swing"][0]).max() <= 1e-4  # below the quasi-static pose by the stretch
+    assert (
+        np.abs(
+            s["load_pos"][0] - sc.trajectory.evaluate([0.0])[0, :3] + [0, 0, share / 1.5e4]
+        ).max()
+        <= 1e-12
+    )
+    rhs = lib.function("swing_noiseless_rhs")
+    x_dot = rhs(
+        x=x0, load_ref=sc.trajectory.evaluate([0.0])[0], wind=np.zeros((3, 2)),
+        **{k: params[k] for k in rhs.input_names() if k in params},
+    )["x_dot"]  # fmt: skip
+    assert np.abs(x_dot[92 + 3 : 92 + 6]).max() <= 1e-9  # payload acceleration
+    assert np.abs(x_dot[92 + 10 :]).max() <= 1e-9  # and angular acceleration
+
+
+def test_pace_scales_times_duration_and_event():
+    base, fast = load_scenario(SWING), load_scenario("scenarios/paper_swing_3x.toml")
+    assert fast.simulation.duration_s == pytest.approx(base.simulation.duration_s / 3)
+    assert fast.events.load_mass_step_time_s == pytest.approx(40.0 / 3)
+    assert np.allclose(fast.trajectory.times_s, base.trajectory.times_s / 3)
+    t = np.array([7.0, 21.0, 33.0])
+    # the same poses three times sooner, three times faster
+    assert np.allclose(fast.trajectory.evaluate(t / 3)[:, :5], base.trajectory.evaluate(t)[:, :5])
+    assert np.allclose(
+        fast.trajectory.evaluate(t / 3)[:, 5:10], 3 * base.trajectory.evaluate(t)[:, 5:10]
+    )
+
+
+@pytest.mark.parametrize("pace", ["0.0", "-2", '"fast"'])
+def test_bad_pace_names_the_key(pace):
+    with pytest.raises(ScenarioError, match=r"trajectory\.pace"):
+        load_scenario(SWING, [f"trajectory.pace={pace}"])
+
+
+def test_swing_run_reports_the_payload(lib):
+    """A short swinging run: finite, cables taut, swing, tension and angle in the metrics."""
+    sc = load_scenario(SWING)
+    res, wall = run_scenario(sc, lib, duration=3.0)
+    assert not res.stopped_early and np.isfinite(res.x).all()
+    m = compute_metrics(sc, res, wall)
+    sw = m["swing"]
+    assert sw["slack_events"] == [0, 0] and min(sw["min_tension_n"]) > 0.3
+    assert 0 < sw["max_m"] < 0.05 and max(sw["max_cable_angle_rad"]) < 0.2
+    # the reported swing is the payload's position minus the quasi-static one
+    s = res.signals
+    assert np.abs(s["swing"] - (s["load_pos"] - s["load_pos_quasi_static"])).max() <= 1e-15
+
+
+def test_mass_step_scales_the_payload_and_its_inertia(lib):
+    """From the step on, the generated step integrates a payload of the new mass whose
+    inertia tensor scaled with it: bit-equal to a step without the event on that payload."""
+    sc = load_scenario(SWING)
+    params = sc.param_arrays(lib.parameter_fields)
+    x0 = initial_state(sc, lib, params)
+    x0[92 + 10 : 92 + 13] = [0.3, -0.4, 0.5]  # a spinning bar: the inertia matters
+    step = lib.function("swing_step")
+    dt, t = sc.simulation.dt_s, 41.0
+    times = t + np.arange(3) * dt / 2
+    args = {
+        "x": x0, "t": [t], "dt": [dt], "noise": np.zeros(18),
+        "load_ref_stages": np.asfortranarray(sc.trajectory.evaluate(times).T),
+        "wind_stages": np.zeros((6, 3), order="F"),
+    }  # fmt: skip
+    fixed = {k: params[k] for k in step.input_names() if k in params}
+    stepped = step(**args, **fixed)["x_next"]
+    heavier = params["payload"].copy()
+    ratio = sc.events.load_mass_after_kg / sc.load.mass_kg
+    heavier[0:7] *= ratio  # the mass, then the six entries of the inertia tensor
+    never = {**fixed, "payload": heavier, "events": np.array([0.0, np.inf])}
+    assert np.array_equal(stepped, step(**args, **never)["x_next"])
+    lighter = {**fixed, "events": np.array([0.0, np.inf])}
+    assert not np.array_equal(stepped, step(**args, **lighter)["x_next"])
