@@ -108,8 +108,9 @@ class Plant:
         if self.kind == "swing":
             payload = payload_model(p["payload"], N_CABLES)
             return cl.swing_closed_loop(
-                self.x, self.exo, list(plants), list(ctrls), load, payload, g, with_lyapunov
-            )
+                self.x, self.exo, list(plants), list(ctrls), load, payload, g, with_lyapunov,
+                self.held if held else None,
+            )  # fmt: skip
         if self.kind == "paper":
             return cl.paper_closed_loop(
                 self.x, self.exo, list(plants), list(ctrls), load, g, with_lyapunov,
@@ -353,6 +354,15 @@ def functions() -> list[ca.Function]:
         ]
         if kind == "paper":
             out += _zoh_functions(plant, ex_fast)
+        if kind == "swing":  # the plant alone, under given inputs (tests against MuJoCo)
+            held = plant.build(with_lyapunov=False, held=True)
+            out.append(
+                make(
+                    "swing_plant_rhs",
+                    {**base, **plant.held, **plant.inputs},
+                    {"x_dot": held["x_dot"]},
+                )  # fmt: skip
+            )
     return out
 
 

@@ -23,6 +23,8 @@ FIGURES = (
     "fig9_arm_joints.png",
     "fig10_lyapunov.png",
 )
+#: Written for the swinging plant only.
+SWING_FIGURE = "fig11_swing.png"
 
 
 def _mark_step(ax, sc: Scenario):
@@ -272,6 +274,37 @@ def fig_lyapunov(sc: Scenario, res: RunResult, path: Path):
     plt.close(fig)
 
 
+def fig_swing(sc: Scenario, res: RunResult, path: Path):
+    """The swinging payload: its swing, each cable's angle from the vertical and tension."""
+    s, t = res.signals, res.t
+    fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    swing = 100 * s["swing"]
+    for k, n in enumerate("xyz"):
+        axes[0].plot(t, swing[:, k], lw=1, label=f"swing {n}")
+    axes[0].plot(t, np.linalg.norm(swing, axis=1), color="k", lw=1.2, label="|swing|")
+    axes[0].set_ylabel("payload - quasi-static [cm]")
+    for i in range(2):
+        c = AGENT_COLORS[i]
+        axes[1].plot(t, np.degrees(s["cable_angle"][:, i]), color=c, lw=1, label=f"cable {i + 1}")
+        axes[2].plot(t, s["cable_tension"][:, i], color=c, lw=1, label=f"cable {i + 1}")
+        slack = s["cable_taut"][:, i] <= 0
+        if slack.any():
+            band = axes[2].get_xaxis_transform()
+            axes[2].fill_between(
+                t, 0, 1, where=slack, color=c, alpha=0.2, transform=band, label=f"{i + 1} slack"
+            )
+    axes[1].set_ylabel("angle from vertical [deg]")
+    axes[2].set_ylabel("tension [N]")
+    axes[2].set_xlabel("t [s]")
+    for ax in axes:
+        ax.legend(fontsize=7)
+        _mark_step(ax, sc)
+    fig.suptitle("Swinging payload: swing, cable angles, tensions")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def make_figures(out_dir: Path, sc: Scenario, res: RunResult) -> list[Path]:
     """Write every figure into ``out_dir``; returns their paths."""
     makers = (
@@ -288,4 +321,7 @@ def make_figures(out_dir: Path, sc: Scenario, res: RunResult) -> list[Path]:
         p = Path(out_dir) / name
         maker(sc, res, p)
         paths.append(p)
+    if sc.plant == "swing":
+        paths.append(Path(out_dir) / SWING_FIGURE)
+        fig_swing(sc, res, paths[-1])
     return paths

@@ -402,17 +402,19 @@ def swing_closed_loop(
     payload: PayloadModel,
     gravity: SX,
     with_lyapunov: bool = True,
+    held: dict[str, SX] | None = None,
 ) -> dict[str, SX]:
     """Closed loop with the multibody agents and the swinging payload on pull-only cables.
 
     The state is both agents' (``agent_slice``) then the payload's 13 (``payload_slice``).
     The controllers are the paper's, unchanged: their references come from (6) with the
-    load's nominal geometry (``load``), as if the cables hung vertically.
+    load's nominal geometry (``load``), as if the cables hung vertically. ``held`` as for
+    ``paper_closed_loop`` (the plant driven by given inputs, the controllers still).
     """
     tied = swing_coupling(x, exo.load_ref, plants, load, payload, gravity)
     out = _multibody_agents(
         x, exo, plants, controllers, tied["refs"], tied["tension"], gravity, with_lyapunov,
-        payload_rate=tied["payload_rate"],
+        held, payload_rate=tied["payload_rate"],
     )  # fmt: skip
     out.update({k: tied[k] for k in ("p_ee", "pose", "cables", "quasi_static")})
     return out

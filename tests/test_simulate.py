@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from runtime.plots import FIGURES
+from runtime.plots import FIGURES, SWING_FIGURE
 
 ROOT = Path(__file__).resolve().parent.parent
 R_SAFETY = 0.6
@@ -155,7 +155,7 @@ def test_matched_scenario_vdot_nonpositive_at_every_step(matched_run):
 def test_short_run_writes_every_figure(tmp_path, scenario):
     res = simulate(tmp_path / "f", "--scenario", scenario, "--duration", "3")
     assert res.returncode == 0, res.stderr
-    for name in FIGURES:
+    for name in FIGURES + ((SWING_FIGURE,) if "swing" in scenario else ()):
         data = (tmp_path / "f" / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000, name
     assert "results in" in res.stdout

@@ -1,0 +1,143 @@
+"""The swinging plant against MuJoCo, built from the same scenario (``tests/mujoco_model.py``).
+
+Kinematics first (end-effector and attachment points, 1e-12), then the response to the same
+inputs, open loop from rest, both integrated by RK4 (at 1 ms and at 0.25 ms: the difference
+is the integrators' and shrinks as dt^4).
+"""
+
+import mujoco
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from runtime.scenario import load_scenario
+from runtime.simulate import initial_state
+from tests.mujoco_model import apply_inputs, mjcf, set_state
+
+SWING = "scenarios/paper_swing.toml"
+N_AGENT = 46
+# undamped cables: MuJoCo's tendon damping would also act while a cable is slack
+UNDAMPED = ["payload.damping_n_s_m=0.0"]
+
+
+@pytest.fixture(scope="module")
+def setup(lib):
+    sc = load_scenario(SWING, UNDAMPED)
+    params = sc.param_arrays(lib.parameter_fields)
+    model = mujoco.MjModel.from_xml_string(mjcf(sc, sc.simulation.dt_s))
+    return sc, params, model
+
+
+def random_state(rng, x0):
+    """The start state moved a little in every coordinate, rates included."""
+    x = x0.copy()
+    for i in range(2):
+        o = N_AGENT * i
+        x[o : o + 9] += rng.normal(scale=[0.05] * 3 + [0.2] * 3 + [0.5] * 3)
+        x[o + 9 : o + 18] = rng.normal(scale=0.5, size=9)
+    p = slice(2 * N_AGENT, 2 * N_AGENT + 13)
+    x[p][0:3] += rng.normal(scale=0.05, size=3)
+    x[p][3:6] = rng.normal(scale=0.3, size=3)
+    x[p][6:10] = np.roll(Rotation.random(random_state=rng).as_quat(), 1)
+    x[p][10:13] = rng.normal(scale=0.5, size=3)
+    return x
+
+
+def test_kinematics_match_mujoco(lib, setup, rng):
+    """End-effectors (the cables' upper ends) and attachment points at random states."""
+    sc, params, model = setup
+    data = mujoco.MjData(model)
+    kin, pay = lib.function("ee_kinematics"), lib.function("payload_dynamics")
+    x0 = initial_state(sc, lib, params)
+    for _ in range(20):
+        x = random_state(rng, x0)
+        set_state(model, data, x, N_AGENT)
+        ee = [
+            kin(q=x[N_AGENT * i : N_AGENT * i + 9], arm=params["arm"][:, i])["ee"] for i in range(2)
+        ]
+        out = pay(
+            x_payload=x[2 * N_AGENT :], ee_pos=np.column_stack(ee), ee_vel=np.zeros((3, 2)),
+            payload=params["payload"], world=params["world"],
+        )  # fmt: skip
+        for i in range(2):
+            assert np.abs(data.site(f"ee{i + 1}").xpos - ee[i]).max() <= 1e-12
+            assert np.abs(data.site(f"a{i + 1}").xpos - out["attach_pos"][:, i]).max() <= 1e-12
+            # the tendon is the chord from the end-effector to its attachment point
+            chord = np.linalg.norm(ee[i] - out["attach_pos"][:, i])
+            assert abs(data.ten_length[i] - chord) <= 1e-12
+
+
+def project_rk4(lib, sc, params, x, inputs, n, dt):
+    """The swinging plant (``swing_plant_rhs``) under held inputs, RK4, states per step."""
+    rhs = lib.function("swing_plant_rhs")
+    fixed = {k: params[k] for k in rhs.input_names() if k in params}
+    ref = sc.trajectory.evaluate([0.0])[0]
+    states = [x]
+    for k in range(n):
+        thrust, torque, joint_torque = inputs(k * dt)
+        kw = {"load_ref": ref, "wind": np.zeros((3, 2)), "noise": np.zeros((9, 2)), "thrust": thrust,
+              "torque": torque, "joint_torque": joint_torque, **fixed}  # fmt: skip
+
+        def f(y, kw=kw):
+            return rhs(x=y, **kw)["x_dot"]
+
+        k1 = f(x)
+        k2 = f(x + 0.5 * dt * k1)
+        k3 = f(x + 0.5 * dt * k2)
+        k4 = f(x + dt * k3)
+        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        states.append(x)
+    return np.array(states)
+
+
+@pytest.mark.parametrize("dt, bound", [(1e-3, 1e-5), (2.5e-4, 1e-7)], ids=["1ms", "0.25ms"])
+def test_open_loop_response_matches_mujoco(lib, setup, dt, bound):
+    """1 s from the hanging start under the same thrust, body torques and joint torques (about
+    hover, with slow oscillations). The two engines integrate the same equations in different
+    coordinates (Euler angles here, quaternions in MuJoCo) with the same RK4 step, so they
+    differ by RK4's truncation error, which shrinks as dt^4: measured on the payload
+    4.8e-6 m at 1 ms, 3.6e-7 m at 0.5 ms, 1.3e-8 m at 0.25 ms. Bounds: ``bound`` [m] for the
+    quadrotors, end-effectors and payload, twice it [rad] for the payload's attitude."""
+    sc, params, _ = setup
+    model = mujoco.MjModel.from_xml_string(mjcf(sc, dt))
+    data = mujoco.MjData(model)
+    n = int(round(1.0 / dt))
+    x0 = initial_state(sc, lib, params)
+    weight = [
+        (a.uav.mass_kg + sum(a.arm.link_mass_kg) + sc.load.mass_kg / 2) * sc.world.gravity_m_s2
+        for a in sc.agents
+    ]
+
+    def inputs(t):
+        thrust = np.array([weight[0] * (1 + 0.02 * np.sin(3 * t)), weight[1] * (1 - 0.01 * t)])
+        torque = np.array([[0.02, -0.01], [0.4 * np.cos(2 * t), 0.35], [0.003, -0.002]])
+        joint_torque = np.array([[0.01, -0.02], [-0.25, -0.22], [-0.05, -0.04 * np.cos(t)]])
+        return thrust, np.asfortranarray(torque), np.asfortranarray(joint_torque)
+
+    ours = project_rk4(lib, sc, params, x0, inputs, n, dt)
+    set_state(model, data, x0, N_AGENT)
+    kin = lib.function("ee_kinematics")
+    worst = {"uav": 0.0, "ee": 0.0, "payload": 0.0, "attitude": 0.0}
+    for k in range(n):
+        apply_inputs(model, data, *inputs(k * dt))
+        mujoco.mj_step(model, data)
+        mujoco.mj_kinematics(model, data)
+        x = ours[k + 1]
+        for i in range(2):
+            q = x[N_AGENT * i : N_AGENT * i + 9]
+            worst["uav"] = max(worst["uav"], np.abs(data.body(f"uav{i + 1}").xpos - q[:3]).max())
+            ee = kin(q=q, arm=params["arm"][:, i])["ee"]
+            worst["ee"] = max(worst["ee"], np.abs(data.site(f"ee{i + 1}").xpos - ee).max())
+        xp = x[2 * N_AGENT :]
+        worst["payload"] = max(worst["payload"], np.abs(data.body("bar").xpos - xp[:3]).max())
+        r_ours = Rotation.from_quat(np.roll(xp[6:10], -1))
+        r_mj = Rotation.from_quat(np.roll(data.body("bar").xquat, -1))
+        worst["attitude"] = max(worst["attitude"], (r_ours.inv() * r_mj).magnitude())
+    # the run really moved: the payload swung and the quadrotors tilted
+    assert (
+        np.abs(ours[-1, 2 * N_AGENT : 2 * N_AGENT + 3] - x0[2 * N_AGENT : 2 * N_AGENT + 3]).max()
+        > 0.01
+    )
+    print({k: f"{v:.1e}" for k, v in worst.items()})
+    assert max(worst["uav"], worst["ee"], worst["payload"]) <= bound
+    assert worst["attitude"] <= 2 * bound
