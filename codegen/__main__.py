@@ -14,7 +14,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from codegen import closed_loop, controller, model, payload, two_lane
+from codegen import chunk, closed_loop, controller, model, payload, two_lane
 from codegen.params import ALL_VECTORS
 from codegen.sources import HASHED_DIRS, hashed_files, source_hash
 
@@ -122,10 +122,16 @@ def generate(out_dir: Path) -> dict:
     for file, funcs in groups().items():
         opts = {"with_header": False, "verbose": False, **CODEGEN_OPTIONS.get(file, {})}
         cg = ca.CodeGenerator(f"{PREFIX}_{file}.c", opts)
+        by_name = {f.name(): f for f in funcs}
+        loops = []
         for f in funcs:
-            cg.add(f)
             entries.append(describe(f, f"{PREFIX}_{file}"))
-        source = two_lane.install(cg.dump())
+            if f.name() in closed_loop.CHUNKS:  # written as a plain loop over its step
+                step_name, k = closed_loop.CHUNKS[f.name()]
+                loops.append(chunk.chunk_c(f, by_name[step_name], k))
+            else:
+                cg.add(f)
+        source = two_lane.install(cg.dump()) + "".join(loops)
         write_if_changed(out_dir / f"{PREFIX}_{file}.c", HEADER + strict_c(source))
     # exported explicitly: the library is compiled with -fvisibility=hidden (Makefile)
     export = '__attribute__((visibility("default"))) '

@@ -571,14 +571,22 @@ def _step(rhs: ca.Function, plant: Plant, name: str) -> ca.Function:
     )
 
 
+#: Inputs of a step that change from step to step; a chunk takes them side by side.
+PER_STEP = ("t", "load_ref_stages", "wind_stages", "noise")
+#: chunk name -> (step name, steps per call): the chunks whose C ``codegen/chunk.py`` writes.
+CHUNKS: dict[str, tuple[str, int]] = {}
+
+
 def _chunk(step: ca.Function, kind: str, k: int, name: str | None = None) -> ca.Function:
     """``k`` steps of ``step`` in one call; returns every state (n x k).
 
-    Inputs that change per step (``t``, ``load_ref_stages``, ``wind_stages``, ``noise``)
-    are given for all ``k`` steps side by side; the rest once.
+    Inputs that change per step (``PER_STEP``) are given for all ``k`` steps side by side;
+    the rest once. The Function (a ``mapaccum``) defines the chunk and its manifest entry;
+    its C is a plain loop over the step (``codegen/chunk.py``), because ``mapaccum``'s C
+    copies every fixed input ``k`` times and every state through its nested blocks.
     """
     acc = step.mapaccum(f"{name or kind + '_step'}_acc", k)
-    per_step = {"t", "load_ref_stages", "wind_stages", "noise"}
+    per_step = set(PER_STEP)
     ins, args = {}, []
     for i in range(step.n_in()):
         n, sp = step.name_in(i), step.sparsity_in(i)
@@ -591,7 +599,9 @@ def _chunk(step: ca.Function, kind: str, k: int, name: str | None = None) -> ca.
         else:
             ins[n] = ca.MX.sym(n, sp)
             args.append(ca.repmat(ins[n], 1, k))
-    return ca.Function(name or f"{kind}_chunk", list(ins.values()), [acc(*args)], list(ins), ["x"])
+    chunk = ca.Function(name or f"{kind}_chunk", list(ins.values()), [acc(*args)], list(ins), ["x"])
+    CHUNKS[chunk.name()] = (step.name(), k)
+    return chunk
 
 
 def _zoh_functions(plant: Plant, ex_fast: dict) -> list[ca.Function]:

@@ -6,6 +6,7 @@ On the paper scenario, in one process, the median of ``--reps`` repetitions of
 (b) a bare C loop over the same generated step (``runtime/c/step_loop.c``, compiled here);
 (c) the same step evaluated by CasADi's interpreter, called from Python per step;
 (d) ``scipy.integrate.solve_ivp`` (RK45) over the generated right-hand side;
+(e), (f): (a) and (b) on the swinging plant (``--swing-scenario``);
 
 plus the time of ``codegen`` and of compiling its output, the peak memory of a full run,
 and, with ``--campaign-runs``, the throughput of a campaign. (c) and (d) run a shorter
@@ -241,6 +242,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--campaign-runs", type=int, default=0, help="also time a campaign of N runs"
     )
+    parser.add_argument(
+        "--swing-scenario",
+        type=Path,
+        default=ROOT / "scenarios" / "paper_swing.toml",
+        help="scenario of (e), (f): the swinging plant",
+    )
     parser.add_argument("--out", type=Path, default=ROOT / "out" / "benchmark.json")
     args = parser.parse_args(argv)
     # first, before this process grows: a forked child's peak RSS counts the parent's pages
@@ -276,14 +283,37 @@ def main(argv: list[str] | None = None) -> int:
             "times_s": td,
             "rhs_evaluations": nfev,
         }
+        # (e), (f): the swinging plant, the same two ways as (a), (b)
+        swing = load_scenario(args.swing_scenario)
+        sp = swing.param_arrays(lib.parameter_fields)
+        sx0 = initial_state(swing, lib, sp)
+        s_horizon = swing.simulation.duration_s if args.horizon is None else args.horizon
+        te = []
+        for _ in range(args.reps):
+            sres, wall = run_scenario(swing, lib, s_horizon)
+            te.append(wall)
+        rows["e_swing_simulate_loop"] = {"horizon_s": s_horizon, "times_s": te}
+        s_steps = int(round(s_horizon / swing.simulation.dt_s))
+        tf, xf, _ = bench_bare_c(lib, swing, sp, sx0, s_steps, args.reps, work)
+        rows["f_swing_bare_c_loop"] = {
+            "horizon_s": s_horizon,
+            "times_s": tf,
+            "final_state_max_diff_vs_e": float(np.abs(xf - sres.x[-1]).max())
+            if s_steps % swing.simulation.record_every == 0
+            else None,
+        }
     for r in rows.values():
         r["median_s"] = _median(r["times_s"])
         r["real_time_factor"] = r["horizon_s"] / r["median_s"]
     base = rows["b_bare_c_loop"]["real_time_factor"]
     for r in rows.values():
         r["speed_vs_bare_c"] = r["real_time_factor"] / base
+    swing_base = rows["f_swing_bare_c_loop"]["real_time_factor"]
+    for name in ("e_swing_simulate_loop", "f_swing_bare_c_loop"):
+        rows[name]["speed_vs_own_bare_c"] = rows[name]["real_time_factor"] / swing_base
     report = {
         "scenario": str(sc.path),
+        "swing_scenario": str(args.swing_scenario),
         "step_function": step_name(sc),
         "dt_s": sc.simulation.dt_s,
         "repetitions": args.reps,
@@ -304,11 +334,12 @@ def main(argv: list[str] | None = None) -> int:
         f"benchmark on {sc.path.name} ({step_name(sc)}): dt = {sc.simulation.dt_s} s, "
         f"median of {args.reps}"
     )
-    print(f"  {'loop':<26}{'horizon':>9}{'median':>11}{'x real time':>13}{'vs (b)':>9}")
+    print(f"  {'loop':<26}{'horizon':>9}{'median':>11}{'x real time':>13}{'vs (b)/(f)':>12}")
     for name, r in rows.items():
+        ratio = r.get("speed_vs_own_bare_c", r["speed_vs_bare_c"])
         print(
             f"  {name:<26}{r['horizon_s']:>8.1f}s{r['median_s']:>10.3f}s"
-            f"{r['real_time_factor']:>12.1f}x{r['speed_vs_bare_c']:>9.3f}"
+            f"{r['real_time_factor']:>12.1f}x{ratio:>12.3f}"
         )
     print(f"  codegen {t_gen:.1f} s, compile {t_cc:.1f} s (2 jobs, {library_cflags()})")
     print(f"  peak memory of a full run: {report['peak_memory_mb_full_run']:.0f} MB")

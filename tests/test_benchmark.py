@@ -38,11 +38,14 @@ def test_benchmark_short_run(tmp_path):
         "b_bare_c_loop",
         "c_casadi_interpreter",
         "d_solve_ivp_rk45",
+        "e_swing_simulate_loop",
+        "f_swing_bare_c_loop",
     }
     for r in rows.values():
         assert r["median_s"] > 0 and r["real_time_factor"] > 0
     # the same generated step from C and through the runtime: the same trajectory
     assert rows["b_bare_c_loop"]["final_state_max_diff_vs_a"] <= 1e-12
+    assert rows["f_swing_bare_c_loop"]["final_state_max_diff_vs_e"] <= 1e-12
     assert (
         report["codegen_s"] > 0
         and report["compile_s"] > 0
