@@ -7,8 +7,9 @@ CC     ?= gcc
 # that runs it, so -march=native is safe; -ffp-contract=off keeps it from fusing multiply-adds,
 # so results are the same bits with or without it. -fvisibility=hidden with CasADi's export
 # macro lets the compiler inline CasADi's helpers (casadi_sq, ...) instead of calling them
-# through the PLT. -O2 for everything but the one-line metadata file: the records too,
-# 15 % faster than at -O1 for 3 s more compile time (run in parallel with the rest).
+# through the PLT. -O2 for the loop; -O1 for the records (one file per plant, run once per
+# recorded sample, off the hot loop: 8 s instead of 16-18 s of compile each, measured) and
+# the one-line metadata file.
 NATIVE := $(shell $(CC) -march=native -E -x c /dev/null >/dev/null 2>&1 && echo -march=native)
 CFLAGS ?= -std=c99 -fPIC -Wall -Wextra -Werror $(NATIVE) -ffp-contract=off -fno-math-errno \
 	-fvisibility=hidden -DGCC_HASCLASSVISIBILITY
@@ -18,7 +19,7 @@ GEN    ?= generated
 BUILD  := $(GEN)/build
 SOURCES = $(sort $(wildcard $(GEN)/*.c))
 OBJECTS = $(patsubst $(GEN)/%.c,$(BUILD)/%.o,$(SOURCES))
-COLD    = $(BUILD)/acm_meta.o
+COLD    = $(BUILD)/acm_meta.o $(filter $(BUILD)/acm_records_%.o,$(OBJECTS))
 # objects are rebuilt when the compiler or its flags change
 FLAGS_STAMP := $(BUILD)/.flags
 FLAGS_LINE := $(CC) $(CFLAGS) $(OPT) (and $(OPT_COLD) for $(notdir $(COLD)))
@@ -64,8 +65,9 @@ $(BUILD)/%.o: $(GEN)/%.c $(FLAGS_STAMP)
 	@mkdir -p $(BUILD)
 	$(CC) $(CFLAGS) $(OPT) -c $< -o $@
 
-# the longest compile (the records) first, so that two jobs finish together
-$(GEN)/libacm.so: $(filter %records.o,$(OBJECTS)) $(filter-out %records.o,$(OBJECTS))
+# the longest compiles (the records, one file per plant) first, so that two jobs finish together
+RECORDS = $(filter $(BUILD)/acm_records_%.o,$(OBJECTS))
+$(GEN)/libacm.so: $(RECORDS) $(filter-out $(RECORDS),$(OBJECTS))
 	$(CC) -shared -o $@ $(OBJECTS) -lm
 	@echo "compiled $@ from $(words $(OBJECTS)) C files"
 
@@ -78,7 +80,7 @@ run: codegen
 bench: codegen
 	$(PY) -m runtime.benchmark --campaign-runs 1000
 
-# not part of `make test`: about 20 s per mutation (tests/mutate.py lists them)
+# not part of `make test`: about 25 s per mutation (tests/mutate.py lists them)
 mutate: $(VENV)/.installed
 	$(PY) -m tests.mutate
 

@@ -42,7 +42,11 @@ def groups() -> dict[str, list[ca.Function]]:
         # the hot loop and the (large, cold) records compile in parallel, in separate files
         "closed_loop": [f for f in loop if "record" not in f.name() and not _exact(f)],
         "closed_loop_noiseless": [f for f in loop if _exact(f)],
-        "records": [f for f in loop if "record" in f.name()],
+        # one records file per plant: the largest compiles, run in parallel (make -j2)
+        **{
+            f"records_{kind}": [f for f in loop if f.name().startswith(f"{kind}_record")]
+            for kind in ("paper", "design", "swing")
+        },
     }
 
 
@@ -119,7 +123,8 @@ def generate(out_dir: Path) -> dict:
     files = hashed_files(ROOT)
     digest = source_hash(ROOT, files)
     entries = []
-    for file, funcs in groups().items():
+    groups_ = groups()
+    for file, funcs in groups_.items():
         opts = {"with_header": False, "verbose": False, **CODEGEN_OPTIONS.get(file, {})}
         cg = ca.CodeGenerator(f"{PREFIX}_{file}.c", opts)
         by_name = {f.name(): f for f in funcs}
@@ -143,6 +148,11 @@ def generate(out_dir: Path) -> dict:
         + f'const char* {PREFIX}_casadi_version(void) {{ return "{ca.__version__}"; }}\n'
     )
     write_if_changed(out_dir / f"{PREFIX}_meta.c", meta)
+    # a file of an earlier layout would still be compiled into the library: remove it
+    written = {f"{PREFIX}_{file}.c" for file in groups_} | {f"{PREFIX}_meta.c"}
+    for stale in sorted(out_dir.glob(f"{PREFIX}_*.c")):
+        if stale.name not in written:
+            stale.unlink()
     manifest = {
         "generated_by": "make codegen",
         "casadi_version": ca.__version__,

@@ -8,7 +8,7 @@ of the repository (the working tree is never touched): apply it, regenerate the 
 meaningless and reported ``NO EFFECT``), compile (``make lib``, ``-O1`` to save time), run
 the relevant test files with ``pytest -x`` and record the first failing test. A mutation
 that no test kills is reported ``SURVIVED``; the exit code is 1 if any survived or had no
-effect. Not part of ``make test`` (about 15 s per mutation here).
+effect. Not part of ``make test`` (about 25 s per mutation here).
 
     python -m tests.mutate [--only NAME ...] [--list] [--jobs N]
 """

@@ -153,3 +153,23 @@ def test_whole_unforced_system_conserves_energy_through_slack_and_taut(lib):
     print(f"energy drift {drift:.1e} J of {e0:.1f} J over {switches} slack/taut switches")
     assert taut0.all() and switches >= 2
     assert drift <= 1e-5
+
+
+def test_rk4_at_1khz_is_accurate_for_the_stiff_cables(lib):
+    """The default cables (1.5e4 N/m, bounce at 548 rad/s) at the 3x pace for 5 s: the 1 ms
+    run against a 0.25 ms one. Payload position within 1e-7 m (measured 4.1e-9 m), tensions
+    within 1e-3 N (measured 1.2e-4 N of 0.5 N)."""
+    out = {}
+    for dt, every in ((1e-3, 10), (2.5e-4, 40)):
+        sc = load_scenario(
+            "scenarios/paper_swing_3x.toml",
+            [f"simulation.dt_s={dt}", f"simulation.record_every={every}"],
+        )
+        res, _ = run_scenario(sc, lib, duration=5.0)
+        assert not res.stopped_early
+        out[dt] = res.signals
+    coarse, fine = out[1e-3], out[2.5e-4]
+    assert coarse["load_pos"].shape == fine["load_pos"].shape
+    assert np.abs(coarse["load_pos"] - fine["load_pos"]).max() <= 1e-7
+    assert np.abs(coarse["cable_tension"] - fine["cable_tension"]).max() <= 1e-3
+    assert np.abs(coarse["swing"]).max() > 0.01  # and it did swing
