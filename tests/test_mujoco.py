@@ -2,7 +2,7 @@
 
 Kinematics first (end-effector and attachment points, 1e-12), then the response to the same
 inputs, open loop from rest, both integrated by RK4 (at 1 ms and at 0.25 ms: the difference
-is the integrators' and shrinks as dt^4).
+is the integrators' and shrinks as dt^4), then the paper's controllers flying both engines.
 """
 
 import mujoco
@@ -141,3 +141,106 @@ def test_open_loop_response_matches_mujoco(lib, setup, dt, bound):
     print({k: f"{v:.1e}" for k, v in worst.items()})
     assert max(worst["uav"], worst["ee"], worst["payload"]) <= bound
     assert worst["attitude"] <= 2 * bound
+
+
+def measure_mujoco(model, data) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Each agent's ``(q, q_dot)`` in the project's coordinates from MuJoCo's state: ZYX Euler
+    angles from the body quaternion, their rates ``T(Phi) omega_B`` from the body rates."""
+    out = []
+    for i in range(2):
+        b = model.body(f"uav{i + 1}").id
+        j, d = model.jnt_qposadr[model.body_jntadr[b]], model.jnt_dofadr[model.body_jntadr[b]]
+        psi, theta, phi = Rotation.from_quat(np.roll(data.qpos[j + 3 : j + 7], -1)).as_euler("ZYX")
+        t = np.array(
+            [
+                [1, np.sin(phi) * np.tan(theta), np.cos(phi) * np.tan(theta)],
+                [0, np.cos(phi), -np.sin(phi)],
+                [0, np.sin(phi) / np.cos(theta), np.cos(phi) / np.cos(theta)],
+            ]
+        )
+        eta = [data.qpos[model.jnt_qposadr[model.joint(f"eta{k}_{i + 1}").id]] for k in (1, 2, 3)]
+        eta_dot = [
+            data.qvel[model.jnt_dofadr[model.joint(f"eta{k}_{i + 1}").id]] for k in (1, 2, 3)
+        ]
+        q = np.concatenate([data.qpos[j : j + 3], [phi, theta, psi], eta])
+        q_dot = np.concatenate([data.qvel[d : d + 3], t @ data.qvel[d + 3 : d + 6], eta_dot])
+        out.append((q, q_dot))
+    return out
+
+
+def test_closed_loop_flight_matches_mujoco(lib):
+    """The paper's controllers (the generated ``agent_controller``, sampled every 1 ms, inputs
+    held over the step, states by forward Euler, the same on both sides) fly the 3x-pace
+    scenario's first 3 s, the hover and the start of the transport, once on the project's
+    swinging plant and once on MuJoCo's. Each controller sees only its own engine's state, so
+    a difference would feed back. Payload and quadrotors within 1e-8 m (measured 1.0e-10 m and
+    2.3e-11 m: the slow, smooth controlled motion keeps RK4's truncation difference far below
+    the open-loop test's, and the feedback does not amplify it)."""
+    sc = load_scenario("scenarios/paper_swing_3x.toml", UNDAMPED)
+    params = sc.param_arrays(lib.parameter_fields)
+    dt, n = sc.simulation.dt_s, 3000
+    model = mujoco.MjModel.from_xml_string(mjcf(sc, dt))
+    data = mujoco.MjData(model)
+    ctl, refs_f = lib.function("agent_controller"), lib.function("ee_desired_trajectory")
+    rhs = lib.function("swing_plant_rhs")
+    fixed = {k: params[k] for k in rhs.input_names() if k in params}
+    x = initial_state(sc, lib, params)
+    set_state(model, data, x, N_AGENT)
+    xc_mj = [x[N_AGENT * i + 18 : N_AGENT * (i + 1)].copy() for i in range(2)]
+
+    def control(measured, xcs, t):
+        refs = refs_f(load_ref=sc.trajectory.evaluate([t])[0], load=params["load"])
+        cmd = {"thrust": np.zeros(2), "torque": np.zeros((3, 2), order="F"),
+               "joint_torque": np.zeros((3, 2), order="F")}  # fmt: skip
+        rates = []
+        for i, (q, q_dot) in enumerate(measured):
+            out = ctl(
+                q=q, q_dot=q_dot, xc=xcs[i],
+                p_d=refs[f"p_{i + 1}"], v_d=refs[f"v_{i + 1}"], a_d=refs[f"a_{i + 1}"],
+                arm_nominal=params["arm_nominal"][:, i], ctrl=params["ctrl"][:, i],
+                obstacle=params["obstacle"], world=params["world"],
+            )  # fmt: skip
+            cmd["thrust"][i] = out["thrust"][0]
+            cmd["torque"][:, i], cmd["joint_torque"][:, i] = out["torque"], out["joint_torque"]
+            rates.append(out["xc_dot"])
+        return cmd, rates
+
+    worst = {"payload": 0.0, "uav": 0.0}
+    for k in range(n):
+        t = k * dt
+        # the project's plant
+        ours = [
+            (x[N_AGENT * i : N_AGENT * i + 9], x[N_AGENT * i + 9 : N_AGENT * i + 18])
+            for i in range(2)
+        ]
+        cmd, rates = control(ours, [x[N_AGENT * i + 18 : N_AGENT * (i + 1)] for i in range(2)], t)
+        kw = {"load_ref": sc.trajectory.evaluate([t])[0], "wind": np.zeros((3, 2)),
+              "noise": np.zeros((9, 2)), **cmd, **fixed}  # fmt: skip
+        k1 = rhs(x=x, **kw)["x_dot"]
+        k2 = rhs(x=x + 0.5 * dt * k1, **kw)["x_dot"]
+        k3 = rhs(x=x + 0.5 * dt * k2, **kw)["x_dot"]
+        k4 = rhs(x=x + dt * k3, **kw)["x_dot"]
+        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        for i in range(2):
+            x[N_AGENT * i + 18 : N_AGENT * (i + 1)] += dt * rates[i]
+        # MuJoCo's, with its own copy of the controller states
+        cmd_mj, rates_mj = control(measure_mujoco(model, data), xc_mj, t)
+        apply_inputs(model, data, cmd_mj["thrust"], cmd_mj["torque"], cmd_mj["joint_torque"])
+        mujoco.mj_step(model, data)
+        mujoco.mj_kinematics(model, data)
+        for i in range(2):
+            xc_mj[i] = xc_mj[i] + dt * rates_mj[i]
+            worst["uav"] = max(
+                worst["uav"],
+                np.abs(data.body(f"uav{i + 1}").xpos - x[N_AGENT * i : N_AGENT * i + 3]).max(),
+            )
+        worst["payload"] = max(
+            worst["payload"], np.abs(data.body("bar").xpos - x[2 * N_AGENT : 2 * N_AGENT + 3]).max()
+        )
+    moved = np.linalg.norm(
+        x[2 * N_AGENT : 2 * N_AGENT + 3]
+        - initial_state(sc, lib, params)[2 * N_AGENT : 2 * N_AGENT + 3]
+    )
+    print({k: f"{v:.1e}" for k, v in worst.items()}, f"payload moved {moved:.3f} m")
+    assert moved > 0.05  # the transport had begun
+    assert worst["payload"] <= 1e-8 and worst["uav"] <= 1e-8
