@@ -260,6 +260,9 @@ _POSITIVE = (
     "arm_lambda",
     "damping_threshold",
     "joint_margin",
+    "radius",
+    "stiffness",
+    "pace",
     "_max_n",
 )
 _NON_NEGATIVE = (
@@ -268,6 +271,7 @@ _NON_NEGATIVE = (
     "joint_gain",
     "rest_gain",
     "damping_max",
+    "damping_n_s_m",
     "settle",
     "_std_",
     "seed",
@@ -400,9 +404,7 @@ def _trajectory(file: Path, table) -> Waypoints:
     for i in range(1, len(times)):
         if times[i] <= times[i - 1]:
             _fail(file, f"trajectory.times_s[{i}]", "waypoint times must increase strictly")
-    pace = _convert(file, "trajectory.pace", "pace", table.get("pace", 1.0), float)
-    if pace <= 0:
-        _fail(file, "trajectory.pace", f"must be > 0, got {pace}")
+    pace = _convert(file, "trajectory.pace", "pace", table.get("pace", 1.0), float)  # > 0
     return Waypoints(np.array(times) / pace, np.array(poses))
 
 

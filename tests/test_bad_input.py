@@ -17,8 +17,30 @@ def edit(old: str, new: str) -> str:
     return PAPER.replace(old, new, 1)
 
 
+SWING = PAPER.replace('plant = "paper"', 'plant = "swing"', 1)
+
 # (case id, scenario text, text the one-line message must contain)
 SCENARIO_CASES = [
+    (
+        "payload-zero-radius",
+        SWING + "\n[payload]\nradius_m = 0.0\n",
+        "payload.radius_m: must be > 0",
+    ),
+    (
+        "payload-negative-stiffness",
+        SWING + "\n[payload]\nstiffness_n_m = -1.0\n",
+        "payload.stiffness_n_m: must be > 0",
+    ),
+    (
+        "payload-negative-damping",
+        SWING + "\n[payload]\ndamping_n_s_m = -2.0\n",
+        "payload.damping_n_s_m: must be >= 0",
+    ),
+    (
+        "zero-pace",
+        edit("times_s = [0.0, 5.0,", "pace = 0.0\ntimes_s = [0.0, 5.0,"),
+        "trajectory.pace: must be > 0",
+    ),
     ("malformed-toml", PAPER.replace("[load]", "[load", 1), "malformed TOML"),
     (
         "unknown-key-did-you-mean",
