@@ -318,7 +318,7 @@ def functions() -> list[ca.Function]:
         base = {"x": x, "load_ref": exo.load_ref, "wind": exo.wind, "noise": exo.noise}
         if kind in MULTIBODY:
             # both agents in one pass of two SIMD lanes (codegen/two_lane.py)
-            coupling = _paper_coupling(plant) if kind == "paper" else _swing_coupling(plant)
+            coupling = _coupling(plant)
             rhs = _two_lane_rhs(plant, coupling, pairs[True], noisy=True)
             rhs_exact = _two_lane_rhs(plant, coupling, pairs[False], noisy=False)
             pair_parts = [pairs[True], coupling, pairs[False]] if kind == "paper" else [coupling]
@@ -366,28 +366,38 @@ def functions() -> list[ca.Function]:
     return out
 
 
-def _paper_coupling(plant: Plant) -> ca.Function:
-    """``paper_coupling``: what ties the agents together (``closed_loop.load_coupling``).
+def _coupling(plant: Plant) -> ca.Function:
+    """``<kind>_coupling``: what ties the agents together, for a multibody plant.
 
-    Each cable's tension, each agent's references, and the sine and cosine of each agent's
-    angles, which the two-lane agents read instead of computing them again.
+    Each cable's force on the load (``closed_loop.load_coupling``, or for ``swing`` the
+    payload's cables and its rate, ``closed_loop.swing_coupling``), each agent's references,
+    and the sine and cosine of each agent's angles, which the two-lane agents read instead of
+    computing them again.
     """
     p = plant.inputs
     arms = [arm_model(p["arm"][:, i]) for i in range(N)]
     stub = [cl.AgentPlant(None, None, arms[i], None) for i in range(N)]
-    tied = cl.load_coupling(
-        plant.x, plant.load_ref, stub, load_params(p["load"]), gravity(p["world"])
-    )
+    load, g = load_params(p["load"]), gravity(p["world"])
+    ins = {"x": plant.x, "load_ref": plant.load_ref, "arm": p["arm"], "load": p["load"]}
+    extra = {}
+    if plant.kind == "swing":
+        payload = payload_model(p["payload"], N_CABLES)
+        tied = cl.swing_coupling(plant.x, plant.load_ref, stub, load, payload, g)
+        ins["payload"] = p["payload"]
+        extra["payload_rate"] = tied["payload_rate"]
+    else:
+        tied = cl.load_coupling(plant.x, plant.load_ref, stub, load, g)
+    ins["world"] = p["world"]
     return make(
-        "paper_coupling",
-        {"x": plant.x, "load_ref": plant.load_ref, "arm": p["arm"], "load": p["load"],
-         "world": p["world"]},
+        f"{plant.kind}_coupling",
+        ins,
         {
             "tension": ca.horzcat(*tied["tension"]),
             **{f"{k}_d": ca.horzcat(*[r[k] for r in tied["refs"]]) for k in ("p", "v", "a")},
             "trig": ca.horzcat(*[_trig(plant.x[cl.agent_slice(i)]) for i in range(N)]),
+            **extra,
         },
-    )  # fmt: skip
+    )
 
 
 def _agent_pair(noisy: bool) -> ca.Function:
@@ -459,32 +469,6 @@ def _two_lane_rhs(plant: Plant, coupling: ca.Function, pair: ca.Function, noisy:
         x_dot = ca.vertcat(x_dot, c["payload_rate"])
     name = f"{plant.kind}_rhs" if noisy else f"{plant.kind}_noiseless_rhs"
     return ca.Function(name, list(ins.values()), [x_dot], list(ins), ["x_dot"])
-
-
-def _swing_coupling(plant: Plant) -> ca.Function:
-    """``swing_coupling``: what ties the agents to the swinging payload.
-
-    The cables' forces on the payload and its rate, the references and each agent's sines
-    and cosines (``closed_loop.swing_coupling``).
-    """
-    p = plant.inputs
-    arms = [arm_model(p["arm"][:, i]) for i in range(N)]
-    stub = [cl.AgentPlant(None, None, arms[i], None) for i in range(N)]
-    tied = cl.swing_coupling(
-        plant.x, plant.load_ref, stub, load_params(p["load"]),
-        payload_model(p["payload"], N_CABLES), gravity(p["world"]),
-    )  # fmt: skip
-    return make(
-        "swing_coupling",
-        {"x": plant.x, "load_ref": plant.load_ref, "arm": p["arm"], "load": p["load"],
-         "payload": p["payload"], "world": p["world"]},
-        {
-            "tension": ca.horzcat(*tied["tension"]),
-            **{f"{k}_d": ca.horzcat(*[r[k] for r in tied["refs"]]) for k in ("p", "v", "a")},
-            "trig": ca.horzcat(*[_trig(plant.x[cl.agent_slice(i)]) for i in range(N)]),
-            "payload_rate": tied["payload_rate"],
-        },
-    )  # fmt: skip
 
 
 #: Entries of an agent's state whose sine and cosine the dynamics use: roll, pitch, yaw

@@ -339,6 +339,25 @@ class PayloadParams:
     damping_n_s_m: tuple[float, ...] = (2.0, 2.0)
     """Cable damping while taut [N s/m]."""
 
+    @classmethod
+    def bar(cls, mass_kg, length_m, radius_m, cable_length_m, stiffness_n_m, damping_n_s_m):
+        """A bar along body x (a solid cylinder), a cable at each end, equal cables' springs.
+
+        Inertia ``diag(m r^2 / 2, m (3 r^2 + L^2) / 12, same)``; the defaults are this bar
+        for the paper's 0.1 kg, 2 m, radius 1 cm.
+        """
+        m, length, r = mass_kg, length_m, radius_m
+        transverse = m * (3 * r**2 + length**2) / 12
+        n = len(cable_length_m)
+        return cls(
+            mass_kg=m,
+            inertia_kg_m2=(m * r**2 / 2, transverse, transverse, 0.0, 0.0, 0.0),
+            attach_m=((-length / 2, 0.0, 0.0), (length / 2, 0.0, 0.0)),
+            cable_length_m=tuple(cable_length_m),
+            stiffness_n_m=(stiffness_n_m,) * n,
+            damping_n_s_m=(damping_n_s_m,) * n,
+        )
+
     def fields(self) -> dict[str, float]:
         """Values by manifest field name of the ``payload`` vector."""
         out = {"mass": float(self.mass_kg)}

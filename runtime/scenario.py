@@ -102,17 +102,10 @@ class PayloadTable:
 
     def params(self, load: LoadParams) -> PayloadParams:
         """The payload's parameters for the bar of ``load``."""
-        m, length, r = load.mass_kg, load.length_m, self.radius_m
-        transverse = m * (3 * r**2 + length**2) / 12
-        n = len(load.cable_length_m)
-        return PayloadParams(
-            mass_kg=m,
-            inertia_kg_m2=(m * r**2 / 2, transverse, transverse, 0.0, 0.0, 0.0),
-            attach_m=((-length / 2, 0.0, 0.0), (length / 2, 0.0, 0.0)),
-            cable_length_m=tuple(load.cable_length_m),
-            stiffness_n_m=(self.stiffness_n_m,) * n,
-            damping_n_s_m=(self.damping_n_s_m,) * n,
-        )
+        return PayloadParams.bar(
+            load.mass_kg, load.length_m, self.radius_m, load.cable_length_m,
+            self.stiffness_n_m, self.damping_n_s_m,
+        )  # fmt: skip
 
 
 @dataclass
@@ -381,7 +374,8 @@ def _agent(file: Path, table: dict, prefix: str) -> AgentConfig:
     return cfg
 
 
-def _trajectory(file: Path, table) -> Waypoints:
+def _trajectory(file: Path, table) -> tuple[Waypoints, float]:
+    """The waypoints, their times divided by ``pace``, and the pace."""
     if not isinstance(table, dict):
         _fail(file, "trajectory", "expected a table with times_s and poses")
     for key in table:
@@ -405,7 +399,7 @@ def _trajectory(file: Path, table) -> Waypoints:
         if times[i] <= times[i - 1]:
             _fail(file, f"trajectory.times_s[{i}]", "waypoint times must increase strictly")
     pace = _convert(file, "trajectory.pace", "pace", table.get("pace", 1.0), float)  # > 0
-    return Waypoints(np.array(times) / pace, np.array(poses))
+    return Waypoints(np.array(times) / pace, np.array(poses)), pace
 
 
 TOP_KEYS = (
@@ -599,13 +593,14 @@ def scenario_from_data(data: dict, path: Path) -> Scenario:
             )
     if obstacle.shape not in ("pole", "point"):
         _fail(path, "obstacle.shape", f"expected 'pole' or 'point', got {obstacle.shape!r}")
+    trajectory, pace = _trajectory(path, data["trajectory"])
     sc = Scenario(
         name=name,
         path=path,
         description=_convert(path, "description", "description", data.get("description", ""), str),
         plant=plant,
         simulation=build(SimulationParams, data.get("simulation", {}), path, "simulation"),
-        trajectory=_trajectory(path, data["trajectory"]),
+        trajectory=trajectory,
         load=build(LoadParams, data.get("load", {}), path, "load"),
         events=build(EventParams, data.get("events", {}), path, "events"),
         world=build(WorldParams, data.get("world", {}), path, "world"),
@@ -615,21 +610,11 @@ def scenario_from_data(data: dict, path: Path) -> Scenario:
         criterion=build(CriterionParams, data.get("criterion", {}), path, "criterion"),
         payload=build(PayloadTable, data.get("payload", {}), path, "payload"),
     )
-    _apply_pace(sc, data)
+    # pace k: the run's duration and the load-mass step come k times sooner too
+    sc.simulation.duration_s /= pace
+    sc.events.load_mass_step_time_s /= pace
     check_consistency(sc, data)
     return sc
-
-
-def _apply_pace(sc: Scenario, data: dict) -> None:
-    """``trajectory.pace = k`` flies the trajectory k times faster.
-
-    The waypoint times (already divided by ``_trajectory``), the run's duration and the
-    load-mass step's time are all divided by k.
-    """
-    pace = float(lookup(data, "trajectory.pace") or 1.0)
-    if pace != 1.0:
-        sc.simulation.duration_s /= pace
-        sc.events.load_mass_step_time_s /= pace
 
 
 def _inertia_ok(diag) -> bool:

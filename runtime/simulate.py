@@ -218,15 +218,11 @@ def non_finite_report(sc: Scenario, res: RunResult, state_names: list[str]) -> d
         return None
     step, index = nf
     agent, local = divmod(index, len(state_names))
+    dt = sc.simulation.dt_s * (5 if sc.simulation.controller == "zoh" else 1)
     if agent >= len(sc.agents):  # beyond the agents: the swinging payload's state
         names = ("x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "wx", "wy", "wz")
-        dt = sc.simulation.dt_s
-        return {
-            "time_s": step * dt,
-            "agent": None,
-            "quantity": f"payload {names[index - len(sc.agents) * len(state_names)]}",
-        }
-    dt = sc.simulation.dt_s * (5 if sc.simulation.controller == "zoh" else 1)
+        local = index - len(sc.agents) * len(state_names)
+        return {"time_s": step * dt, "agent": None, "quantity": f"payload {names[local]}"}
     return {"time_s": step * dt, "agent": agent + 1, "quantity": state_names[local]}
 
 

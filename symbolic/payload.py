@@ -177,12 +177,6 @@ def energy(x: SX, ee_pos: SX, model: PayloadModel, gravity: SX) -> dict[str, SX]
     }
 
 
-def bar_inertia(mass: SX, length: SX, radius: SX) -> SX:
-    """Inertia of a solid cylinder along body x: ``diag(m r^2/2, m (3 r^2 + L^2)/12, same)``."""
-    transverse = mass * (3 * radius**2 + length**2) / 12
-    return ca.diag(ca.vertcat(mass * radius**2 / 2, transverse, transverse))
-
-
 def bar_pose(x: SX) -> dict[str, SX]:
     """Centre and attitude of a bar whose axis is body x, as a load pose of (6).
 

@@ -120,11 +120,11 @@ def nominal_rates(lib, vectors, x, load_ref, params, arm_nominal=None):
 
 @pytest.mark.parametrize("part", ["uav", "arm"])
 def test_design_model_vdot_plus_sum_c_e2_is_zero(lib, vectors, rng, part):
-    """V_dot = -sum c_i e_i^2 (22) and V_dot = -s^T K_D s: 500 random states each, random arms
+    """V_dot = -sum c_i e_i^2 (22) and V_dot = -s^T K_D s: 1000 random states each, random arms
     and unequal gains (every c_i, Lambda_NSB axis and rate different); the nominal rate is
     computed here from the errors' definitions, not by the library."""
     worst, worst_nominal = 0.0, 0.0
-    for _ in range(500):
+    for _ in range(1000):
         x, load_ref, params = random_design_case(rng, lib, vectors)
         # a constant wind is one more constant disturbance
         r = design_record(
@@ -201,22 +201,24 @@ def test_paper_plant_residual_accounting_identity(lib, vectors, rng):
     print(f"worst relative error of the residual attribution: {worst:.2e}")
 
 
-def matched_loop(lib, vectors, rng, dt=1e-3):
-    """The design closed loop with random arms, unknowns, unequal gains and cables."""
+def matched_loop(lib, vectors, rng, dt=1e-3, table=False):
+    """The design closed loop with random arms, unknowns, unequal gains and cables, or with
+    ``table`` the Table I values (the unknowns close to the initial estimates)."""
     ag = vectors["agents"]
-    arms = per_agent(lib, "arm", [random_arm(rng) for _ in range(2)])
-    load = vector(lib, "load", random_load(rng))
+    arms = ag["arm"] if table else per_agent(lib, "arm", [random_arm(rng) for _ in range(2)])
+    load = vectors["load"] if table else vector(lib, "load", random_load(rng))
     params = {
         **ag,
         "arm": arms,
         "arm_nominal": arms,
-        "truth": per_agent(lib, "truth", [random_truth(rng) for _ in range(2)]),
-        "ctrl": per_agent(lib, "ctrl", [random_gains(rng) for _ in range(2)]),
         "load": load,
         "world": vectors["world"],
         "obstacle": vectors["obstacle"],
         "events": vectors["events"],
     }
+    if not table:
+        params["truth"] = per_agent(lib, "truth", [random_truth(rng) for _ in range(2)])
+        params["ctrl"] = per_agent(lib, "ctrl", [random_gains(rng) for _ in range(2)])
     traj = Waypoints(np.array([0.0, 4.0]), np.array([[0, 0, 1, 0, 0], [1.0, 0.5, 1.3, 0.3, 0.1]]))
     loop = ClosedLoop(lib, "design", params, traj, dt)
     est = np.array([1.0, 3e-3, 3e-3, 4e-3, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0.08, 0.12, 0.1, 0.2])
@@ -255,13 +257,14 @@ def test_design_model_time_varying_wind_is_the_only_residual(lib, vectors, rng):
     assert worst <= IDENTITY_TOL
 
 
-def test_matched_trajectory_vdot_nonpositive_and_v_nonincreasing(lib, vectors, rng):
+@pytest.mark.parametrize("table", [False, True], ids=["random", "table_I"])
+def test_matched_trajectory_vdot_nonpositive_and_v_nonincreasing(lib, vectors, rng, table):
     """Along an integrated design-model trajectory: V_dot <= 1e-9 (1 + V) at every step.
 
     V_{k+1} - V_k <= 1e-10 (1 + V_k): RK4 at 1 kHz makes V non-increasing up to its local
     truncation error (measured below 1e-12 here).
     """
-    loop, x0 = matched_loop(lib, vectors, rng)
+    loop, x0 = matched_loop(lib, vectors, rng, table=table)
     res = loop.run(x0, 5.0, record_every=1)
     assert not res.stopped_early
     v, v_dot = res.signals["V"], res.signals["Vdot"]
@@ -269,6 +272,8 @@ def test_matched_trajectory_vdot_nonpositive_and_v_nonincreasing(lib, vectors, r
     assert np.all(v_dot <= 1e-9 * (1 + v))
     assert np.all(np.diff(v, axis=0) <= 1e-10 * (1 + v[:-1]))
     assert np.all(v[-1] < v[0] - 0.01)  # and it really decreases
+    if table:  # near the estimates' values V is mostly tracking error: it falls by 10 %
+        assert np.all(v[-1] < 0.9 * v[0])
     # V_dot is the rate of the V integrated here: the trapezoidal rule over 5000 steps of
     # 1 ms reproduces the change of V (its error, measured 3e-7, is bounded by 1e-5)
     assert np.abs(v[-1] - v[0] - np.trapezoid(v_dot, dx=1e-3, axis=0)).max() <= 1e-5
