@@ -3,18 +3,19 @@
 The chunk is defined in ``closed_loop._chunk`` as a CasADi ``mapaccum``, whose generated C
 copies every fixed input (the parameter vectors) ``k`` times per call and copies the states
 up through its nested blocks: about 40 % of a chunk's time (measured). This writes the same
-function as a loop that hands the step pointers: per-step inputs advance by their size, the
-fixed ones stay, the state is read from the previous column of the output. Same calling
-convention and work sizes as CasADi's functions (the runtime binds it the same way); the
-step is the one CasADi generated into the same file, so the results are bit-identical to
-calling the step once per step (tested).
+function as a loop that hands the step pointers: per-step inputs advance by their size (the
+stage samples by all but the end sample, which the next step shares), the fixed ones stay,
+the state is read from the previous column of the output. Same calling convention and work
+sizes as CasADi's functions (the runtime binds it the same way); the step is the one CasADi
+generated into the same file, so the results are bit-identical to calling the step once per
+step (tested).
 """
 
 from __future__ import annotations
 
 import casadi as ca
 
-from codegen.closed_loop import PER_STEP
+from codegen.closed_loop import PER_STEP, STAGED
 
 
 def chunk_c(chunk: ca.Function, step: ca.Function, k: int) -> str:
@@ -24,7 +25,10 @@ def chunk_c(chunk: ca.Function, step: ca.Function, k: int) -> str:
     assert step.n_out() == 1 and chunk.n_in() == step.n_in()
     lines = []
     for i in range(1, n_in):
-        if step.name_in(i) in PER_STEP:
+        if step.name_in(i) in STAGED:  # one sample per half step, shared by neighbours
+            n_s = step.size2_in(i)
+            lines.append(f"    sa[{i}] = arg[{i}] + k * {(n_s - 1) * step.size1_in(i)};")
+        elif step.name_in(i) in PER_STEP:
             lines.append(f"    sa[{i}] = arg[{i}] + k * {step.nnz_in(i)};")
         else:
             lines.append(f"    sa[{i}] = arg[{i}];")

@@ -557,6 +557,8 @@ def _step(rhs: ca.Function, plant: Plant, name: str) -> ca.Function:
 
 #: Inputs of a step that change from step to step; a chunk takes them side by side.
 PER_STEP = ("t", "load_ref_stages", "wind_stages", "noise")
+#: Stage inputs (samples at the step's half steps): a chunk takes each half step once.
+STAGED = {"load_ref_stages": "load_ref_half_steps", "wind_stages": "wind_half_steps"}
 #: chunk name -> (step name, steps per call): the chunks whose C ``codegen/chunk.py`` writes.
 CHUNKS: dict[str, tuple[str, int]] = {}
 
@@ -565,9 +567,14 @@ def _chunk(step: ca.Function, kind: str, k: int, name: str | None = None) -> ca.
     """``k`` steps of ``step`` in one call; returns every state (n x k).
 
     Inputs that change per step (``PER_STEP``) are given for all ``k`` steps side by side;
-    the rest once. The Function (a ``mapaccum``) defines the chunk and its manifest entry;
-    its C is a plain loop over the step (``codegen/chunk.py``), because ``mapaccum``'s C
-    copies every fixed input ``k`` times and every state through its nested blocks.
+    the rest once. A stage input of ``n_s`` columns (the samples at the step's half steps,
+    ``STAGED``) is given as the ``(n_s - 1) k + 1`` samples at every half step of the chunk:
+    step ``j`` reads columns ``(n_s - 1) j ... (n_s - 1) j + n_s - 1``, so consecutive steps
+    share their end sample and the runtime fills the buffer with one contiguous copy of its
+    trajectory samples. The Function (a ``mapaccum``) defines the chunk and its manifest
+    entry; its C is a plain loop over the step (``codegen/chunk.py``), because
+    ``mapaccum``'s C copies every fixed input ``k`` times and every state through its
+    nested blocks.
     """
     acc = step.mapaccum(f"{name or kind + '_step'}_acc", k)
     per_step = set(PER_STEP)
@@ -577,6 +584,11 @@ def _chunk(step: ca.Function, kind: str, k: int, name: str | None = None) -> ca.
         if i == 0:
             ins["x0"] = ca.MX.sym("x0", sp)
             args.append(ins["x0"])
+        elif n in STAGED:
+            n_s = sp.size2()
+            ins[STAGED[n]] = ca.MX.sym(STAGED[n], sp.size1(), (n_s - 1) * k + 1)
+            cols = [(n_s - 1) * j + s for j in range(k) for s in range(n_s)]
+            args.append(ins[STAGED[n]][:, cols])
         elif n in per_step:
             ins[n] = ca.MX.sym(n, sp.size1(), sp.size2() * k)
             args.append(ins[n])

@@ -12714,8 +12714,8 @@ CASADI_SYMBOL_EXPORT int paper_noiseless_chunk(const casadi_real** arg, casadi_r
     sa[0] = k ? res[0] + (k - 1) * 92 : arg[0];
     sa[1] = arg[1] + k * 1;
     sa[2] = arg[2];
-    sa[3] = arg[3] + k * 60;
-    sa[4] = arg[4] + k * 18;
+    sa[3] = arg[3] + k * 40;
+    sa[4] = arg[4] + k * 12;
     sa[5] = arg[5];
     sa[6] = arg[6];
     sa[7] = arg[7];
@@ -12751,8 +12751,8 @@ CASADI_SYMBOL_EXPORT int design_noiseless_chunk(const casadi_real** arg, casadi_
     sa[0] = k ? res[0] + (k - 1) * 92 : arg[0];
     sa[1] = arg[1] + k * 1;
     sa[2] = arg[2];
-    sa[3] = arg[3] + k * 60;
-    sa[4] = arg[4] + k * 18;
+    sa[3] = arg[3] + k * 40;
+    sa[4] = arg[4] + k * 12;
     sa[5] = arg[5];
     sa[6] = arg[6];
     sa[7] = arg[7];
@@ -12787,8 +12787,8 @@ CASADI_SYMBOL_EXPORT int swing_noiseless_chunk(const casadi_real** arg, casadi_r
     sa[0] = k ? res[0] + (k - 1) * 105 : arg[0];
     sa[1] = arg[1] + k * 1;
     sa[2] = arg[2];
-    sa[3] = arg[3] + k * 60;
-    sa[4] = arg[4] + k * 18;
+    sa[3] = arg[3] + k * 40;
+    sa[4] = arg[4] + k * 12;
     sa[5] = arg[5];
     sa[6] = arg[6];
     sa[7] = arg[7];

@@ -8,6 +8,9 @@ On the paper scenario, in one process, the median of ``--reps`` repetitions of
 (d) ``scipy.integrate.solve_ivp`` (RK45) over the generated right-hand side;
 (e), (f): (a) and (b) on the swinging plant (``--swing-scenario``);
 
+(a) and (b), like (e) and (f), run in turn, one repetition each, after one of each that is
+not counted, so that a slow spell of the machine does not fall on one side of their ratio;
+
 plus the time of ``codegen`` and of compiling its output, the peak memory of a full run,
 and, with ``--campaign-runs``, the throughput of a campaign. (c) and (d) run a shorter
 horizon (``--slow-horizon``); every speed is reported as a real-time factor. This is a
@@ -67,13 +70,16 @@ def step_inputs(lib, sc, params, n_steps):
     return step, fixed, per_step
 
 
-def bench_bare_c(
-    lib, sc, params, x0, n_steps, reps, work: Path
-) -> tuple[list[float], np.ndarray, float]:
-    """(b): compile the driver, run it; returns the times, the final state and the build time."""
+def bare_c_driver(lib, sc, params, x0, n_steps, work: Path):
+    """(b): compile the driver and write its inputs; returns ``run(reps)`` and the build time.
+
+    ``run(reps)`` runs the driver, which times ``reps`` repetitions in one process, and
+    returns the times and the final state.
+    """
     step, fixed, per_step = step_inputs(lib, sc, params, n_steps)
     names = [p.name for p in step.inputs]
-    blob = work / "inputs.bin"
+    tag = step.name
+    blob = work / f"{tag}_inputs.bin"
     with open(blob, "wb") as f:
         np.array([len(names)], np.int64).tofile(f)
         np.array([p.size for p in step.inputs], np.int64).tofile(f)
@@ -85,7 +91,7 @@ def bench_bare_c(
             elif p.name not in per_step:
                 np.asfortranarray(fixed[p.name]).reshape(-1, order="F").astype(float).tofile(f)
         np.hstack([per_step[n] for n in names if n in per_step]).astype(float).tofile(f)
-    exe = work / "step_loop"
+    exe = work / f"{tag}_loop"
     lib_dir = ROOT / "generated"
     start = time.perf_counter()
     subprocess.run(
@@ -105,14 +111,31 @@ def bench_bare_c(
         check=True,
     )
     build = time.perf_counter() - start
-    out = subprocess.run(
-        [str(exe), str(blob), str(work / "x_final.bin"), str(reps)],
-        check=True,
-        capture_output=True,
-        text=True,
-    )
-    times = [float(v) for v in out.stdout.split()]
-    return times, np.fromfile(work / "x_final.bin"), build
+
+    def run(reps: int) -> tuple[list[float], np.ndarray]:
+        final = work / f"{tag}_x_final.bin"
+        out = subprocess.run(
+            [str(exe), str(blob), str(final), str(reps)], check=True, capture_output=True, text=True
+        )
+        return [float(v) for v in out.stdout.split()], np.fromfile(final)
+
+    return run, build
+
+
+def interleaved(sc, lib, horizon: float, driver, reps: int) -> tuple[list, list, object, object]:
+    """The simulate loop and the bare C loop in turn, one repetition of each per round.
+
+    One round first is not counted (first-call costs: page faults, lazy binding, caches).
+    Alternating keeps a slow spell of the machine from falling on one side of the ratio.
+    """
+    loop_times, bare_times, res, x_bare = [], [], None, None
+    for rep in range(reps + 1):
+        res, wall = run_scenario(sc, lib, horizon)
+        times, x_bare = driver(1)
+        if rep:
+            loop_times.append(wall)
+            bare_times += times
+    return loop_times, bare_times, res, x_bare
 
 
 def bench_interpreter(sc, params, x0, n_steps, reps) -> list[float]:
@@ -262,12 +285,9 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         t_gen, t_cc = bench_codegen(work)
-        ta = []
-        for _ in range(args.reps):
-            res, wall = run_scenario(sc, lib, horizon)
-            ta.append(wall)
+        driver, _ = bare_c_driver(lib, sc, params, x0, n_steps, work)
+        ta, tb, res, xb = interleaved(sc, lib, horizon, driver, args.reps)
         rows["a_simulate_loop"] = {"horizon_s": horizon, "times_s": ta}
-        tb, xb, _ = bench_bare_c(lib, sc, params, x0, n_steps, args.reps, work)
         rows["b_bare_c_loop"] = {"horizon_s": horizon, "times_s": tb}
         rows["b_bare_c_loop"]["final_state_max_diff_vs_a"] = (
             float(np.abs(xb - res.x[-1]).max())
@@ -288,13 +308,10 @@ def main(argv: list[str] | None = None) -> int:
         sp = swing.param_arrays(lib.parameter_fields)
         sx0 = initial_state(swing, lib, sp)
         s_horizon = swing.simulation.duration_s if args.horizon is None else args.horizon
-        te = []
-        for _ in range(args.reps):
-            sres, wall = run_scenario(swing, lib, s_horizon)
-            te.append(wall)
-        rows["e_swing_simulate_loop"] = {"horizon_s": s_horizon, "times_s": te}
         s_steps = int(round(s_horizon / swing.simulation.dt_s))
-        tf, xf, _ = bench_bare_c(lib, swing, sp, sx0, s_steps, args.reps, work)
+        s_driver, _ = bare_c_driver(lib, swing, sp, sx0, s_steps, work)
+        te, tf, sres, xf = interleaved(swing, lib, s_horizon, s_driver, args.reps)
+        rows["e_swing_simulate_loop"] = {"horizon_s": s_horizon, "times_s": te}
         rows["f_swing_bare_c_loop"] = {
             "horizon_s": s_horizon,
             "times_s": tf,
@@ -311,6 +328,13 @@ def main(argv: list[str] | None = None) -> int:
     swing_base = rows["f_swing_bare_c_loop"]["real_time_factor"]
     for name in ("e_swing_simulate_loop", "f_swing_bare_c_loop"):
         rows[name]["speed_vs_own_bare_c"] = rows[name]["real_time_factor"] / swing_base
+    # the ratio of each repetition to the bare loop's run right after it
+    for loop, bare in (
+        ("a_simulate_loop", "b_bare_c_loop"),
+        ("e_swing_simulate_loop", "f_swing_bare_c_loop"),
+    ):
+        pairs = zip(rows[loop]["times_s"], rows[bare]["times_s"], strict=True)
+        rows[loop]["speed_vs_bare_c_per_repetition"] = [b / a for a, b in pairs]
     report = {
         "scenario": str(sc.path),
         "swing_scenario": str(args.swing_scenario),

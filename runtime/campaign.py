@@ -174,9 +174,9 @@ def run_one(campaign: Campaign, index: int) -> dict:
     if "lib" not in _WORKER:
         _WORKER["lib"] = Library()
         _WORKER["base"] = {}
-    base = _WORKER["base"].setdefault(
-        campaign.scenario, read_scenario_data(Path(campaign.scenario))
-    )
+    if campaign.scenario not in _WORKER["base"]:  # parsed once per worker
+        _WORKER["base"][campaign.scenario] = read_scenario_data(Path(campaign.scenario))
+    base = _WORKER["base"][campaign.scenario]
     values = draw(campaign, base, index)
     data = copy.deepcopy(base)
     for key, v in values.items():

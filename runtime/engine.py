@@ -1,9 +1,12 @@
 """The closed-loop integrator: chunks of RK4 steps in the generated C, recorded in batches.
 
-Python runs once per chunk of ``chunk_steps`` steps (1000 by default): it copies the next
-reference and wind samples into bound buffers, calls the C chunk, and hands every
-``record_every``-th state to the generated record function, which also runs in C over a
-whole batch. No Python runs per step.
+Python runs once per chunk of ``chunk_steps`` steps (1000 by default), never per step. The
+main thread sets the chunk's initial state and calls the C chunk; a second thread, while
+that chunk integrates, samples the reference and wind at every half step of the next chunk
+into the other of two bound input buffers, and records the states of the chunks done
+(every ``record_every``-th state, the generated record function over a batch of 100 in one
+C call, reading its inputs and writing its rows in place). With one core the work is the
+same, only serial.
 """
 
 from __future__ import annotations
@@ -12,12 +15,14 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 
 from runtime.library import Function, Library
 from runtime.records import unpack
 from runtime.trajectory import Waypoints
 from runtime.wind import WindParams, stacked
+
+#: Inputs of the record function given per recorded sample (the rest are parameters).
+RECORD_SAMPLES = ("x", "t", "load_ref", "wind", "wind_rate", "noise")
 
 
 @dataclass
@@ -90,18 +95,10 @@ class ClosedLoop:
             self._bind_loop(lib, exact, zoh, params) if quiet else self._loops[True]
         )
         self.k = self._loops[True]["k"]
-        n_x = self.n_x
-        kr = self.k_rec
-        self._r = {
-            "x": np.zeros((n_x, kr), order="F"),
-            "load_ref": np.zeros((20, kr), order="F"),
-            "t": np.zeros((1, kr), order="F"),
-            "wind": np.zeros((6, kr), order="F"),
-            "wind_rate": np.zeros((6, kr), order="F"),
-            "noise": np.zeros((18, kr), order="F"),
-        }
-        self._rout = np.zeros((record.outputs[0].shape[0], kr), order="F")
-        self._record_call = _bind(record, self._r, params, [self._rout])
+        # bound to placeholders; each batch points it at rows of the run's arrays
+        placeholders = {p.name: p.array() for p in record.inputs if p.name in RECORD_SAMPLES}
+        self._n_record = record.outputs[0].shape[0]
+        self._record_call = _bind(record, placeholders, params, [record.outputs[0].array()])
 
     def _bind_loop(self, lib: Library, name: str, zoh: bool, params: dict) -> dict:
         """Buffers bound to a chunk function and to its single step (for a last partial chunk)."""
@@ -111,14 +108,19 @@ class ClosedLoop:
         n_x = self.n_x = chunk.inputs[0].size
         n_stage = 2 * self.sub + 1
         dt_buf = np.array([self.dt])
-        c = {
-            "x0": np.zeros(n_x),
-            "t": np.zeros((1, k), order="F"),
-            "dt": dt_buf,
-            "load_ref_stages": np.zeros((20, n_stage * k), order="F"),
-            "wind_stages": np.zeros((6, n_stage * k), order="F"),
-            "noise": np.zeros((18, k), order="F"),
-        }
+        # the chunk's stage inputs: the samples at each of its 2 sub k half steps and the end;
+        # two sets, so that one is filled while the chunk integrates from the other
+        sets = [
+            {
+                "x0": np.zeros(n_x),
+                "t": np.zeros((1, k), order="F"),
+                "dt": dt_buf,
+                "load_ref_half_steps": np.zeros((20, 2 * self.sub * k + 1), order="F"),
+                "wind_half_steps": np.zeros((6, 2 * self.sub * k + 1), order="F"),
+                "noise": np.zeros((18, k), order="F"),
+            }
+            for _ in range(2)
+        ]
         xs = np.zeros((n_x, k), order="F")
         st = {
             "x": np.zeros(n_x),
@@ -131,36 +133,79 @@ class ClosedLoop:
         x_next = np.zeros(n_x)
         return {
             "k": k,
-            "c": c,
+            "sets": sets,
             "xs": xs,
-            "chunk": _bind(chunk, c, params, [xs]),
+            "chunks": [_bind(chunk, c, params, [xs]) for c in sets],
             "s": st,
             "x_next": x_next,
             "step": _bind(step, st, params, [x_next]),
         }
 
-    def _records(self, t: np.ndarray, x: np.ndarray, noise: np.ndarray | None = None) -> np.ndarray:
-        """Record rows for states ``x`` (T, n_x) at times ``t``, in batches."""
-        out = np.zeros((t.size, self._rout.shape[0]))
-        refs = self.trajectory.evaluate(t)
+    def _fill_stages(
+        self, buf: dict[str, np.ndarray], first: int, n: int, noise: np.ndarray | None
+    ) -> None:
+        """Inputs of ``n`` macro steps from macro step ``first`` into a chunk's or step's buffers.
+
+        The trajectory and wind at the steps' half steps go straight into the Fortran (rows,
+        half steps) buffers through their transposes; ``noise`` is the run's padded noise.
+        """
+        hs = 2 * self.sub
+        t_half = np.arange(hs * first, hs * (first + n) + 1) * (self.dt / 2)
+        stages = "load_ref_half_steps" if "load_ref_half_steps" in buf else "load_ref_stages"
+        winds = "wind_half_steps" if stages == "load_ref_half_steps" else "wind_stages"
+        buf["t"].reshape(-1)[:] = np.arange(first, first + n) * self.sub * self.dt
+        self.trajectory.evaluate(t_half, out=buf[stages].T)
+        stacked(self.winds, t_half, rate=False, out=buf[winds].T)
+        if noise is not None:
+            buf["noise"].reshape(18, -1, order="F")[:] = noise[first : first + n].T
+
+    def _record_inputs(
+        self, t: np.ndarray, refs: np.ndarray, noise: np.ndarray | None, n_pad: int
+    ) -> dict[str, np.ndarray]:
+        """The record function's per-sample inputs at times ``t`` but the state, (n_pad, rows).
+
+        Rows in C order, so a batch of rows is the Fortran (rows, batch) matrix the function
+        reads; rows past ``t.size`` repeat the last sample (a padded last batch, dropped).
+        """
         wind, rate = stacked(self.winds, t)
         noise = np.zeros((t.size, 18)) if noise is None else noise
-        r, kr = self._r, self.k_rec
-        for start in range(0, t.size, kr):
-            n = min(kr, t.size - start)
-            sl = slice(start, start + n)
-            r["x"][:, :n] = x[sl].T
-            r["load_ref"][:, :n] = refs[sl].T
-            r["t"][0, :n] = t[sl]
-            r["wind"][:, :n] = wind[sl].T
-            r["wind_rate"][:, :n] = rate[sl].T
-            r["noise"][:, :n] = noise[sl].T
-            if n < kr:  # pad a last partial batch with copies; their rows are dropped
-                for buf in r.values():
-                    buf[:, n:] = buf[:, n - 1 : n]
-            self._record_call()
-            out[sl] = self._rout[:, :n].T
+        out = {}
+        samples = {"t": t[:, None], "load_ref": refs, "wind": wind, "wind_rate": rate}
+        samples["noise"] = noise
+        for name, a in samples.items():
+            out[name] = np.empty((n_pad, a.shape[1]))
+            out[name][: t.size] = a
+            out[name][t.size :] = a[-1]
         return out
+
+    def _record_batch(self, ins: dict[str, np.ndarray], out: np.ndarray, start: int) -> None:
+        """Rows ``start ... start + k_rec`` of ``out`` from the same rows of ``ins``: one C call."""
+        rows = slice(start, start + self.k_rec)
+        call = self._record_call
+        for name, a in ins.items():
+            call.point(name, a[rows].T)
+        call.point("record", out[rows].T)
+        call()
+
+    def _records(
+        self,
+        t: np.ndarray,
+        x: np.ndarray,
+        noise: np.ndarray | None = None,
+        refs: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Record rows (T, n_record) for states ``x`` (T, n_x) at times ``t``, in batches."""
+        kr = self.k_rec
+        n_pad = max(-(-t.size // kr) * kr, kr)
+        refs = self.trajectory.evaluate(t) if refs is None else refs
+        ins = self._record_inputs(t, refs, noise, n_pad)
+        ins["x"] = np.empty((n_pad, x.shape[1]))
+        ins["x"][: t.size] = x
+        ins["x"][t.size :] = x[-1]
+        out = np.zeros((n_pad, self._n_record))
+        for start in range(0, t.size, kr):
+            self._record_batch(ins, out, start)
+        return out[: t.size]
 
     def run(
         self,
@@ -185,68 +230,77 @@ class ClosedLoop:
         n_steps = int(round(duration / self.dt))
         n_steps -= n_steps % sub
         n_macro = n_steps // sub
-        noise = np.zeros((n_macro, 18)) if noise is None else np.asarray(noise, float)[:n_macro]
-        t_half = np.arange(2 * n_steps + 1) * (self.dt / 2)
-        half = self.trajectory.evaluate(t_half)
-        wind_half, _ = stacked(self.winds, t_half, rate=False)
+        k = self.k
+        # a last partial chunk runs as a whole chunk whose extra steps are dropped: its inputs
+        # are the trajectory's samples past the end and the last step's noise, held (which is
+        # also the noise recorded with the final state)
+        n_pad = -(-n_macro // k) * k
+        given = None if noise is None else np.asarray(noise, float)[:n_macro]
+        noisy = given is not None and n_macro > 0 and bool(np.any(given))
+        if noisy:
+            noise = np.zeros((n_pad + 1, 18))
+            noise[: given.shape[0]] = given
+            noise[given.shape[0] :] = given[-1]
         rec_macro = record_every // sub
         n_rec = n_macro // rec_macro + 1
-        xs = np.zeros((n_rec, self.n_x))
+        kr = self.k_rec
+        n_rec_pad = -(-n_rec // kr) * kr
+        t_rec = np.arange(n_rec) * record_every * self.dt
+        rec_rows = np.arange(n_rec) * rec_macro  # macro step of each record
+        # the record function reads its batches straight from these arrays (and xs)
+        rec_in = self._record_inputs(
+            t_rec, self.trajectory.evaluate(t_rec), noise[rec_rows] if noisy else None, n_rec_pad
+        )
+        xs = rec_in["x"] = np.zeros((n_rec_pad, self.n_x))
+        rows = np.zeros((n_rec_pad, self._n_record))
         xs[0] = x0
         x = np.array(x0, dtype=float)
         done, stopped = 0, False
         self.first_non_finite = None
-        k = self.k
         stats = {"max_vdot": -np.inf, "max_vdot_ratio": -np.inf, "positive_steps": 0, "steps": 0}
         if stats_every_step:
-            self._accumulate(stats, np.zeros(1), x[None, :], noise[:1])
-        n_stage = 2 * sub + 1
-        # each macro step's stage samples, as views: (n_macro, 20 or 6, n_stage)
-        if n_macro:
-            ref_windows = sliding_window_view(half, n_stage, axis=0)[:: 2 * sub]
-            wind_windows = sliding_window_view(wind_half, n_stage, axis=0)[:: 2 * sub]
-        loop = self._loops[bool(np.any(noise))]
-        t_rec = np.arange(n_rec) * record_every * self.dt
-        noise_rec = (
-            noise[np.minimum(np.arange(n_rec) * rec_macro, n_macro - 1)]
-            if n_macro
-            else np.zeros((n_rec, 18))
-        )
-        # Records in full batches on a second thread while the next chunk integrates: both
-        # are C calls, which release the GIL. Not with stats_every_step, which shares buffers.
+            self._accumulate(stats, t_rec[:1], x[None, :], rec_in["noise"][:1])
+        loop = self._loops[noisy]
+        n_noise = noise if noisy else None
+        # A second thread fills the next chunk's inputs and records the last chunk's states
+        # while the current chunk integrates: C calls and large numpy loops release the GIL.
+        # Not with stats_every_step, whose records run in between the chunks.
         pool = None if stats_every_step else ThreadPoolExecutor(max_workers=1)
-        batches: list[tuple[int, Future]] = []
+
+        def now(fn, *args) -> Future:
+            job = Future()
+            job.set_result(fn(*args))
+            return job
+
+        def later(fn, *args) -> Future:
+            return now(fn, *args) if pool is None else pool.submit(fn, *args)
+
+        jobs: list[Future] = []
         submitted = 0
+        n_chunks = -(-n_macro // k) if n_macro % k == 0 or n_macro % k >= k // 4 else n_macro // k
+        # the first chunk's inputs here (it waits for them), the second's on the thread
+        fills = [
+            (later if j else now)(self._fill_stages, loop["sets"][j], j * k, k, n_noise)
+            for j in range(min(2, n_chunks))
+        ]
         try:
             while done < n_macro:
                 m = min(k, n_macro - done)
-                # A last partial chunk runs as a whole chunk whose extra steps repeat the last
-                # inputs and are dropped, unless it is short: one Python call per step costs
-                # about 13 us, a whole chunk about 4.5 ms (measured), so singles below k / 4.
-                whole = m >= k // 4
-                if not whole:
-                    m = 1
-                width = k if whole else 1
-                rows = np.minimum(np.arange(done, done + width), done + m - 1)
-                buf = loop["c"] if whole else loop["s"]
-                buf["x0" if whole else "x"][:] = x
-                buf["t"].reshape(-1)[:] = rows * sub * self.dt
-                # column j * n_stage + s of a stage buffer is half-step 2 sub (done + j) + s
-                buf["load_ref_stages"].reshape((20, n_stage, width), order="F")[...] = (
-                    ref_windows[rows].transpose(1, 2, 0)
-                    if m < width
-                    else ref_windows[done : done + m].transpose(1, 2, 0)
-                )
-                buf["wind_stages"].reshape((6, n_stage, width), order="F")[...] = (
-                    wind_windows[rows].transpose(1, 2, 0)
-                    if m < width
-                    else wind_windows[done : done + m].transpose(1, 2, 0)
-                )
-                buf["noise"].reshape(18, -1, order="F")[:, :] = noise[rows].T
-                if whole:
-                    loop["chunk"]()
+                # a short remainder runs step by step: one Python call per step costs about
+                # 13 us, a whole chunk about 4.5 ms (measured), so singles below k / 4
+                j = done // k
+                if j < n_chunks:
+                    fills[j].result()  # this chunk's inputs are ready
+                    c = loop["sets"][j % 2]
+                    c["x0"][:] = x
+                    loop["chunks"][j % 2]()
+                    if j + 2 < n_chunks:  # the buffers just read now take chunk j + 2
+                        fills.append(later(self._fill_stages, c, (j + 2) * k, k, n_noise))
                     block = loop["xs"][:, :m]
                 else:
+                    m = 1
+                    self._fill_stages(loop["s"], done, 1, n_noise)
+                    loop["s"]["x"][:] = x
                     loop["step"]()
                     block = loop["x_next"][:, None]
                 # NaN and inf persist in the state once there (each component integrates its own
@@ -263,43 +317,38 @@ class ClosedLoop:
                     stopped = True
                 steps = done + 1 + np.arange(m)
                 if stats_every_step and m:
-                    self._accumulate(
-                        stats, steps * sub * self.dt, block.T, noise[np.minimum(steps, n_macro - 1)]
-                    )
-                keep = steps % rec_macro == 0
-                xs[steps[keep] // rec_macro] = block[:, keep].T
+                    noise_m = noise[steps] if noisy else np.zeros((m, 18))
+                    self._accumulate(stats, steps * sub * self.dt, block.T, noise_m)
+                first = -(done + 1) % rec_macro  # first column of this block that is recorded
+                xs[(done + 1 + first) // rec_macro : (done + m) // rec_macro + 1] = block[
+                    :, first::rec_macro
+                ].T
                 if m:
                     x = block[:, m - 1].copy()
                 done += m
                 if pool is not None:
                     filled = done // rec_macro + 1  # rows of xs written so far
-                    upto = submitted + (filled - submitted) // self.k_rec * self.k_rec
-                    if upto > submitted:
-                        rows = slice(submitted, upto)
-                        job = pool.submit(self._records, t_rec[rows], xs[rows], noise_rec[rows])
-                        batches.append((submitted, job))
-                        submitted = upto
+                    while submitted + kr <= filled:
+                        jobs.append(pool.submit(self._record_batch, rec_in, rows, submitted))
+                        submitted += kr
                 if stopped:
                     break
-        except BaseException:  # an interrupt: drop the queued records, do not wait
+        except BaseException:  # an interrupt: drop the queued work, do not wait
             if pool is not None:
                 pool.shutdown(wait=False, cancel_futures=True)
             raise
         n_kept = done // rec_macro + 1
-        xs, t = xs[:n_kept], t_rec[:n_kept]
+        xs[n_kept:] = xs[n_kept - 1]  # a padded last batch repeats the last state
         if pool is None:
-            rows = self._records(t, xs, noise_rec[:n_kept])
+            for start in range(submitted, n_kept, kr):
+                self._record_batch(rec_in, rows, start)
         else:
             with pool:
-                if submitted < n_kept:
-                    rest = slice(submitted, n_kept)
-                    batches.append(
-                        (submitted, pool.submit(self._records, t[rest], xs[rest], noise_rec[rest]))
-                    )
-                rows = np.zeros((n_kept, self._rout.shape[0]))
-                for start, job in batches:
-                    part = job.result()
-                    rows[start : start + part.shape[0]] = part
+                for start in range(submitted, n_kept, kr):
+                    jobs.append(pool.submit(self._record_batch, rec_in, rows, start))
+                for job in fills + jobs:
+                    job.result()  # re-raises an error of the second thread
+        xs, t, rows = xs[:n_kept], t_rec[:n_kept], rows[:n_kept]
         signals = unpack(self.layout, rows)
         return RunResult(
             t,
@@ -311,8 +360,15 @@ class ClosedLoop:
             stats if stats_every_step else None,
         )
 
-    def _accumulate(self, stats: dict, t: np.ndarray, x: np.ndarray, noise: np.ndarray) -> None:
-        sig = unpack(self.layout, self._records(t, x, noise))
+    def _accumulate(
+        self,
+        stats: dict,
+        t: np.ndarray,
+        x: np.ndarray,
+        noise: np.ndarray,
+        refs: np.ndarray | None = None,
+    ) -> None:
+        sig = unpack(self.layout, self._records(t, x, noise, refs))
         v, v_dot = sig["V"], sig["Vdot"]
         stats["max_vdot"] = max(stats["max_vdot"], float(v_dot.max()))
         stats["max_vdot_ratio"] = max(stats["max_vdot_ratio"], float((v_dot / (1 + v)).max()))

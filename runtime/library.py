@@ -109,10 +109,11 @@ class Function:
             )
         return arr
 
-    def bind(self, inputs: list[np.ndarray], outputs: list[np.ndarray]):
+    def bind(self, inputs: list[np.ndarray], outputs: list[np.ndarray]) -> Bound:
         """Fix pointers to ``inputs`` and ``outputs`` once; return a fast zero-argument call.
 
-        The caller keeps the arrays alive and writes new inputs into them in place.
+        The caller keeps the arrays alive and writes new inputs into them in place, or aims
+        a port at another array with :meth:`Bound.point`.
         """
         inputs = [self._check(p, a, "input") for p, a in zip(self.inputs, inputs, strict=True)]
         outputs = [self._check(p, a, "output") for p, a in zip(self.outputs, outputs, strict=True)]
@@ -122,15 +123,7 @@ class Function:
             arg[i] = a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         for i, a in enumerate(outputs):
             res[i] = a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-        fn, iw, w, name = self._fn, self._iw, self._w, self.name
-        keep = (inputs, outputs, arg, res)
-
-        def call() -> None:
-            if fn(arg, res, iw, w, 0) != 0:
-                raise RuntimeError(f"{name} returned an error")
-
-        call.keep = keep  # the pointers stay valid while the closure lives
-        return call
+        return Bound(self, arg, res, inputs + outputs)
 
     def __call__(self, *args: np.ndarray, **kwargs: np.ndarray) -> dict[str, np.ndarray]:
         """Evaluate with inputs by position or name; returns ``{output name: array}``."""
@@ -155,6 +148,33 @@ class Function:
         outs = [p.array() for p in self.outputs]
         self.bind(ins, outs)()
         return {p.name: a for p, a in zip(self.outputs, outs, strict=False)}
+
+
+class Bound:
+    """A generated function with its pointers fixed: ``bound()`` evaluates it."""
+
+    def __init__(self, fn: Function, arg, res, arrays: list[np.ndarray]):
+        self._fn, self._arg, self._res = fn, arg, res
+        self._ports = {p.name: (i, p, arg) for i, p in enumerate(fn.inputs)}
+        self._ports.update({p.name: (i, p, res) for i, p in enumerate(fn.outputs)})
+        self._keep = {p.name: a for p, a in zip(fn.inputs + fn.outputs, arrays, strict=True)}
+        self._call, self._iw, self._w = fn._fn, fn._iw, fn._w
+
+    def __call__(self) -> None:
+        """Evaluate with the arrays pointed at; raises if the function reports an error."""
+        if self._call(self._arg, self._res, self._iw, self._w, 0) != 0:
+            raise RuntimeError(f"{self._fn.name} returned an error")
+
+    def point(self, name: str, array: np.ndarray) -> None:
+        """Aim port ``name`` at ``array`` (checked as by ``bind``; a contiguous view is fine).
+
+        Lets a caller hand the function successive batches of one large array without
+        copying them; the array stays alive while it is pointed at.
+        """
+        i, port, table = self._ports[name]
+        self._fn._check(port, array, "input" if table is self._arg else "output")
+        table[i] = array.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        self._keep[name] = array
 
 
 class Library:

@@ -57,11 +57,14 @@ class WindParams:
 
 
 def stacked(
-    winds: list[WindParams], t: np.ndarray, rate: bool = True
+    winds: list[WindParams], t: np.ndarray, rate: bool = True, out: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray | None]:
-    """Both agents' force and rate side by side: arrays (len(t), 6); no rate if not ``rate``."""
+    """Both agents' force and rate side by side: arrays (len(t), 6); no rate if not ``rate``.
+
+    The force goes into ``out`` (len(t), 6) when given (a view is fine).
+    """
     t = np.atleast_1d(np.asarray(t, dtype=float))
-    force = np.empty((t.size, 3 * len(winds)))
+    force = np.empty((t.size, 3 * len(winds))) if out is None else out
     rates = np.empty((t.size, 3 * len(winds))) if rate else None
     for i, w in enumerate(winds):
         cols = slice(3 * i, 3 * i + 3)

@@ -54,7 +54,9 @@ def test_chunked_loop_equals_per_step_loop(setup, zoh):
     lib, sc, params, winds = setup
     loop = ClosedLoop(lib, "paper", params, sc.trajectory, sc.simulation.dt_s, winds, zoh=zoh)
     x0 = initial_state(sc, lib, params)
-    n = 1250  # a chunk of 1000 and 250 single steps (ZOH: 250 periods, a chunk of 200 and 50)
+    # three chunks of 1000 (each of the two input buffers used, one twice) and 250 single
+    # steps; ZOH: 650 periods, three chunks of 200 and a last chunk that runs 50 and drops 150
+    n = 3250
     noise = np.random.default_rng(7).normal(scale=1e-3, size=(n, 18))
     res = loop.run(x0, n * sc.simulation.dt_s, record_every=loop.sub, noise=noise)
     ref = per_step(lib, sc, params, winds, x0, n // loop.sub, noise, zoh)
@@ -96,7 +98,7 @@ def test_noiseless_loop_equals_noisy_step_with_zero_noise(kind):
     n = 150
     res = loop.run(x0, n * sc.simulation.dt_s, record_every=1)
     step = lib.function(f"{kind}_step")
-    assert loop._loops[False]["chunk"] is not loop._loops[True]["chunk"]
+    assert loop._loops[False]["chunks"] is not loop._loops[True]["chunks"]
     x, worst = x0, 0.0
     dt = sc.simulation.dt_s
     for k in range(n):
@@ -115,17 +117,38 @@ def test_noiseless_loop_equals_noisy_step_with_zero_noise(kind):
     assert worst <= 1e-12
 
 
-def test_records_from_the_background_thread_equal_direct_records(setup):
-    """Records computed batch by batch while the loop runs equal records computed after."""
+def test_records_from_the_background_thread_equal_single_sample_records(setup):
+    """Records computed in batches on the second thread while the loop runs, read straight
+    from the run's arrays, equal the one-sample record function called on each state."""
     from runtime.records import unpack
 
     lib, sc, params, winds = setup
     loop = ClosedLoop(lib, "paper", params, sc.trajectory, sc.simulation.dt_s, winds)
     res = loop.run(initial_state(sc, lib, params), 2.35, record_every=7)  # 3 chunks, 336 rows
-    direct = unpack(loop.layout, loop._records(res.t, res.x))
     assert res.t.size == 2350 // 7 + 1
-    for name, value in direct.items():
-        assert np.array_equal(res.signals[name], value, equal_nan=True), name
+    record = lib.function("paper_record")
+    mass_after, step_time = params["events"]
+    # rows at batch edges (batches of 100), before and after the mass step, and the last
+    rows = [0, 1, 13, 14, 15, 99, 100, 101, 199, 200, 299, 300, 334, 335]
+    assert res.t[13] < step_time <= res.t[15]
+    for i in rows:
+        t = res.t[i]
+        load = params["load"].copy()
+        if t >= step_time:
+            load[0] = mass_after
+        wind, rate = stacked(winds, [t])
+        args = {
+            "x": res.x[i],
+            "load_ref": sc.trajectory.evaluate([t])[0],
+            "wind": wind.reshape(3, 2, order="F"),
+            "wind_rate": rate.reshape(3, 2, order="F"),
+            "noise": np.zeros((9, 2)),
+            "load": load,
+        }
+        args.update({p: params[p] for p in record.input_names() if p not in args})
+        one = unpack(loop.layout, record(**args)["record"].reshape(1, -1))
+        for name, value in one.items():
+            assert np.array_equal(res.signals[name][i], value[0], equal_nan=True), (i, name)
 
 
 def test_run_shorter_than_a_step_records_the_initial_state(setup):
