@@ -45,7 +45,7 @@ def groups() -> dict[str, list[ca.Function]]:
         # one records file per plant: the largest compiles, run in parallel (make -j2)
         **{
             f"records_{kind}": [f for f in loop if f.name().startswith(f"{kind}_record")]
-            for kind in ("paper", "design", "swing")
+            for kind in closed_loop.KINDS
         },
     }
 
@@ -168,7 +168,7 @@ def generate(out_dir: Path) -> dict:
         "state": state_layout(),
         "records": {
             k: [{"name": n, "shape": list(s)} for n, s in closed_loop.record_layout(k)]
-            for k in ("paper", "design", "swing")
+            for k in closed_loop.KINDS
         },
         "chunk_steps": closed_loop.CHUNK_STEPS,
         "record_batch": closed_loop.RECORD_BATCH,

@@ -16,6 +16,7 @@ from codegen.params import (
     EVENTS,
     LIMITS,
     LOAD,
+    LOAD_AWARE,
     N_CABLES,
     OBSTACLE,
     PAYLOAD,
@@ -29,11 +30,13 @@ from codegen.unpack import (
     design_truth,
     gravity,
     load_params,
+    nominal_payload,
     payload_model,
     uav_inertia,
 )
 from symbolic import aerial_manipulator as am
 from symbolic import closed_loop as cl
+from symbolic import load_aware as la
 from symbolic import payload as payload_mod
 from symbolic.controller import ESTIMATE_SLICE
 
@@ -53,21 +56,34 @@ def _per_agent(vec, name: str | None = None) -> SX:
 
 #: Plants whose agents are the multibody aerial manipulators.
 MULTIBODY = ("paper", "swing")
+#: Function families: name -> (plant, references). ``paper`` references are (6), the
+#: paper's; ``load_aware`` ones lead the payload (``symbolic/load_aware.py``). The
+#: controllers themselves are the paper's in every family.
+KINDS = {
+    "paper": ("paper", "paper"),
+    "design": ("design", "paper"),
+    "swing": ("swing", "paper"),
+    "swing_load_aware": ("swing", "load_aware"),
+    "paper_load_aware": ("paper", "load_aware"),
+    "design_load_aware": ("design", "load_aware"),
+}
 
 
 class Plant:
-    """Symbols and closed-loop expression builder of one plant kind.
+    """Symbols and closed-loop expression builder of one function family (``KINDS``).
 
-    ``paper`` (multibody agents, quasi-static load), ``swing`` (multibody agents, swinging
-    payload: 13 more states) or ``design`` (the controllers' design model).
+    Plants: ``paper`` (multibody agents, quasi-static load), ``swing`` (multibody agents,
+    swinging payload: 13 more states) or ``design`` (the controllers' design model).
     """
 
     def __init__(self, kind: str):
         self.kind = kind
-        n_extra = payload_mod.N_STATE if kind == "swing" else 0
+        self.plant, self.references = KINDS[kind]
+        n_extra = payload_mod.N_STATE if self.plant == "swing" else 0
+        n_ref = la.N_REF if self.references == "load_aware" else cl.N_REF
         self.x = SX.sym("x", cl.N_AGENT * N + n_extra)
         self.exo = cl.Exogenous(
-            load_ref=SX.sym("load_ref", cl.N_REF),
+            load_ref=SX.sym("load_ref", n_ref),
             wind=SX.sym("wind", 3, N),
             wind_rate=SX.sym("wind_rate", 3, N),
             noise=SX.sym("noise", 9, N),
@@ -78,43 +94,53 @@ class Plant:
             "joint_torque": SX.sym("joint_torque", 3, N),
         }
         self.inputs: dict[str, SX] = {}
-        if kind in MULTIBODY:
+        if self.plant in MULTIBODY:
             self.inputs["uav"] = _per_agent(UAV)
             self.inputs["limits"] = _per_agent(LIMITS)
         self.inputs["arm"] = _per_agent(ARM)
-        if kind == "design":
+        if self.plant == "design":
             self.inputs["truth"] = _per_agent(TRUTH)
         self.inputs["arm_nominal"] = _per_agent(ARM, "arm_nominal")
         self.inputs["ctrl"] = _per_agent(CTRL)
         self.inputs["load"] = LOAD.symbol()
         self.inputs["world"] = WORLD.symbol()
         self.inputs["obstacle"] = OBSTACLE.symbol()
-        if kind == "swing":
+        if self.plant == "swing":
             self.inputs["payload"] = PAYLOAD.symbol()
+        if self.references == "load_aware":
+            self.inputs["load_aware"] = LOAD_AWARE.symbol()
 
     @property
     def load_ref(self) -> SX:
         """The load-reference symbol."""
         return self.exo.load_ref
 
+    def refs(self) -> list[dict[str, SX]] | None:
+        """The end-effector references of this family; None for the paper's (6)."""
+        if self.references != "load_aware":
+            return None
+        model = nominal_payload(self.inputs["load_aware"])
+        return la.feedforward_trajectory(self.load_ref, model, gravity(self.inputs["world"]))
+
     def build(self, with_lyapunov: bool = True, held: bool = False) -> dict:
         """The closed-loop expressions (symbolic/closed_loop.py) for these symbols."""
         p = self.inputs
         load = load_params(p["load"])
         g = gravity(p["world"])
-        if self.kind in MULTIBODY:
+        refs = self.refs()
+        if self.plant in MULTIBODY:
             cols = [{k: v[:, i] if v.shape[1] == N else v for k, v in p.items()} for i in range(N)]
             plants, ctrls = zip(*[_agent_models(c) for c in cols], strict=True)
-        if self.kind == "swing":
+        if self.plant == "swing":
             payload = payload_model(p["payload"], N_CABLES)
             return cl.swing_closed_loop(
                 self.x, self.exo, list(plants), list(ctrls), load, payload, g, with_lyapunov,
-                self.held if held else None,
+                self.held if held else None, refs,
             )  # fmt: skip
-        if self.kind == "paper":
+        if self.plant == "paper":
             return cl.paper_closed_loop(
                 self.x, self.exo, list(plants), list(ctrls), load, g, with_lyapunov,
-                self.held if held else None,
+                self.held if held else None, refs,
             )  # fmt: skip
         ctrls = [
             controller_params(p["ctrl"][:, i], p["obstacle"], p["arm_nominal"][:, i], p["world"])
@@ -122,7 +148,9 @@ class Plant:
         ]
         arms = [arm_model(p["arm"][:, i]) for i in range(N)]
         truths = [design_truth(p["truth"][:, i]) for i in range(N)]
-        return cl.design_closed_loop(self.x, self.exo, arms, truths, ctrls, load, g, with_lyapunov)
+        return cl.design_closed_loop(
+            self.x, self.exo, arms, truths, ctrls, load, g, with_lyapunov, refs
+        )
 
 
 def record_layout(kind: str) -> list[tuple[str, tuple[int, ...]]]:
@@ -179,7 +207,7 @@ def record_layout(kind: str) -> list[tuple[str, tuple[int, ...]]]:
         ("residual_disturbance_rate", (1, N)),
         ("residual_arm_coupling", (1, N)),
     ]
-    if kind == "swing":
+    if KINDS[kind][0] == "swing":
         layout += [
             ("payload_quat", (4,)),
             ("load_pos_quasi_static", (3,)),
@@ -208,7 +236,7 @@ def _record(plant: Plant, ex: dict) -> dict[str, SX]:
     for i in range(N):
         tr = ex["truth"][i]
         arm = arm_model(plant.inputs["arm"][:, i])
-        if plant.kind in MULTIBODY:
+        if plant.plant in MULTIBODY:
             tip = ex["tension"][i][2]
         else:
             tip = design_truth(plant.inputs["truth"][:, i]).tip_load
@@ -219,7 +247,7 @@ def _record(plant: Plant, ex: dict) -> dict[str, SX]:
     def locked_inertia(i):
         # diagonal of the Euler-angle block of the multibody inertia: the inertia the
         # attitude loops see with the joints held, at the current pose (paper plant)
-        if plant.kind == "design":
+        if plant.plant == "design":
             return design_truth(plant.inputs["truth"][:, i]).inertia
         q = agents[i][0]
         uav = plant.inputs["uav"][:, i]
@@ -281,7 +309,7 @@ def _record(plant: Plant, ex: dict) -> dict[str, SX]:
         "residual_disturbance_rate": cols(lambda i: lyap[i]["disturbance_rate"] + zeros),
         "residual_arm_coupling": cols(lambda i: lyap[i]["arm_coupling"]),
     }
-    if plant.kind == "swing":
+    if plant.plant == "swing":
         cables, quasi = ex["cables"], ex["quasi_static"]
         rec.update(
             {
@@ -311,12 +339,12 @@ def functions() -> list[ca.Function]:
     """RHS, record, RK4 step and chunk functions for every plant, and the ZOH loop."""
     out = []
     pairs = {noisy: _agent_pair(noisy) for noisy in (True, False)}
-    for kind in ("paper", "design", "swing"):
+    for kind in KINDS:
         plant = Plant(kind)
         x, exo = plant.x, plant.exo
-        ex_fast = plant.build(with_lyapunov=False) if kind != "swing" else None
+        ex_fast = plant.build(with_lyapunov=False) if plant.plant != "swing" else None
         base = {"x": x, "load_ref": exo.load_ref, "wind": exo.wind, "noise": exo.noise}
-        if kind in MULTIBODY:
+        if plant.plant in MULTIBODY:
             # both agents in one pass of two SIMD lanes (codegen/two_lane.py)
             coupling = _coupling(plant)
             rhs = _two_lane_rhs(plant, coupling, pairs[True], noisy=True)
@@ -334,7 +362,7 @@ def functions() -> list[ca.Function]:
         # Exact measurement: with the noise structurally zero the controllers and the plant
         # share their trigonometry, rotations and arm kinematics (a seventh of the C).
         quiet = {k: v for k, v in base.items() if k != "noise"}
-        if kind == "design":
+        if plant.plant == "design":
             x_dot_exact = ca.substitute(ex_fast["x_dot"], exo.noise, SX.zeros(exo.noise.shape))
             pair_parts = []
             rhs_exact = make(
@@ -380,13 +408,16 @@ def _coupling(plant: Plant) -> ca.Function:
     load, g = load_params(p["load"]), gravity(p["world"])
     ins = {"x": plant.x, "load_ref": plant.load_ref, "arm": p["arm"], "load": p["load"]}
     extra = {}
-    if plant.kind == "swing":
+    refs = plant.refs()
+    if plant.plant == "swing":
         payload = payload_model(p["payload"], N_CABLES)
-        tied = cl.swing_coupling(plant.x, plant.load_ref, stub, load, payload, g)
+        tied = cl.swing_coupling(plant.x, plant.load_ref, stub, load, payload, g, refs)
         ins["payload"] = p["payload"]
         extra["payload_rate"] = tied["payload_rate"]
     else:
-        tied = cl.load_coupling(plant.x, plant.load_ref, stub, load, g)
+        tied = cl.load_coupling(plant.x, plant.load_ref, stub, load, g, refs)
+    if refs is not None:
+        ins["load_aware"] = p["load_aware"]
     ins["world"] = p["world"]
     return make(
         f"{plant.kind}_coupling",
@@ -449,7 +480,7 @@ def _two_lane_rhs(plant: Plant, coupling: ca.Function, pair: ca.Function, noisy:
     """
     ins = {
         "x": ca.MX.sym("x", plant.x.shape[0]),
-        "load_ref": ca.MX.sym("load_ref", cl.N_REF),
+        "load_ref": ca.MX.sym("load_ref", plant.load_ref.shape[0]),
         "wind": ca.MX.sym("wind", 3, N),
         **({"noise": ca.MX.sym("noise", 9, N)} if noisy else {}),
         **_mx_params(plant),
@@ -465,7 +496,7 @@ def _two_lane_rhs(plant: Plant, coupling: ca.Function, pair: ca.Function, noisy:
         "trig": c["trig"],
     }
     x_dot = ca.vec(pair(**args)["x_dot"])
-    if plant.kind == "swing":
+    if plant.plant == "swing":
         x_dot = ca.vertcat(x_dot, c["payload_rate"])
     name = f"{plant.kind}_rhs" if noisy else f"{plant.kind}_noiseless_rhs"
     return ca.Function(name, list(ins.values()), [x_dot], list(ins), ["x_dot"])
@@ -504,9 +535,9 @@ def _mx_params(plant: Plant) -> dict[str, ca.MX]:
     return {k: ca.MX.sym(k, v.sparsity()) for k, v in plant.inputs.items()}
 
 
-def _mx_exo(n_stages: int) -> dict[str, ca.MX]:
+def _mx_exo(n_stages: int, n_ref: int = cl.N_REF) -> dict[str, ca.MX]:
     return {
-        "load_ref_stages": ca.MX.sym("load_ref_stages", cl.N_REF, n_stages),
+        "load_ref_stages": ca.MX.sym("load_ref_stages", n_ref, n_stages),
         "wind_stages": ca.MX.sym("wind_stages", 3 * N, n_stages),
         "noise": ca.MX.sym("noise", 9 * N),
     }
@@ -526,22 +557,22 @@ def _rk4(f, x, h, n_sub: int):
 def _step(rhs: ca.Function, plant: Plant, name: str) -> ca.Function:
     """One RK4 step calling ``rhs`` four times (MX, so the C calls rather than inlines it).
 
-    ``load_ref_stages`` (20x3) and ``wind_stages`` (6x3: both agents' forces, stacked) are
+    ``load_ref_stages`` (20x3, or 30x3 for the load-aware references) and ``wind_stages``
+    (6x3: both agents' forces, stacked) are
     the inputs at ``t``, ``t + dt/2`` and ``t + dt``; ``noise`` (18) is held over the step.
     For the paper plant the load mass of the whole step is chosen at its start from
     ``events``, so the mass step happens exactly at the first step starting at or after
     ``load_mass_step_time``. ``name`` is ``kind`` or ``kind_noiseless`` (an ``rhs``
     without the noise input).
     """
-    kind = name.split("_")[0]
     x, t, h = ca.MX.sym("x", rhs.size1_in(0)), ca.MX.sym("t"), ca.MX.sym("dt")
-    exo = _mx_exo(3)
+    exo = _mx_exo(3, plant.load_ref.shape[0])
     with_noise = "noise" in rhs.name_in()
     if not with_noise:
         del exo["noise"]
     events = ca.MX.sym("events", EVENTS.size)
     params = _mx_params(plant)
-    args = _with_events(kind, params, events, t)
+    args = _with_events(plant.plant, params, events, t)
     fixed = list(args.values())
     noise = [ca.reshape(exo["noise"], 9, N)] if with_noise else []
 
@@ -663,7 +694,7 @@ def _record_map(record: ca.Function, plant: Plant, kind: str) -> ca.Function:
     mapped = record.map(k)
     ins = {
         "x": ca.MX.sym("x", record.size1_in(0), k),
-        "load_ref": ca.MX.sym("load_ref", cl.N_REF, k),
+        "load_ref": ca.MX.sym("load_ref", plant.load_ref.shape[0], k),
         "t": ca.MX.sym("t", 1, k),
         "wind": ca.MX.sym("wind", 3 * N, k),
         "wind_rate": ca.MX.sym("wind_rate", 3 * N, k),
@@ -682,7 +713,7 @@ def _record_map(record: ca.Function, plant: Plant, kind: str) -> ca.Function:
         side_by_side(ins["noise"], 9),
         side_by_side(ins["wind_rate"], 3),
     ]
-    timed = _with_events(kind, params, events, ins["t"])
+    timed = _with_events(plant.plant, params, events, ins["t"])
     for name, sym in params.items():
         args.append(timed[name] if timed[name] is not sym else ca.repmat(sym, 1, k))
     ins.update(params)

@@ -233,4 +233,17 @@ def payload_vector(n_cables: int) -> ParamVector:
 
 PAYLOAD = payload_vector(N_CABLES)
 
-ALL_VECTORS = (UAV, ARM, LOAD, WORLD, CTRL, OBSTACLE, TRUTH, EVENTS, LIMITS, PAYLOAD)
+LOAD_AWARE = ParamVector(
+    "load_aware",
+    "The load-aware references' model of the payload (beyond the paper): a bar, a solid "
+    "cylinder with a cable at each end. Nominal values, not changed by the load-mass step.",
+    (
+        Field("mass", "kg", "payload mass"),
+        Field("length", "m", "bar length, between the attachment points"),
+        Field("radius", "m", "bar radius (axial inertia m r^2 / 2)"),
+        *_series("cable_length", N_CABLES, "m", "unstretched cable length"),
+        *_series("compliance", N_CABLES, "m/N", "cable stretch per newton of tension, 1/k"),
+    ),
+)
+
+ALL_VECTORS = (UAV, ARM, LOAD, WORLD, CTRL, OBSTACLE, TRUTH, EVENTS, LIMITS, PAYLOAD, LOAD_AWARE)

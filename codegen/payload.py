@@ -5,8 +5,9 @@ from __future__ import annotations
 import casadi as ca
 
 from codegen.model import make
-from codegen.params import N_CABLES, PAYLOAD, WORLD
-from codegen.unpack import gravity, payload_model
+from codegen.params import LOAD_AWARE, N_CABLES, PAYLOAD, WORLD
+from codegen.unpack import gravity, nominal_payload, payload_model
+from symbolic import load_aware as la
 from symbolic import payload as pl
 
 SX = ca.SX
@@ -25,30 +26,34 @@ def functions() -> list[ca.Function]:
     g = gravity(p_world)
     cables = pl.cable_tensions(x, ee_pos, ee_vel, model)
     energy = pl.energy(x, ee_pos, model, g)
-    return [
-        make(
-            "payload_dynamics",
-            {
-                "x_payload": x,
-                "ee_pos": ee_pos,
-                "ee_vel": ee_vel,
-                "payload": p_payload,
-                "world": p_world,
-            },
-            {
-                "x_dot": pl.payload_rate(x, cables["force_payload"], model, g),
-                "tension": cables["tension"],
-                "force_payload": cables["force_payload"],
-                "stretch": cables["stretch"],
-                "taut": cables["taut"],
-                "attach_pos": cables["attach_pos"],
-                "rotation": pl.rotation_from_quaternion(x[6:10]),
-                "kinetic_energy": energy["kinetic"],
-                "potential_energy": energy["potential"],
-                "cable_energy": energy["cable"],
-            },
-        )
-    ] + rest_functions()
+    return (
+        [
+            make(
+                "payload_dynamics",
+                {
+                    "x_payload": x,
+                    "ee_pos": ee_pos,
+                    "ee_vel": ee_vel,
+                    "payload": p_payload,
+                    "world": p_world,
+                },
+                {
+                    "x_dot": pl.payload_rate(x, cables["force_payload"], model, g),
+                    "tension": cables["tension"],
+                    "force_payload": cables["force_payload"],
+                    "stretch": cables["stretch"],
+                    "taut": cables["taut"],
+                    "attach_pos": cables["attach_pos"],
+                    "rotation": pl.rotation_from_quaternion(x[6:10]),
+                    "kinetic_energy": energy["kinetic"],
+                    "potential_energy": energy["potential"],
+                    "cable_energy": energy["cable"],
+                },
+            )
+        ]
+        + rest_functions()
+        + [load_aware_references()]
+    )
 
 
 def rest_functions() -> list[ca.Function]:
@@ -63,3 +68,32 @@ def rest_functions() -> list[ca.Function]:
             {"x_payload": pl.bar_rest_state(pose, model, gravity(p_world))},
         )
     ]
+
+
+def load_aware_references() -> ca.Function:
+    """``load_aware_references``: each end-effector's load-aware reference and its rates.
+
+    Columns are the agents; ``forces`` are the cable forces on the payload the references
+    are built for (``symbolic/load_aware.py``).
+    """
+    load_ref = SX.sym("load_ref", la.N_REF)
+    vec, p_world = LOAD_AWARE.symbol(), WORLD.symbol()
+    model, g = nominal_payload(vec), gravity(p_world)
+    refs = la.feedforward_trajectory(load_ref, model, g)
+    levels = [load_ref[5 * k : 5 * k + 5] for k in range(3)]
+    pose, rate, accel = levels
+    rot = la.bar_rotation(pose[3], pose[4])
+    omega, omega_dot = la.bar_angular_motion(pose[3:5], rate[3:5], accel[3:5])
+    force, moment = la.payload_wrench(model, rot, omega, omega_dot, accel[0:3], g)
+    forces = la.distribute_wrench(force, moment, rot @ model.attach)
+    return make(
+        "load_aware_references",
+        {"load_ref": load_ref, "load_aware": vec, "world": p_world},
+        {
+            **{f"{k}_d": ca.horzcat(*[r[k] for r in refs]) for k in ("p", "v", "a", "j")},
+            "forces": forces,
+            "rotation": rot,
+            "omega": omega,
+            "omega_dot": omega_dot,
+        },
+    )

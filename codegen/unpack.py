@@ -4,8 +4,20 @@ from __future__ import annotations
 
 import casadi as ca
 
-from codegen.params import ARM, CTRL, LOAD, OBSTACLE, PAYLOAD, TRUTH, UAV, WORLD
+from codegen.params import (
+    ARM,
+    CTRL,
+    LOAD,
+    LOAD_AWARE,
+    N_CABLES,
+    OBSTACLE,
+    PAYLOAD,
+    TRUTH,
+    UAV,
+    WORLD,
+)
 from symbolic import closed_loop as cl
+from symbolic import load_aware as la
 from symbolic.arm import ArmModel
 from symbolic.backstepping import BacksteppingGains
 from symbolic.controller import ControllerParams
@@ -118,4 +130,15 @@ def payload_model(vec: SX, n_cables: int, mass: SX | None = None) -> PayloadMode
         cable_length=PAYLOAD.get(vec, "cable_length", n_cables),
         stiffness=PAYLOAD.get(vec, "stiffness", n_cables),
         damping=PAYLOAD.get(vec, "damping", n_cables),
+    )
+
+
+def nominal_payload(vec: SX) -> la.NominalPayload:
+    """The load-aware references' payload model from the ``load_aware`` vector."""
+    return la.bar_model(
+        LOAD_AWARE.get(vec, "mass"),
+        LOAD_AWARE.get(vec, "length"),
+        LOAD_AWARE.get(vec, "cable_length", N_CABLES),
+        LOAD_AWARE.get(vec, "compliance", N_CABLES),
+        LOAD_AWARE.get(vec, "radius"),
     )

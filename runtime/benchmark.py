@@ -47,23 +47,24 @@ def _median(xs):
 def step_name(sc) -> str:
     """The step function the simulate loop integrates this scenario with (see engine)."""
     quiet = measurement_noise(sc, 1) is None
-    return f"{sc.plant}_noiseless_step" if quiet else f"{sc.plant}_step"
+    return f"{sc.kind}_noiseless_step" if quiet else f"{sc.kind}_step"
 
 
 def step_inputs(lib, sc, params, n_steps):
     """Inputs of the scenario's step for ``n_steps`` steps: fixed by name, per-step arrays."""
     step = lib.function(step_name(sc))
+    rows = {p.name: p.shape[0] for p in step.inputs}
     dt = sc.simulation.dt_s
     ks = np.arange(n_steps)
     t_half = np.arange(2 * n_steps + 1) * dt / 2
-    refs = sc.trajectory.evaluate(t_half)
+    refs = sc.trajectory.evaluate(t_half, derivatives=rows["load_ref_stages"] // 5 - 1)
     winds, _ = stacked([a.wind for a in sc.agents], t_half)
     idx = np.stack([2 * ks, 2 * ks + 1, 2 * ks + 2], axis=1)
     per_step = {
         "t": (ks * dt)[:, None],
         "load_ref_stages": np.stack([refs[i].T.reshape(-1, order="F") for i in idx]),
         "wind_stages": np.stack([winds[i].T.reshape(-1, order="F") for i in idx]),
-        "noise": np.zeros((n_steps, 18)),
+        "noise": np.zeros((n_steps, rows.get("noise", 0))),
     }
     fixed = {p.name: np.asarray(params[p.name], float) for p in step.inputs if p.name in params}
     fixed["dt"] = np.array([dt])
@@ -155,10 +156,8 @@ def bench_interpreter(sc, params, x0, n_steps, reps) -> list[float]:
         for k in range(n_steps):
             args = dict(fixed_dm)
             args["t"] = per_step["t"][k, 0]
-            args["load_ref_stages"] = ca.DM(
-                per_step["load_ref_stages"][k].reshape(20, 3, order="F")
-            )
-            args["wind_stages"] = ca.DM(per_step["wind_stages"][k].reshape(6, 3, order="F"))
+            for name in ("load_ref_stages", "wind_stages"):
+                args[name] = ca.DM(per_step[name][k].reshape(-1, 3, order="F"))
             if "noise" in step.name_in():
                 args["noise"] = ca.DM(per_step["noise"][k])
             args["x"] = x
@@ -171,13 +170,8 @@ def bench_solve_ivp(lib, sc, params, x0, horizon, reps) -> tuple[list[float], in
     """(d): adaptive RK45 over the generated right-hand side (bound once, called from SciPy)."""
     from scipy.integrate import solve_ivp
 
-    rhs = lib.function(f"{sc.plant}_rhs")
-    buf = {
-        "x": np.zeros(x0.size),
-        "load_ref": np.zeros(20),
-        "wind": np.zeros((3, 2), order="F"),
-        "noise": np.zeros((9, 2), order="F"),
-    }
+    rhs = lib.function(f"{sc.kind}_rhs")
+    buf = {p.name: p.array() for p in rhs.inputs if p.name in ("x", "load_ref", "wind", "noise")}
     ins = [
         buf[p.name] if p.name in buf else np.asfortranarray(np.asarray(params[p.name], float))
         for p in rhs.inputs
@@ -190,8 +184,8 @@ def bench_solve_ivp(lib, sc, params, x0, horizon, reps) -> tuple[list[float], in
 
     def f(t, x):
         buf["x"][:] = x
-        buf["load_ref"][:] = sc.trajectory.evaluate([t])[0]
-        buf["wind"][:, :] = stacked(winds, [t])[0].reshape(3, 2, order="F")
+        sc.trajectory.evaluate([t], out=buf["load_ref"][None, :])
+        buf["wind"][:, :] = stacked(winds, [t])[0].reshape(3, -1, order="F")
         call()
         return out.copy()
 

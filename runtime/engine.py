@@ -67,7 +67,7 @@ class ClosedLoop:
 
     ``zoh=True`` samples the controllers every ``manifest['zoh_substeps']`` steps and holds
     their inputs in between (``paper_zoh_chunk``); otherwise they run continuously.
-    ``noise`` (n_steps, 18) is the measurement error of each (macro) step, held over it.
+    ``noise`` (n_steps, n_noise) is the measurement error of each (macro) step, held over it.
     """
 
     def __init__(
@@ -85,6 +85,12 @@ class ClosedLoop:
         self.sub = int(lib.manifest["zoh_substeps"]) if zoh else 1
         name = f"{kind}_zoh" if zoh else kind
         record = lib.function(f"{kind}_record_chunk")
+        # measurement errors per step (both agents'), the record function's noise rows
+        self.n_noise = next(p.shape[0] for p in record.inputs if p.name == "noise")
+        # derivatives of the load pose the functions read (3, or 5 for the load-aware ones)
+        self.n_derivatives = (
+            next(p.shape[0] for p in record.inputs if p.name == "load_ref") // 5 - 1
+        )
         self.layout = lib.manifest["records"][kind]
         self.k_rec = record.inputs[1].shape[1]
         self._loops = {True: self._bind_loop(lib, name, zoh, params)}
@@ -106,30 +112,18 @@ class ClosedLoop:
         step = lib.function(f"{name}_period" if zoh else f"{name}_step")
         k = chunk.inputs[1].shape[1]  # macro steps per chunk
         n_x = self.n_x = chunk.inputs[0].size
-        n_stage = 2 * self.sub + 1
         dt_buf = np.array([self.dt])
         # the chunk's stage inputs: the samples at each of its 2 sub k half steps and the end;
-        # two sets, so that one is filled while the chunk integrates from the other
+        # two sets, so that one is filled while the chunk integrates from the other. Shapes
+        # are the ports' (the manifest's).
+        per_chunk = ("x0", "t", "load_ref_half_steps", "wind_half_steps", "noise")
         sets = [
-            {
-                "x0": np.zeros(n_x),
-                "t": np.zeros((1, k), order="F"),
-                "dt": dt_buf,
-                "load_ref_half_steps": np.zeros((20, 2 * self.sub * k + 1), order="F"),
-                "wind_half_steps": np.zeros((6, 2 * self.sub * k + 1), order="F"),
-                "noise": np.zeros((18, k), order="F"),
-            }
+            {p.name: p.array() for p in chunk.inputs if p.name in per_chunk} | {"dt": dt_buf}
             for _ in range(2)
         ]
         xs = np.zeros((n_x, k), order="F")
-        st = {
-            "x": np.zeros(n_x),
-            "t": np.zeros(1),
-            "dt": dt_buf,
-            "load_ref_stages": np.zeros((20, n_stage), order="F"),
-            "wind_stages": np.zeros((6, n_stage), order="F"),
-            "noise": np.zeros(18),
-        }
+        per_step = ("x", "t", "load_ref_stages", "wind_stages", "noise")
+        st = {p.name: p.array() for p in step.inputs if p.name in per_step} | {"dt": dt_buf}
         x_next = np.zeros(n_x)
         return {
             "k": k,
@@ -157,7 +151,7 @@ class ClosedLoop:
         self.trajectory.evaluate(t_half, out=buf[stages].T)
         stacked(self.winds, t_half, rate=False, out=buf[winds].T)
         if noise is not None:
-            buf["noise"].reshape(18, -1, order="F")[:] = noise[first : first + n].T
+            buf["noise"].reshape(noise.shape[1], -1, order="F")[:] = noise[first : first + n].T
 
     def _record_inputs(
         self, t: np.ndarray, refs: np.ndarray, noise: np.ndarray | None, n_pad: int
@@ -168,7 +162,7 @@ class ClosedLoop:
         reads; rows past ``t.size`` repeat the last sample (a padded last batch, dropped).
         """
         wind, rate = stacked(self.winds, t)
-        noise = np.zeros((t.size, 18)) if noise is None else noise
+        noise = np.zeros((t.size, self.n_noise)) if noise is None else noise
         out = {}
         samples = {"t": t[:, None], "load_ref": refs, "wind": wind, "wind_rate": rate}
         samples["noise"] = noise
@@ -197,7 +191,7 @@ class ClosedLoop:
         """Record rows (T, n_record) for states ``x`` (T, n_x) at times ``t``, in batches."""
         kr = self.k_rec
         n_pad = max(-(-t.size // kr) * kr, kr)
-        refs = self.trajectory.evaluate(t) if refs is None else refs
+        refs = self.trajectory.evaluate(t, derivatives=self.n_derivatives) if refs is None else refs
         ins = self._record_inputs(t, refs, noise, n_pad)
         ins["x"] = np.empty((n_pad, x.shape[1]))
         ins["x"][: t.size] = x
@@ -238,7 +232,7 @@ class ClosedLoop:
         given = None if noise is None else np.asarray(noise, float)[:n_macro]
         noisy = given is not None and n_macro > 0 and bool(np.any(given))
         if noisy:
-            noise = np.zeros((n_pad + 1, 18))
+            noise = np.zeros((n_pad + 1, self.n_noise))
             noise[: given.shape[0]] = given
             noise[given.shape[0] :] = given[-1]
         rec_macro = record_every // sub
@@ -249,7 +243,10 @@ class ClosedLoop:
         rec_rows = np.arange(n_rec) * rec_macro  # macro step of each record
         # the record function reads its batches straight from these arrays (and xs)
         rec_in = self._record_inputs(
-            t_rec, self.trajectory.evaluate(t_rec), noise[rec_rows] if noisy else None, n_rec_pad
+            t_rec,
+            self.trajectory.evaluate(t_rec, derivatives=self.n_derivatives),
+            noise[rec_rows] if noisy else None,
+            n_rec_pad,
         )
         xs = rec_in["x"] = np.zeros((n_rec_pad, self.n_x))
         rows = np.zeros((n_rec_pad, self._n_record))
@@ -317,7 +314,7 @@ class ClosedLoop:
                     stopped = True
                 steps = done + 1 + np.arange(m)
                 if stats_every_step and m:
-                    noise_m = noise[steps] if noisy else np.zeros((m, 18))
+                    noise_m = noise[steps] if noisy else np.zeros((m, self.n_noise))
                     self._accumulate(stats, steps * sub * self.dt, block.T, noise_m)
                 first = -(done + 1) % rec_macro  # first column of this block that is recorded
                 xs[(done + 1 + first) // rec_macro : (done + m) // rec_macro + 1] = block[

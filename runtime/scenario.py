@@ -13,6 +13,7 @@ import functools
 import math
 import re
 import tomllib
+import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,7 +34,7 @@ from runtime.params import (
     pack,
     pack_agents,
 )
-from runtime.trajectory import Waypoints
+from runtime.trajectory import PROFILES, Waypoints
 from runtime.wind import WindParams
 
 PLANTS = ("paper", "design", "swing")
@@ -106,6 +107,35 @@ class PayloadTable:
             load.mass_kg, load.length_m, self.radius_m, load.cable_length_m,
             self.stiffness_n_m, self.damping_n_s_m,
         )  # fmt: skip
+
+
+@dataclass
+class LoadAwareTable:
+    """The load-aware controller's model of the payload (``controller = "load_aware"``).
+
+    What is not set is the scenario's own: the mass from [load] (nominal, so the load-mass
+    step does not change it), the radius and the cables' stiffness from [payload].
+    """
+
+    mass_kg: float | None = None
+    """Payload mass the references are built for [kg]."""
+    radius_m: float | None = None
+    """Bar radius [m] (its axial inertia; the references cannot use it on two cables)."""
+    stiffness_n_m: float | None = None
+    """Cable stiffness [N/m]: the references add the stretch ``|T| / k`` to each cable."""
+
+    def fields(self, load: LoadParams, payload: PayloadTable) -> dict[str, float]:
+        """Values by manifest field name of the ``load_aware`` vector."""
+        k = payload.stiffness_n_m if self.stiffness_n_m is None else self.stiffness_n_m
+        out = {
+            "mass": load.mass_kg if self.mass_kg is None else self.mass_kg,
+            "length": load.length_m,
+            "radius": payload.radius_m if self.radius_m is None else self.radius_m,
+        }
+        for i, length in enumerate(load.cable_length_m, start=1):
+            out[f"cable_length_{i}"] = length
+            out[f"compliance_{i}"] = 1.0 / k
+        return out
 
 
 @dataclass
@@ -201,6 +231,15 @@ class Scenario:
     monitor: MonitorParams = field(default_factory=MonitorParams)
     criterion: CriterionParams = field(default_factory=CriterionParams)
     payload: PayloadTable = field(default_factory=PayloadTable)
+    controller: str = "paper"
+    """``"paper"``: the paper's references (6); ``"load_aware"``: references that lead the
+    payload (beyond the paper, ``symbolic/load_aware.py``), with the paper's NSB and loops."""
+    load_aware: LoadAwareTable = field(default_factory=LoadAwareTable)
+
+    @property
+    def kind(self) -> str:
+        """The generated function family that runs this scenario (plant and controller)."""
+        return self.plant if self.controller == "paper" else f"{self.plant}_{self.controller}"
 
     def param_arrays(self, field_names) -> dict[str, np.ndarray]:
         """Parameter vectors in manifest order; ``field_names(vector)`` gives the order."""
@@ -217,6 +256,9 @@ class Scenario:
             "obstacle": pack(f("obstacle"), self.obstacle.fields(), "obstacle"),
             "limits": pack_agents(f("limits"), [a.limits for a in self.agents], "limits"),
             "payload": pack(f("payload"), self.payload.params(self.load).fields(), "payload"),
+            "load_aware": pack(
+                f("load_aware"), self.load_aware.fields(self.load, self.payload), "load_aware"
+            ),
         }
         if self.plant in ("paper", "swing"):
             out["events"] = np.array(
@@ -271,6 +313,8 @@ _NON_NEGATIVE = (
 )
 MONITORED = ("tilt", "singular", "slack_cable", "safety_distance", "saturation")
 CONTROLLERS = ("continuous", "zoh")
+#: The controllers a scenario can fly (top-level ``controller``).
+REFERENCE_CONTROLLERS = ("paper", "load_aware")
 
 
 def _check_number(file: Path, key: str, value, name: str, kind: type):
@@ -295,6 +339,13 @@ def _check_number(file: Path, key: str, value, name: str, kind: type):
 
 def _convert(file: Path, key: str, name: str, value, hint):
     origin = typing.get_origin(hint)
+    optional = [a for a in typing.get_args(hint) if a is not type(None)]
+    if (
+        origin in (typing.Union, types.UnionType)
+        and len(optional) == 1
+        and not (dataclasses.is_dataclass(optional[0]))
+    ):  # ``float | None``: unset means "the scenario's own value"; TOML has no None
+        return _convert(file, key, name, value, optional[0])
     if origin is tuple:
         args = typing.get_args(hint)
         if not isinstance(value, list):
@@ -379,8 +430,8 @@ def _trajectory(file: Path, table) -> tuple[Waypoints, float]:
     if not isinstance(table, dict):
         _fail(file, "trajectory", "expected a table with times_s and poses")
     for key in table:
-        if key not in ("times_s", "poses", "pace"):
-            _fail(file, f"trajectory.{key}", "unknown key (expected times_s, poses, pace)")
+        if key not in ("times_s", "poses", "pace", "profile"):
+            _fail(file, f"trajectory.{key}", "unknown key (expected times_s, poses, pace, profile)")
     for key in ("times_s", "poses"):
         if key not in table:
             _fail(file, f"trajectory.{key}", "missing required key")
@@ -399,11 +450,18 @@ def _trajectory(file: Path, table) -> tuple[Waypoints, float]:
         if times[i] <= times[i - 1]:
             _fail(file, f"trajectory.times_s[{i}]", "waypoint times must increase strictly")
     pace = _convert(file, "trajectory.pace", "pace", table.get("pace", 1.0), float)  # > 0
-    return Waypoints(np.array(times) / pace, np.array(poses)), pace
+    profile = _convert(
+        file, "trajectory.profile", "profile", table.get("profile", "minimum_jerk"), str
+    )
+    if profile not in PROFILES:
+        _fail(file, "trajectory.profile", f"expected one of {', '.join(PROFILES)}, got {profile!r}")
+    return Waypoints(np.array(times) / pace, np.array(poses), profile), pace
 
 
 TOP_KEYS = (
     "payload",
+    "controller",
+    "load_aware",
     "name",
     "description",
     "plant",
@@ -422,6 +480,7 @@ TOP_KEYS = (
 
 _TABLES = {
     "payload": PayloadTable,
+    "load_aware": LoadAwareTable,
     "simulation": SimulationParams,
     "load": LoadParams,
     "events": EventParams,
@@ -609,6 +668,8 @@ def scenario_from_data(data: dict, path: Path) -> Scenario:
         monitor=monitor,
         criterion=build(CriterionParams, data.get("criterion", {}), path, "criterion"),
         payload=build(PayloadTable, data.get("payload", {}), path, "payload"),
+        controller=_convert(path, "controller", "controller", data.get("controller", "paper"), str),
+        load_aware=build(LoadAwareTable, data.get("load_aware", {}), path, "load_aware"),
     )
     # pace k: the run's duration and the load-mass step come k times sooner too
     sc.simulation.duration_s /= pace
@@ -635,6 +696,14 @@ def _agent_key(data: dict, i: int, sub: str) -> str:
 def check_consistency(sc: Scenario, data: dict) -> None:
     """Checks that involve more than one value (each error names the key to change)."""
     f, sim = sc.path, sc.simulation
+    if sc.controller not in REFERENCE_CONTROLLERS:
+        _fail(
+            f,
+            "controller",
+            f"expected one of {', '.join(REFERENCE_CONTROLLERS)}, got {sc.controller!r}",
+        )
+    if sc.controller != "paper" and sim.controller == "zoh":
+        _fail(f, "simulation.controller", "the zero-order-hold loop runs the paper's controller")
     if sim.controller not in CONTROLLERS:
         _fail(
             f,

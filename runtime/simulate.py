@@ -124,7 +124,7 @@ def run_scenario(
     params = sc.param_arrays(lib.parameter_fields)
     zoh = sc.simulation.controller == "zoh"
     loop = ClosedLoop(
-        lib, sc.plant, params, sc.trajectory, sc.simulation.dt_s, [a.wind for a in sc.agents], zoh
+        lib, sc.kind, params, sc.trajectory, sc.simulation.dt_s, [a.wind for a in sc.agents], zoh
     )
     x0 = initial_state(sc, lib, params)
     horizon = sc.simulation.duration_s if duration is None else duration
@@ -272,6 +272,7 @@ def _metrics(sc: Scenario, res: RunResult, wall_s: float, stop: Status | None, f
     m = {
         "scenario": sc.name,
         "plant": sc.plant,
+        "controller": sc.controller,
         "status": (Status.DIVERGED if res.stopped_early else (stop or Status.COMPLETED)).value,
         "simulated_s": res.stop_time,
         "steps": res.steps,

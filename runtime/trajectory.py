@@ -1,9 +1,19 @@
-"""Desired load trajectories: rest-to-rest minimum-jerk segments through waypoints.
+"""Desired load trajectories: rest-to-rest segments through waypoints.
 
-Each segment uses ``s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5``, which starts and ends
-with zero velocity and acceleration, so the whole path is twice continuously
-differentiable (the paper asks for "second-order differentiable"); its jerk is
-piecewise continuous, which the Lyapunov-rate record needs.
+``minimum_jerk`` (the default): each segment uses ``s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5``,
+which starts and ends with zero velocity and acceleration, so the whole path is twice
+continuously differentiable (the paper asks for "second-order differentiable"); its jerk
+jumps at the waypoints, which the paper's controller does not see (its references need the
+acceleration, the Lyapunov-rate record the jerk).
+
+``minimum_crackle`` (beyond the paper): the ninth-degree
+``s(tau) = 126 tau^5 - 420 tau^6 + 540 tau^7 - 315 tau^8 + 70 tau^9``, zero velocity,
+acceleration, jerk and snap at both ends: four times continuously differentiable. The
+load-aware references point the cables along the payload's acceleration, so their
+velocity follows its jerk and their acceleration (which drives the loop) its snap: on
+minimum-jerk waypoints both jump at every waypoint, on minimum-crackle ones they are
+continuous, and only the references' jerk (read by the Lyapunov-rate record) jumps, with
+the crackle. They read two more derivatives, snap and crackle.
 """
 
 from __future__ import annotations
@@ -12,15 +22,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: Derivatives of the pose that ``evaluate`` can give.
+MAX_DERIVATIVES = 5
+#: Timing laws of a segment.
+PROFILES = ("minimum_jerk", "minimum_crackle")
+
 
 @dataclass(frozen=True)
 class Waypoints:
-    """Times [s] (increasing, first 0) and load poses ``[x, y, z, alpha, beta]`` [m, rad]."""
+    """Times [s] (increasing, first 0) and load poses ``[x, y, z, alpha, beta]`` [m, rad].
+
+    ``profile``: the timing law of every segment (``PROFILES``, module docstring).
+    """
 
     times_s: np.ndarray
     poses: np.ndarray
+    profile: str = "minimum_jerk"
 
     def __post_init__(self):
+        if self.profile not in PROFILES:
+            raise ValueError(f"profile must be one of {PROFILES}, got {self.profile!r}")
         t = np.asarray(self.times_s, dtype=float)
         p = np.asarray(self.poses, dtype=float)
         if t.ndim != 1 or p.shape != (t.size, 5):
@@ -29,24 +50,33 @@ class Waypoints:
             raise ValueError("waypoint times must start at 0 and increase strictly")
         object.__setattr__(self, "times_s", t)
         object.__setattr__(self, "poses", p)
-        # per segment, the (4, 20) block-diagonal matrix that maps the four profiles (pose,
-        # rate, acceleration, jerk) to the 20 reference entries
-        blocks = np.array([np.kron(np.eye(4), d) for d in np.diff(p, axis=0)])
-        object.__setattr__(self, "_blocks", blocks.reshape(-1, 4, 20))
+        # per number n of profiles (pose, rate, acceleration, ...) and segment, the (n, 5 n)
+        # block-diagonal matrix that maps them to the reference entries
+        deltas = np.diff(p, axis=0)
+        blocks = {
+            n: np.array([np.kron(np.eye(n), d) for d in deltas]).reshape(-1, n, 5 * n)
+            for n in range(1, MAX_DERIVATIVES + 2)
+        }
+        object.__setattr__(self, "_blocks", blocks)
 
     @property
     def end_s(self) -> float:
         """Time of the last waypoint [s]; the load rests there afterwards."""
         return float(self.times_s[-1])
 
-    def evaluate(self, t, out: np.ndarray | None = None) -> np.ndarray:
-        """Pose and its first three derivatives at times ``t``: array (len(t), 20).
+    def evaluate(self, t, out: np.ndarray | None = None, derivatives: int = 3) -> np.ndarray:
+        """Pose and its first ``derivatives`` time derivatives at times ``t``.
 
-        Writes into ``out`` (len(t), 20) when given (a view is fine, e.g. the transpose of
-        a Fortran-ordered (20, len(t)) buffer) and returns it.
+        Returns an array (len(t), 5 (derivatives + 1)): pose, rate, acceleration, jerk, ...
+        Writes into ``out`` when given (a view is fine, e.g. the transpose of a
+        Fortran-ordered (rows, len(t)) buffer), whose width then sets ``derivatives``.
         """
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        out = np.zeros((t.size, 20)) if out is None else out
+        if out is not None:
+            derivatives = out.shape[1] // 5 - 1
+        if not 0 <= derivatives <= MAX_DERIVATIVES:
+            raise ValueError(f"derivatives must be 0 ... {MAX_DERIVATIVES}, got {derivatives}")
+        out = np.zeros((t.size, 5 * (derivatives + 1))) if out is None else out
         times = self.times_s
         if times.size == 1:
             out[:, 0:5] = self.poses[0]
@@ -74,14 +104,38 @@ class Waypoints:
         t0 = times[seg]
         dur = times[seg + 1] - t0
         tau = np.clip((t - t0) / dur, 0.0, 1.0)
-        profiles = np.empty((tau.size, 4))
-        s, ds, dds, ddds = profiles.T
-        s[:] = tau**3 * (10 - 15 * tau + 6 * tau**2)
-        ds[:] = 30 * tau**2 * (1 - tau) ** 2 / dur
-        dds[:] = 60 * tau * (1 - tau) * (1 - 2 * tau) / dur**2
+        n = out.shape[1] // 5
+        profiles = np.empty((tau.size, n))
+        p = profiles.T
         # t < 0 clips to tau = 0 of the first segment, t past the end to tau = 1 of the last:
-        # the rest poses, with zero rates. Only the jerk needs a mask (it is 60 at tau = 1).
-        ddds[:] = np.where(tau < 1, 60 * (1 - 6 * tau + 6 * tau**2) / dur**3, 0.0)
+        # the rest poses, with zero rates. A derivative that is not zero at tau = 1 needs a
+        # mask: the minimum-jerk jerk (60 there) and above, the minimum-crackle crackle.
+        inside = tau < 1
+        if self.profile == "minimum_jerk":
+            p[0] = tau**3 * (10 - 15 * tau + 6 * tau**2)
+            if n > 1:
+                p[1] = 30 * tau**2 * (1 - tau) ** 2 / dur
+            if n > 2:
+                p[2] = 60 * tau * (1 - tau) * (1 - 2 * tau) / dur**2
+            if n > 3:
+                p[3] = np.where(inside, 60 * (1 - 6 * tau + 6 * tau**2) / dur**3, 0.0)
+            if n > 4:
+                p[4] = np.where(inside, 360 * (2 * tau - 1) / dur**4, 0.0)
+            if n > 5:
+                p[5] = np.where(inside, 720 / dur**5, 0.0)
+        else:  # minimum_crackle, with w = tau (1 - tau)
+            w = tau * (1 - tau)
+            p[0] = tau**5 * (126 - 420 * tau + 540 * tau**2 - 315 * tau**3 + 70 * tau**4)
+            if n > 1:
+                p[1] = 630 * w**4 / dur
+            if n > 2:
+                p[2] = 2520 * w**3 * (1 - 2 * tau) / dur**2
+            if n > 3:
+                p[3] = 2520 * w**2 * (3 - 14 * w) / dur**3
+            if n > 4:
+                p[4] = 15120 * w * (1 - 7 * w) * (1 - 2 * tau) / dur**4
+            if n > 5:
+                p[5] = np.where(inside, 15120 * (1 - 20 * w + 70 * w**2) / dur**5, 0.0)
         start, delta = poses[seg], poses[seg + 1] - poses[seg]
         block = out[rows]
         if one:
@@ -89,13 +143,11 @@ class Waypoints:
             # matrix of ``delta`` in one product, whose other terms are exact zeros, so the
             # bits are those of the products below; then the start pose, column by column
             # (a strided 2-D add costs three times more, measured)
-            np.matmul(profiles, self._blocks[seg], out=block)
+            np.matmul(profiles, self._blocks[n][seg], out=block)
             for j in range(5):
                 column = block[:, j]
                 column += start[j]
             return
-        np.multiply(s[:, None], delta, out=block[:, 0:5])
+        for k in range(n):
+            np.multiply(p[k][:, None], delta, out=block[:, 5 * k : 5 * k + 5])
         block[:, 0:5] += start
-        np.multiply(ds[:, None], delta, out=block[:, 5:10])
-        np.multiply(dds[:, None], delta, out=block[:, 10:15])
-        np.multiply(ddds[:, None], delta, out=block[:, 15:20])

@@ -2,7 +2,8 @@
 
 State of agent i (46): ``[q (9), q_dot (9), controller state (28)]``; the closed loop
 stacks agent 1 then agent 2 (92). ``load_ref`` (20) is the desired load pose and its
-first three derivatives.
+first three derivatives (30, five derivatives, for the load-aware references of
+``load_aware``, which any closed loop takes as ``refs``).
 
 Two plants:
 
@@ -191,9 +192,11 @@ def _agent_terms(q, q_dot, q_ddot, ctl, cp: ControllerParams, true_arm, a_true, 
 def _total_rate(expr: SX, x: SX, x_dot: SX, exo: Exogenous) -> SX:
     """Time derivative of ``expr(x, exo)`` along the closed loop and the inputs.
 
-    The measurement noise is held over a step: it has no rate.
+    The measurement noise is held over a step: it has no rate. ``load_ref`` stacks the pose
+    and its derivatives, each the rate of the one before; nothing depends on the rate of the
+    last (jerk, or crackle for the load-aware references).
     """
-    ref_dot = ca.vertcat(exo.load_ref[5:20], ca.SX.zeros(5))  # nothing depends on jerk's rate
+    ref_dot = ca.vertcat(exo.load_ref[5:], ca.SX.zeros(5))
     return (
         ca.jtimes(expr, x, x_dot)
         + ca.jtimes(expr, exo.load_ref, ref_dot)
@@ -201,17 +204,27 @@ def _total_rate(expr: SX, x: SX, x_dot: SX, exo: Exogenous) -> SX:
     )
 
 
+def paper_references(load_ref: SX, load: LoadParams) -> list[dict[str, SX]]:
+    """Each agent's desired end-effector trajectory from the load's, (6)."""
+    return load_mod.ee_desired_trajectory(
+        load_ref, load.length, load.cable_length_1, load.cable_length_2
+    )
+
+
 def load_coupling(
-    x: SX, load_ref: SX, plants: list[AgentPlant], load: LoadParams, gravity: SX
+    x: SX,
+    load_ref: SX,
+    plants: list[AgentPlant],
+    load: LoadParams,
+    gravity: SX,
+    refs: list[dict[str, SX]] | None = None,
 ) -> dict[str, SX]:
     """What ties the two agents together: load pose, tensions and references.
 
     The load pose and cable tensions (7)-(10) follow from both end-effectors; each agent's
-    desired end-effector trajectory from the load's (6).
+    desired end-effector trajectory is ``refs``, by default the paper's (6).
     """
-    refs = load_mod.ee_desired_trajectory(
-        load_ref, load.length, load.cable_length_1, load.cable_length_2
-    )
+    refs = paper_references(load_ref, load) if refs is None else refs
     p_ee = [am.ee_position(x[agent_slice(i)][0:9], plants[i].arm) for i in range(2)]
     pose = load_mod.load_pose_from_ee(
         p_ee[0], p_ee[1], load.length, load.cable_length_1, load.cable_length_2
@@ -280,15 +293,17 @@ def paper_closed_loop(
     gravity: SX,
     with_lyapunov: bool = True,
     held: dict[str, SX] | None = None,
+    refs: list[dict[str, SX]] | None = None,
 ) -> dict[str, SX]:
     """Closed loop with the multibody plant and the quasi-static load.
 
     The plant saturates the commands at each agent's limits. With ``held`` (``thrust``
     (2,), ``torque`` and ``joint_torque`` (3x2)) the plant is driven by those inputs
-    instead and the controller state does not move (the zero-order-hold plant).
+    instead and the controller state does not move (the zero-order-hold plant). ``refs``:
+    the end-effector references, by default the paper's (6).
     Returns ``x_dot`` and named signals for recording (per agent lists).
     """
-    tied = load_coupling(x, exo.load_ref, plants, load, gravity)
+    tied = load_coupling(x, exo.load_ref, plants, load, gravity, refs)
     out = _multibody_agents(
         x, exo, plants, controllers, tied["refs"], tied["tension"], gravity, with_lyapunov, held
     )
@@ -403,15 +418,17 @@ def swing_closed_loop(
     gravity: SX,
     with_lyapunov: bool = True,
     held: dict[str, SX] | None = None,
+    refs: list[dict[str, SX]] | None = None,
 ) -> dict[str, SX]:
     """Closed loop with the multibody agents and the swinging payload on pull-only cables.
 
     The state is both agents' (``agent_slice``) then the payload's 13 (``payload_slice``).
-    The controllers are the paper's, unchanged: their references come from (6) with the
-    load's nominal geometry (``load``), as if the cables hung vertically. ``held`` as for
-    ``paper_closed_loop`` (the plant driven by given inputs, the controllers still).
+    The controllers are the paper's, unchanged; their references are ``refs``, by default
+    (6) with the load's nominal geometry (``load``), as if the cables hung vertically.
+    ``held`` as for ``paper_closed_loop`` (the plant driven by given inputs, the
+    controllers still).
     """
-    tied = swing_coupling(x, exo.load_ref, plants, load, payload, gravity)
+    tied = swing_coupling(x, exo.load_ref, plants, load, payload, gravity, refs)
     out = _multibody_agents(
         x, exo, plants, controllers, tied["refs"], tied["tension"], gravity, with_lyapunov,
         held, payload_rate=tied["payload_rate"],
@@ -432,16 +449,16 @@ def swing_coupling(
     load: LoadParams,
     payload: PayloadModel,
     gravity: SX,
+    refs: list[dict[str, SX]] | None = None,
 ) -> dict[str, SX]:
     """What ties the agents to the swinging payload: cable forces, payload rate, references.
 
     Also the quasi-static pose (7)-(9) of the same end-effectors (the reference the swing is
     measured from) and the payload's own pose as ``centre``, ``alpha``, ``beta`` of its body
-    x axis (the bar's direction from attachment point 1 to 2).
+    x axis (the bar's direction from attachment point 1 to 2). ``refs`` as for
+    ``load_coupling``.
     """
-    refs = load_mod.ee_desired_trajectory(
-        load_ref, load.length, load.cable_length_1, load.cable_length_2
-    )
+    refs = paper_references(load_ref, load) if refs is None else refs
     x_payload = x[payload_slice()]
     p_ee, v_ee = [], []
     for i in range(2):
@@ -474,15 +491,14 @@ def design_closed_loop(
     load: LoadParams,
     gravity: SX,
     with_lyapunov: bool = True,
+    refs: list[dict[str, SX]] | None = None,
 ) -> dict[str, SX]:
     """Closed loop of both agents, each on the controllers' design model (matched case).
 
-    The wind adds to each agent's constant ``F_dis``.
+    The wind adds to each agent's constant ``F_dis``. ``refs`` as for ``load_coupling``.
     """
     wind, wind_rate = exo.wind, exo.wind_rate
-    refs = load_mod.ee_desired_trajectory(
-        exo.load_ref, load.length, load.cable_length_1, load.cable_length_2
-    )
+    refs = paper_references(exo.load_ref, load) if refs is None else refs
     x_dot_parts, sig = [], {k: [] for k in ("ctl", "q_ddot", "truth", "thrust_vector")}
     p_ee = []
     agents = [split_agent(x[agent_slice(i)]) for i in range(2)]

@@ -32,6 +32,7 @@ ARM, AM, ROT = "tests/test_arm.py", "tests/test_aerial_manipulator.py", "tests/t
 LOAD, CTRL = "tests/test_load.py", "tests/test_controller.py"
 LYAP, BAL = "tests/test_lyapunov.py", "tests/test_balance.py"
 PAY, SW = "tests/test_payload.py", "tests/test_swing.py"
+LA = "tests/test_load_aware.py"
 
 
 @dataclass(frozen=True)
@@ -401,6 +402,62 @@ MUTATIONS = (
         't < events[EVENTS.index("load_mass_step_time")],\n        ca.repmat(events[EVENTS.index("load_mass_after")], 1, n)',
         (BAL,),
         "the load-mass step in effect before its time instead of after",
+    ),
+    Mutation(
+        "load_aware_moment_sign",
+        "symbolic/load_aware.py",
+        "t1 = (s2 * force + ca.cross(d, moment)) / (s2 - s1)",
+        "t1 = (s2 * force - ca.cross(d, moment)) / (s2 - s1)",
+        (LA,),
+        "the cables' moment about the bar's centre with the wrong sign",
+    ),
+    Mutation(
+        "load_aware_lever_rule_swapped",
+        "symbolic/load_aware.py",
+        "t1 = (s2 * force + ca.cross(d, moment)) / (s2 - s1)",
+        "t1 = (-s1 * force + ca.cross(d, moment)) / (s2 - s1)",
+        (LA,),
+        "the axial force shared with the lever arms swapped (unequal arms)",
+    ),
+    Mutation(
+        "load_aware_gyroscopic_dropped",
+        "symbolic/load_aware.py",
+        "moment = rot @ (model.inertia @ wd_b + ca.cross(w_b, model.inertia @ w_b))",
+        "moment = rot @ (model.inertia @ wd_b)",
+        (LA,),
+        "Euler's equation of the payload without its gyroscopic term",
+    ),
+    Mutation(
+        "load_aware_no_stretch",
+        "symbolic/load_aware.py",
+        "reach = model.cable_length[i] + model.compliance[i] * pull",
+        "reach = model.cable_length[i]",
+        (LA,),
+        "the cables' stretch under tension left out of the references",
+    ),
+    Mutation(
+        "load_aware_beta_rate_sign",
+        "symbolic/load_aware.py",
+        "omega = rate[0] * E3 - rate[1] * axis_y",
+        "omega = rate[0] * E3 + rate[1] * axis_y",
+        (LA,),
+        "the bar's pitch rate with the wrong sign in its angular velocity",
+    ),
+    Mutation(
+        "load_aware_gravity_dropped",
+        "symbolic/load_aware.py",
+        "force = model.mass * (accel + gravity * E3)",
+        "force = model.mass * accel + gravity * E3",
+        (LA,),
+        "the payload's weight not scaled by its mass in the required force",
+    ),
+    Mutation(
+        "load_aware_jerk_level_skipped",
+        "symbolic/load_aware.py",
+        "a = ca.jtimes(v, ca.vertcat(*levels[:4]), ca.vertcat(*levels[1:5]))",
+        "a = ca.jtimes(v, ca.vertcat(*levels[:3]), ca.vertcat(*levels[1:4]))",
+        (LA,),
+        "the reference's acceleration missing its dependence on the payload's jerk",
     ),
 )
 

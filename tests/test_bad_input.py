@@ -41,6 +41,29 @@ SCENARIO_CASES = [
         edit("times_s = [0.0, 5.0,", "pace = 0.0\ntimes_s = [0.0, 5.0,"),
         "trajectory.pace: must be > 0",
     ),
+    (
+        "unknown-profile",
+        edit("times_s = [0.0, 5.0,", 'profile = "minimum_snap"\ntimes_s = [0.0, 5.0,'),
+        "trajectory.profile: expected one of minimum_jerk, minimum_crackle",
+    ),
+    (
+        "unknown-controller",
+        SWING.replace('plant = "swing"', 'plant = "swing"\ncontroller = "geometric"', 1),
+        "controller: expected one of paper, load_aware",
+    ),
+    (
+        "load-aware-zero-mass",
+        SWING.replace('plant = "swing"', 'plant = "swing"\ncontroller = "load_aware"', 1)
+        + "\n[load_aware]\nmass_kg = 0.0\n",
+        "load_aware.mass_kg: must be > 0",
+    ),
+    (
+        "load-aware-zoh",
+        edit("[simulation]", '[simulation]\ncontroller = "zoh"').replace(
+            'plant = "paper"', 'plant = "paper"\ncontroller = "load_aware"', 1
+        ),
+        "simulation.controller: the zero-order-hold loop runs the paper's controller",
+    ),
     ("malformed-toml", PAPER.replace("[load]", "[load", 1), "malformed TOML"),
     (
         "unknown-key-did-you-mean",

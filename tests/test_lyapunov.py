@@ -201,9 +201,10 @@ def test_paper_plant_residual_accounting_identity(lib, vectors, rng):
     print(f"worst relative error of the residual attribution: {worst:.2e}")
 
 
-def matched_loop(lib, vectors, rng, dt=1e-3, table=False):
+def matched_loop(lib, vectors, rng, dt=1e-3, table=False, kind="design"):
     """The design closed loop with random arms, unknowns, unequal gains and cables, or with
-    ``table`` the Table I values (the unknowns close to the initial estimates)."""
+    ``table`` the Table I values (the unknowns close to the initial estimates). ``kind``
+    ``design_load_aware``: the load-aware references, for a random bar model."""
     ag = vectors["agents"]
     arms = ag["arm"] if table else per_agent(lib, "arm", [random_arm(rng) for _ in range(2)])
     load = vectors["load"] if table else vector(lib, "load", random_load(rng))
@@ -219,8 +220,20 @@ def matched_loop(lib, vectors, rng, dt=1e-3, table=False):
     if not table:
         params["truth"] = per_agent(lib, "truth", [random_truth(rng) for _ in range(2)])
         params["ctrl"] = per_agent(lib, "ctrl", [random_gains(rng) for _ in range(2)])
-    traj = Waypoints(np.array([0.0, 4.0]), np.array([[0, 0, 1, 0, 0], [1.0, 0.5, 1.3, 0.3, 0.1]]))
-    loop = ClosedLoop(lib, "design", params, traj, dt)
+    if kind == "design_load_aware":
+        model = {"mass": rng.uniform(0.05, 0.4), "length": rng.uniform(1.6, 2.4)}
+        model["radius"] = rng.uniform(0.005, 0.03)
+        for i in (1, 2):
+            model[f"cable_length_{i}"] = rng.uniform(0.4, 0.8)
+            model[f"compliance_{i}"] = 1 / rng.uniform(5e3, 3e4)
+        params["load_aware"] = np.array([model[n] for n in lib.parameter_fields("load_aware")])
+    # the load-aware references' velocity and acceleration follow the load's jerk and snap:
+    # minimum-crackle segments, on which both are continuous
+    profile = "minimum_crackle" if kind == "design_load_aware" else "minimum_jerk"
+    traj = Waypoints(
+        np.array([0.0, 4.0]), np.array([[0, 0, 1, 0, 0], [1.0, 0.5, 1.3, 0.3, 0.1]]), profile
+    )
+    loop = ClosedLoop(lib, kind, params, traj, dt)
     est = np.array([1.0, 3e-3, 3e-3, 4e-3, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0.08, 0.12, 0.1, 0.2])
     x0 = hover_state(
         lib,
@@ -255,6 +268,24 @@ def test_design_model_time_varying_wind_is_the_only_residual(lib, vectors, rng):
             ),
         )
     assert worst <= IDENTITY_TOL
+
+
+def test_matched_trajectory_with_load_aware_references(lib, vectors, rng):
+    """The load-aware references (their rates from the payload's jerk, snap and crackle) on
+    the design model, minimum-crackle waypoints: V_dot <= 1e-9 (1 + V) at every step, V
+    non-increasing step to step and V_dot the nominal rate, as with (6) -- the Lyapunov
+    argument holds for these references too. (On minimum-jerk waypoints V jumps at the
+    last one, where the jerk and so the references' velocity jump: measured +1.2e-3; on
+    minimum-snap ones, the snap and so their acceleration jumping, the RK4 step across it
+    raised V by 2.6e-4.)"""
+    loop, x0 = matched_loop(lib, vectors, rng, kind="design_load_aware")
+    res = loop.run(x0, 5.0, record_every=1)
+    assert not res.stopped_early
+    v, v_dot = res.signals["V"], res.signals["Vdot"]
+    assert np.all(v_dot <= 1e-9 * (1 + v))
+    assert np.all(np.diff(v, axis=0) <= 1e-10 * (1 + v[:-1]))
+    assert np.abs(v[-1] - v[0] - np.trapezoid(v_dot, dx=1e-3, axis=0)).max() <= 1e-5
+    assert np.abs(v_dot - res.signals["Vdot_nominal"]).max() <= 1e-9 * (1 + np.abs(v_dot).max())
 
 
 @pytest.mark.parametrize("table", [False, True], ids=["random", "table_I"])

@@ -150,12 +150,19 @@ def test_matched_scenario_vdot_nonpositive_at_every_step(matched_run):
 
 
 @pytest.mark.parametrize(
-    "scenario", ["scenarios/paper.toml", "scenarios/matched.toml", "scenarios/paper_swing.toml"]
+    "scenario",
+    [
+        "scenarios/paper.toml",
+        "scenarios/matched.toml",
+        "scenarios/paper_swing.toml",
+        "scenarios/load_aware/paper.toml",  # the swinging plant too
+    ],
 )
 def test_short_run_writes_every_figure(tmp_path, scenario):
     res = simulate(tmp_path / "f", "--scenario", scenario, "--duration", "3")
     assert res.returncode == 0, res.stderr
-    for name in FIGURES + ((SWING_FIGURE,) if "swing" in scenario else ()):
+    swinging = "swing" in scenario or "load_aware" in scenario
+    for name in FIGURES + ((SWING_FIGURE,) if swinging else ()):
         data = (tmp_path / "f" / name).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000, name
     assert "results in" in res.stdout

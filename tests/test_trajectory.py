@@ -1,8 +1,11 @@
 """The load reference: minimum-jerk waypoints, their derivatives and the rest at the end."""
 
-import numpy as np
+import dataclasses
 
-from runtime.trajectory import Waypoints
+import numpy as np
+import pytest
+
+from runtime.trajectory import PROFILES, Waypoints
 
 TRAJ = Waypoints(
     np.array([0.0, 5.0, 20.0, 35.0]),
@@ -17,27 +20,51 @@ TRAJ = Waypoints(
 )
 
 
-def test_derivatives_match_central_differences():
-    """Velocity, acceleration and jerk against differences of the level below (h = 1e-5)."""
+@pytest.fixture(params=PROFILES)
+def traj(request):
+    return dataclasses.replace(TRAJ, profile=request.param)
+
+
+def test_derivatives_match_central_differences(traj):
+    """Rate, acceleration, jerk, snap and crackle against differences of the level below
+    (h = 1e-5); the first three derivatives are the default's, to the bit."""
     t = np.linspace(0.1, 34.9, 400)
     t = t[np.min(np.abs(t[:, None] - TRAJ.times_s[None, :]), axis=1) > 1e-3]  # off the knots
     h = 1e-5
-    hi, lo, mid = TRAJ.evaluate(t + h), TRAJ.evaluate(t - h), TRAJ.evaluate(t)
-    for k in range(3):
+    hi, lo, mid = (traj.evaluate(s, derivatives=5) for s in (t + h, t - h, t))
+    assert np.array_equal(mid[:, :20], traj.evaluate(t))
+    for k in range(5):
         fd = (hi[:, 5 * k : 5 * k + 5] - lo[:, 5 * k : 5 * k + 5]) / (2 * h)
         scale = 1 + np.abs(mid[:, 5 * k + 5 : 5 * k + 10]).max()
         assert np.abs(fd - mid[:, 5 * k + 5 : 5 * k + 10]).max() <= 1e-5 * scale
 
 
-def test_waypoints_are_hit_at_rest_and_held_after_the_end():
-    out = TRAJ.evaluate(np.concatenate([TRAJ.times_s, [40.0, 100.0]]))
+def test_waypoints_are_hit_at_rest_and_held_after_the_end(traj):
+    out = traj.evaluate(np.concatenate([TRAJ.times_s, [40.0, 100.0]]), derivatives=5)
     assert np.abs(out[:4, 0:5] - TRAJ.poses).max() <= 1e-12
     assert np.abs(out[:, 5:15]).max() <= 1e-12  # velocity and acceleration vanish there
     assert np.all(out[4:, 0:5] == TRAJ.poses[-1]) and np.all(out[4:, 5:] == 0)
 
 
-def test_sorted_and_unsorted_times_give_the_same_values():
+def test_sorted_and_unsorted_times_give_the_same_values(traj):
     """The sorted fast path (segment by segment) equals the general per-sample path."""
     t = np.linspace(-1.0, 40.0, 4001)
     perm = np.random.default_rng(5).permutation(t.size)
-    assert np.array_equal(TRAJ.evaluate(t)[perm], TRAJ.evaluate(t[perm]))
+    for n in (0, 3, 5):
+        assert np.array_equal(
+            traj.evaluate(t, derivatives=n)[perm], traj.evaluate(t[perm], derivatives=n)
+        )
+
+
+def test_minimum_crackle_jerk_and_snap_are_continuous_at_the_waypoints():
+    """Across each interior waypoint (1e-4 s either side): the minimum-jerk jerk and snap
+    jump (by 60 delta / T^3 and 360 delta / T^4 on each side); the minimum-crackle ones
+    change by less than 1 % of that (they vanish at the waypoint and grow with the crackle)."""
+    eps = 1e-4
+    smooth_traj = dataclasses.replace(TRAJ, profile="minimum_crackle")
+    for t in TRAJ.times_s[1:-1]:
+        for cols in (slice(15, 20), slice(20, 25)):
+            jump = np.subtract(*TRAJ.evaluate([t + eps, t - eps], derivatives=4)[:, cols])
+            smooth = np.subtract(*smooth_traj.evaluate([t + eps, t - eps], derivatives=4)[:, cols])
+            assert np.abs(jump).max() > 1e-3
+            assert np.abs(smooth).max() <= 1e-2 * np.abs(jump).max()

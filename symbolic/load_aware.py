@@ -1,0 +1,188 @@
+"""Load-aware end-effector references (beyond the paper): cables along the force they must pull.
+
+The paper's (6) places each end-effector straight above its attachment point, as if the
+payload hung still. Here the references come from the payload's desired motion through the
+differential flatness of cable-suspended loads: the payload's desired pose and its
+derivatives fix the wrench the cables must apply,
+
+    F = m (a + g e3),    M = R (J omega_dot_b + omega_b x J omega_b)        (world frame),
+
+which is split into one force ``T_i`` per cable with ``sum T_i = F`` and
+``sum r_i x T_i = M`` (``r_i = R a_i``, the attachment points from the centre of mass).
+Cable i must then point along ``T_i``, so its end-effector is at
+
+    e_i = p + r_i + (L_i + |T_i| / k_i) T_i / |T_i|
+
+(the cable's length plus its stretch under ``T_i``, stiffness ``k_i``). At rest
+``T_i = m g e3 / 2`` and ``e_i`` is (6) lifted by the static stretch. When the payload
+accelerates, the end-effectors lead it instead of hanging above it.
+
+The split is the only part that depends on the number of cables (``distribute_wrench``):
+for two attachment points on one line (the bar) the moment about that line cannot be
+applied and the axial force is shared by the lever rule; for N > 2 it is the minimum-norm
+solution.
+
+The reference's velocity needs the payload's jerk, its acceleration the snap and its jerk
+the crackle: ``feedforward_trajectory`` differentiates exactly along ``load_ref`` with six
+levels ``[pose, rate, acceleration, jerk, snap, crackle]`` (30 entries).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from symbolic.rotations import skew
+
+SX = ca.SX
+E3 = ca.DM([0.0, 0.0, 1.0])
+#: Levels of ``load_ref`` the load-aware references read: pose and five derivatives.
+N_LEVELS = 6
+N_REF = 5 * N_LEVELS
+
+
+@dataclass(frozen=True)
+class NominalPayload:
+    """The controller's model of the payload.
+
+    Attributes
+    ----------
+    mass : SX
+        Payload mass [kg].
+    inertia : SX (3, 3)
+        Inertia about the centre of mass, body frame [kg m^2].
+    attach : SX (3, N)
+        Attachment points in the body frame, from the centre of mass [m].
+    cable_length : SX (N,)
+        Unstretched cable lengths [m].
+    compliance : SX (N,)
+        ``1 / k_i`` [m/N]: stretch per newton of tension (0: inextensible).
+    """
+
+    mass: SX
+    inertia: SX
+    attach: SX
+    cable_length: SX
+    compliance: SX
+
+
+def bar_model(mass: SX, length: SX, cable_length: SX, compliance: SX, radius: SX) -> NominalPayload:
+    """A bar of ``mass`` and ``length`` (a solid cylinder of ``radius``) on two cables at its ends.
+
+    Body x is the bar's axis, from attachment 1 to 2; the inertia is the cylinder's.
+    """
+    axial = 0.5 * mass * radius**2
+    transverse = mass * (3 * radius**2 + length**2) / 12
+    inertia = ca.diag(ca.vertcat(axial, transverse, transverse))
+    half = 0.5 * length
+    attach = ca.horzcat(ca.vertcat(-half, 0, 0), ca.vertcat(half, 0, 0))
+    return NominalPayload(mass, inertia, attach, cable_length, compliance)
+
+
+def bar_rotation(alpha: SX, beta: SX) -> SX:
+    """World-from-body rotation of a bar at heading ``alpha``, elevation ``beta``.
+
+    ``Rz(alpha) Ry(-beta)``: body x is ``bar_direction(alpha, beta)``, body y horizontal.
+    """
+    ca_, sa, cb, sb = ca.cos(alpha), ca.sin(alpha), ca.cos(beta), ca.sin(beta)
+    return ca.vertcat(
+        ca.horzcat(ca_ * cb, -sa, -ca_ * sb),
+        ca.horzcat(sa * cb, ca_, -sa * sb),
+        ca.horzcat(sb, 0, cb),
+    )
+
+
+def bar_angular_motion(attitude: SX, rate: SX, accel: SX) -> tuple[SX, SX]:
+    """World angular velocity and acceleration of ``bar_rotation`` along ``(alpha, beta)``.
+
+    ``omega = alpha_dot e3 - beta_dot Rz(alpha) e2``; its derivative exactly.
+    """
+    alpha = attitude[0]
+    axis_y = ca.vertcat(-ca.sin(alpha), ca.cos(alpha), 0)  # Rz(alpha) e2
+    omega = rate[0] * E3 - rate[1] * axis_y
+    omega_dot = ca.jtimes(omega, ca.vertcat(attitude, rate), ca.vertcat(rate, accel))
+    return omega, omega_dot
+
+
+def payload_wrench(
+    model: NominalPayload, rot: SX, omega: SX, omega_dot: SX, accel: SX, gravity: SX
+) -> tuple[SX, SX]:
+    """Force and moment about the centre of mass (world) the cables must apply.
+
+    Newton ``F = m (a + g e3)``; Euler in the body frame,
+    ``M_b = J omega_dot_b + omega_b x J omega_b``, returned in the world frame.
+    """
+    force = model.mass * (accel + gravity * E3)
+    w_b, wd_b = rot.T @ omega, rot.T @ omega_dot
+    moment = rot @ (model.inertia @ wd_b + ca.cross(w_b, model.inertia @ w_b))
+    return force, moment
+
+
+def distribute_wrench(force: SX, moment: SX, arms: SX) -> SX:
+    """Cable forces (3, N) with ``sum T_i = force`` and ``sum arms_i x T_i = moment``.
+
+    ``arms`` (3, N): attachment points from the centre of mass, world frame. For N = 2
+    the points lie on one line of direction ``d``: the moment about ``d`` cannot be applied
+    and is dropped; with ``r_i = s_i d``,
+    ``T_1 = (s_2 F + d x M) / (s_2 - s_1)`` and ``T_2 = F - T_1`` (the axial force shared
+    by the lever rule, the transverse moment exactly). For N > 2 (points not on one line)
+    the minimum-norm solution ``G^T (G G^T)^-1 [F; M]`` of the 6 x 3N grasp matrix.
+    """
+    n = arms.shape[1]
+    if n == 2:
+        gap = arms[:, 1] - arms[:, 0]
+        d = gap / ca.norm_2(gap)
+        s1, s2 = ca.dot(d, arms[:, 0]), ca.dot(d, arms[:, 1])
+        t1 = (s2 * force + ca.cross(d, moment)) / (s2 - s1)
+        return ca.horzcat(t1, force - t1)
+    grasp = ca.vertcat(
+        ca.horzcat(*[SX.eye(3) for _ in range(n)]),
+        ca.horzcat(*[skew(arms[:, i]) for i in range(n)]),
+    )
+    wrench = ca.vertcat(force, moment)
+    stacked = grasp.T @ ca.solve(grasp @ grasp.T, wrench)
+    return ca.reshape(stacked, 3, n)
+
+
+def ee_targets(model: NominalPayload, centre: SX, rot: SX, cable_forces: SX) -> list[SX]:
+    """End-effector positions that point each cable along its force: ``e_i`` (module doc)."""
+    out = []
+    for i in range(model.attach.shape[1]):
+        t = cable_forces[:, i]
+        pull = ca.norm_2(t)
+        reach = model.cable_length[i] + model.compliance[i] * pull
+        out.append(centre + rot @ model.attach[:, i] + reach * t / pull)
+    return out
+
+
+def bar_ee_references(levels: list[SX], model: NominalPayload, gravity: SX) -> list[SX]:
+    """End-effector positions for a bar's desired ``[pose, rate, acceleration]``.
+
+    ``levels`` holds at least the first three levels of ``load_ref`` (5 entries each).
+    """
+    pose, rate, accel = levels[0], levels[1], levels[2]
+    rot = bar_rotation(pose[3], pose[4])
+    omega, omega_dot = bar_angular_motion(pose[3:5], rate[3:5], accel[3:5])
+    force, moment = payload_wrench(model, rot, omega, omega_dot, accel[0:3], gravity)
+    arms = rot @ model.attach
+    forces = distribute_wrench(force, moment, arms)
+    return ee_targets(model, pose[0:3], rot, forces)
+
+
+def feedforward_trajectory(load_ref: SX, model: NominalPayload, gravity: SX) -> list[dict[str, SX]]:
+    """Desired end-effector position and its first three derivatives, per agent.
+
+    ``load_ref`` (30,) stacks the payload pose ``[x, y, z, alpha, beta]`` and its first
+    five derivatives. Differentiation is exact (chain rule along ``load_ref``). Returns one
+    dict per cable with ``p``, ``v``, ``a``, ``j`` (3,).
+    """
+    levels = [load_ref[5 * k : 5 * k + 5] for k in range(N_LEVELS)]
+    targets = bar_ee_references(levels, model, gravity)
+    out = []
+    for p in targets:
+        v = ca.jtimes(p, ca.vertcat(*levels[:3]), ca.vertcat(*levels[1:4]))
+        a = ca.jtimes(v, ca.vertcat(*levels[:4]), ca.vertcat(*levels[1:5]))
+        j = ca.jtimes(a, ca.vertcat(*levels[:5]), ca.vertcat(*levels[1:6]))
+        out.append({"p": p, "v": v, "a": a, "j": j})
+    return out
