@@ -242,7 +242,7 @@ LOAD_AWARE = ParamVector(
         Field("length", "m", "bar length, between the attachment points"),
         Field("radius", "m", "bar radius (axial inertia m r^2 / 2)"),
         *_series("cable_length", N_CABLES, "m", "unstretched cable length"),
-        *_series("compliance", N_CABLES, "m/N", "cable stretch per newton of tension, 1/k"),
+        *_series("stiffness", N_CABLES, "N/m", "cable stiffness (the references add the stretch)"),
     ),
 )
 

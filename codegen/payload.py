@@ -80,20 +80,12 @@ def load_aware_references() -> ca.Function:
     vec, p_world = LOAD_AWARE.symbol(), WORLD.symbol()
     model, g = nominal_payload(vec), gravity(p_world)
     refs = la.feedforward_trajectory(load_ref, model, g)
-    levels = [load_ref[5 * k : 5 * k + 5] for k in range(3)]
-    pose, rate, accel = levels
-    rot = la.bar_rotation(pose[3], pose[4])
-    omega, omega_dot = la.bar_angular_motion(pose[3:5], rate[3:5], accel[3:5])
-    force, moment = la.payload_wrench(model, rot, omega, omega_dot, accel[0:3], g)
-    forces = la.distribute_wrench(force, moment, rot @ model.attach)
+    built = la.bar_ee_references([load_ref[5 * k : 5 * k + 5] for k in range(3)], model, g)
     return make(
         "load_aware_references",
         {"load_ref": load_ref, "load_aware": vec, "world": p_world},
         {
             **{f"{k}_d": ca.horzcat(*[r[k] for r in refs]) for k in ("p", "v", "a", "j")},
-            "forces": forces,
-            "rotation": rot,
-            "omega": omega,
-            "omega_dot": omega_dot,
+            **{k: built[k] for k in ("forces", "rotation", "omega", "omega_dot")},
         },
     )

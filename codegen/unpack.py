@@ -133,12 +133,12 @@ def payload_model(vec: SX, n_cables: int, mass: SX | None = None) -> PayloadMode
     )
 
 
-def nominal_payload(vec: SX) -> la.NominalPayload:
+def nominal_payload(vec: SX) -> PayloadModel:
     """The load-aware references' payload model from the ``load_aware`` vector."""
     return la.bar_model(
         LOAD_AWARE.get(vec, "mass"),
         LOAD_AWARE.get(vec, "length"),
         LOAD_AWARE.get(vec, "cable_length", N_CABLES),
-        LOAD_AWARE.get(vec, "compliance", N_CABLES),
+        LOAD_AWARE.get(vec, "stiffness", N_CABLES),
         LOAD_AWARE.get(vec, "radius"),
     )

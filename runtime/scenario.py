@@ -134,7 +134,7 @@ class LoadAwareTable:
         }
         for i, length in enumerate(load.cable_length_m, start=1):
             out[f"cable_length_{i}"] = length
-            out[f"compliance_{i}"] = 1.0 / k
+            out[f"stiffness_{i}"] = k
         return out
 
 

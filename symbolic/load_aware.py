@@ -29,10 +29,9 @@ levels ``[pose, rate, acceleration, jerk, snap, crackle]`` (30 entries).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import casadi as ca
 
+from symbolic.payload import PayloadModel
 from symbolic.rotations import skew
 
 SX = ca.SX
@@ -42,42 +41,19 @@ N_LEVELS = 6
 N_REF = 5 * N_LEVELS
 
 
-@dataclass(frozen=True)
-class NominalPayload:
-    """The controller's model of the payload.
+def bar_model(mass: SX, length: SX, cable_length: SX, stiffness: SX, radius: SX) -> PayloadModel:
+    """The references' model of a bar: ``mass``, ``length``, two cables at its ends.
 
-    Attributes
-    ----------
-    mass : SX
-        Payload mass [kg].
-    inertia : SX (3, 3)
-        Inertia about the centre of mass, body frame [kg m^2].
-    attach : SX (3, N)
-        Attachment points in the body frame, from the centre of mass [m].
-    cable_length : SX (N,)
-        Unstretched cable lengths [m].
-    compliance : SX (N,)
-        ``1 / k_i`` [m/N]: stretch per newton of tension (0: inextensible).
-    """
-
-    mass: SX
-    inertia: SX
-    attach: SX
-    cable_length: SX
-    compliance: SX
-
-
-def bar_model(mass: SX, length: SX, cable_length: SX, compliance: SX, radius: SX) -> NominalPayload:
-    """A bar of ``mass`` and ``length`` (a solid cylinder of ``radius``) on two cables at its ends.
-
-    Body x is the bar's axis, from attachment 1 to 2; the inertia is the cylinder's.
+    A ``payload.PayloadModel`` of a solid cylinder of ``radius``, body x along its axis
+    (attachment 1 to 2). The references use the cables' stiffness (their stretch), not
+    their damping (zero here).
     """
     axial = 0.5 * mass * radius**2
     transverse = mass * (3 * radius**2 + length**2) / 12
     inertia = ca.diag(ca.vertcat(axial, transverse, transverse))
     half = 0.5 * length
     attach = ca.horzcat(ca.vertcat(-half, 0, 0), ca.vertcat(half, 0, 0))
-    return NominalPayload(mass, inertia, attach, cable_length, compliance)
+    return PayloadModel(mass, inertia, attach, cable_length, stiffness, ca.SX.zeros(2))
 
 
 def bar_rotation(alpha: SX, beta: SX) -> SX:
@@ -106,7 +82,7 @@ def bar_angular_motion(attitude: SX, rate: SX, accel: SX) -> tuple[SX, SX]:
 
 
 def payload_wrench(
-    model: NominalPayload, rot: SX, omega: SX, omega_dot: SX, accel: SX, gravity: SX
+    model: PayloadModel, rot: SX, omega: SX, omega_dot: SX, accel: SX, gravity: SX
 ) -> tuple[SX, SX]:
     """Force and moment about the centre of mass (world) the cables must apply.
 
@@ -145,32 +121,39 @@ def distribute_wrench(force: SX, moment: SX, arms: SX) -> SX:
     return ca.reshape(stacked, 3, n)
 
 
-def ee_targets(model: NominalPayload, centre: SX, rot: SX, cable_forces: SX) -> list[SX]:
+def ee_targets(model: PayloadModel, centre: SX, rot: SX, cable_forces: SX) -> list[SX]:
     """End-effector positions that point each cable along its force: ``e_i`` (module doc)."""
     out = []
     for i in range(model.attach.shape[1]):
         t = cable_forces[:, i]
         pull = ca.norm_2(t)
-        reach = model.cable_length[i] + model.compliance[i] * pull
+        reach = model.cable_length[i] + pull / model.stiffness[i]
         out.append(centre + rot @ model.attach[:, i] + reach * t / pull)
     return out
 
 
-def bar_ee_references(levels: list[SX], model: NominalPayload, gravity: SX) -> list[SX]:
+def bar_ee_references(levels: list[SX], model: PayloadModel, gravity: SX) -> dict[str, SX]:
     """End-effector positions for a bar's desired ``[pose, rate, acceleration]``.
 
     ``levels`` holds at least the first three levels of ``load_ref`` (5 entries each).
+    Returns ``targets`` (a list, one (3,) per cable) and what they are built from:
+    ``forces`` (3, N), ``rotation``, ``omega``, ``omega_dot`` (world).
     """
     pose, rate, accel = levels[0], levels[1], levels[2]
     rot = bar_rotation(pose[3], pose[4])
     omega, omega_dot = bar_angular_motion(pose[3:5], rate[3:5], accel[3:5])
     force, moment = payload_wrench(model, rot, omega, omega_dot, accel[0:3], gravity)
-    arms = rot @ model.attach
-    forces = distribute_wrench(force, moment, arms)
-    return ee_targets(model, pose[0:3], rot, forces)
+    forces = distribute_wrench(force, moment, rot @ model.attach)
+    return {
+        "targets": ee_targets(model, pose[0:3], rot, forces),
+        "forces": forces,
+        "rotation": rot,
+        "omega": omega,
+        "omega_dot": omega_dot,
+    }
 
 
-def feedforward_trajectory(load_ref: SX, model: NominalPayload, gravity: SX) -> list[dict[str, SX]]:
+def feedforward_trajectory(load_ref: SX, model: PayloadModel, gravity: SX) -> list[dict[str, SX]]:
     """Desired end-effector position and its first three derivatives, per agent.
 
     ``load_ref`` (30,) stacks the payload pose ``[x, y, z, alpha, beta]`` and its first
@@ -178,7 +161,7 @@ def feedforward_trajectory(load_ref: SX, model: NominalPayload, gravity: SX) -> 
     dict per cable with ``p``, ``v``, ``a``, ``j`` (3,).
     """
     levels = [load_ref[5 * k : 5 * k + 5] for k in range(N_LEVELS)]
-    targets = bar_ee_references(levels, model, gravity)
+    targets = bar_ee_references(levels, model, gravity)["targets"]
     out = []
     for p in targets:
         v = ca.jtimes(p, ca.vertcat(*levels[:3]), ca.vertcat(*levels[1:4]))

@@ -430,7 +430,7 @@ MUTATIONS = (
     Mutation(
         "load_aware_no_stretch",
         "symbolic/load_aware.py",
-        "reach = model.cable_length[i] + model.compliance[i] * pull",
+        "reach = model.cable_length[i] + pull / model.stiffness[i]",
         "reach = model.cable_length[i]",
         (LA,),
         "the cables' stretch under tension left out of the references",

@@ -30,7 +30,7 @@ def model_vector(lib, mass, length, radius, cables, stiffness):
     values = {"mass": mass, "length": length, "radius": radius}
     for i, (c, k) in enumerate(zip(cables, stiffness, strict=True), start=1):
         values[f"cable_length_{i}"] = c
-        values[f"compliance_{i}"] = 1.0 / k
+        values[f"stiffness_{i}"] = k
     return np.array([values[n] for n in lib.parameter_fields("load_aware")])
 
 

@@ -225,7 +225,7 @@ def matched_loop(lib, vectors, rng, dt=1e-3, table=False, kind="design"):
         model["radius"] = rng.uniform(0.005, 0.03)
         for i in (1, 2):
             model[f"cable_length_{i}"] = rng.uniform(0.4, 0.8)
-            model[f"compliance_{i}"] = 1 / rng.uniform(5e3, 3e4)
+            model[f"stiffness_{i}"] = rng.uniform(5e3, 3e4)
         params["load_aware"] = np.array([model[n] for n in lib.parameter_fields("load_aware")])
     # the load-aware references' velocity and acceleration follow the load's jerk and snap:
     # minimum-crackle segments, on which both are continuous
