@@ -10,6 +10,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 FAULTS = sorted((ROOT / "scenarios" / "faults").glob("*.toml"))
+#: the same faults flown by the load-aware controller (all but the zero-order hold, which
+#: runs the paper's controller only)
+LOAD_AWARE_FAULTS = sorted((ROOT / "scenarios" / "load_aware" / "faults").glob("*.toml"))
 
 
 def simulate(out: Path, *args: str) -> subprocess.CompletedProcess:
@@ -17,7 +20,11 @@ def simulate(out: Path, *args: str) -> subprocess.CompletedProcess:
     return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
 
 
-@pytest.mark.parametrize("scenario", FAULTS, ids=[f.stem for f in FAULTS])
+@pytest.mark.parametrize(
+    "scenario",
+    FAULTS + LOAD_AWARE_FAULTS,
+    ids=[f.stem for f in FAULTS] + [f"load_aware-{f.stem}" for f in LOAD_AWARE_FAULTS],
+)
 def test_fault_scenario_meets_its_criterion(tmp_path, scenario):
     res = simulate(tmp_path / "o", "--scenario", str(scenario))
     assert res.returncode == 0, res.stderr
@@ -29,6 +36,7 @@ def test_fault_scenario_meets_its_criterion(tmp_path, scenario):
 
 
 def test_faults_cover_the_issue_list():
+    assert {f.stem for f in LOAD_AWARE_FAULTS} == {f.stem for f in FAULTS} - {"zoh_200hz"}
     names = {f.stem for f in FAULTS}
     assert {
         "mismatch_plus50",
