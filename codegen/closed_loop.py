@@ -28,6 +28,7 @@ from codegen.unpack import (
     arm_model,
     controller_params,
     design_truth,
+    feedback_gains,
     gravity,
     load_params,
     nominal_payload,
@@ -80,6 +81,11 @@ class Plant:
         self.kind = kind
         self.plant, self.references = KINDS[kind]
         n_extra = payload_mod.N_STATE if self.plant == "swing" else 0
+        # the swing feedback needs a measured payload: its correction filter's states last
+        self.n_filter = 0
+        if self.plant == "swing" and self.references == "load_aware":
+            self.n_filter = la.FILTER_STATES_PER_CABLE * N_CABLES
+        n_extra += self.n_filter
         n_ref = la.N_REF if self.references == "load_aware" else cl.N_REF
         self.x = SX.sym("x", cl.N_AGENT * N + n_extra)
         self.exo = cl.Exogenous(
@@ -116,11 +122,24 @@ class Plant:
         return self.exo.load_ref
 
     def refs(self) -> list[dict[str, SX]] | None:
-        """The end-effector references of this family; None for the paper's (6)."""
+        """The end-effector references of this family; None for the paper's (6).
+
+        With a swinging payload the load-aware references take its measured position and
+        velocity (swing feedback); ``filter_rate`` is then their correction filter's rate.
+        """
+        self.filter_rate = None
         if self.references != "load_aware":
             return None
-        model = nominal_payload(self.inputs["load_aware"])
-        return la.feedforward_trajectory(self.load_ref, model, gravity(self.inputs["world"]))
+        vec = self.inputs["load_aware"]
+        model, g = nominal_payload(vec), gravity(self.inputs["world"])
+        if not self.n_filter:
+            return la.feedforward_trajectory(self.load_ref, model, g)
+        payload = self.x[cl.payload_slice()]
+        refs, self.filter_rate = la.feedback_references(
+            self.load_ref, model, g, payload[0:3], payload[3:6],
+            self.x[cl.reference_filter_slice(self.n_filter)], feedback_gains(vec),
+        )  # fmt: skip
+        return refs
 
     def build(self, with_lyapunov: bool = True, held: bool = False) -> dict:
         """The closed-loop expressions (symbolic/closed_loop.py) for these symbols."""
@@ -135,7 +154,7 @@ class Plant:
             payload = payload_model(p["payload"], N_CABLES)
             return cl.swing_closed_loop(
                 self.x, self.exo, list(plants), list(ctrls), load, payload, g, with_lyapunov,
-                self.held if held else None, refs,
+                self.held if held else None, refs, self.filter_rate,
             )  # fmt: skip
         if self.plant == "paper":
             return cl.paper_closed_loop(
@@ -418,6 +437,8 @@ def _coupling(plant: Plant) -> ca.Function:
         tied = cl.load_coupling(plant.x, plant.load_ref, stub, load, g, refs)
     if refs is not None:
         ins["load_aware"] = p["load_aware"]
+    if plant.filter_rate is not None:
+        extra["filter_rate"] = plant.filter_rate
     ins["world"] = p["world"]
     return make(
         f"{plant.kind}_coupling",
@@ -498,6 +519,8 @@ def _two_lane_rhs(plant: Plant, coupling: ca.Function, pair: ca.Function, noisy:
     x_dot = ca.vec(pair(**args)["x_dot"])
     if plant.plant == "swing":
         x_dot = ca.vertcat(x_dot, c["payload_rate"])
+    if plant.n_filter:
+        x_dot = ca.vertcat(x_dot, c["filter_rate"])
     name = f"{plant.kind}_rhs" if noisy else f"{plant.kind}_noiseless_rhs"
     return ca.Function(name, list(ins.values()), [x_dot], list(ins), ["x_dot"])
 

@@ -243,6 +243,10 @@ LOAD_AWARE = ParamVector(
         Field("radius", "m", "bar radius (axial inertia m r^2 / 2)"),
         *_series("cable_length", N_CABLES, "m", "unstretched cable length"),
         *_series("stiffness", N_CABLES, "N/m", "cable stiffness (the references add the stretch)"),
+        Field("feedback_position", "1/s^2", "swing feedback: payload position error gain"),
+        Field("feedback_velocity", "1/s", "swing feedback: payload velocity error gain"),
+        Field("filter_omega", "rad/s", "natural frequency of the correction's filter"),
+        Field("filter_damping", "-", "damping ratio of the correction's filter"),
     ),
 )
 

@@ -6,7 +6,7 @@ import casadi as ca
 
 from codegen.model import make
 from codegen.params import LOAD_AWARE, N_CABLES, PAYLOAD, WORLD
-from codegen.unpack import gravity, nominal_payload, payload_model
+from codegen.unpack import feedback_gains, gravity, nominal_payload, payload_model
 from symbolic import load_aware as la
 from symbolic import payload as pl
 
@@ -14,7 +14,7 @@ SX = ca.SX
 
 
 def functions() -> list[ca.Function]:
-    """``payload_dynamics`` and ``payload_rest_state``.
+    """``payload_dynamics``, ``payload_rest_state`` and the load-aware references.
 
     The first gives the payload's rate, its cables and its energy, end-effectors given.
     """
@@ -52,7 +52,7 @@ def functions() -> list[ca.Function]:
             )
         ]
         + rest_functions()
-        + [load_aware_references()]
+        + [load_aware_references(), load_aware_feedback()]
     )
 
 
@@ -87,5 +87,29 @@ def load_aware_references() -> ca.Function:
         {
             **{f"{k}_d": ca.horzcat(*[r[k] for r in refs]) for k in ("p", "v", "a", "j")},
             **{k: built[k] for k in ("forces", "rotation", "omega", "omega_dot")},
+        },
+    )
+
+
+def load_aware_feedback() -> ca.Function:
+    """``load_aware_feedback``: the references corrected by the measured payload.
+
+    The payload's position and velocity are read from its state ``x_payload``; ``filter``
+    is the correction filter's state (6 per cable), ``filter_rate`` its rate.
+    """
+    load_ref = SX.sym("load_ref", la.N_REF)
+    x = SX.sym("x_payload", pl.N_STATE)
+    filt = SX.sym("filter", la.FILTER_STATES_PER_CABLE * N_CABLES)
+    vec, p_world = LOAD_AWARE.symbol(), WORLD.symbol()
+    refs, rate = la.feedback_references(
+        load_ref, nominal_payload(vec), gravity(p_world), x[0:3], x[3:6], filt,
+        feedback_gains(vec),
+    )  # fmt: skip
+    return make(
+        "load_aware_feedback",
+        {"load_ref": load_ref, "x_payload": x, "filter": filt, "load_aware": vec, "world": p_world},
+        {
+            **{f"{k}_d": ca.horzcat(*[r[k] for r in refs]) for k in ("p", "v", "a")},
+            "filter_rate": rate,
         },
     )

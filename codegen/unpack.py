@@ -142,3 +142,13 @@ def nominal_payload(vec: SX) -> PayloadModel:
         LOAD_AWARE.get(vec, "stiffness", N_CABLES),
         LOAD_AWARE.get(vec, "radius"),
     )
+
+
+def feedback_gains(vec: SX) -> la.FeedbackGains:
+    """The swing feedback's gains from the ``load_aware`` vector."""
+    return la.FeedbackGains(
+        LOAD_AWARE.get(vec, "feedback_position"),
+        LOAD_AWARE.get(vec, "feedback_velocity"),
+        LOAD_AWARE.get(vec, "filter_omega"),
+        LOAD_AWARE.get(vec, "filter_damping"),
+    )

@@ -110,7 +110,7 @@ static const casadi_int casadi_s5[3] = {11, 2, 1};
 static const casadi_int casadi_s6[3] = {55, 2, 1};
 static const casadi_int casadi_s7[3] = {4, 1, 1};
 static const casadi_int casadi_s8[3] = {1, 1, 1};
-static const casadi_int casadi_s9[3] = {7, 1, 1};
+static const casadi_int casadi_s9[3] = {11, 1, 1};
 static const casadi_int casadi_s10[3] = {218, 1, 1};
 static const casadi_int casadi_s11[3] = {92, 100, 1};
 static const casadi_int casadi_s12[3] = {30, 100, 1};
@@ -123,7 +123,7 @@ static const casadi_int casadi_s17[3] = {218, 100, 1};
 static const casadi_real casadi_zeros[9200] = 
   {0.};
 
-/* design_load_aware_record:(x[92],load_ref[30],wind[3x2],noise[9x2],wind_rate[3x2],arm[21x2],truth[11x2],arm_nominal[21x2],ctrl[55x2],load[4],world,obstacle[4],load_aware[7])->(record[218]) */
+/* design_load_aware_record:(x[92],load_ref[30],wind[3x2],noise[9x2],wind_rate[3x2],arm[21x2],truth[11x2],arm_nominal[21x2],ctrl[55x2],load[4],world,obstacle[4],load_aware[11])->(record[218]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -11024,7 +11024,7 @@ CASADI_SYMBOL_EXPORT int design_load_aware_record_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* map100_design_load_aware_record:(x[92x100],load_ref[30x100],wind[3x200],noise[9x200],wind_rate[3x200],arm[21x200],truth[11x200],arm_nominal[21x200],ctrl[55x200],load[4x100],world[1x100],obstacle[4x100],load_aware[7x100])->(record[218x100]) */
+/* map100_design_load_aware_record:(x[92x100],load_ref[30x100],wind[3x200],noise[9x200],wind_rate[3x200],arm[21x200],truth[11x200],arm_nominal[21x200],ctrl[55x200],load[4x100],world[1x100],obstacle[4x100],load_aware[11x100])->(record[218x100]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i;
@@ -11048,19 +11048,18 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
     if (arg1[9]) arg1[9]+=4;
     if (arg1[10]) arg1[10]+=1;
     if (arg1[11]) arg1[11]+=4;
-    if (arg1[12]) arg1[12]+=7;
+    if (arg1[12]) arg1[12]+=11;
     if (res1[0]) res1[0]+=218;
   }
   return 0;
 }
 
-/* design_load_aware_record_chunk:(x[92x100],load_ref[30x100],t[1x100],wind[6x100],wind_rate[6x100],noise[18x100],arm[21x2],truth[11x2],arm_nominal[21x2],ctrl[55x2],load[4],world,obstacle[4],load_aware[7],events[2])->(record[218x100]) */
+/* design_load_aware_record_chunk:(x[92x100],load_ref[30x100],t[1x100],wind[6x100],wind_rate[6x100],noise[18x100],arm[21x2],truth[11x2],arm_nominal[21x2],ctrl[55x2],load[4],world,obstacle[4],load_aware[11],events[2])->(record[218x100]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i;
-  casadi_real **res1=res+1, *w06=w+752, *w08=w+4952, *w09=w+7152, *w11=w+11352, *w12=w+22352, *w13=w+22356, w14, *w15=w+22756, *w16=w+22856, *w17=w+23256, *w18=w+23263;
-  casadi_real *w19=w+23963;
-  const casadi_real **arg1=arg+15, *wr00, *wr01, *wr02, *wr03, *wr04, *wr05, *wr07, *wr10;
+  casadi_real **res1=res+1, *w06=w+752, *w08=w+4952, *w09=w+7152, *w11=w+11352, *w12=w+22352, *w13=w+22356, w14, *w15=w+22756, *w16=w+22856, *w18=w+23256, *w19=w+24356;
+  const casadi_real **arg1=arg+15, *wr00, *wr01, *wr02, *wr03, *wr04, *wr05, *wr07, *wr10, *wr17;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
   wr01 = arg[1] ? arg[1] : casadi_zeros;
   wr02 = arg[3] ? arg[3] : casadi_zeros;
@@ -11094,9 +11093,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   for (i=0;i<100;++i) {
     casadi_copy(w12, 4, w16+ i*4);
   }
-  casadi_copy(arg[13], 7, w17);
+  wr17 = arg[13] ? arg[13] : casadi_zeros;
   for (i=0;i<100;++i) {
-    casadi_copy(w17, 7, w18+ i*7);
+    casadi_copy(wr17, 11, w18+ i*11);
   }
   arg1[0]=wr00;
   arg1[1]=wr01;
@@ -11205,7 +11204,7 @@ CASADI_SYMBOL_EXPORT int design_load_aware_record_chunk_work(casadi_int *sz_arg,
   if (sz_arg) *sz_arg = 41;
   if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 45763;
+  if (sz_w) *sz_w = 46156;
   return 0;
 }
 
@@ -11213,7 +11212,7 @@ CASADI_SYMBOL_EXPORT int design_load_aware_record_chunk_work_bytes(casadi_int *s
   if (sz_arg) *sz_arg = 41*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 45763*sizeof(casadi_real);
+  if (sz_w) *sz_w = 46156*sizeof(casadi_real);
   return 0;
 }
 

@@ -112,7 +112,7 @@ static const casadi_int casadi_s6[3] = {21, 2, 1};
 static const casadi_int casadi_s7[3] = {55, 2, 1};
 static const casadi_int casadi_s8[3] = {4, 1, 1};
 static const casadi_int casadi_s9[3] = {1, 1, 1};
-static const casadi_int casadi_s10[3] = {7, 1, 1};
+static const casadi_int casadi_s10[3] = {11, 1, 1};
 static const casadi_int casadi_s11[3] = {218, 1, 1};
 static const casadi_int casadi_s12[3] = {92, 100, 1};
 static const casadi_int casadi_s13[3] = {30, 100, 1};
@@ -125,7 +125,7 @@ static const casadi_int casadi_s18[3] = {218, 100, 1};
 static const casadi_real casadi_zeros[9200] = 
   {0.};
 
-/* paper_load_aware_record:(x[92],load_ref[30],wind[3x2],noise[9x2],wind_rate[3x2],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[55x2],load[4],world,obstacle[4],load_aware[7])->(record[218]) */
+/* paper_load_aware_record:(x[92],load_ref[30],wind[3x2],noise[9x2],wind_rate[3x2],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[55x2],load[4],world,obstacle[4],load_aware[11])->(record[218]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0000, a0001, a0002, a0003, a0004, a0005, a0006, a0007, a0008, a0009, a0010, a0011;
@@ -25926,7 +25926,7 @@ CASADI_SYMBOL_EXPORT int paper_load_aware_record_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* map100_paper_load_aware_record:(x[92x100],load_ref[30x100],wind[3x200],noise[9x200],wind_rate[3x200],uav[4x200],limits[7x200],arm[21x200],arm_nominal[21x200],ctrl[55x200],load[4x100],world[1x100],obstacle[4x100],load_aware[7x100])->(record[218x100]) */
+/* map100_paper_load_aware_record:(x[92x100],load_ref[30x100],wind[3x200],noise[9x200],wind_rate[3x200],uav[4x200],limits[7x200],arm[21x200],arm_nominal[21x200],ctrl[55x200],load[4x100],world[1x100],obstacle[4x100],load_aware[11x100])->(record[218x100]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i;
@@ -25951,20 +25951,20 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
     if (arg1[10]) arg1[10]+=4;
     if (arg1[11]) arg1[11]+=1;
     if (arg1[12]) arg1[12]+=4;
-    if (arg1[13]) arg1[13]+=7;
+    if (arg1[13]) arg1[13]+=11;
     if (res1[0]) res1[0]+=218;
   }
   return 0;
 }
 
-/* paper_load_aware_record_chunk:(x[92x100],load_ref[30x100],t[1x100],wind[6x100],wind_rate[6x100],noise[18x100],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[55x2],load[4],world,obstacle[4],load_aware[7],events[2])->(record[218x100]) */
+/* paper_load_aware_record_chunk:(x[92x100],load_ref[30x100],t[1x100],wind[6x100],wind_rate[6x100],noise[18x100],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[55x2],load[4],world,obstacle[4],load_aware[11],events[2])->(record[218x100]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i, j;
   casadi_real **res1=res+1, *rr, *w06=w+2562, *w08=w+3362, *w10=w+4762, *w11=w+8962, *w13=w+13162, *w14=w+24162, w15, *w16=w+24164, *w17=w+24264, *w18=w+24364;
-  casadi_real *w19=w+24368, *w20=w+24468, *w21=w+24471, *w22=w+24771, *w23=w+25071, *w24=w+25471, *w25=w+25871, *w26=w+25878, *w27=w+26578;
+  casadi_real *w19=w+24368, *w20=w+24468, *w21=w+24471, *w22=w+24771, *w23=w+25071, *w24=w+25471, *w26=w+25871, *w27=w+26971;
   const casadi_real **arg1=arg+16, *cr, *cs, *wr00, *wr01, *wr02, *wr03, *wr04, *wr05, *wr07, *wr09, *wr12;
-  const casadi_real *wr16;
+  const casadi_real *wr16, *wr25;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
   wr01 = arg[1] ? arg[1] : casadi_zeros;
   wr02 = arg[3] ? arg[3] : casadi_zeros;
@@ -26024,9 +26024,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   for (i=0;i<100;++i) {
     casadi_copy(w18, 4, w23+ i*4);
   }
-  casadi_copy(arg[14], 7, w25);
+  wr25 = arg[14] ? arg[14] : casadi_zeros;
   for (i=0;i<100;++i) {
-    casadi_copy(w25, 7, w26+ i*7);
+    casadi_copy(wr25, 11, w26+ i*11);
   }
   arg1[0]=wr00;
   arg1[1]=wr01;
@@ -26138,7 +26138,7 @@ CASADI_SYMBOL_EXPORT int paper_load_aware_record_chunk_work(casadi_int *sz_arg, 
   if (sz_arg) *sz_arg = 44;
   if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 48378;
+  if (sz_w) *sz_w = 48771;
   return 0;
 }
 
@@ -26146,7 +26146,7 @@ CASADI_SYMBOL_EXPORT int paper_load_aware_record_chunk_work_bytes(casadi_int *sz
   if (sz_arg) *sz_arg = 44*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 48378*sizeof(casadi_real);
+  if (sz_w) *sz_w = 48771*sizeof(casadi_real);
   return 0;
 }
 

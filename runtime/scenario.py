@@ -123,6 +123,14 @@ class LoadAwareTable:
     """Bar radius [m] (its axial inertia; the references cannot use it on two cables)."""
     stiffness_n_m: float | None = None
     """Cable stiffness [N/m]: the references add the stretch ``|T| / k`` to each cable."""
+    feedback_position_per_s2: float = 0.0
+    """Swing feedback (swinging plant): gain on the payload's measured position error."""
+    feedback_velocity_per_s: float = 0.0
+    """Swing feedback: gain on the payload's measured velocity error."""
+    filter_omega_rad_s: float = 10.0
+    """Natural frequency of the feedback correction's second-order filter."""
+    filter_damping: float = 0.8
+    """Damping ratio of that filter."""
 
     def fields(self, load: LoadParams, payload: PayloadTable) -> dict[str, float]:
         """Values by manifest field name of the ``load_aware`` vector."""
@@ -131,6 +139,10 @@ class LoadAwareTable:
             "mass": load.mass_kg if self.mass_kg is None else self.mass_kg,
             "length": load.length_m,
             "radius": payload.radius_m if self.radius_m is None else self.radius_m,
+            "feedback_position": self.feedback_position_per_s2,
+            "feedback_velocity": self.feedback_velocity_per_s,
+            "filter_omega": self.filter_omega_rad_s,
+            "filter_damping": self.filter_damping,
         }
         for i, length in enumerate(load.cable_length_m, start=1):
             out[f"cable_length_{i}"] = length
@@ -301,6 +313,7 @@ _POSITIVE = (
     "_max_n",
 )
 _NON_NEGATIVE = (
+    "feedback_",
     "com_fraction",
     "obstacle_gain",
     "joint_gain",

@@ -90,6 +90,9 @@ def initial_state(sc: Scenario, lib: Library, params: dict[str, np.ndarray]) -> 
             world=params["world"],
         )["x_payload"]
         x0 = np.concatenate([x0, rest])
+    # states past the payload's (the load-aware references' correction filter) start at rest
+    n_x = lib.function(f"{sc.kind}_step").inputs[0].size
+    x0 = np.concatenate([x0, np.zeros(n_x - x0.size)])
     o = np.array(sc.obstacle.position_m)
     w = np.array([1.0, 1.0, 1.0 if sc.obstacle.shape == "point" else 0.0])
     for i in range(2):

@@ -419,6 +419,7 @@ def swing_closed_loop(
     with_lyapunov: bool = True,
     held: dict[str, SX] | None = None,
     refs: list[dict[str, SX]] | None = None,
+    extra_rate: SX | None = None,
 ) -> dict[str, SX]:
     """Closed loop with the multibody agents and the swinging payload on pull-only cables.
 
@@ -426,12 +427,16 @@ def swing_closed_loop(
     The controllers are the paper's, unchanged; their references are ``refs``, by default
     (6) with the load's nominal geometry (``load``), as if the cables hung vertically.
     ``held`` as for ``paper_closed_loop`` (the plant driven by given inputs, the
-    controllers still).
+    controllers still). ``extra_rate``: the rate of states after the payload's (the
+    load-aware references' correction filter), appended.
     """
     tied = swing_coupling(x, exo.load_ref, plants, load, payload, gravity, refs)
+    rate = (
+        tied["payload_rate"] if extra_rate is None else ca.vertcat(tied["payload_rate"], extra_rate)
+    )
     out = _multibody_agents(
         x, exo, plants, controllers, tied["refs"], tied["tension"], gravity, with_lyapunov,
-        held, payload_rate=tied["payload_rate"],
+        held, payload_rate=rate,
     )  # fmt: skip
     out.update({k: tied[k] for k in ("p_ee", "pose", "cables", "quasi_static")})
     return out
@@ -440,6 +445,12 @@ def swing_closed_loop(
 def payload_slice() -> slice:
     """Slice of the payload's state in the swinging closed loop's state."""
     return slice(2 * N_AGENT, 2 * N_AGENT + payload_mod.N_STATE)
+
+
+def reference_filter_slice(n_filter: int) -> slice:
+    """Slice of the ``n_filter`` states after the payload's (the references' filter)."""
+    start = 2 * N_AGENT + payload_mod.N_STATE
+    return slice(start, start + n_filter)
 
 
 def swing_coupling(

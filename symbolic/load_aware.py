@@ -29,6 +29,8 @@ levels ``[pose, rate, acceleration, jerk, snap, crackle]`` (30 entries).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import casadi as ca
 
 from symbolic.payload import PayloadModel
@@ -169,3 +171,69 @@ def feedforward_trajectory(load_ref: SX, model: PayloadModel, gravity: SX) -> li
         j = ca.jtimes(a, ca.vertcat(*levels[:5]), ca.vertcat(*levels[1:6]))
         out.append({"p": p, "v": v, "a": a, "j": j})
     return out
+
+
+#: States of the correction filter per cable: the filtered correction and its rate.
+FILTER_STATES_PER_CABLE = 6
+
+
+@dataclass(frozen=True)
+class FeedbackGains:
+    """Gains of the swing feedback (``feedback_references``).
+
+    ``position`` [1/s^2], ``velocity`` [1/s]: the payload's commanded acceleration
+    ``a_d + position (p_d - p) + velocity (v_d - v)`` from its measured position and
+    velocity; ``filter_omega`` [rad/s], ``filter_damping`` [-]: the second-order filter of
+    the correction, whose states give its first two derivatives exactly.
+    """
+
+    position: SX
+    velocity: SX
+    filter_omega: SX
+    filter_damping: SX
+
+
+def feedback_references(
+    load_ref: SX,
+    model: PayloadModel,
+    gravity: SX,
+    payload_position: SX,
+    payload_velocity: SX,
+    filter_state: SX,
+    gains: FeedbackGains,
+) -> tuple[list[dict[str, SX]], SX]:
+    """The feedforward references corrected by the payload's measured motion.
+
+    The correction of cable i is how far its end-effector target moves when the payload's
+    desired acceleration ``a_d`` is replaced by the commanded one (``FeedbackGains``): the
+    cables tilt to pull the payload back onto its path, which damps its swing along and
+    across. It is not used raw (its rate would need the payload's acceleration): a
+    second-order filter ``c'' = w^2 (raw - c) - 2 z w c'`` of state ``filter_state``
+    (``[c_i, c_i']`` per cable, 6 N) gives the correction ``c`` and its two rates, added to
+    the feedforward's ``p``, ``v``, ``a`` (no jerk: the raw correction's rate is not
+    known). Returns the references and the filter's rate.
+    With zero gains the correction stays zero: the references are the feedforward ones.
+    """
+    refs = feedforward_trajectory(load_ref, model, gravity)
+    levels = [load_ref[5 * k : 5 * k + 5] for k in range(3)]
+    # horizontal only: the stiff cables tie the payload's height to the end-effectors'
+    horizontal = ca.DM([1.0, 1.0, 0.0])
+    accel_cmd = levels[2][0:3] + horizontal * (
+        gains.position * (levels[0][0:3] - payload_position)
+        + gains.velocity * (levels[1][0:3] - payload_velocity)
+    )
+    commanded = bar_ee_references(
+        [levels[0], levels[1], ca.vertcat(accel_cmd, levels[2][3:5])], model, gravity
+    )
+    nominal = bar_ee_references(levels, model, gravity)
+    w, z = gains.filter_omega, gains.filter_damping
+    rates = []
+    for i, ref in enumerate(refs):
+        block = filter_state[FILTER_STATES_PER_CABLE * i : FILTER_STATES_PER_CABLE * (i + 1)]
+        c, c_dot = block[0:3], block[3:6]
+        raw = commanded["targets"][i] - nominal["targets"][i]
+        c_ddot = w**2 * (raw - c) - 2 * z * w * c_dot
+        ref["p"], ref["v"], ref["a"] = ref["p"] + c, ref["v"] + c_dot, ref["a"] + c_ddot
+        del ref["j"]  # not defined: the raw correction's rate is not known
+        rates.append(ca.vertcat(c_dot, c_ddot))
+    return refs, ca.vertcat(*rates)

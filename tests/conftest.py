@@ -16,6 +16,7 @@ from runtime.params import (
     pack,
     pack_agents,
 )
+from runtime.scenario import LoadAwareTable, PayloadTable
 
 
 @pytest.fixture(scope="session")
@@ -38,6 +39,9 @@ def vectors(lib: Library) -> dict[str, np.ndarray]:
     out["events"] = np.array([0.2, 40.0])
     out["payload"] = pack(f("payload"), PayloadParams().fields(), "payload")
     out["arm_nominal"] = out["arm"]
+    # the swing feedback on, so that the generated functions' comparison exercises it
+    la = LoadAwareTable(feedback_position_per_s2=0.7, feedback_velocity_per_s=0.4)
+    out["load_aware"] = pack(f("load_aware"), la.fields(p.load, PayloadTable()), "load_aware")
     gains = [ControllerGains(), ControllerGains(gamma_theta=(1e3, 1e3, 1e4))]
     out["agents"] = {
         "uav": pack_agents(f("uav"), [p.uav, p.uav], "uav"),

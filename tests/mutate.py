@@ -452,6 +452,22 @@ MUTATIONS = (
         "the payload's weight not scaled by its mass in the required force",
     ),
     Mutation(
+        "swing_feedback_velocity_sign",
+        "symbolic/load_aware.py",
+        "+ gains.velocity * (levels[1][0:3] - payload_velocity)",
+        "+ gains.velocity * (payload_velocity - levels[1][0:3])",
+        (LA,),
+        "the swing feedback's velocity error with the wrong sign",
+    ),
+    Mutation(
+        "swing_feedback_filter_rate_unused",
+        "symbolic/load_aware.py",
+        'ref["p"], ref["v"], ref["a"] = ref["p"] + c, ref["v"] + c_dot, ref["a"] + c_ddot',
+        'ref["p"], ref["v"], ref["a"] = ref["p"] + c, ref["v"], ref["a"]',
+        (LA,),
+        "the correction added to the references' position but not to their rates",
+    ),
+    Mutation(
         "load_aware_jerk_level_skipped",
         "symbolic/load_aware.py",
         "a = ca.jtimes(v, ca.vertcat(*levels[:4]), ca.vertcat(*levels[1:5]))",

@@ -46,7 +46,8 @@ def random_inputs(f, vectors, rng):
                 )
     if "xc" in values:  # estimates near their physical values keep the thrust well defined
         values["xc"][11:15] = [1.2, 3.2e-3, 3.2e-3, 5e-3]
-    if "x" in values and values["x"].size in (46, 92, 105):  # one agent, both, + payload
+    # one agent, both, + the payload, + the load-aware references' correction filter
+    if "x" in values and values["x"].size in (46, 92, 105, 117):
         for i, side in ((0, -1.0), (1, 1.0))[: min(values["x"].size // 46, 2)]:
             o = 46 * i
             x = values["x"].reshape(-1, order="F")  # a view of either layout
@@ -55,10 +56,11 @@ def random_inputs(f, vectors, rng):
             x[o + 3 : o + 6] = rng.normal(scale=0.05, size=3)
             x[o + 6 : o + 9] = [0.0, -0.6, -0.3] + rng.normal(scale=0.05, size=3)
             x[o + 18 + 11 : o + 18 + 15] = [1.2, 3.2e-3, 3.2e-3, 5e-3]
-        if values["x"].size == 105:  # the swinging bar, near where its cables hold it
+        if values["x"].size >= 105:  # the swinging bar, near where its cables hold it
             quat = np.array([1.0, *rng.normal(scale=0.05, size=3)])
             values["x"][92:105] = [*rng.normal(scale=0.05, size=2), 0.75, *rng.normal(scale=0.1, size=3),
                                    *quat / np.linalg.norm(quat), *rng.normal(scale=0.2, size=3)]  # fmt: skip
+            values["x"][105:] = rng.normal(scale=0.01, size=values["x"].size - 105)  # filter
     if "x_payload" in values:
         quat = rng.normal(size=4)
         values["x_payload"][6:10] = quat / np.linalg.norm(quat)

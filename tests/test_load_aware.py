@@ -28,6 +28,7 @@ def lib():
 
 def model_vector(lib, mass, length, radius, cables, stiffness):
     values = {"mass": mass, "length": length, "radius": radius}
+    values.update(feedback_position=0.0, feedback_velocity=0.0, filter_omega=10, filter_damping=1)
     for i, (c, k) in enumerate(zip(cables, stiffness, strict=True), start=1):
         values[f"cable_length_{i}"] = c
         values[f"stiffness_{i}"] = k
@@ -258,3 +259,70 @@ def test_payload_params_and_the_references_model_agree(lib):
         above = end + (bar.cable_length_m[i] + stretch) * np.array([0, 0, 1])
         # the rest state is lowered by the stretch; the references are for the pose itself
         assert np.abs(out["p_d"][:, i] - above - [0, 0, stretch]).max() <= 1e-12
+
+
+def _swing_decay(lib, sc, params, vec, duration=6.0, dt=1e-3):
+    """Payload and correction filter integrated together (RK4), the end-effectors held
+    exactly on the corrected references (ideal tracking), from the rest pose displaced
+    5 cm sideways at rest; returns the payload's horizontal offset from its desired
+    position over the last second, largest."""
+    dyn, fb = lib.function("payload_dynamics"), lib.function("load_aware_feedback")
+    pose = sc.trajectory.evaluate([0.0])[0, :5]
+    x = lib.function("payload_rest_state")(load_pose=pose, payload=params["payload"], world=[G])[
+        "x_payload"
+    ]
+    x[1] += 0.05
+    n_f = fb.inputs[2].size
+    state = np.concatenate([x, np.zeros(n_f)])
+    ref = np.concatenate([pose, np.zeros(25)])  # the desired payload at rest
+
+    def rate(s):
+        out = fb(load_ref=ref, x_payload=s[:13], filter=s[13:], load_aware=vec, world=[G])
+        xd = dyn(
+            x_payload=s[:13], ee_pos=out["p_d"], ee_vel=out["v_d"], payload=params["payload"],
+            world=[G],
+        )["x_dot"]  # fmt: skip
+        return np.concatenate([xd, out["filter_rate"]])
+
+    late = []
+    for k in range(int(round(duration / dt))):
+        k1 = rate(state)
+        k2 = rate(state + dt / 2 * k1)
+        k3 = rate(state + dt / 2 * k2)
+        k4 = rate(state + dt * k3)
+        state = state + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        if (k + 1) * dt > duration - 1.0:
+            late.append(np.linalg.norm(state[0:2] - pose[0:2]))
+    return max(late)
+
+
+def test_swing_feedback_damps_a_swing_under_ideal_tracking(lib):
+    """The feedback law itself: end-effectors exactly on the corrected references, a bar
+    released 5 cm off its path swings on with the feedforward alone (cable damping only)
+    and settles with the velocity gain 2 /s: its error obeys e'' = -(g/L + k_p) e - k_v e'
+    (decay exp(-k_v t / 2)). Measured over the last second of 6 s: 4.8 cm without
+    feedback, 0.24 mm with it (11.7 cm with the gain's sign flipped to -0.5)."""
+    sc = load_scenario("scenarios/load_aware/paper.toml", ["payload.damping_n_s_m=0.0"])
+    params = sc.param_arrays(lib.parameter_fields)
+    names = lib.parameter_fields("load_aware")
+    off = params["load_aware"].copy()
+    on = off.copy()
+    on[names.index("feedback_velocity")] = 2.0
+    undamped, damped = (_swing_decay(lib, sc, params, v) for v in (off, on))
+    assert undamped >= 0.04  # still swinging at 4-5 cm
+    assert damped <= 1e-3
+
+
+def test_zero_feedback_gains_leave_the_correction_filter_at_rest(lib):
+    """In the closed loop (swinging plant, 2 s, every step recorded) the correction filter
+    stays exactly zero without feedback gains, and moves with them."""
+    from runtime.simulate import run_scenario
+
+    for gain, moves in ((0.0, False), (0.3, True)):
+        sc = load_scenario(
+            "scenarios/load_aware/paper.toml",
+            [f"load_aware.feedback_velocity_per_s={gain}", "simulation.record_every=1"],
+        )
+        res, _ = run_scenario(sc, lib, 2.0)
+        filt = res.x[:, -lib.function("load_aware_feedback").inputs[2].size :]
+        assert (np.abs(filt).max() > 1e-9) == moves

@@ -223,6 +223,9 @@ def matched_loop(lib, vectors, rng, dt=1e-3, table=False, kind="design"):
     if kind == "design_load_aware":
         model = {"mass": rng.uniform(0.05, 0.4), "length": rng.uniform(1.6, 2.4)}
         model["radius"] = rng.uniform(0.005, 0.03)
+        # no payload on the design model: the swing feedback's gains do not enter
+        model.update(feedback_position=0.0, feedback_velocity=0.0, filter_omega=10.0)
+        model["filter_damping"] = 0.8
         for i in (1, 2):
             model[f"cable_length_{i}"] = rng.uniform(0.4, 0.8)
             model[f"stiffness_{i}"] = rng.uniform(5e3, 3e4)
