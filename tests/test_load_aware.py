@@ -179,8 +179,18 @@ def _skew(v):
     return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
 
 
-def _fly_payload(lib, sc, params, ee_of_t, duration, dt=5e-4):
-    """RK4 of the payload alone with its end-effectors moved along ``ee_of_t(t)``."""
+def _rk4(rate, x, dt):
+    """One RK4 step of ``x' = rate(x, stage)``, stages 0, 1, 1, 2 at t, t + dt/2, t + dt."""
+    k1 = rate(x, 0)
+    k2 = rate(x + dt / 2 * k1, 1)
+    k3 = rate(x + dt / 2 * k2, 1)
+    k4 = rate(x + dt * k3, 2)
+    return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def _fly_payload(lib, sc, params, ee_of_t, duration, dt=5e-4, after=0.0):
+    """RK4 of the payload alone with its end-effectors moved along ``ee_of_t(t)``; the
+    largest distance from its desired position after ``after`` seconds."""
     dyn = lib.function("payload_dynamics")
     x = lib.function("payload_rest_state")(
         load_pose=sc.trajectory.evaluate([0.0])[0, :5], payload=params["payload"], world=[G]
@@ -195,22 +205,21 @@ def _fly_payload(lib, sc, params, ee_of_t, duration, dt=5e-4):
                 x_payload=xx, ee_pos=s[0], ee_vel=s[1], payload=params["payload"], world=[G]
             )["x_dot"]
 
-        k1 = f(x, stages[0])
-        k2 = f(x + dt / 2 * k1, stages[1])
-        k3 = f(x + dt / 2 * k2, stages[1])
-        k4 = f(x + dt * k3, stages[2])
-        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        err = np.linalg.norm(x[:3] - sc.trajectory.evaluate([t + dt])[0, :3])
-        worst = max(worst, err)
+        x = _rk4(lambda xx, stage, st=stages: f(xx, st[stage]), x, dt)
+        if t + dt > after:
+            err = np.linalg.norm(x[:3] - sc.trajectory.evaluate([t + dt])[0, :3])
+            worst = max(worst, err)
     return worst
 
 
 def test_the_payload_follows_its_references_without_swinging(lib):
     """The payload's own dynamics (pull-only spring-damper cables), end-effectors moved
     exactly along the references through the 3x trajectory's first manoeuvre (0-5 s: up
-    0.5 m in 1.7 s, then the sideways start): with the load-aware references the bar stays
-    within 0.1 mm of its desired position (measured 0.03 mm: the cables' damping, which the
-    references leave out); with (6) it swings by centimetres (measured 3.7 cm)."""
+    0.5 m in 1.7 s, then the sideways start). After the first 0.5 s (the bar starts lowered
+    by its cables' static stretch, 0.033 mm below the pose the references are for) it stays
+    within 10 um of its desired position along the load-aware references (measured 2.6 um:
+    the cables' damping, which the references leave out); along (6) it swings by
+    centimetres (measured 5.0 cm)."""
     sc = load_scenario("scenarios/load_aware/paper_3x.toml", ["payload.damping_n_s_m=0.5"])
     params = sc.param_arrays(lib.parameter_fields)
     aware = lib.function("load_aware_references")
@@ -228,10 +237,10 @@ def test_the_payload_follows_its_references_without_swinging(lib):
         out = paper(load_ref=sc.trajectory.evaluate([t])[0], load=params["load"])
         return np.column_stack([out["p_1"], out["p_2"]]), np.column_stack([out["v_1"], out["v_2"]])
 
-    worst_aware = _fly_payload(lib, sc, params, load_aware, 5.0)
-    worst_paper = _fly_payload(lib, sc, params, vertical, 5.0)
-    assert worst_aware <= 1e-4
-    assert worst_paper >= 10 * worst_aware
+    worst_aware = _fly_payload(lib, sc, params, load_aware, 5.0, after=0.5)
+    worst_paper = _fly_payload(lib, sc, params, vertical, 5.0, after=0.5)
+    assert worst_aware <= 1e-5
+    assert worst_paper >= 0.01
 
 
 def test_payload_params_and_the_references_model_agree(lib):
@@ -286,11 +295,7 @@ def _swing_decay(lib, sc, params, vec, duration=6.0, dt=1e-3):
 
     late = []
     for k in range(int(round(duration / dt))):
-        k1 = rate(state)
-        k2 = rate(state + dt / 2 * k1)
-        k3 = rate(state + dt / 2 * k2)
-        k4 = rate(state + dt * k3)
-        state = state + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        state = _rk4(lambda s, _stage: rate(s), state, dt)
         if (k + 1) * dt > duration - 1.0:
             late.append(np.linalg.norm(state[0:2] - pose[0:2]))
     return max(late)
