@@ -331,3 +331,36 @@ def test_zero_feedback_gains_leave_the_correction_filter_at_rest(lib):
         res, _ = run_scenario(sc, lib, 2.0)
         filt = res.x[:, -lib.function("load_aware_feedback").inputs[2].size :]
         assert (np.abs(filt).max() > 1e-9) == moves
+
+
+def test_corrected_reference_rates_follow_the_correction_filter(lib):
+    """With feedback, ``v`` and ``a`` are the time derivatives of ``p`` and ``v`` along the
+    trajectory and the filter's own rate (payload held): central differences, h = 1e-5, on
+    the 3x trajectory with a non-zero correction state."""
+    sc = load_scenario(
+        "scenarios/load_aware/paper_3x.toml",
+        ["load_aware.feedback_position_per_s2=1.3", "load_aware.feedback_velocity_per_s=0.7"],
+    )
+    params = sc.param_arrays(lib.parameter_fields)
+    fb = lib.function("load_aware_feedback")
+    rng = np.random.default_rng(4)
+    x = lib.function("payload_rest_state")(
+        load_pose=sc.trajectory.evaluate([0.0])[0, :5], payload=params["payload"], world=[G]
+    )["x_payload"]
+    x[0:6] += rng.normal(scale=0.03, size=6)
+    h = 1e-5
+    for t in (1.1, 4.3, 8.7):
+        filt = rng.normal(scale=0.02, size=fb.inputs[2].size)
+
+        def at(s, f):
+            return fb(
+                load_ref=sc.trajectory.evaluate([s], derivatives=5)[0], x_payload=x, filter=f,
+                load_aware=params["load_aware"], world=[G],
+            )  # fmt: skip
+
+        mid = at(t, filt)
+        rate = mid["filter_rate"]
+        lo, hi = at(t - h, filt - h * rate), at(t + h, filt + h * rate)
+        for low, high in (("p_d", "v_d"), ("v_d", "a_d")):
+            fd = (hi[low] - lo[low]) / (2 * h)
+            assert np.abs(fd - mid[high]).max() <= 1e-6 * (1 + np.abs(mid[high]).max())
