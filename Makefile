@@ -25,7 +25,7 @@ FLAGS_STAMP := $(BUILD)/.flags
 FLAGS_LINE := $(CC) $(CFLAGS) $(OPT) (and $(OPT_COLD) for $(notdir $(COLD)))
 
 
-.PHONY: help venv codegen lib check-cc test run bench lint mutate clean FORCE
+.PHONY: help venv codegen lib check-cc test run bench compare lint mutate clean FORCE
 
 help:
 	@echo "make venv     create $(VENV) and install the project with its test tools"
@@ -33,6 +33,7 @@ help:
 	@echo "make test     run the test suite (after codegen)"
 	@echo "make run      the paper scenario end to end; figures in out/paper/"
 	@echo "make bench    speed benchmark"
+	@echo "make compare  fly the paper's, the load-aware and the geometric controllers side by side"
 	@echo "make lint     ruff check + format check"
 	@echo "make mutate   plant each listed bug in symbolic/, regenerate, test: every one must be killed"
 
@@ -79,6 +80,10 @@ run: codegen
 
 bench: codegen
 	$(PY) -m runtime.benchmark --campaign-runs 1000
+
+# the controllers side by side: docs/comparison.md and docs/figures/comparison.png
+compare: codegen
+	$(PY) -m runtime.compare
 
 # not part of `make test`: about 25 s per mutation (tests/mutate.py lists them)
 mutate: $(VENV)/.installed

@@ -14,6 +14,7 @@ from codegen.params import (
     ARM,
     CTRL,
     EVENTS,
+    GEOMETRIC,
     LIMITS,
     LOAD,
     LOAD_AWARE,
@@ -29,6 +30,7 @@ from codegen.unpack import (
     controller_params,
     design_truth,
     feedback_gains,
+    geometric_gains,
     gravity,
     load_params,
     nominal_payload,
@@ -58,8 +60,8 @@ def _per_agent(vec, name: str | None = None) -> SX:
 #: Plants whose agents are the multibody aerial manipulators.
 MULTIBODY = ("paper", "swing")
 #: Function families: name -> (plant, references). ``paper`` references are (6), the
-#: paper's; ``load_aware`` ones lead the payload (``symbolic/load_aware.py``). The
-#: controllers themselves are the paper's in every family.
+#: paper's; ``load_aware`` ones lead the payload (``symbolic/load_aware.py``); with those
+#: the controllers are the paper's. ``geometric``: the baseline of ``symbolic/geometric.py``.
 KINDS = {
     "paper": ("paper", "paper"),
     "design": ("design", "paper"),
@@ -67,7 +69,12 @@ KINDS = {
     "swing_load_aware": ("swing", "load_aware"),
     "paper_load_aware": ("paper", "load_aware"),
     "design_load_aware": ("design", "load_aware"),
+    "paper_geometric": ("paper", "geometric"),
+    "swing_geometric": ("swing", "geometric"),
 }
+#: Families whose controller is not the paper's: the geometric baseline, its own controller
+#: per agent (``closed_loop.geometric_controls``), without a Lyapunov function.
+OWN_CONTROLLER = ("geometric",)
 
 
 class Plant:
@@ -113,8 +120,10 @@ class Plant:
         self.inputs["obstacle"] = OBSTACLE.symbol()
         if self.plant == "swing":
             self.inputs["payload"] = PAYLOAD.symbol()
-        if self.references == "load_aware":
+        if self.references in ("load_aware", "geometric"):  # the controllers' payload model
             self.inputs["load_aware"] = LOAD_AWARE.symbol()
+        if self.references == "geometric":
+            self.inputs["geometric"] = GEOMETRIC.symbol()
 
     @property
     def load_ref(self) -> SX:
@@ -135,31 +144,49 @@ class Plant:
         if not self.n_filter:
             return la.feedforward_trajectory(self.load_ref, model, g)
         payload = self.x[cl.payload_slice()]
+        # the attachment points' velocities: the nominal bar on the measured payload
+        _, attach_vel = payload_mod.attachment_points(payload, model)
         refs, self.filter_rate = la.feedback_references(
             self.load_ref, model, g, payload[0:3], payload[3:6],
-            self.x[cl.reference_filter_slice(self.n_filter)], feedback_gains(vec),
+            self.x[cl.reference_filter_slice(self.n_filter)], feedback_gains(vec), attach_vel,
         )  # fmt: skip
         return refs
 
+    @property
+    def has_lyapunov(self) -> bool:
+        """Whether the family's controller has the paper's Lyapunov function."""
+        return self.references not in OWN_CONTROLLER
+
     def build(self, with_lyapunov: bool = True, held: bool = False) -> dict:
-        """The closed-loop expressions (symbolic/closed_loop.py) for these symbols."""
+        """The closed-loop expressions (symbolic/closed_loop.py) for these symbols.
+
+        ``with_lyapunov`` is ignored for a family without a Lyapunov function.
+        """
         p = self.inputs
         load = load_params(p["load"])
         g = gravity(p["world"])
         refs = self.refs()
+        with_lyapunov = with_lyapunov and self.has_lyapunov
+        controls = None
         if self.plant in MULTIBODY:
             cols = [{k: v[:, i] if v.shape[1] == N else v for k, v in p.items()} for i in range(N)]
             plants, ctrls = zip(*[_agent_models(c) for c in cols], strict=True)
+            if self.references == "geometric":
+                controls = cl.geometric_controls(
+                    self.x, self.load_ref, list(plants), list(ctrls),
+                    nominal_payload(p["load_aware"]), geometric_gains(p["geometric"]), g,
+                    None if self.plant == "swing" else load,
+                )  # fmt: skip
         if self.plant == "swing":
             payload = payload_model(p["payload"], N_CABLES)
             return cl.swing_closed_loop(
                 self.x, self.exo, list(plants), list(ctrls), load, payload, g, with_lyapunov,
-                self.held if held else None, refs, self.filter_rate,
+                self.held if held else None, refs, self.filter_rate, controls,
             )  # fmt: skip
         if self.plant == "paper":
             return cl.paper_closed_loop(
                 self.x, self.exo, list(plants), list(ctrls), load, g, with_lyapunov,
-                self.held if held else None, refs,
+                self.held if held else None, refs, controls,
             )  # fmt: skip
         ctrls = [
             controller_params(p["ctrl"][:, i], p["obstacle"], p["arm_nominal"][:, i], p["world"])
@@ -175,7 +202,8 @@ class Plant:
 def record_layout(kind: str) -> list[tuple[str, tuple[int, ...]]]:
     """Names and shapes of one recorded sample; per-agent signals are ``(k, 2)``.
 
-    The same for every plant, and the swinging payload's own signals for ``swing``. The
+    The same for every plant, and the swinging payload's own signals for ``swing``; without
+    the Lyapunov function's terms for the geometric baseline. The
     design plant records zero tension and no lag. For ``swing``, ``load_pos``/``load_att``
     are the payload's actual pose, ``tension`` each cable's force on it, ``swing`` its
     position minus the quasi-static one (7)-(9) of the same end-effectors, ``cable_angle``
@@ -225,7 +253,10 @@ def record_layout(kind: str) -> list[tuple[str, tuple[int, ...]]]:
         ("residual_lag", (1, N)),
         ("residual_disturbance_rate", (1, N)),
         ("residual_arm_coupling", (1, N)),
+        ("residual_projection", (1, N)),
     ]
+    if KINDS[kind][1] in OWN_CONTROLLER:  # no Lyapunov function to record
+        layout = [e for e in layout if not e[0].startswith(("V", "residual_"))]
     if KINDS[kind][0] == "swing":
         layout += [
             ("payload_quat", (4,)),
@@ -245,7 +276,7 @@ def _record(plant: Plant, ex: dict) -> dict[str, SX]:
     pose = ex["pose"]
     load_ref = plant.load_ref
     agents = [cl.split_agent(x[cl.agent_slice(i)]) for i in range(N)]
-    ctl, lyap = ex["ctl"], ex["lyapunov"]
+    ctl, lyap = ex["ctl"], ex.get("lyapunov")
 
     def cols(fn):
         return ca.horzcat(*[fn(i) for i in range(N)])
@@ -307,27 +338,33 @@ def _record(plant: Plant, ex: dict) -> dict[str, SX]:
         "nsb_damping": cols(lambda i: ctl[i]["nsb"]["damping"]),
         "estimates": cols(lambda i: agents[i][2][ESTIMATE_SLICE]),
         "estimates_true": cols(lambda i: truth_estimates[i]),
-        "V": cols(lambda i: lyap[i]["V"]),
-        "V_uav": cols(lambda i: lyap[i]["V_uav"]),
-        "V_arm": cols(lambda i: lyap[i]["V_arm"]),
-        "Vdot": cols(lambda i: lyap[i]["V_dot_uav"] + lyap[i]["V_dot_arm"]),
-        "Vdot_uav": cols(lambda i: lyap[i]["V_dot_uav"]),
-        "Vdot_arm": cols(lambda i: lyap[i]["V_dot_arm"]),
-        "Vdot_nominal": cols(lambda i: lyap[i]["nominal_uav"] + lyap[i]["nominal_arm"]),
-        "Vdot_nominal_uav": cols(lambda i: lyap[i]["nominal_uav"]),
-        "Vdot_nominal_arm": cols(lambda i: lyap[i]["nominal_arm"]),
-        "Vdot_residual": cols(
-            lambda i: (
-                lyap[i]["V_dot_uav"]
-                + lyap[i]["V_dot_arm"]
-                - lyap[i]["nominal_uav"]
-                - lyap[i]["nominal_arm"]
-            )
-        ),
-        "residual_lag": cols(lambda i: lyap[i]["lag"] + zeros),
-        "residual_disturbance_rate": cols(lambda i: lyap[i]["disturbance_rate"] + zeros),
-        "residual_arm_coupling": cols(lambda i: lyap[i]["arm_coupling"]),
     }
+    if "lyapunov" in ex:  # the paper's controller: its Lyapunov function's terms
+        rec.update(
+            {
+                "V": cols(lambda i: lyap[i]["V"]),
+                "V_uav": cols(lambda i: lyap[i]["V_uav"]),
+                "V_arm": cols(lambda i: lyap[i]["V_arm"]),
+                "Vdot": cols(lambda i: lyap[i]["V_dot_uav"] + lyap[i]["V_dot_arm"]),
+                "Vdot_uav": cols(lambda i: lyap[i]["V_dot_uav"]),
+                "Vdot_arm": cols(lambda i: lyap[i]["V_dot_arm"]),
+                "Vdot_nominal": cols(lambda i: lyap[i]["nominal_uav"] + lyap[i]["nominal_arm"]),
+                "Vdot_nominal_uav": cols(lambda i: lyap[i]["nominal_uav"]),
+                "Vdot_nominal_arm": cols(lambda i: lyap[i]["nominal_arm"]),
+                "Vdot_residual": cols(
+                    lambda i: (
+                        lyap[i]["V_dot_uav"]
+                        + lyap[i]["V_dot_arm"]
+                        - lyap[i]["nominal_uav"]
+                        - lyap[i]["nominal_arm"]
+                    )
+                ),
+                "residual_lag": cols(lambda i: lyap[i]["lag"] + zeros),
+                "residual_disturbance_rate": cols(lambda i: lyap[i]["disturbance_rate"] + zeros),
+                "residual_arm_coupling": cols(lambda i: lyap[i]["arm_coupling"]),
+                "residual_projection": cols(lambda i: lyap[i]["projection"]),
+            }
+        )
     if plant.plant == "swing":
         cables, quasi = ex["cables"], ex["quasi_static"]
         rec.update(
@@ -361,9 +398,11 @@ def functions() -> list[ca.Function]:
     for kind in KINDS:
         plant = Plant(kind)
         x, exo = plant.x, plant.exo
-        ex_fast = plant.build(with_lyapunov=False) if plant.plant != "swing" else None
+        # multibody plants flying the paper's controller: both agents in two SIMD lanes
+        two_lanes = plant.plant in MULTIBODY and plant.has_lyapunov
+        ex_fast = plant.build(with_lyapunov=False) if not two_lanes or kind == "paper" else None
         base = {"x": x, "load_ref": exo.load_ref, "wind": exo.wind, "noise": exo.noise}
-        if plant.plant in MULTIBODY:
+        if two_lanes:
             # both agents in one pass of two SIMD lanes (codegen/two_lane.py)
             coupling = _coupling(plant)
             rhs = _two_lane_rhs(plant, coupling, pairs[True], noisy=True)
@@ -381,7 +420,7 @@ def functions() -> list[ca.Function]:
         # Exact measurement: with the noise structurally zero the controllers and the plant
         # share their trigonometry, rotations and arm kinematics (a seventh of the C).
         quiet = {k: v for k, v in base.items() if k != "noise"}
-        if plant.plant == "design":
+        if not two_lanes:
             x_dot_exact = ca.substitute(ex_fast["x_dot"], exo.noise, SX.zeros(exo.noise.shape))
             pair_parts = []
             rhs_exact = make(

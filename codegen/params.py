@@ -118,6 +118,17 @@ WORLD = ParamVector(
 
 MODEL_VECTORS = (UAV, ARM, LOAD, WORLD)
 
+#: The 17 estimates of one agent (``symbolic.controller.ESTIMATE_NAMES``) and their units.
+_ESTIMATE_UNITS = (
+    ("m_hat", "kg"),
+    *[(f"I{a}_hat", "kg m^2") for a in "xyz"],
+    *[(f"Theta_{a}_hat", "1") for a in ("phi", "theta", "psi")],
+    *[(f"F{a}_hat", "N") for a in "xyz"],
+    *[(f"tau_{a}_hat", "N m") for a in "xyz"],
+    *[(f"m{k}_hat", "kg") for k in (1, 2, 3)],
+    ("f_tip_hat", "N"),
+)
+
 CTRL = ParamVector(
     "ctrl",
     "One agent's controller: backstepping (17)-(20), NSB (16) with subtasks, arm, filter.",
@@ -158,6 +169,13 @@ CTRL = ParamVector(
         Field("arm_gamma_tip", "1", "adaptation rate of the tip-load estimate"),
         Field("filter_omega", "rad/s", "natural frequency of the roll/pitch command filter"),
         Field("filter_damping", "1", "damping ratio of the roll/pitch command filter"),
+        Field("projection", "1", "0: the paper's adaptive laws; 1: estimates projected"),
+        Field("projection_layer", "1", "projection layer width, fraction of upper - lower"),
+        *[
+            Field(f"{name}_{side}", unit, f"{side} bound of the estimate {name}")
+            for name, unit in _ESTIMATE_UNITS
+            for side in ("lower", "upper")
+        ],
     ),
 )
 
@@ -245,9 +263,42 @@ LOAD_AWARE = ParamVector(
         *_series("stiffness", N_CABLES, "N/m", "cable stiffness (the references add the stretch)"),
         Field("feedback_position", "1/s^2", "swing feedback: payload position error gain"),
         Field("feedback_velocity", "1/s", "swing feedback: payload velocity error gain"),
+        Field("feedback_swing_rate", "1/s", "swing feedback: acceleration per swing rate"),
+        Field("feedback_swing_washout", "rad/s", "swing feedback: washout of that correction"),
         Field("filter_omega", "rad/s", "natural frequency of the correction's filter"),
         Field("filter_damping", "-", "damping ratio of the correction's filter"),
     ),
 )
 
-ALL_VECTORS = (UAV, ARM, LOAD, WORLD, CTRL, OBSTACLE, TRUTH, EVENTS, LIMITS, PAYLOAD, LOAD_AWARE)
+GEOMETRIC = ParamVector(
+    "geometric",
+    "The geometric baseline's loops (symbolic/geometric.py; beyond the paper).",
+    (
+        Field("payload_omega", "rad/s", "natural frequency of the payload's horizontal loop"),
+        Field(
+            "payload_vertical_omega", "rad/s", "natural frequency of the payload's vertical loop"
+        ),
+        Field("payload_damping", "-", "damping ratio of the payload position and attitude loops"),
+        Field("payload_integral", "-", "integral gain of the payload loops, times omega^3"),
+        Field("payload_attitude_omega", "rad/s", "natural frequency of the payload attitude loop"),
+        Field("cable_omega", "rad/s", "natural frequency of each cable-direction loop"),
+        Field("cable_damping", "-", "damping ratio of each cable-direction loop"),
+        Field("attitude_omega", "rad/s", "natural frequency of each quadrotor's attitude loop"),
+        Field("attitude_damping", "-", "damping ratio of each quadrotor's attitude loop"),
+    ),
+)
+
+ALL_VECTORS = (
+    UAV,
+    ARM,
+    LOAD,
+    WORLD,
+    CTRL,
+    OBSTACLE,
+    TRUTH,
+    EVENTS,
+    LIMITS,
+    PAYLOAD,
+    LOAD_AWARE,
+    GEOMETRIC,
+)

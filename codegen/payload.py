@@ -94,17 +94,19 @@ def load_aware_references() -> ca.Function:
 def load_aware_feedback() -> ca.Function:
     """``load_aware_feedback``: the references corrected by the measured payload.
 
-    The payload's position and velocity are read from its state ``x_payload``; ``filter``
-    is the correction filter's state (6 per cable), ``filter_rate`` its rate.
+    The payload's position, velocity and attachment points' velocities are read from its
+    state ``x_payload``; ``filter`` is the correction filter's state (12 per cable),
+    ``filter_rate`` its rate.
     """
     load_ref = SX.sym("load_ref", la.N_REF)
     x = SX.sym("x_payload", pl.N_STATE)
     filt = SX.sym("filter", la.FILTER_STATES_PER_CABLE * N_CABLES)
     vec, p_world = LOAD_AWARE.symbol(), WORLD.symbol()
+    model = nominal_payload(vec)
+    _, attach_vel = pl.attachment_points(x, model)
     refs, rate = la.feedback_references(
-        load_ref, nominal_payload(vec), gravity(p_world), x[0:3], x[3:6], filt,
-        feedback_gains(vec),
-    )  # fmt: skip
+        load_ref, model, gravity(p_world), x[0:3], x[3:6], filt, feedback_gains(vec), attach_vel
+    )
     return make(
         "load_aware_feedback",
         {"load_ref": load_ref, "x_payload": x, "filter": filt, "load_aware": vec, "world": p_world},

@@ -7,6 +7,7 @@ import casadi as ca
 from codegen.params import (
     ARM,
     CTRL,
+    GEOMETRIC,
     LOAD,
     LOAD_AWARE,
     N_CABLES,
@@ -17,12 +18,14 @@ from codegen.params import (
     WORLD,
 )
 from symbolic import closed_loop as cl
+from symbolic import geometric as geo
 from symbolic import load_aware as la
 from symbolic.arm import ArmModel
 from symbolic.backstepping import BacksteppingGains
-from symbolic.controller import ControllerParams
+from symbolic.controller import ESTIMATE_NAMES, ControllerParams
 from symbolic.nsb import NsbGains
 from symbolic.payload import PayloadModel
+from symbolic.projection import EstimateBounds
 
 SX = ca.SX
 
@@ -100,6 +103,12 @@ def controller_params(ctrl: SX, obstacle: SX, arm_nominal: SX, world: SX) -> Con
         filter_damping=g(ctrl, "filter_damping"),
         arm=arm_model(arm_nominal),
         gravity=gravity(world),
+        bounds=EstimateBounds(
+            enabled=g(ctrl, "projection"),
+            lower=ca.vertcat(*[g(ctrl, f"{n}_lower") for n in ESTIMATE_NAMES]),
+            upper=ca.vertcat(*[g(ctrl, f"{n}_upper") for n in ESTIMATE_NAMES]),
+            layer_fraction=g(ctrl, "projection_layer"),
+        ),
     )
 
 
@@ -149,6 +158,13 @@ def feedback_gains(vec: SX) -> la.FeedbackGains:
     return la.FeedbackGains(
         LOAD_AWARE.get(vec, "feedback_position"),
         LOAD_AWARE.get(vec, "feedback_velocity"),
+        LOAD_AWARE.get(vec, "feedback_swing_rate"),
+        LOAD_AWARE.get(vec, "feedback_swing_washout"),
         LOAD_AWARE.get(vec, "filter_omega"),
         LOAD_AWARE.get(vec, "filter_damping"),
     )
+
+
+def geometric_gains(vec: SX) -> geo.GeometricGains:
+    """The geometric baseline's gains from the ``geometric`` vector."""
+    return geo.GeometricGains(**{f.name: GEOMETRIC.get(vec, f.name) for f in GEOMETRIC.fields})

@@ -180,9 +180,13 @@ class ControllerGains:
     filter_damping: float = 1.0
     """Roll/pitch command-filter damping ratio [-]."""
 
-    def fields(self) -> dict[str, float]:
-        """Values by manifest field name of the ``ctrl`` vector."""
-        out = {**_xyz("c1", self.c1), **_xyz("c2", self.c2)}
+    def fields(self, projection: ProjectionParams | None = None) -> dict[str, float]:
+        """Values by manifest field name of the ``ctrl`` vector.
+
+        ``projection``: the bounds of the estimates (default: projection off).
+        """
+        out = (projection or ProjectionParams()).fields()
+        out.update({**_xyz("c1", self.c1), **_xyz("c2", self.c2)})
         out.update({f"c{k + 3}": float(v) for k, v in enumerate(self.c_att)})
         out["gamma_m"] = float(self.gamma_m)
         out.update(
@@ -220,6 +224,71 @@ class ControllerGains:
         out.update(_series("joint_upper", self.joint_upper_rad))
         out.update(_series("rest_eta", self.rest_eta_rad))
         out.update(_series("arm_gamma", self.arm_gamma))
+        return out
+
+
+#: One agent's estimates, in state order (the manifest's ``state.estimate_names``).
+ESTIMATE_NAMES = (
+    "m_hat",
+    *[f"I{a}_hat" for a in "xyz"],
+    *[f"Theta_{a}_hat" for a in ("phi", "theta", "psi")],
+    *[f"F{a}_hat" for a in "xyz"],
+    *[f"tau_{a}_hat" for a in "xyz"],
+    *[f"m{k}_hat" for k in (1, 2, 3)],
+    "f_tip_hat",
+)
+
+
+@dataclass
+class ProjectionParams:
+    """Parameter projection of one agent's adaptive laws (beyond the paper).
+
+    Off by default: the paper's laws (19)-(20) and Slotine-Li, unchanged. On, every estimate
+    stays in its ``(lower, upper)`` box (``symbolic/projection.py``); the projected laws never
+    make ``V_dot`` larger while the true values lie inside the box shrunk by the layer.
+    A pair applies to every estimate of its group (the three axes, the three links).
+    """
+
+    enabled: bool = False
+    """Project the estimates."""
+    layer_fraction: float = 0.02
+    """Width of the layer at each bound, as a fraction of ``upper - lower`` [-]. The V_dot
+    guarantee needs the true values outside the layers: keep it small for wide boxes."""
+    mass_kg: tuple[float, float] = (0.1, 10.0)
+    """Bounds of ``m_hat`` [kg]."""
+    inertia_kg_m2: tuple[float, float] = (1e-4, 1.0)
+    """Bounds of ``Ix_hat, Iy_hat, Iz_hat`` [kg m^2]."""
+    theta: tuple[float, float] = (-1.0, 1.0)
+    """Bounds of the ``Theta`` estimates [-]: ``|I_y - I_z| <= I_x`` for a rigid body."""
+    force_n: tuple[float, float] = (-50.0, 50.0)
+    """Bounds of each disturbance-force estimate [N]."""
+    torque_n_m: tuple[float, float] = (-5.0, 5.0)
+    """Bounds of each disturbance-torque estimate [N m]."""
+    link_mass_kg: tuple[float, float] = (0.01, 2.0)
+    """Bounds of each link-mass estimate [kg]."""
+    tip_load_n: tuple[float, float] = (0.0, 20.0)
+    """Bounds of the tip-load estimate [N]."""
+
+    def boxes(self) -> list[tuple[float, float]]:
+        """The 17 ``(lower, upper)`` pairs in estimate order."""
+        return (
+            [self.mass_kg]
+            + [self.inertia_kg_m2] * 3
+            + [self.theta] * 3
+            + [self.force_n] * 3
+            + [self.torque_n_m] * 3
+            + [self.link_mass_kg] * 3
+            + [self.tip_load_n]
+        )
+
+    def fields(self) -> dict[str, float]:
+        """Values by manifest field name of the projection part of the ``ctrl`` vector."""
+        out = {
+            "projection": 1.0 if self.enabled else 0.0,
+            "projection_layer": float(self.layer_fraction),
+        }
+        for name, (lo, hi) in zip(ESTIMATE_NAMES, self.boxes(), strict=True):
+            out[f"{name}_lower"], out[f"{name}_upper"] = float(lo), float(hi)
         return out
 
 

@@ -256,7 +256,10 @@ def fig_lyapunov(sc: Scenario, res: RunResult, path: Path):
             ("lag", "tab:red"),
             ("disturbance_rate", "tab:purple"),
             ("arm_coupling", "tab:brown"),
+            ("projection", "tab:cyan"),
         ):
+            if name == "projection" and not np.any(s["residual_projection"][:, i]):
+                continue  # the paper's laws: nothing to draw
             axes[2, i].plot(
                 t, s[f"residual_{name}"][:, i], color=c, lw=1, label=name.replace("_", " ")
             )
@@ -267,7 +270,7 @@ def fig_lyapunov(sc: Scenario, res: RunResult, path: Path):
             _mark_step(ax, sc)
     fig.suptitle(
         "Lyapunov function (21) + arm; V_dot = nominal + residual "
-        "(attitude lag, disturbance rate, arm coupling)"
+        "(attitude lag, disturbance rate, arm coupling, projection)"
     )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -318,6 +321,8 @@ def make_figures(out_dir: Path, sc: Scenario, res: RunResult) -> list[Path]:
     )
     paths = []
     for name, maker in zip(FIGURES, makers, strict=True):
+        if maker is fig_lyapunov and "V" not in res.signals:
+            continue  # a controller without a Lyapunov function (the geometric baseline)
         p = Path(out_dir) / name
         maker(sc, res, p)
         paths.append(p)

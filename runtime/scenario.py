@@ -29,6 +29,7 @@ from runtime.params import (
     NoiseParams,
     ObstacleParams,
     PayloadParams,
+    ProjectionParams,
     UavParams,
     WorldParams,
     pack,
@@ -110,11 +111,55 @@ class PayloadTable:
 
 
 @dataclass
-class LoadAwareTable:
-    """The load-aware controller's model of the payload (``controller = "load_aware"``).
+class GeometricTable:
+    """The geometric baseline's loops (``controller = "geometric"``, ``symbolic/geometric.py``).
 
-    What is not set is the scenario's own: the mass from [load] (nominal, so the load-mass
-    step does not change it), the radius and the cables' stiffness from [payload].
+    Its payload model is the ``[load_aware]`` table's. Natural frequencies nested from the
+    payload (slowest) to the attitude (fastest), all critically damped by default.
+    """
+
+    payload_omega_rad_s: float = 0.5
+    """Payload horizontal position loop [rad/s]: it acts through the swinging cables."""
+    payload_vertical_omega_rad_s: float = 3.0
+    """Payload vertical position loop [rad/s]: the vehicles move with it on taut cables."""
+    payload_damping: float = 1.0
+    """Damping ratio of the payload position and attitude loops [-]."""
+    payload_integral: float = 0.5
+    """Integral gain of the payload position loops, in units of ``omega^3`` [-] (a loop is
+    stable below ``2 z``)."""
+    payload_attitude_omega_rad_s: float = 0.5
+    """Payload attitude loop [rad/s]."""
+    cable_omega_rad_s: float = 2.0
+    """Each cable-direction loop [rad/s]: faster than the payload's, slower than attitude."""
+    cable_damping: float = 1.0
+    """Damping ratio of the cable-direction loops [-]."""
+    attitude_omega_rad_s: float = 15.0
+    """Each quadrotor's attitude loop [rad/s]."""
+    attitude_damping: float = 1.0
+    """Damping ratio of the attitude loops [-]."""
+
+    def fields(self) -> dict[str, float]:
+        """Values by manifest field name of the ``geometric`` vector."""
+        return {
+            "payload_omega": self.payload_omega_rad_s,
+            "payload_vertical_omega": self.payload_vertical_omega_rad_s,
+            "payload_damping": self.payload_damping,
+            "payload_integral": self.payload_integral,
+            "payload_attitude_omega": self.payload_attitude_omega_rad_s,
+            "cable_omega": self.cable_omega_rad_s,
+            "cable_damping": self.cable_damping,
+            "attitude_omega": self.attitude_omega_rad_s,
+            "attitude_damping": self.attitude_damping,
+        }
+
+
+@dataclass
+class LoadAwareTable:
+    """The controllers' payload model and the load-aware references' swing feedback.
+
+    Read by ``controller = "load_aware"`` and ``"geometric"``. What is not set is the
+    scenario's own: the mass from [load] (nominal, so the load-mass step does not change it),
+    the radius and the cables' stiffness from [payload].
     """
 
     mass_kg: float | None = None
@@ -127,6 +172,11 @@ class LoadAwareTable:
     """Swing feedback (swinging plant): gain on the payload's measured position error."""
     feedback_velocity_per_s: float = 0.0
     """Swing feedback: gain on the payload's measured velocity error."""
+    feedback_swing_rate_per_s: float = 0.0
+    """Swing feedback: each end-effector accelerated along its cable's measured swing rate
+    [1/s] (damping ratio ``k / (2 sqrt(g / L))`` of the pendulum with ideal tracking)."""
+    feedback_swing_washout_rad_s: float = 0.5
+    """Washout of that correction [rad/s]: the end-effector returns to its path."""
     filter_omega_rad_s: float = 10.0
     """Natural frequency of the feedback correction's second-order filter."""
     filter_damping: float = 0.8
@@ -141,6 +191,8 @@ class LoadAwareTable:
             "radius": payload.radius_m if self.radius_m is None else self.radius_m,
             "feedback_position": self.feedback_position_per_s2,
             "feedback_velocity": self.feedback_velocity_per_s,
+            "feedback_swing_rate": self.feedback_swing_rate_per_s,
+            "feedback_swing_washout": self.feedback_swing_washout_rad_s,
             "filter_omega": self.filter_omega_rad_s,
             "filter_damping": self.filter_damping,
         }
@@ -223,6 +275,8 @@ class AgentConfig:
     """Actuator limits (paper plant)."""
     noise: NoiseParams = field(default_factory=NoiseParams)
     """Measurement noise seen by this agent's controller."""
+    projection: ProjectionParams = field(default_factory=ProjectionParams)
+    """Parameter projection of the adaptive laws (off: the paper's laws)."""
 
 
 @dataclass
@@ -245,8 +299,10 @@ class Scenario:
     payload: PayloadTable = field(default_factory=PayloadTable)
     controller: str = "paper"
     """``"paper"``: the paper's references (6); ``"load_aware"``: references that lead the
-    payload (beyond the paper, ``symbolic/load_aware.py``), with the paper's NSB and loops."""
+    payload (beyond the paper, ``symbolic/load_aware.py``), with the paper's NSB and loops;
+    ``"geometric"``: the baseline cascade of ``symbolic/geometric.py``."""
     load_aware: LoadAwareTable = field(default_factory=LoadAwareTable)
+    geometric: GeometricTable = field(default_factory=GeometricTable)
 
     @property
     def kind(self) -> str:
@@ -261,7 +317,14 @@ class Scenario:
             "uav": pack_agents(f("uav"), [a.uav for a in self.agents], "uav"),
             "arm": pack_agents(f("arm"), [a.arm for a in self.agents], "arm"),
             "arm_nominal": pack_agents(f("arm"), arms_nominal, "arm"),
-            "ctrl": pack_agents(f("ctrl"), [a.controller for a in self.agents], "ctrl"),
+            "ctrl": np.asfortranarray(
+                np.column_stack(
+                    [
+                        pack(f("ctrl"), a.controller.fields(a.projection), "ctrl")
+                        for a in self.agents
+                    ]
+                )
+            ),
             "truth": pack_agents(f("truth"), [a.truth for a in self.agents], "truth"),
             "load": pack(f("load"), self.load.fields(), "load"),
             "world": pack(f("world"), self.world.fields(), "world"),
@@ -271,6 +334,7 @@ class Scenario:
             "load_aware": pack(
                 f("load_aware"), self.load_aware.fields(self.load, self.payload), "load_aware"
             ),
+            "geometric": pack(f("geometric"), self.geometric.fields(), "geometric"),
         }
         if self.plant in ("paper", "swing"):
             out["events"] = np.array(
@@ -327,7 +391,7 @@ _NON_NEGATIVE = (
 MONITORED = ("tilt", "singular", "slack_cable", "safety_distance", "saturation")
 CONTROLLERS = ("continuous", "zoh")
 #: The controllers a scenario can fly (top-level ``controller``).
-REFERENCE_CONTROLLERS = ("paper", "load_aware")
+REFERENCE_CONTROLLERS = ("paper", "load_aware", "geometric")
 
 
 def _check_number(file: Path, key: str, value, name: str, kind: type):
@@ -432,6 +496,9 @@ def _agent(file: Path, table: dict, prefix: str) -> AgentConfig:
         wind=build(WindParams, table.get("wind", {}), file, f"{prefix}.wind"),
         limits=build(LimitsParams, table.get("limits", {}), file, f"{prefix}.limits"),
         noise=build(NoiseParams, table.get("noise", {}), file, f"{prefix}.noise"),
+        projection=build(
+            ProjectionParams, table.get("projection", {}), file, f"{prefix}.projection"
+        ),
     )
     if "arm_nominal" in table:
         cfg.arm_nominal = build(ArmParams, table["arm_nominal"], file, f"{prefix}.arm_nominal")
@@ -475,6 +542,7 @@ TOP_KEYS = (
     "payload",
     "controller",
     "load_aware",
+    "geometric",
     "name",
     "description",
     "plant",
@@ -494,6 +562,7 @@ TOP_KEYS = (
 _TABLES = {
     "payload": PayloadTable,
     "load_aware": LoadAwareTable,
+    "geometric": GeometricTable,
     "simulation": SimulationParams,
     "load": LoadParams,
     "events": EventParams,
@@ -512,6 +581,7 @@ _AGENT_TABLES = {
     "wind": WindParams,
     "limits": LimitsParams,
     "noise": NoiseParams,
+    "projection": ProjectionParams,
 }
 
 
@@ -683,6 +753,7 @@ def scenario_from_data(data: dict, path: Path) -> Scenario:
         payload=build(PayloadTable, data.get("payload", {}), path, "payload"),
         controller=_convert(path, "controller", "controller", data.get("controller", "paper"), str),
         load_aware=build(LoadAwareTable, data.get("load_aware", {}), path, "load_aware"),
+        geometric=build(GeometricTable, data.get("geometric", {}), path, "geometric"),
     )
     # pace k: the run's duration and the load-mass step come k times sooner too
     sc.simulation.duration_s /= pace
@@ -694,6 +765,48 @@ def scenario_from_data(data: dict, path: Path) -> Scenario:
 def _inertia_ok(diag) -> bool:
     a, b, c = diag
     return a + b >= c and b + c >= a and a + c >= b
+
+
+#: ``initial`` keys of the estimates, with their ``projection`` groups' sizes.
+_PROJECTED_INITIAL = (
+    ("mass_kg", "m_hat_kg", 1),
+    ("inertia_kg_m2", "inertia_hat_kg_m2", 3),
+    ("theta", "theta_hat", 3),
+    ("force_n", "force_hat_n", 3),
+    ("torque_n_m", "torque_hat_n_m", 3),
+    ("link_mass_kg", "link_mass_hat_kg", 3),
+    ("tip_load_n", "tip_load_hat_n", 1),
+)
+
+
+def _check_projection(f: Path, data: dict, i: int, a: AgentConfig) -> None:
+    """Bounds ordered, a layer that fits, and (when on) initial estimates inside the box."""
+    p = a.projection
+    if not 0 < p.layer_fraction < 0.5:
+        _fail(
+            f,
+            _agent_key(data, i, "projection.layer_fraction"),
+            f"must be within (0, 0.5), got {p.layer_fraction}",
+        )
+    estimates = a.initial.estimates()
+    k = 0
+    for group, initial_key, n in _PROJECTED_INITIAL:
+        lo, hi = getattr(p, group)
+        if not lo < hi:
+            _fail(
+                f,
+                _agent_key(data, i, f"projection.{group}"),
+                f"needs lower < upper, got {lo}, {hi}",
+            )
+        for j in range(n):
+            if p.enabled and not lo <= estimates[k + j] <= hi:
+                key = initial_key if n == 1 else f"{initial_key}[{j}]"
+                _fail(
+                    f,
+                    _agent_key(data, i, f"initial.{key}"),
+                    f"{estimates[k + j]} is outside the projection bounds [{lo}, {hi}]",
+                )
+        k += n
 
 
 def _agent_key(data: dict, i: int, sub: str) -> str:
@@ -717,6 +830,17 @@ def check_consistency(sc: Scenario, data: dict) -> None:
         )
     if sc.controller != "paper" and sim.controller == "zoh":
         _fail(f, "simulation.controller", "the zero-order-hold loop runs the paper's controller")
+    if sc.controller == "geometric":
+        if sc.plant == "design":
+            _fail(
+                f, "controller", 'the geometric baseline needs a payload: plant "paper" or "swing"'
+            )
+        if sim.lyapunov_every_step:
+            _fail(
+                f,
+                "simulation.lyapunov_every_step",
+                "the geometric baseline has no Lyapunov function",
+            )
     if sim.controller not in CONTROLLERS:
         _fail(
             f,
@@ -825,6 +949,7 @@ def check_consistency(sc: Scenario, data: dict) -> None:
                 _agent_key(data, i, "controller.blend_width_m"),
                 "must be smaller than activation_radius_m",
             )
+        _check_projection(f, data, i, a)
         for name, g in enumerate(a.wind.gusts):
             if g.start_s < 0:
                 _fail(f, _agent_key(data, i, f"wind.gusts[{name}].start_s"), "must be >= 0")

@@ -93,6 +93,11 @@ def initial_state(sc: Scenario, lib: Library, params: dict[str, np.ndarray]) -> 
     # states past the payload's (the load-aware references' correction filter) start at rest
     n_x = lib.function(f"{sc.kind}_step").inputs[0].size
     x0 = np.concatenate([x0, np.zeros(n_x - x0.size)])
+    if sc.controller == "geometric":  # where the NSB reference was: the payload-error integral
+        names = lib.manifest["state"]["agent"]
+        for i in range(len(sc.agents)):
+            for n in ("x_d", "y_d", "z_d"):
+                x0[len(names) * i + names.index(n)] = 0.0
     o = np.array(sc.obstacle.position_m)
     w = np.array([1.0, 1.0, 1.0 if sc.obstacle.shape == "point" else 0.0])
     for i in range(2):
@@ -308,27 +313,7 @@ def _metrics(sc: Scenario, res: RunResult, wall_s: float, stop: Status | None, f
             float(dist[active[:, i], i].min()) if active[:, i].any() else None for i in range(2)
         ],
     }
-    v, v_dot = s["V"], s["Vdot"]
-    lyap = {
-        "recorded": {
-            "max_vdot": float(v_dot.max()),
-            "max_vdot_over_1_plus_v": float((v_dot / (1 + v)).max()),
-            "fraction_vdot_positive": float((v_dot > 0).mean()),
-        }
-    }
-    if res.step_stats is not None:
-        st = res.step_stats
-        lyap["every_step"] = {
-            "max_vdot": st["max_vdot"],
-            "max_vdot_over_1_plus_v": st["max_vdot_ratio"],
-            "fraction_steps_vdot_positive": st["positive_steps"] / max(st["steps"], 1),
-            "steps": st["steps"],
-        }
-    lyap["residual_share_rms"] = {
-        k: float(np.sqrt(np.mean(s[f"residual_{k}"] ** 2)))
-        for k in ("lag", "disturbance_rate", "arm_coupling")
-    }
-    m["lyapunov"] = lyap
+    m["lyapunov"] = _lyapunov_metrics(s, res) if "V" in s else None
     est = s["estimates"]
     m["estimates"] = {
         "finite": bool(np.all(np.isfinite(est))),
@@ -353,6 +338,31 @@ def _metrics(sc: Scenario, res: RunResult, wall_s: float, stop: Status | None, f
     m["wall_time_s"] = wall_s
     m["real_time_factor"] = res.stop_time / wall_s if wall_s > 0 else None
     return m
+
+
+def _lyapunov_metrics(s: dict, res: RunResult) -> dict:
+    """V_dot along the run: recorded samples, every step if asked, the residual's terms."""
+    v, v_dot = s["V"], s["Vdot"]
+    lyap = {
+        "recorded": {
+            "max_vdot": float(v_dot.max()),
+            "max_vdot_over_1_plus_v": float((v_dot / (1 + v)).max()),
+            "fraction_vdot_positive": float((v_dot > 0).mean()),
+        }
+    }
+    if res.step_stats is not None:
+        st = res.step_stats
+        lyap["every_step"] = {
+            "max_vdot": st["max_vdot"],
+            "max_vdot_over_1_plus_v": st["max_vdot_ratio"],
+            "fraction_steps_vdot_positive": st["positive_steps"] / max(st["steps"], 1),
+            "steps": st["steps"],
+        }
+    lyap["residual_share_rms"] = {
+        k: float(np.sqrt(np.mean(s[f"residual_{k}"] ** 2)))
+        for k in ("lag", "disturbance_rate", "arm_coupling", "projection")
+    }
+    return lyap
 
 
 def swing_metrics(s: dict, t: np.ndarray, settle_s: float) -> dict:
@@ -427,8 +437,11 @@ def summary(metrics: dict) -> str:
         ("min UAV-obstacle distance", " / ".join(f"{d:.3f} m" for d in ob["min_distance_m"]))
     )
     rows.append(("obstacle task active", " / ".join(str(a) for a in ob["task_active"])))
-    ly = metrics["lyapunov"].get("every_step", metrics["lyapunov"]["recorded"])
-    rows.append(("max V_dot / (1 + V)", f"{ly['max_vdot_over_1_plus_v']:.3e}"))
+    if metrics["lyapunov"] is None:
+        rows.append(("max V_dot / (1 + V)", "n/a (this controller has no Lyapunov function)"))
+    else:
+        ly = metrics["lyapunov"].get("every_step", metrics["lyapunov"]["recorded"])
+        rows.append(("max V_dot / (1 + V)", f"{ly['max_vdot_over_1_plus_v']:.3e}"))
     rows.append(("real-time factor", f"{metrics['real_time_factor']:.1f}x"))
     width = max(len(r[0]) for r in rows)
     return "\n".join(f"  {k:<{width}}  {v}" for k, v in rows)

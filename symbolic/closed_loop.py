@@ -23,18 +23,25 @@ from the plant itself (module ``lyapunov``):
 held at the rest posture (``locked_inertia``),
 ``F_dis = m zeta_ddot - R mu3 F + m g mu3``, ``tau_dis = I Phi_ddot - (I_y - I_z)
 theta_dot psi_dot - tau`` (and cyclic), tip load = vertical cable tension. The residual
-is then exactly ``lag + disturbance_rate + arm_coupling`` -- an accounting identity about the
-controller, true for any plant since the disturbances are defined by the plant, not evidence
-that the plant is right:
+is then exactly ``lag + disturbance_rate + arm_coupling + projection`` -- an accounting
+identity about the controller, true for any plant since the disturbances are defined by the
+plant, not evidence that the plant is right:
 
 * ``lag = e2^T (R mu3 F - u) / m`` (attitude lags the commanded thrust vector);
-* ``disturbance_rate = F~^T g_F^-1 F_dis_dot / m + sum tau~ tau_dis_dot / (g_tau I)``;
+* ``disturbance_rate = F~^T g_F^-1 F_dis_dot / m + sum tau~ tau_dis_dot / (g_tau I)
+  + f~_tip f_tip_dot / g_tip`` (the last zero on the quasi-static plant, whose cables' vertical
+  pull is constant between load-mass steps);
 * ``arm_coupling = s^T (d + Phi_n(a_hat) - Phi_t(a) + Y_n a~)``, with ``d`` the torque
-  the fixed-base arm model (5) misses (base motion, horizontal cable pull).
+  the fixed-base arm model (5) misses (base motion, horizontal cable pull);
+* ``projection = sum (theta - est) (rate - rate_projected) / g`` over the 17 estimates:
+  zero with the paper's laws, <= 0 while the true values lie inside the bounds' inner box
+  (``symbolic/projection.py``).
+On the design model the residual is ``disturbance_rate + projection``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
@@ -42,14 +49,18 @@ import casadi as ca
 from symbolic import aerial_manipulator as am
 from symbolic import arm as arm_mod
 from symbolic import arm_control as armc
+from symbolic import geometric as geo
 from symbolic import load as load_mod
+from symbolic import load_aware as la
 from symbolic import lyapunov as lyap
+from symbolic import nsb as nsb_mod
 from symbolic import payload as payload_mod
 from symbolic import quadrotor as quad
 from symbolic.arm import ArmModel
 from symbolic.backstepping import euler_couplings
 from symbolic.controller import N_STATE, ControllerParams, agent_controller
 from symbolic.payload import PayloadModel
+from symbolic.projection import lyapunov_change
 from symbolic.rotations import rotation_matrix
 
 SX = ca.SX
@@ -178,6 +189,23 @@ def _agent_terms(q, q_dot, q_ddot, ctl, cp: ControllerParams, true_arm, a_true, 
         eta, eta_dot, eta_dot_r, eta_ddot_r, a_true, true_arm, gravity, up_body
     )
     arm_coupling = ca.dot(s, d + phi_n - phi_t + ctl["Y"] @ a_tilde)
+    # what the projection of the estimates adds to V_dot (symbolic/projection.py): each
+    # estimate's weight 1/g in V as in lyap.uav_lyapunov and lyap.arm_lyapunov
+    true_values = ca.vertcat(
+        truth.mass, truth.inertia, truth.theta, truth.force, truth.torque, a_true
+    )
+    weights = ca.vertcat(
+        1 / (gains.gamma_m * truth.mass),
+        1 / (gains.gamma_inertia * truth.inertia),
+        1 / gains.gamma_theta,
+        1 / (gains.gamma_force * truth.mass),
+        1 / (gains.gamma_torque * truth.inertia),
+        1 / cp.arm_gamma,
+    )
+    estimates = ca.vertcat(est.mass, est.inertia, est.theta, est.force, est.torque, a_hat)
+    projection = lyapunov_change(
+        true_values, estimates, ctl["estimate_rate"], ctl["estimate_rate_projected"], weights
+    )
     return {
         "V_uav": v_uav,
         "V_arm": v_arm,
@@ -185,6 +213,7 @@ def _agent_terms(q, q_dot, q_ddot, ctl, cp: ControllerParams, true_arm, a_true, 
         "nominal_uav": nom_uav,
         "nominal_arm": nom_arm,
         "arm_coupling": arm_coupling,
+        "projection": projection,
         "arm_disturbance": d,
     }
 
@@ -244,16 +273,21 @@ def agent_closed_loop(
     controller: ControllerParams,
     gravity: SX,
     held: dict[str, SX] | None = None,
+    control: Callable[[SX, SX, SX], dict[str, SX]] | None = None,
 ) -> dict[str, SX]:
     """One agent of the paper closed loop, given its cable's tension and its references.
 
     The controller sees ``q + noise``; the plant saturates the commands (or, with
     ``held``, is driven by held inputs while the controller state stays put) and pulls
-    the end-effector with ``-tension``. Returns ``x_dot`` (46), ``q_ddot`` and the
-    controller's signals ``ctl`` (with the applied inputs).
+    the end-effector with ``-tension``. ``control(q_measured, q_dot, xc)``: another
+    controller than the paper's (``geometric_controls``). Returns ``x_dot`` (46),
+    ``q_ddot`` and the controller's signals ``ctl`` (with the applied inputs).
     """
     q, q_dot, xc = split_agent(x_agent)
-    ctl = agent_controller(q + noise, q_dot, xc, refs["p"], refs["v"], refs["a"], controller)
+    if control is None:
+        ctl = agent_controller(q + noise, q_dot, xc, refs["p"], refs["v"], refs["a"], controller)
+    else:
+        ctl = control(q + noise, q_dot, xc)
     if held is None:
         cmd = (ctl["thrust"], ctl["torque"], ctl["joint_torque"])
     else:
@@ -294,19 +328,22 @@ def paper_closed_loop(
     with_lyapunov: bool = True,
     held: dict[str, SX] | None = None,
     refs: list[dict[str, SX]] | None = None,
+    controls: list | None = None,
 ) -> dict[str, SX]:
     """Closed loop with the multibody plant and the quasi-static load.
 
     The plant saturates the commands at each agent's limits. With ``held`` (``thrust``
     (2,), ``torque`` and ``joint_torque`` (3x2)) the plant is driven by those inputs
     instead and the controller state does not move (the zero-order-hold plant). ``refs``:
-    the end-effector references, by default the paper's (6).
+    the end-effector references, by default the paper's (6); ``controls``: other
+    controllers than the paper's (``_multibody_agents``).
     Returns ``x_dot`` and named signals for recording (per agent lists).
     """
     tied = load_coupling(x, exo.load_ref, plants, load, gravity, refs)
     out = _multibody_agents(
-        x, exo, plants, controllers, tied["refs"], tied["tension"], gravity, with_lyapunov, held
-    )
+        x, exo, plants, controllers, tied["refs"], tied["tension"], gravity, with_lyapunov, held,
+        controls=controls,
+    )  # fmt: skip
     out.update({"p_ee": tied["p_ee"], "pose": tied["pose"]})
     return out
 
@@ -322,6 +359,7 @@ def _multibody_agents(
     with_lyapunov: bool,
     held: dict[str, SX] | None = None,
     payload_rate: SX | None = None,
+    controls: list | None = None,
 ) -> dict[str, SX]:
     """Both multibody agents pulled by their cables, and the Lyapunov bookkeeping.
 
@@ -329,8 +367,11 @@ def _multibody_agents(
     from the agents' motion.
 
     ``payload_rate``: the rate of state entries after the agents' (the swinging payload),
-    appended to ``x_dot`` so that time derivatives along the loop see it.
+    appended to ``x_dot`` so that time derivatives along the loop see it. ``controls``:
+    per agent, another controller than the paper's (``agent_closed_loop``); it has no
+    Lyapunov function (``with_lyapunov`` must be False).
     """
+    assert controls is None or not with_lyapunov
     agents = [split_agent(x[agent_slice(i)]) for i in range(2)]
 
     x_dot_parts, sig = [], {k: [] for k in ("ctl", "q_ddot", "truth", "thrust_vector")}
@@ -354,6 +395,7 @@ def _multibody_agents(
             controllers[i],
             gravity,
             held_i,
+            None if controls is None else controls[i],
         )
         ctl, q_ddot = agent["ctl"], agent["q_ddot"]
         applied = (ctl["applied_thrust"], ctl["applied_torque"], ctl["applied_joint_torque"])
@@ -388,21 +430,25 @@ def _multibody_agents(
         )
         lyap_terms.append(terms)
     # one forward sweep for every quantity whose time derivative is needed
+    # with the tip load (the cable's vertical pull, constant on the quasi-static plant, not
+    # on the swinging one), whose rate is the arm's share of the disturbance rate
     stacked = ca.vertcat(
         *[
-            ca.vertcat(t["V_uav"], t["V_arm"], tr.force, tr.torque)
-            for t, tr in zip(lyap_terms, sig["truth"], strict=False)
+            ca.vertcat(t["V_uav"], t["V_arm"], tr.force, tr.torque, tension[i][2])
+            for i, (t, tr) in enumerate(zip(lyap_terms, sig["truth"], strict=True))
         ]
     )
     rates = _total_rate(stacked, x, x_dot, exo)
     for i in range(2):
-        r = rates[8 * i : 8 * i + 8]
+        r = rates[9 * i : 9 * i + 9]
         terms, ctl, truth = lyap_terms[i], sig["ctl"][i], sig["truth"][i]
         est, gains = ctl["estimates"], controllers[i].backstepping
         terms["V_dot_uav"], terms["V_dot_arm"] = r[0], r[1]
         terms["lag"] = ca.dot(ctl["e2"], sig["thrust_vector"][i] - ctl["u"]) / truth.mass
         dist = ca.dot((truth.force - est.force) / gains.gamma_force, r[2:5]) / truth.mass
         dist += ca.dot((truth.torque - est.torque) / (gains.gamma_torque * truth.inertia), r[5:8])
+        tip_tilde = tension[i][2] - ctl["a_hat"][3]
+        dist += tip_tilde * r[8] / controllers[i].arm_gamma[3]
         terms["disturbance_rate"] = dist
     out["lyapunov"] = lyap_terms
     return out
@@ -420,6 +466,7 @@ def swing_closed_loop(
     held: dict[str, SX] | None = None,
     refs: list[dict[str, SX]] | None = None,
     extra_rate: SX | None = None,
+    controls: list | None = None,
 ) -> dict[str, SX]:
     """Closed loop with the multibody agents and the swinging payload on pull-only cables.
 
@@ -428,7 +475,8 @@ def swing_closed_loop(
     (6) with the load's nominal geometry (``load``), as if the cables hung vertically.
     ``held`` as for ``paper_closed_loop`` (the plant driven by given inputs, the
     controllers still). ``extra_rate``: the rate of states after the payload's (the
-    load-aware references' correction filter), appended.
+    load-aware references' correction filter), appended. ``controls`` as for
+    ``paper_closed_loop``.
     """
     tied = swing_coupling(x, exo.load_ref, plants, load, payload, gravity, refs)
     rate = (
@@ -436,7 +484,7 @@ def swing_closed_loop(
     )
     out = _multibody_agents(
         x, exo, plants, controllers, tied["refs"], tied["tension"], gravity, with_lyapunov,
-        held, payload_rate=rate,
+        held, payload_rate=rate, controls=controls,
     )  # fmt: skip
     out.update({k: tied[k] for k in ("p_ee", "pose", "cables", "quasi_static")})
     return out
@@ -568,3 +616,98 @@ def design_closed_loop(
         lyap_terms[i]["V_dot_uav"], lyap_terms[i]["V_dot_arm"] = rates[2 * i], rates[2 * i + 1]
     out["lyapunov"] = lyap_terms
     return out
+
+
+def geometric_controls(
+    x: SX,
+    load_ref: SX,
+    plants: list[AgentPlant],
+    controllers: list[ControllerParams],
+    model: PayloadModel,
+    gains: geo.GeometricGains,
+    gravity: SX,
+    load: LoadParams | None = None,
+) -> list[Callable[[SX, SX, SX], dict[str, SX]]]:
+    """The geometric baseline's per-agent controllers (``symbolic/geometric.py``).
+
+    The payload is measured from the swinging plant's state, or with ``load`` (the
+    quasi-static plant) from the pose (7)-(9) of the end-effectors and its rate. ``model``:
+    the baseline's payload model; each agent's rest posture, arm gains and nominal arm
+    from ``controllers``, its quadrotor's mass and inertia from ``plants``.
+    """
+    agents = [split_agent(x[agent_slice(i)]) for i in range(2)]
+    p_ee = [am.ee_position(agents[i][0], plants[i].arm) for i in range(2)]
+    if load is None:
+        x_payload = x[payload_slice()]
+        p, v, quat, omega_b = payload_mod.split_state(x_payload)
+        rot = payload_mod.rotation_from_quaternion(quat)
+        measured = geo.PayloadMeasurement(p, v, rot, rot @ omega_b)
+        attach, attach_vel = payload_mod.attachment_points(x_payload, model)
+    else:
+        q_all = ca.vertcat(agents[0][0], agents[1][0])
+        q_dot_all = ca.vertcat(agents[0][1], agents[1][1])
+        pose = load_mod.load_pose_from_ee(
+            p_ee[0], p_ee[1], load.length, load.cable_length_1, load.cable_length_2
+        )
+        att = ca.vertcat(pose["alpha"], pose["beta"])
+        att_rate = ca.jtimes(att, q_all, q_dot_all)
+        omega = la.bar_angular_velocity(att, att_rate)
+        measured = geo.PayloadMeasurement(
+            pose["centre"], ca.jtimes(pose["centre"], q_all, q_dot_all),
+            la.bar_rotation(att[0], att[1]), omega,
+        )  # fmt: skip
+        pts = [pose["attach_1"], pose["attach_2"]]
+        attach = ca.horzcat(*pts)
+        attach_vel = ca.horzcat(*[ca.jtimes(a, q_all, q_dot_all) for a in pts])
+    # the payload's integral state: the first three controller-state entries of each agent
+    # (the geometric controller has no NSB reference there), both integrating the same error
+    integral = 0.5 * (agents[0][2][0:3] + agents[1][2][0:3])
+    vehicle_mass = ca.vertcat(
+        *[plants[i].uav_mass + ca.sum1(controllers[i].arm.link_mass) for i in range(2)]
+    )
+    wrench = geo.cable_forces(measured, load_ref, model, gains, gravity, integral, vehicle_mass)
+    # each vehicle's cable point (symbolic/geometric.py): the end-effector at the attitude
+    # of the feedforward thrust, from the desired motion alone
+    levels = [load_ref[5 * k : 5 * k + 5] for k in range(3)]
+    desired_forces = la.bar_ee_references(levels, model, gravity)["forces"]
+    points = [
+        geo.cable_point(
+            agents[i][0][0:3],
+            agents[i][1][0:3],
+            load_ref[0:20],
+            desired_forces[:, i],
+            wrench["attach_accel"][:, i],
+            vehicle_mass[i],
+            controllers[i].nsb.rest_posture,
+            controllers[i].arm,
+            gravity,
+        )  # fmt: skip
+        for i in range(2)
+    ]
+    controls = []
+    for i in range(2):
+        cp = controllers[i]
+
+        def control(q_m, q_dot, xc, i=i, cp=cp):
+            out = geo.agent_controller(
+                q_m, q_dot, xc,
+                points[i][0] - attach[:, i], points[i][1] - attach_vel[:, i], points[i][2],
+                wrench["forces"][:, i], wrench["attach_accel"][:, i],
+                plants[i].uav_mass, plants[i].uav_inertia, cp.arm, cp.nsb.rest_posture,
+                (cp.arm_lambda, cp.arm_kd, cp.arm_gamma), gains, gravity,
+                wrench["position_error"],
+            )  # fmt: skip
+            # what the records read of the NSB: the distance; no subtask acts
+            dist = nsb_mod.obstacle_distance(
+                q_m[0:3], cp.nsb.obstacle, cp.nsb.obstacle_vertical_weight
+            )
+            out["nsb"] = {
+                "obstacle_distance": dist,
+                "obstacle_activation": SX(0),
+                "joint_activation": SX.zeros(3),
+                "damping": SX(0),
+            }
+            return out
+
+        controls.append(control)
+    return controls

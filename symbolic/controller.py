@@ -5,7 +5,8 @@ Controller state (28), in order, named by ``STATE_NAMES``:
 * ``q_cd`` (7): the NSB's desired ``[x, y, z, psi, eta1..3]``, integrated from (16);
 * command filter (4): ``phi_f, phi_f_dot, theta_f, theta_f_dot``;
 * the 13 quadrotor estimates of (19)-(20);
-* the 4 arm estimates ``[m1, m2, m3, f_tip]``.
+* the 4 arm estimates ``[m1, m2, m3, f_tip]``, their rates projected into a box when the
+  parameters say so (``symbolic/projection.py``; beyond the paper).
 
 Derivatives of the references (paper Section IV):
 
@@ -28,6 +29,7 @@ from symbolic import arm_control as armc
 from symbolic import backstepping as bs
 from symbolic.arm import ArmModel
 from symbolic.nsb import NsbGains, nsb_velocity
+from symbolic.projection import EstimateBounds, project_rate
 from symbolic.rotations import rotation_matrix
 
 SX = ca.SX
@@ -48,7 +50,8 @@ class ControllerParams:
     ``arm_lambda``, ``arm_kd``: ``K_p``, ``K_d`` of Table I [1/s], [N m s]; ``arm_gamma``
     (4,): adaptation rates of the arm estimates; ``filter_omega`` [rad/s] and
     ``filter_damping`` [-] of the roll/pitch command filter; ``arm``: the controller's
-    nominal arm geometry and inertias; ``gravity`` [m/s^2].
+    nominal arm geometry and inertias; ``gravity`` [m/s^2]; ``bounds``: the box the
+    estimates are projected into (``symbolic/projection.py``; None: the paper's laws).
     """
 
     nsb: NsbGains
@@ -60,6 +63,7 @@ class ControllerParams:
     filter_damping: SX
     arm: ArmModel
     gravity: SX
+    bounds: EstimateBounds | None = None
 
 
 def split_state(xc: SX) -> dict[str, SX]:
@@ -175,20 +179,18 @@ def _agent_controller(
         params.arm_kd,
         params.arm_gamma,
     )
-    xc_dot = ca.vertcat(
-        q_dot_cd,
-        phi_f_dot,
-        phi_f_ddot,
-        theta_f_dot,
-        theta_f_ddot,
-        bs.estimate_rates(pos, att),
-        arm["a_hat_dot"],
-    )
+    estimate_rate = ca.vertcat(bs.estimate_rates(pos, att), arm["a_hat_dot"])
+    projected = estimate_rate
+    if params.bounds is not None:
+        projected = project_rate(xc[ESTIMATE_SLICE], estimate_rate, params.bounds)
+    xc_dot = ca.vertcat(q_dot_cd, phi_f_dot, phi_f_ddot, theta_f_dot, theta_f_ddot, projected)
     return {
         "thrust": thrust,
         "torque": att["torque"],
         "joint_torque": arm["tau"],
         "xc_dot": xc_dot,
+        "estimate_rate": estimate_rate,
+        "estimate_rate_projected": projected,
         "u": pos["u"],
         "phi_raw": phi_raw,
         "theta_raw": theta_raw,

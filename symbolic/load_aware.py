@@ -71,14 +71,19 @@ def bar_rotation(alpha: SX, beta: SX) -> SX:
     )
 
 
+def bar_angular_velocity(attitude: SX, rate: SX) -> SX:
+    """World angular velocity of ``bar_rotation``: ``alpha_dot e3 - beta_dot Rz(alpha) e2``."""
+    alpha = attitude[0]
+    axis_y = ca.vertcat(-ca.sin(alpha), ca.cos(alpha), 0)  # Rz(alpha) e2
+    return rate[0] * E3 - rate[1] * axis_y
+
+
 def bar_angular_motion(attitude: SX, rate: SX, accel: SX) -> tuple[SX, SX]:
     """World angular velocity and acceleration of ``bar_rotation`` along ``(alpha, beta)``.
 
-    ``omega = alpha_dot e3 - beta_dot Rz(alpha) e2``; its derivative exactly.
+    ``bar_angular_velocity`` and its derivative, exactly (the arguments must be symbols).
     """
-    alpha = attitude[0]
-    axis_y = ca.vertcat(-ca.sin(alpha), ca.cos(alpha), 0)  # Rz(alpha) e2
-    omega = rate[0] * E3 - rate[1] * axis_y
+    omega = bar_angular_velocity(attitude, rate)
     omega_dot = ca.jtimes(omega, ca.vertcat(attitude, rate), ca.vertcat(rate, accel))
     return omega, omega_dot
 
@@ -173,8 +178,9 @@ def feedforward_trajectory(load_ref: SX, model: PayloadModel, gravity: SX) -> li
     return out
 
 
-#: States of the correction filter per cable: the filtered correction and its rate.
-FILTER_STATES_PER_CABLE = 6
+#: States of the correction per cable: the filtered correction ``c`` and its rate, the
+#: swing-damping correction ``d`` and its rate (3 each).
+FILTER_STATES_PER_CABLE = 12
 
 
 @dataclass(frozen=True)
@@ -183,12 +189,18 @@ class FeedbackGains:
 
     ``position`` [1/s^2], ``velocity`` [1/s]: the payload's commanded acceleration
     ``a_d + position (p_d - p) + velocity (v_d - v)`` from its measured position and
-    velocity; ``filter_omega`` [rad/s], ``filter_damping`` [-]: the second-order filter of
-    the correction, whose states give its first two derivatives exactly.
+    velocity; ``swing_rate`` [1/s]: each end-effector accelerated by ``swing_rate`` times
+    its cable's measured horizontal swing rate (the attachment point's velocity relative
+    to the end-effector), washed out at ``swing_washout`` [rad/s] (critically damped) so
+    that the end-effector returns to its path; ``filter_omega`` [rad/s],
+    ``filter_damping`` [-]: the second-order filter of the correction, whose states give
+    its first two derivatives exactly.
     """
 
     position: SX
     velocity: SX
+    swing_rate: SX
+    swing_washout: SX
     filter_omega: SX
     filter_damping: SX
 
@@ -201,6 +213,7 @@ def feedback_references(
     payload_velocity: SX,
     filter_state: SX,
     gains: FeedbackGains,
+    attach_velocity: SX,
 ) -> tuple[list[dict[str, SX]], SX]:
     """The feedforward references corrected by the payload's measured motion.
 
@@ -208,10 +221,15 @@ def feedback_references(
     desired acceleration ``a_d`` is replaced by the commanded one (``FeedbackGains``): the
     cables tilt to pull the payload back onto its path, which damps its swing along and
     across. It is not used raw (its rate would need the payload's acceleration): a
-    second-order filter ``c'' = w^2 (raw - c) - 2 z w c'`` of state ``filter_state``
-    (``[c_i, c_i']`` per cable, 6 N) gives the correction ``c`` and its two rates, added to
-    the feedforward's ``p``, ``v``, ``a`` (no jerk: the raw correction's rate is not
-    known). Returns the references and the filter's rate.
+    second-order filter ``c'' = w^2 (raw - c) - 2 z w c'`` gives the correction ``c`` and
+    its two rates; the swing-rate term ``d'' = k s' - w_s^2 d - 2 w_s d'`` a second one
+    (``filter_state``: ``[c_i, c_i', d_i, d_i']`` per cable, 12 N); both are added to the
+    feedforward's ``p``, ``v``, ``a`` (no jerk: the raw correction's rate is not known).
+    ``attach_velocity`` (3, N): each attachment point's measured velocity; its cable's
+    swing rate ``s'`` is taken relative to the end-effector's *reference* velocity (the
+    measured end-effector would close a loop through the attitude: a tilt swings the
+    end-effector, 0.79 m below the rotors, and that loop went unstable at 12 rad/s with
+    ``swing_rate = 2/s``, measured). Returns the references and the filter's rate.
     With zero gains the correction stays zero: the references are the feedforward ones.
     """
     refs = feedforward_trajectory(load_ref, model, gravity)
@@ -233,7 +251,17 @@ def feedback_references(
         c, c_dot = block[0:3], block[3:6]
         raw = commanded["targets"][i] - nominal["targets"][i]
         c_ddot = w**2 * (raw - c) - 2 * z * w * c_dot
-        ref["p"], ref["v"], ref["a"] = ref["p"] + c, ref["v"] + c_dot, ref["a"] + c_ddot
+        # swing damping at the acceleration level: with the cable's top at x_s and its
+        # bottom s away, the pendulum s'' = -(g/L) s - x_s'' is damped by x_s'' = k s'
+        # (damping ratio k / (2 sqrt(g/L))); d is washed out to keep the top on its path
+        d, d_dot = block[6:9], block[9:12]
+        ws = gains.swing_washout
+        v_top = ref["v"] + c_dot + d_dot
+        swing_rate = horizontal * (attach_velocity[:, i] - v_top)
+        d_ddot = gains.swing_rate * swing_rate - ws**2 * d - 2 * ws * d_dot
+        ref["p"] = ref["p"] + c + d
+        ref["v"] = v_top
+        ref["a"] = ref["a"] + c_ddot + d_ddot
         del ref["j"]  # not defined: the raw correction's rate is not known
-        rates.append(ca.vertcat(c_dot, c_ddot))
+        rates.append(ca.vertcat(c_dot, c_ddot, d_dot, d_ddot))
     return refs, ca.vertcat(*rates)

@@ -40,7 +40,9 @@ def vectors(lib: Library) -> dict[str, np.ndarray]:
     out["payload"] = pack(f("payload"), PayloadParams().fields(), "payload")
     out["arm_nominal"] = out["arm"]
     # the swing feedback on, so that the generated functions' comparison exercises it
-    la = LoadAwareTable(feedback_position_per_s2=0.7, feedback_velocity_per_s=0.4)
+    la = LoadAwareTable(
+        feedback_position_per_s2=0.7, feedback_velocity_per_s=0.4, feedback_swing_rate_per_s=1.3
+    )
     out["load_aware"] = pack(f("load_aware"), la.fields(p.load, PayloadTable()), "load_aware")
     gains = [ControllerGains(), ControllerGains(gamma_theta=(1e3, 1e3, 1e4))]
     out["agents"] = {

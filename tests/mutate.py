@@ -33,6 +33,8 @@ LOAD, CTRL = "tests/test_load.py", "tests/test_controller.py"
 LYAP, BAL = "tests/test_lyapunov.py", "tests/test_balance.py"
 PAY, SW = "tests/test_payload.py", "tests/test_swing.py"
 LA = "tests/test_load_aware.py"
+PROJ = "tests/test_projection.py"
+GEO = "tests/test_geometric.py"
 
 
 @dataclass(frozen=True)
@@ -438,8 +440,8 @@ MUTATIONS = (
     Mutation(
         "load_aware_beta_rate_sign",
         "symbolic/load_aware.py",
-        "omega = rate[0] * E3 - rate[1] * axis_y",
-        "omega = rate[0] * E3 + rate[1] * axis_y",
+        "return rate[0] * E3 - rate[1] * axis_y",
+        "return rate[0] * E3 + rate[1] * axis_y",
         (LA,),
         "the bar's pitch rate with the wrong sign in its angular velocity",
     ),
@@ -462,8 +464,8 @@ MUTATIONS = (
     Mutation(
         "swing_feedback_filter_rate_unused",
         "symbolic/load_aware.py",
-        'ref["p"], ref["v"], ref["a"] = ref["p"] + c, ref["v"] + c_dot, ref["a"] + c_ddot',
-        'ref["p"], ref["v"], ref["a"] = ref["p"] + c, ref["v"], ref["a"]',
+        'v_top = ref["v"] + c_dot + d_dot',
+        'v_top = ref["v"] + d_dot',
         (LA,),
         "the correction added to the references' position but not to their rates",
     ),
@@ -474,6 +476,94 @@ MUTATIONS = (
         "a = ca.jtimes(v, ca.vertcat(*levels[:3]), ca.vertcat(*levels[1:4]))",
         (LA,),
         "the reference's acceleration missing its dependence on the payload's jerk",
+    ),
+    Mutation(
+        "projection_cuts_inward_rate",
+        "symbolic/projection.py",
+        "cut = c_lo * ca.fmin(rate, 0) + c_hi * ca.fmax(rate, 0)",
+        "cut = c_lo * ca.fmax(rate, 0) + c_hi * ca.fmin(rate, 0)",
+        (PROJ,),
+        "projection cuts the rate that points back into the box, not the one leaving it",
+    ),
+    Mutation(
+        "projection_ignores_flag",
+        "symbolic/projection.py",
+        "return rate - bounds.enabled * cut",
+        "return rate - cut",
+        (PROJ, LYAP),
+        "projection acts with the flag off: the paper's laws changed",
+    ),
+    Mutation(
+        "projection_layer_from_lower_bound_only",
+        "symbolic/projection.py",
+        "width = bounds.layer_fraction * (bounds.upper - bounds.lower)",
+        "width = bounds.layer_fraction * bounds.upper",
+        (PROJ,),
+        "the layer width from the wrong span",
+    ),
+    Mutation(
+        "projection_vdot_term_sign",
+        "symbolic/projection.py",
+        "return ca.sum1(weight * (true_value - estimate) * (rate - projected))",
+        "return ca.sum1(weight * (estimate - true_value) * (rate - projected))",
+        (PROJ, LYAP),
+        "the projection's share of V_dot with its sign flipped",
+    ),
+    Mutation(
+        "projection_vdot_weight_inertia_missing",
+        "symbolic/closed_loop.py",
+        "1 / (gains.gamma_inertia * truth.inertia),",
+        "1 / gains.gamma_inertia,",
+        (PROJ, LYAP),
+        "the inertia estimates' weight in V without the inertia",
+    ),
+    Mutation(
+        "geometric_cable_loop_sign",
+        "symbolic/geometric.py",
+        "n_ddot_c = -(wq**2) * (n - n_d) - 2 * zq * wq * n_dot",
+        "n_ddot_c = (wq**2) * (n - n_d) - 2 * zq * wq * n_dot",
+        (GEO,),
+        "the cable-direction loop pushes the cable away from its desired direction",
+    ),
+    Mutation(
+        "geometric_tension_not_projected",
+        "symbolic/geometric.py",
+        "+ n * ca.dot(n, force)",
+        "+ force",
+        (GEO,),
+        "the desired cable force added whole, not its part along the measured cable",
+    ),
+    Mutation(
+        "geometric_vertical_moved_mass",
+        "symbolic/geometric.py",
+        "moved = ca.vertcat(model.mass, model.mass, model.mass + ca.sum1(vehicle_mass))",
+        "moved = ca.vertcat(model.mass, model.mass, model.mass)",
+        (GEO,),
+        "the vertical payload loop scaled by the payload's mass alone",
+    ),
+    Mutation(
+        "geometric_attitude_error_sign",
+        "symbolic/geometric.py",
+        "return 0.5 * vee(rot_d.T @ rot - rot.T @ rot_d)",
+        "return 0.5 * vee(rot.T @ rot_d - rot_d.T @ rot)",
+        (GEO,),
+        "the SO(3) attitude error with its sign flipped",
+    ),
+    Mutation(
+        "swing_rate_feedback_sign",
+        "symbolic/load_aware.py",
+        "d_ddot = gains.swing_rate * swing_rate - ws**2 * d - 2 * ws * d_dot",
+        "d_ddot = -gains.swing_rate * swing_rate - ws**2 * d - 2 * ws * d_dot",
+        (LA,),
+        "the swing-rate correction accelerates the end-effector against the swing",
+    ),
+    Mutation(
+        "swing_rate_correction_rate_unused",
+        "symbolic/load_aware.py",
+        'ref["p"] = ref["p"] + c + d',
+        'ref["p"] = ref["p"] + c',
+        (LA,),
+        "the swing-rate correction in the references' rates but not in their position",
     ),
 )
 

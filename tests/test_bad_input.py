@@ -48,8 +48,8 @@ SCENARIO_CASES = [
     ),
     (
         "unknown-controller",
-        SWING.replace('plant = "swing"', 'plant = "swing"\ncontroller = "geometric"', 1),
-        "controller: expected one of paper, load_aware",
+        SWING.replace('plant = "swing"', 'plant = "swing"\ncontroller = "lee_sreenath"', 1),
+        "controller: expected one of paper, load_aware, geometric",
     ),
     (
         "load-aware-zero-mass",
@@ -63,6 +63,33 @@ SCENARIO_CASES = [
             'plant = "paper"', 'plant = "paper"\ncontroller = "load_aware"', 1
         ),
         "simulation.controller: the zero-order-hold loop runs the paper's controller",
+    ),
+    (
+        "projection-bounds-reversed",
+        PAPER + "\n[agents.common.projection]\nlink_mass_kg = [0.2, 0.08]\n",
+        "agents.common.projection.link_mass_kg: needs lower < upper, got 0.2, 0.08",
+    ),
+    (
+        "projection-layer-too-wide",
+        PAPER + "\n[agents.common.projection]\nlayer_fraction = 0.5\n",
+        "agents.common.projection.layer_fraction: must be within (0, 0.5), got 0.5",
+    ),
+    (
+        "projection-initial-estimate-outside",
+        PAPER + "\n[agents.2.projection]\nenabled = true\nlink_mass_kg = [0.12, 0.2]\n",
+        "agents.common.initial.link_mass_hat_kg[0]: 0.1 is outside the projection bounds [0.12, 0.2]",
+    ),
+    (
+        "geometric-on-design-model",
+        edit('plant = "paper"', 'plant = "design"\ncontroller = "geometric"'),
+        'controller: the geometric baseline needs a payload: plant "paper" or "swing"',
+    ),
+    (
+        "geometric-lyapunov-every-step",
+        edit('plant = "paper"', 'plant = "paper"\ncontroller = "geometric"').replace(
+            "lyapunov_every_step = false", "lyapunov_every_step = true"
+        ),
+        "simulation.lyapunov_every_step: the geometric baseline has no Lyapunov function",
     ),
     ("malformed-toml", PAPER.replace("[load]", "[load", 1), "malformed TOML"),
     (

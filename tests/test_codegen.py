@@ -47,7 +47,7 @@ def random_inputs(f, vectors, rng):
     if "xc" in values:  # estimates near their physical values keep the thrust well defined
         values["xc"][11:15] = [1.2, 3.2e-3, 3.2e-3, 5e-3]
     # one agent, both, + the payload, + the load-aware references' correction filter
-    if "x" in values and values["x"].size in (46, 92, 105, 117):
+    if "x" in values and (values["x"].size == 46 or values["x"].size >= 92):
         for i, side in ((0, -1.0), (1, 1.0))[: min(values["x"].size // 46, 2)]:
             o = 46 * i
             x = values["x"].reshape(-1, order="F")  # a view of either layout

@@ -29,6 +29,7 @@ def lib():
 def model_vector(lib, mass, length, radius, cables, stiffness):
     values = {"mass": mass, "length": length, "radius": radius}
     values.update(feedback_position=0.0, feedback_velocity=0.0, filter_omega=10, filter_damping=1)
+    values.update(feedback_swing_rate=0.0, feedback_swing_washout=0.5)
     for i, (c, k) in enumerate(zip(cables, stiffness, strict=True), start=1):
         values[f"cable_length_{i}"] = c
         values[f"stiffness_{i}"] = k
@@ -318,6 +319,33 @@ def test_swing_feedback_damps_a_swing_under_ideal_tracking(lib):
     assert damped <= 1e-3
 
 
+def test_swing_rate_feedback_damps_a_swing_under_ideal_tracking(lib):
+    """The swing-rate term alone (k = 3 /s, washout 2 rad/s): the end-effectors accelerated
+    along their cables' swing rate damp the pendulum (ideal-tracking damping ratio
+    k / (2 sqrt(g/L)) = 0.34) while the washout returns them to the path, which the bar
+    then follows more slowly; over the last second of 6 s it is off its desired position
+    by at most a quarter of the undamped swing (measured 7.7 mm against 4.8 cm), and the
+    sign flipped (k = -1 /s) makes it worse than none (18 cm)."""
+    sc = load_scenario("scenarios/load_aware/paper.toml", ["payload.damping_n_s_m=0.0"])
+    params = sc.param_arrays(lib.parameter_fields)
+    names = lib.parameter_fields("load_aware")
+    off = params["load_aware"].copy()
+
+    def with_gain(k):
+        vec = off.copy()
+        vec[names.index("feedback_swing_rate")] = k
+        vec[names.index("feedback_swing_washout")] = 2.0
+        return vec
+
+    undamped = _swing_decay(lib, sc, params, off)
+    damped = _swing_decay(lib, sc, params, with_gain(3.0))
+    flipped = _swing_decay(lib, sc, params, with_gain(-1.0))
+    print(f"swing-rate feedback: {damped:.2e} m (none {undamped:.2e}, flipped {flipped:.2e})")
+    assert undamped >= 0.04
+    assert damped <= 0.25 * undamped
+    assert flipped > undamped
+
+
 def test_zero_feedback_gains_leave_the_correction_filter_at_rest(lib):
     """In the closed loop (swinging plant, 2 s, every step recorded) the correction filter
     stays exactly zero without feedback gains, and moves with them."""
@@ -339,7 +367,11 @@ def test_corrected_reference_rates_follow_the_correction_filter(lib):
     the 3x trajectory with a non-zero correction state."""
     sc = load_scenario(
         "scenarios/load_aware/paper_3x.toml",
-        ["load_aware.feedback_position_per_s2=1.3", "load_aware.feedback_velocity_per_s=0.7"],
+        [
+            "load_aware.feedback_position_per_s2=1.3",
+            "load_aware.feedback_velocity_per_s=0.7",
+            "load_aware.feedback_swing_rate_per_s=2.5",
+        ],  # fmt: skip
     )
     params = sc.param_arrays(lib.parameter_fields)
     fb = lib.function("load_aware_feedback")

@@ -5,6 +5,7 @@ import pytest
 
 from runtime.engine import ClosedLoop
 from runtime.initial import hover_state
+from runtime.params import ProjectionParams, pack
 from runtime.records import unpack
 from runtime.trajectory import Waypoints
 from tests.random_model import (
@@ -156,8 +157,29 @@ def random_paper_case(rng, lib, vectors):
     return x, load_ref, params
 
 
+def projected_ctrl(rng, lib, x, params) -> np.ndarray:
+    """``params["ctrl"]`` with projection on: per agent and estimate group a box whose layer
+    holds one of the state's estimates (so that the projection acts)."""
+    fields = lib.parameter_fields("ctrl")
+    groups = (("mass_kg", 1), ("inertia_kg_m2", 3), ("theta", 3), ("force_n", 3),
+              ("torque_n_m", 3), ("link_mass_kg", 3), ("tip_load_n", 1))  # fmt: skip
+    cols = []
+    for i in range(2):
+        est, boxes, k = x[46 * i + 29 : 46 * i + 46], {}, 0
+        for group, n in groups:
+            e = est[k : k + n]
+            span = e.max() - e.min() + 0.1 * np.abs(e).max() + 1e-3
+            # the lower bound just below the smallest estimate: it sits in the 10 % layer
+            lo = e.min() - rng.uniform(0.0, 0.05) * span
+            boxes[group] = (float(lo), float(lo + span * rng.uniform(1.2, 3.0)))
+            k += n
+        proj = ProjectionParams(enabled=True, layer_fraction=0.1, **boxes)
+        cols.append(pack(fields, params["gains"][i].fields(proj), "ctrl"))
+    return np.asfortranarray(np.column_stack(cols))
+
+
 def test_paper_plant_residual_accounting_identity(lib, vectors, rng):
-    """For the full plant, V_dot - nominal = lag + disturbance rate + arm coupling.
+    """For the full plant, V_dot - nominal = lag + disturbance rate + arm coupling + projection.
 
     An accounting identity about the controller, not evidence about the plant: the design
     model's disturbances are *defined* as whatever the plant does beyond it
@@ -167,9 +189,11 @@ def test_paper_plant_residual_accounting_identity(lib, vectors, rng):
     """
     f = lib.function("paper_record")
     ag = vectors["agents"]
-    worst, n_finite = 0.0, 0
-    for _ in range(300):
+    worst, n_finite, n_projected = 0.0, 0, 0
+    for k in range(300):
         x, load_ref, params = random_paper_case(rng, lib, vectors)
+        if k % 2:  # every other sample projects the estimates, each in a box it is near
+            params["ctrl"] = projected_ctrl(rng, lib, x, params)
         out = f(
             x=x,
             load_ref=load_ref,
@@ -186,25 +210,24 @@ def test_paper_plant_residual_accounting_identity(lib, vectors, rng):
             obstacle=vectors["obstacle"],
         )
         r = unpack(lib.manifest["records"]["paper"], out["record"])
-        parts = r["residual_lag"] + r["residual_disturbance_rate"] + r["residual_arm_coupling"]
-        scale = (
-            np.abs(r["residual_lag"])
-            + np.abs(r["residual_disturbance_rate"])
-            + np.abs(r["residual_arm_coupling"])
-            + np.abs(r["Vdot_nominal"])
-        )
+        names = ("lag", "disturbance_rate", "arm_coupling", "projection")
+        parts = sum(r[f"residual_{n}"] for n in names)
+        scale = sum(np.abs(r[f"residual_{n}"]) for n in names) + np.abs(r["Vdot_nominal"])
         assert np.all(np.isfinite(parts))
         n_finite += 1
+        n_projected += int(np.sum(r["residual_projection"] != 0))
         worst = max(worst, float(np.max(np.abs(r["Vdot_residual"] - parts) / scale)))
     assert n_finite == 300
+    assert n_projected >= 100  # of the 300 agent samples that project
     assert worst <= IDENTITY_TOL
     print(f"worst relative error of the residual attribution: {worst:.2e}")
 
 
-def matched_loop(lib, vectors, rng, dt=1e-3, table=False, kind="design"):
+def matched_loop(lib, vectors, rng, dt=1e-3, table=False, kind="design", ctrl=None):
     """The design closed loop with random arms, unknowns, unequal gains and cables, or with
     ``table`` the Table I values (the unknowns close to the initial estimates). ``kind``
-    ``design_load_aware``: the load-aware references, for a random bar model."""
+    ``design_load_aware``: the load-aware references, for a random bar model; ``ctrl``
+    replaces the controllers' parameter vectors."""
     ag = vectors["agents"]
     arms = ag["arm"] if table else per_agent(lib, "arm", [random_arm(rng) for _ in range(2)])
     load = vectors["load"] if table else vector(lib, "load", random_load(rng))
@@ -220,11 +243,14 @@ def matched_loop(lib, vectors, rng, dt=1e-3, table=False, kind="design"):
     if not table:
         params["truth"] = per_agent(lib, "truth", [random_truth(rng) for _ in range(2)])
         params["ctrl"] = per_agent(lib, "ctrl", [random_gains(rng) for _ in range(2)])
+    if ctrl is not None:
+        params["ctrl"] = ctrl
     if kind == "design_load_aware":
         model = {"mass": rng.uniform(0.05, 0.4), "length": rng.uniform(1.6, 2.4)}
         model["radius"] = rng.uniform(0.005, 0.03)
         # no payload on the design model: the swing feedback's gains do not enter
         model.update(feedback_position=0.0, feedback_velocity=0.0, filter_omega=10.0)
+        model.update(feedback_swing_rate=0.0, feedback_swing_washout=0.5)
         model["filter_damping"] = 0.8
         for i in (1, 2):
             model[f"cable_length_{i}"] = rng.uniform(0.4, 0.8)
@@ -313,3 +339,40 @@ def test_matched_trajectory_vdot_nonpositive_and_v_nonincreasing(lib, vectors, r
     assert np.abs(v[-1] - v[0] - np.trapezoid(v_dot, dx=1e-3, axis=0)).max() <= 1e-5
     # the design model has no residual: V_dot equals the nominal rate
     assert np.abs(v_dot - res.signals["Vdot_nominal"]).max() <= 1e-9 * (1 + np.abs(v_dot).max())
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        [],
+        [
+            'controller="load_aware"',
+            'trajectory.profile="minimum_crackle"',
+            "load_aware.feedback_velocity_per_s=1.0",
+            "load_aware.feedback_swing_rate_per_s=2.0",
+            "agents.common.projection.enabled=true",
+            "agents.common.projection.link_mass_kg=[0.099, 0.2]",
+        ],
+    ],
+    ids=["paper", "load_aware_feedback_projection"],
+)
+def test_swinging_plant_residual_accounting_identity(lib, overrides):
+    """On the swinging plant, along 12 s of the paper scenario (the obstacle's approach, every
+    step recorded), V_dot - nominal = lag + disturbance rate + arm coupling + projection to
+    1e-9, with the paper's controller and with the load-aware references, their swing
+    feedback and the projection acting (a link-mass box whose layer holds the estimate)."""
+    from pathlib import Path
+
+    from runtime.scenario import load_scenario
+    from runtime.simulate import run_scenario
+
+    path = Path(__file__).resolve().parent.parent / "scenarios" / "paper_swing.toml"
+    sc = load_scenario(path, [*overrides, "simulation.record_every=1"])
+    res, _ = run_scenario(sc, lib, 12.0)
+    r = res.signals
+    names = ("lag", "disturbance_rate", "arm_coupling", "projection")
+    parts = sum(r[f"residual_{n}"] for n in names)
+    scale = sum(np.abs(r[f"residual_{n}"]) for n in names) + np.abs(r["Vdot_nominal"])
+    assert np.max(np.abs(r["Vdot_residual"] - parts) / scale) <= IDENTITY_TOL
+    if "agents.common.projection.enabled=true" in overrides:
+        assert r["residual_projection"].min() < 0

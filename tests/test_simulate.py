@@ -112,6 +112,7 @@ def test_paper_run_residual_accounting_identity(paper_run):
     parts = r["residual_lag"] + r["residual_disturbance_rate"] + r["residual_arm_coupling"]
     scale = 1 + np.abs(r["Vdot"]) + np.abs(r["Vdot_nominal"])
     assert np.max(np.abs(r["Vdot_residual"] - parts) / scale) <= 1e-9
+    assert np.all(r["residual_projection"] == 0)  # the paper's laws: nothing projected
     assert np.all(r["Vdot_nominal"] <= 0)
 
 
