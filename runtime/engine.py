@@ -94,6 +94,10 @@ class ClosedLoop:
         self.layout = lib.manifest["records"][kind]
         self.k_rec = record.inputs[1].shape[1]
         self._loops = {True: self._bind_loop(lib, name, zoh, params)}
+        # the noiseless functions are generated without parameter projection (the paper's
+        # laws: its fast path); a run that projects takes the measured-state ones
+        fields = lib.parameter_fields("ctrl")
+        self._projected = bool(np.any(np.asarray(params["ctrl"])[fields.index("projection")]))
         # exact measurement: the noiseless functions share work between plant and controller
         exact = f"{kind}_noiseless"
         quiet = not zoh and f"{exact}_chunk" in lib.function_names
@@ -235,6 +239,8 @@ class ClosedLoop:
             noise = np.zeros((n_pad + 1, self.n_noise))
             noise[: given.shape[0]] = given
             noise[given.shape[0] :] = given[-1]
+        elif self._projected:  # exact measurement through the functions that project
+            noise, noisy = np.zeros((n_pad + 1, self.n_noise)), True
         rec_macro = record_every // sub
         n_rec = n_macro // rec_macro + 1
         kr = self.k_rec
