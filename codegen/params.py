@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from symbolic.controller import ESTIMATE_NAMES
+
 
 @dataclass(frozen=True)
 class Field:
@@ -118,15 +120,14 @@ WORLD = ParamVector(
 
 MODEL_VECTORS = (UAV, ARM, LOAD, WORLD)
 
-#: The 17 estimates of one agent (``symbolic.controller.ESTIMATE_NAMES``) and their units.
-_ESTIMATE_UNITS = (
-    ("m_hat", "kg"),
-    *[(f"I{a}_hat", "kg m^2") for a in "xyz"],
-    *[(f"Theta_{a}_hat", "1") for a in ("phi", "theta", "psi")],
-    *[(f"F{a}_hat", "N") for a in "xyz"],
-    *[(f"tau_{a}_hat", "N m") for a in "xyz"],
-    *[(f"m{k}_hat", "kg") for k in (1, 2, 3)],
-    ("f_tip_hat", "N"),
+#: One agent's estimates (``symbolic.controller.ESTIMATE_NAMES``) and their units, in order:
+#: mass, inertias, Theta, forces, torques, link masses, tip load.
+_ESTIMATE_UNITS = tuple(
+    zip(
+        ESTIMATE_NAMES,
+        ("kg",) + ("kg m^2",) * 3 + ("1",) * 3 + ("N",) * 3 + ("N m",) * 3 + ("kg",) * 3 + ("N",),
+        strict=True,
+    )
 )
 
 CTRL = ParamVector(
