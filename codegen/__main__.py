@@ -165,7 +165,10 @@ def generate(out_dir: Path) -> dict:
         "hashed_dirs": list(HASHED_DIRS),
         "hashed_files": files,
         "parameter_vectors": param_vectors(),
-        "state": state_layout(),
+        "state": {
+            **state_layout(),
+            "blocks": {k: closed_loop.state_blocks(k) for k in closed_loop.KINDS},
+        },
         "records": {
             k: [{"name": n, "shape": list(s)} for n, s in closed_loop.record_layout(k)]
             for k in closed_loop.KINDS

@@ -35,6 +35,7 @@ from codegen.unpack import (
     geometric_gains,
     gravity,
     load_params,
+    measurement_model,
     nominal_payload,
     payload_model,
     uav_inertia,
@@ -42,6 +43,7 @@ from codegen.unpack import (
 from symbolic import aerial_manipulator as am
 from symbolic import closed_loop as cl
 from symbolic import load_aware as la
+from symbolic import load_measurement as lm
 from symbolic import payload as payload_mod
 from symbolic.controller import ESTIMATE_SLICE
 
@@ -79,6 +81,20 @@ KINDS = {
 OWN_CONTROLLER = ("geometric",)
 
 
+def state_blocks(kind: str) -> dict[str, list[int]]:
+    """``[start, stop)`` of each block of a family's closed-loop state (for the manifest)."""
+    plant = Plant(kind)
+    blocks = {"agents": [0, cl.N_AGENT * N]}
+    if plant.plant == "swing":
+        blocks["payload"] = [cl.payload_slice().start, cl.payload_slice().stop]
+    if plant.n_filter:
+        f = cl.reference_filter_slice(plant.n_filter)
+        lag = cl.measurement_lag_slice(plant.n_filter, plant.n_lag)
+        blocks["reference_filter"] = [f.start, f.stop]
+        blocks["measurement_lag"] = [lag.start, lag.stop]
+    return blocks
+
+
 class Plant:
     """Symbols and closed-loop expression builder of one function family (``KINDS``).
 
@@ -90,19 +106,27 @@ class Plant:
         self.kind = kind
         self.plant, self.references = KINDS[kind]
         n_extra = payload_mod.N_STATE if self.plant == "swing" else 0
-        # the swing feedback needs a measured payload: its correction filter's states last
-        self.n_filter = 0
+        # the swing feedback needs a measured payload: its correction filter's states last,
+        # then the measurement's lag; each agent's column of noise gains its cable's errors
+        self.n_filter = self.n_lag = 0
+        self.noise_rows = cl.N_NOISE
         if self.plant == "swing" and self.references == "load_aware":
             self.n_filter = la.FILTER_STATES_PER_CABLE * N_CABLES
-        n_extra += self.n_filter
+            self.n_lag = lm.STATES_PER_CABLE * N_CABLES
+            self.noise_rows += lm.NOISE_PER_CABLE
+        n_extra += self.n_filter + self.n_lag
         n_ref = la.N_REF if self.references == "load_aware" else cl.N_REF
         self.x = SX.sym("x", cl.N_AGENT * N + n_extra)
         self.exo = cl.Exogenous(
             load_ref=SX.sym("load_ref", n_ref),
             wind=SX.sym("wind", 3, N),
             wind_rate=SX.sym("wind_rate", 3, N),
-            noise=SX.sym("noise", 9, N),
+            noise=SX.sym("noise", cl.N_NOISE, N),
         )
+        self.cable_noise = None
+        if self.n_lag:
+            self.cable_noise = SX.sym("cable_noise", lm.NOISE_PER_CABLE, N)
+            self.exo = replace(self.exo, noise=ca.vertcat(self.exo.noise, self.cable_noise))
         self.held = {
             "thrust": SX.sym("thrust", N),
             "torque": SX.sym("torque", 3, N),
@@ -145,14 +169,41 @@ class Plant:
         model, g = nominal_payload(vec), gravity(self.inputs["world"])
         if not self.n_filter:
             return la.feedforward_trajectory(self.load_ref, model, g)
-        payload = self.x[cl.payload_slice()]
-        # the attachment points' velocities: the nominal bar on the measured payload
-        _, attach_vel = payload_mod.attachment_points(payload, model)
+        lag = self.x[cl.measurement_lag_slice(self.n_filter, self.n_lag)]
+        delay = measurement_model(vec, g).delay
+        measured, lag_rate = lm.delayed(self.measurement(), lag, delay)
+        pos, vel = lm.unstack(measured, N_CABLES)
+        self.reading = (pos, vel)
+        p_payload, v_payload = lm.payload_motion(pos, vel)
         refs, self.filter_rate = la.feedback_references(
-            self.load_ref, model, g, payload[0:3], payload[3:6],
-            self.x[cl.reference_filter_slice(self.n_filter)], feedback_gains(vec), attach_vel,
+            self.load_ref, model, g, p_payload, v_payload,
+            self.x[cl.reference_filter_slice(self.n_filter)], feedback_gains(vec), vel,
         )  # fmt: skip
+        self.filter_rate = ca.vertcat(self.filter_rate, lag_rate)
         return refs
+
+    def measurement(self) -> SX:
+        """What the swing feedback measures now (``load_measurement.stack``), before the lag.
+
+        The attachment points are the nominal bar's on the true payload state (markers),
+        or found from each cable's direction at the true end-effector (the agent's own
+        measurement error is its column of ``noise[:9]``); the errors are ``cable_noise``
+        (the rows of ``noise`` below ``N_NOISE``).
+        """
+        p = self.inputs
+        model = nominal_payload(p["load_aware"])
+        meas = measurement_model(p["load_aware"], gravity(p["world"]))
+        attach_pos, attach_vel = payload_mod.attachment_points(self.x[cl.payload_slice()], model)
+        ee_pos, ee_vel = [], []
+        for i in range(N):
+            q, q_dot, _ = cl.split_agent(self.x[cl.agent_slice(i)])
+            e = am.ee_position(q, arm_model(p["arm"][:, i]))
+            ee_pos.append(e)
+            ee_vel.append(ca.jtimes(e, q, q_dot))
+        pos, vel = lm.measured_attachments(
+            attach_pos, attach_vel, ca.horzcat(*ee_pos), ca.horzcat(*ee_vel), self.cable_noise, meas
+        )
+        return lm.stack(pos, vel)
 
     @property
     def has_lyapunov(self) -> bool:
@@ -269,6 +320,8 @@ def record_layout(kind: str) -> list[tuple[str, tuple[int, ...]]]:
             ("cable_angle", (1, N)),
             ("cable_stretch", (1, N)),
         ]
+    if KINDS[kind] == ("swing", "load_aware"):  # what the swing feedback reads (after the lag)
+        layout += [("attach_pos_read", (3, N)), ("attach_vel_read", (3, N))]
     return layout
 
 
@@ -367,6 +420,8 @@ def _record(plant: Plant, ex: dict) -> dict[str, SX]:
                 "residual_projection": cols(lambda i: lyap[i]["projection"]),
             }
         )
+    if plant.n_lag:
+        rec["attach_pos_read"], rec["attach_vel_read"] = plant.reading
     if plant.plant == "swing":
         cables, quasi = ex["cables"], ex["quasi_static"]
         rec.update(
@@ -442,6 +497,15 @@ def functions() -> list[ca.Function]:
         ]
         if kind == "paper":
             out += _zoh_functions(plant, ex_fast)
+        if plant.n_lag:  # the swing feedback's reading (its lag starts at the exact one)
+            used = {k: plant.inputs[k] for k in ("arm", "world", "load_aware")}
+            out.append(
+                make(
+                    f"{kind}_measurement",
+                    {"x": x, "cable_noise": plant.cable_noise, **used},
+                    {"y": plant.measurement()},
+                )  # fmt: skip
+            )
         if kind == "swing":  # the plant alone, under given inputs (tests against MuJoCo)
             held = plant.build(with_lyapunov=False, held=True)
             out.append(
@@ -478,6 +542,8 @@ def _coupling(plant: Plant) -> ca.Function:
         tied = cl.load_coupling(plant.x, plant.load_ref, stub, load, g, refs)
     if refs is not None:
         ins["load_aware"] = p["load_aware"]
+    if plant.cable_noise is not None:
+        ins["cable_noise"] = plant.cable_noise
     if plant.filter_rate is not None:
         extra["filter_rate"] = plant.filter_rate
     ins["world"] = p["world"]
@@ -509,7 +575,7 @@ def _agent_pair(noisy: bool) -> ca.Function:
         "v_d": SX.sym("v_d", 3),
         "a_d": SX.sym("a_d", 3),
         "wind": SX.sym("wind", 3),
-        **({"noise": SX.sym("noise", 9)} if noisy else {}),
+        **({"noise": SX.sym("noise", cl.N_NOISE)} if noisy else {}),
         "uav": UAV.symbol(),
         "limits": LIMITS.symbol(),
         "arm": ARM.symbol(),
@@ -526,7 +592,7 @@ def _agent_pair(noisy: bool) -> ca.Function:
         single["tension"],
         {"p": single["p_d"], "v": single["v_d"], "a": single["a_d"]},
         single["wind"],
-        single["noise"] if noisy else SX.zeros(9),
+        single["noise"] if noisy else SX.zeros(cl.N_NOISE),
         plants,
         ctrls,
         gravity(single["world"]),
@@ -548,15 +614,19 @@ def _two_lane_rhs(plant: Plant, coupling: ca.Function, pair: ca.Function, noisy:
         "x": ca.MX.sym("x", plant.x.shape[0]),
         "load_ref": ca.MX.sym("load_ref", plant.load_ref.shape[0]),
         "wind": ca.MX.sym("wind", 3, N),
-        **({"noise": ca.MX.sym("noise", 9, N)} if noisy else {}),
+        **({"noise": ca.MX.sym("noise", plant.noise_rows, N)} if noisy else {}),
         **_mx_params(plant),
     }
-    c = coupling(**{k: ins[k] for k in coupling.name_in()})
+    given = dict(ins)
+    if plant.cable_noise is not None:  # the payload measurement's errors (exact: zero)
+        rows = plant.noise_rows - cl.N_NOISE
+        given["cable_noise"] = ins["noise"][cl.N_NOISE :, :] if noisy else ca.MX(rows, N)
+    c = coupling(**{k: given[k] for k in coupling.name_in()})
     args = {
         "x": ca.reshape(ins["x"][: cl.N_AGENT * N], cl.N_AGENT, N),
         **{k: c[k] for k in ("tension", "p_d", "v_d", "a_d")},
         **{k: ins[k] for k in ("wind", "uav", "limits", "arm", "arm_nominal", "ctrl")},
-        **({"noise": ins["noise"]} if noisy else {}),
+        **({"noise": ins["noise"][: cl.N_NOISE, :]} if noisy else {}),
         "world": ins["world"],
         "obstacle": ins["obstacle"],
         "trig": c["trig"],
@@ -603,11 +673,11 @@ def _mx_params(plant: Plant) -> dict[str, ca.MX]:
     return {k: ca.MX.sym(k, v.sparsity()) for k, v in plant.inputs.items()}
 
 
-def _mx_exo(n_stages: int, n_ref: int = cl.N_REF) -> dict[str, ca.MX]:
+def _mx_exo(n_stages: int, n_ref: int = cl.N_REF, noise_rows: int = cl.N_NOISE) -> dict:
     return {
         "load_ref_stages": ca.MX.sym("load_ref_stages", n_ref, n_stages),
         "wind_stages": ca.MX.sym("wind_stages", 3 * N, n_stages),
-        "noise": ca.MX.sym("noise", 9 * N),
+        "noise": ca.MX.sym("noise", noise_rows * N),
     }
 
 
@@ -634,7 +704,7 @@ def _step(rhs: ca.Function, plant: Plant, name: str) -> ca.Function:
     without the noise input).
     """
     x, t, h = ca.MX.sym("x", rhs.size1_in(0)), ca.MX.sym("t"), ca.MX.sym("dt")
-    exo = _mx_exo(3, plant.load_ref.shape[0])
+    exo = _mx_exo(3, plant.load_ref.shape[0], plant.noise_rows)
     with_noise = "noise" in rhs.name_in()
     if not with_noise:
         del exo["noise"]
@@ -642,7 +712,7 @@ def _step(rhs: ca.Function, plant: Plant, name: str) -> ca.Function:
     params = _mx_params(plant)
     args = _with_events(plant.plant, params, events, t)
     fixed = list(args.values())
-    noise = [ca.reshape(exo["noise"], 9, N)] if with_noise else []
+    noise = [ca.reshape(exo["noise"], plant.noise_rows, N)] if with_noise else []
 
     def f(xx, k):
         wind = ca.reshape(exo["wind_stages"][:, k], 3, N)
@@ -730,7 +800,7 @@ def _zoh_functions(plant: Plant, ex_fast: dict) -> list[ca.Function]:
     args = dict(params)
     args["load"] = _event_load(params["load"], events, t)
     fixed = list(args.values())
-    noise = ca.reshape(exo_mx["noise"], 9, N)
+    noise = ca.reshape(exo_mx["noise"], cl.N_NOISE, N)
     wind0 = ca.reshape(exo_mx["wind_stages"][:, 0], 3, N)
     c = controllers(xs, exo_mx["load_ref_stages"][:, 0], wind0, noise, *fixed)
     u = c[:3]
@@ -766,7 +836,7 @@ def _record_map(record: ca.Function, plant: Plant, kind: str) -> ca.Function:
         "t": ca.MX.sym("t", 1, k),
         "wind": ca.MX.sym("wind", 3 * N, k),
         "wind_rate": ca.MX.sym("wind_rate", 3 * N, k),
-        "noise": ca.MX.sym("noise", 9 * N, k),
+        "noise": ca.MX.sym("noise", plant.noise_rows * N, k),
     }
     params = _mx_params(plant)
     events = ca.MX.sym("events", EVENTS.size)
@@ -778,7 +848,7 @@ def _record_map(record: ca.Function, plant: Plant, kind: str) -> ca.Function:
         ins["x"],
         ins["load_ref"],
         side_by_side(ins["wind"], 3),
-        side_by_side(ins["noise"], 9),
+        side_by_side(ins["noise"], plant.noise_rows),
         side_by_side(ins["wind_rate"], 3),
     ]
     timed = _with_events(plant.plant, params, events, ins["t"])

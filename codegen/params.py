@@ -268,6 +268,12 @@ LOAD_AWARE = ParamVector(
         Field("feedback_swing_washout", "rad/s", "swing feedback: washout of that correction"),
         Field("filter_omega", "rad/s", "natural frequency of the correction's filter"),
         Field("filter_damping", "-", "damping ratio of the correction's filter"),
+        Field(
+            "measurement_from_cables",
+            "-",
+            "swing feedback's source: 0 markers at the attachment points, 1 cable directions",
+        ),
+        Field("measurement_delay", "s", "swing feedback's measurement lag (0: none)"),
     ),
 )
 

@@ -20,6 +20,7 @@ from codegen.params import (
 from symbolic import closed_loop as cl
 from symbolic import geometric as geo
 from symbolic import load_aware as la
+from symbolic import load_measurement as lm
 from symbolic.arm import ArmModel
 from symbolic.backstepping import BacksteppingGains
 from symbolic.controller import ESTIMATE_NAMES, ControllerParams
@@ -162,6 +163,22 @@ def feedback_gains(vec: SX) -> la.FeedbackGains:
         LOAD_AWARE.get(vec, "feedback_swing_washout"),
         LOAD_AWARE.get(vec, "filter_omega"),
         LOAD_AWARE.get(vec, "filter_damping"),
+    )
+
+
+def measurement_model(vec: SX, g: SX) -> lm.MeasurementModel:
+    """What the swing feedback measures, from the ``load_aware`` vector; ``g`` [m/s^2].
+
+    Each cable's length under its static share of the nominal weight (``load_measurement``).
+    """
+    share = LOAD_AWARE.get(vec, "mass") * g / N_CABLES
+    stretched = LOAD_AWARE.get(vec, "cable_length", N_CABLES) + share / LOAD_AWARE.get(
+        vec, "stiffness", N_CABLES
+    )
+    return lm.MeasurementModel(
+        LOAD_AWARE.get(vec, "measurement_from_cables"),
+        LOAD_AWARE.get(vec, "measurement_delay"),
+        stretched,
     )
 
 

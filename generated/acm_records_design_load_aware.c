@@ -110,7 +110,7 @@ static const casadi_int casadi_s5[3] = {11, 2, 1};
 static const casadi_int casadi_s6[3] = {91, 2, 1};
 static const casadi_int casadi_s7[3] = {4, 1, 1};
 static const casadi_int casadi_s8[3] = {1, 1, 1};
-static const casadi_int casadi_s9[3] = {13, 1, 1};
+static const casadi_int casadi_s9[3] = {15, 1, 1};
 static const casadi_int casadi_s10[3] = {220, 1, 1};
 static const casadi_int casadi_s11[3] = {92, 100, 1};
 static const casadi_int casadi_s12[3] = {30, 100, 1};
@@ -123,7 +123,7 @@ static const casadi_int casadi_s17[3] = {220, 100, 1};
 static const casadi_real casadi_zeros[9200] = 
   {0.};
 
-/* design_load_aware_record:(x[92],load_ref[30],wind[3x2],noise[9x2],wind_rate[3x2],arm[21x2],truth[11x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4],load_aware[13])->(record[220]) */
+/* design_load_aware_record:(x[92],load_ref[30],wind[3x2],noise[9x2],wind_rate[3x2],arm[21x2],truth[11x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4],load_aware[15])->(record[220]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -11837,7 +11837,7 @@ CASADI_SYMBOL_EXPORT int design_load_aware_record_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* map100_design_load_aware_record:(x[92x100],load_ref[30x100],wind[3x200],noise[9x200],wind_rate[3x200],arm[21x200],truth[11x200],arm_nominal[21x200],ctrl[91x200],load[4x100],world[1x100],obstacle[4x100],load_aware[13x100])->(record[220x100]) */
+/* map100_design_load_aware_record:(x[92x100],load_ref[30x100],wind[3x200],noise[9x200],wind_rate[3x200],arm[21x200],truth[11x200],arm_nominal[21x200],ctrl[91x200],load[4x100],world[1x100],obstacle[4x100],load_aware[15x100])->(record[220x100]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i;
@@ -11861,17 +11861,17 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
     if (arg1[9]) arg1[9]+=4;
     if (arg1[10]) arg1[10]+=1;
     if (arg1[11]) arg1[11]+=4;
-    if (arg1[12]) arg1[12]+=13;
+    if (arg1[12]) arg1[12]+=15;
     if (res1[0]) res1[0]+=220;
   }
   return 0;
 }
 
-/* design_load_aware_record_chunk:(x[92x100],load_ref[30x100],t[1x100],wind[6x100],wind_rate[6x100],noise[18x100],arm[21x2],truth[11x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4],load_aware[13],events[2])->(record[220x100]) */
+/* design_load_aware_record_chunk:(x[92x100],load_ref[30x100],t[1x100],wind[6x100],wind_rate[6x100],noise[18x100],arm[21x2],truth[11x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4],load_aware[15],events[2])->(record[220x100]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i;
-  casadi_real **res1=res+1, *w06=w+785, *w08=w+4985, *w09=w+7185, *w11=w+11385, *w12=w+29585, *w13=w+29589, w14, *w15=w+29989, *w16=w+30089, *w18=w+30489, *w19=w+31789;
+  casadi_real **res1=res+1, *w06=w+785, *w08=w+4985, *w09=w+7185, *w11=w+11385, *w12=w+29585, *w13=w+29589, w14, *w15=w+29989, *w16=w+30089, *w18=w+30489, *w19=w+31989;
   const casadi_real **arg1=arg+15, *wr00, *wr01, *wr02, *wr03, *wr04, *wr05, *wr07, *wr10, *wr17;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
   wr01 = arg[1] ? arg[1] : casadi_zeros;
@@ -11908,7 +11908,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   }
   wr17 = arg[13] ? arg[13] : casadi_zeros;
   for (i=0;i<100;++i) {
-    casadi_copy(wr17, 13, w18+ i*13);
+    casadi_copy(wr17, 15, w18+ i*15);
   }
   arg1[0]=wr00;
   arg1[1]=wr01;
@@ -12017,7 +12017,7 @@ CASADI_SYMBOL_EXPORT int design_load_aware_record_chunk_work(casadi_int *sz_arg,
   if (sz_arg) *sz_arg = 41;
   if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 53789;
+  if (sz_w) *sz_w = 53989;
   return 0;
 }
 
@@ -12025,7 +12025,7 @@ CASADI_SYMBOL_EXPORT int design_load_aware_record_chunk_work_bytes(casadi_int *s
   if (sz_arg) *sz_arg = 41*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 53789*sizeof(casadi_real);
+  if (sz_w) *sz_w = 53989*sizeof(casadi_real);
   return 0;
 }
 

@@ -113,7 +113,7 @@ static const casadi_int casadi_s6[3] = {21, 2, 1};
 static const casadi_int casadi_s7[3] = {91, 2, 1};
 static const casadi_int casadi_s8[3] = {4, 1, 1};
 static const casadi_int casadi_s9[3] = {1, 1, 1};
-static const casadi_int casadi_s10[3] = {13, 1, 1};
+static const casadi_int casadi_s10[3] = {15, 1, 1};
 static const casadi_int casadi_s11[3] = {9, 1, 1};
 static const casadi_int casadi_s12[3] = {192, 1, 1};
 static const casadi_int casadi_s13[3] = {92, 100, 1};
@@ -127,7 +127,7 @@ static const casadi_int casadi_s19[3] = {192, 100, 1};
 static const casadi_real casadi_zeros[9200] = 
   {0.};
 
-/* paper_geometric_record:(x[92],load_ref[20],wind[3x2],noise[9x2],wind_rate[3x2],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4],load_aware[13],geometric[9])->(record[192]) */
+/* paper_geometric_record:(x[92],load_ref[20],wind[3x2],noise[9x2],wind_rate[3x2],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4],load_aware[15],geometric[9])->(record[192]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -8899,7 +8899,7 @@ CASADI_SYMBOL_EXPORT int paper_geometric_record_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* map100_paper_geometric_record:(x[92x100],load_ref[20x100],wind[3x200],noise[9x200],wind_rate[3x200],uav[4x200],limits[7x200],arm[21x200],arm_nominal[21x200],ctrl[91x200],load[4x100],world[1x100],obstacle[4x100],load_aware[13x100],geometric[9x100])->(record[192x100]) */
+/* map100_paper_geometric_record:(x[92x100],load_ref[20x100],wind[3x200],noise[9x200],wind_rate[3x200],uav[4x200],limits[7x200],arm[21x200],arm_nominal[21x200],ctrl[91x200],load[4x100],world[1x100],obstacle[4x100],load_aware[15x100],geometric[9x100])->(record[192x100]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i;
@@ -8924,19 +8924,19 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
     if (arg1[10]) arg1[10]+=4;
     if (arg1[11]) arg1[11]+=1;
     if (arg1[12]) arg1[12]+=4;
-    if (arg1[13]) arg1[13]+=13;
+    if (arg1[13]) arg1[13]+=15;
     if (arg1[14]) arg1[14]+=9;
     if (res1[0]) res1[0]+=192;
   }
   return 0;
 }
 
-/* paper_geometric_record_chunk:(x[92x100],load_ref[20x100],t[1x100],wind[6x100],wind_rate[6x100],noise[18x100],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4],load_aware[13],geometric[9],events[2])->(record[192x100]) */
+/* paper_geometric_record_chunk:(x[92x100],load_ref[20x100],t[1x100],wind[6x100],wind_rate[6x100],noise[18x100],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4],load_aware[15],geometric[9],events[2])->(record[192x100]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i, j;
   casadi_real **res1=res+1, *rr, *w06=w+397, *w08=w+1197, *w10=w+2597, *w11=w+6797, *w13=w+10997, *w14=w+29197, w15, *w16=w+29199, *w17=w+29299, *w18=w+29399;
-  casadi_real *w19=w+29403, *w20=w+29503, *w21=w+29506, *w22=w+29806, *w23=w+30106, *w24=w+30506, *w26=w+30906, *w28=w+32206, *w29=w+33106;
+  casadi_real *w19=w+29403, *w20=w+29503, *w21=w+29506, *w22=w+29806, *w23=w+30106, *w24=w+30506, *w26=w+30906, *w28=w+32406, *w29=w+33306;
   const casadi_real **arg1=arg+17, *cr, *cs, *wr00, *wr01, *wr02, *wr03, *wr04, *wr05, *wr07, *wr09, *wr12;
   const casadi_real *wr16, *wr25, *wr27;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
@@ -9000,7 +9000,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   }
   wr25 = arg[14] ? arg[14] : casadi_zeros;
   for (i=0;i<100;++i) {
-    casadi_copy(wr25, 13, w26+ i*13);
+    casadi_copy(wr25, 15, w26+ i*15);
   }
   wr27 = arg[15] ? arg[15] : casadi_zeros;
   for (i=0;i<100;++i) {
@@ -9119,7 +9119,7 @@ CASADI_SYMBOL_EXPORT int paper_geometric_record_chunk_work(casadi_int *sz_arg, c
   if (sz_arg) *sz_arg = 47;
   if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 52306;
+  if (sz_w) *sz_w = 52506;
   return 0;
 }
 
@@ -9127,7 +9127,7 @@ CASADI_SYMBOL_EXPORT int paper_geometric_record_chunk_work_bytes(casadi_int *sz_
   if (sz_arg) *sz_arg = 47*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 52306*sizeof(casadi_real);
+  if (sz_w) *sz_w = 52506*sizeof(casadi_real);
   return 0;
 }
 

@@ -112,7 +112,7 @@ static const casadi_int casadi_s6[3] = {21, 2, 1};
 static const casadi_int casadi_s7[3] = {91, 2, 1};
 static const casadi_int casadi_s8[3] = {4, 1, 1};
 static const casadi_int casadi_s9[3] = {1, 1, 1};
-static const casadi_int casadi_s10[3] = {13, 1, 1};
+static const casadi_int casadi_s10[3] = {15, 1, 1};
 static const casadi_int casadi_s11[3] = {220, 1, 1};
 static const casadi_int casadi_s12[3] = {92, 100, 1};
 static const casadi_int casadi_s13[3] = {30, 100, 1};
@@ -125,7 +125,7 @@ static const casadi_int casadi_s18[3] = {220, 100, 1};
 static const casadi_real casadi_zeros[9200] = 
   {0.};
 
-/* paper_load_aware_record:(x[92],load_ref[30],wind[3x2],noise[9x2],wind_rate[3x2],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4],load_aware[13])->(record[220]) */
+/* paper_load_aware_record:(x[92],load_ref[30],wind[3x2],noise[9x2],wind_rate[3x2],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4],load_aware[15])->(record[220]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0000, a0001, a0002, a0003, a0004, a0005, a0006, a0007, a0008, a0009, a0010, a0011;
@@ -26739,7 +26739,7 @@ CASADI_SYMBOL_EXPORT int paper_load_aware_record_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* map100_paper_load_aware_record:(x[92x100],load_ref[30x100],wind[3x200],noise[9x200],wind_rate[3x200],uav[4x200],limits[7x200],arm[21x200],arm_nominal[21x200],ctrl[91x200],load[4x100],world[1x100],obstacle[4x100],load_aware[13x100])->(record[220x100]) */
+/* map100_paper_load_aware_record:(x[92x100],load_ref[30x100],wind[3x200],noise[9x200],wind_rate[3x200],uav[4x200],limits[7x200],arm[21x200],arm_nominal[21x200],ctrl[91x200],load[4x100],world[1x100],obstacle[4x100],load_aware[15x100])->(record[220x100]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i;
@@ -26764,18 +26764,18 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
     if (arg1[10]) arg1[10]+=4;
     if (arg1[11]) arg1[11]+=1;
     if (arg1[12]) arg1[12]+=4;
-    if (arg1[13]) arg1[13]+=13;
+    if (arg1[13]) arg1[13]+=15;
     if (res1[0]) res1[0]+=220;
   }
   return 0;
 }
 
-/* paper_load_aware_record_chunk:(x[92x100],load_ref[30x100],t[1x100],wind[6x100],wind_rate[6x100],noise[18x100],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4],load_aware[13],events[2])->(record[220x100]) */
+/* paper_load_aware_record_chunk:(x[92x100],load_ref[30x100],t[1x100],wind[6x100],wind_rate[6x100],noise[18x100],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4],load_aware[15],events[2])->(record[220x100]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i, j;
   casadi_real **res1=res+1, *rr, *w06=w+2597, *w08=w+3397, *w10=w+4797, *w11=w+8997, *w13=w+13197, *w14=w+31397, w15, *w16=w+31399, *w17=w+31499, *w18=w+31599;
-  casadi_real *w19=w+31603, *w20=w+31703, *w21=w+31706, *w22=w+32006, *w23=w+32306, *w24=w+32706, *w26=w+33106, *w27=w+34406;
+  casadi_real *w19=w+31603, *w20=w+31703, *w21=w+31706, *w22=w+32006, *w23=w+32306, *w24=w+32706, *w26=w+33106, *w27=w+34606;
   const casadi_real **arg1=arg+16, *cr, *cs, *wr00, *wr01, *wr02, *wr03, *wr04, *wr05, *wr07, *wr09, *wr12;
   const casadi_real *wr16, *wr25;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
@@ -26839,7 +26839,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   }
   wr25 = arg[14] ? arg[14] : casadi_zeros;
   for (i=0;i<100;++i) {
-    casadi_copy(wr25, 13, w26+ i*13);
+    casadi_copy(wr25, 15, w26+ i*15);
   }
   arg1[0]=wr00;
   arg1[1]=wr01;
@@ -26951,7 +26951,7 @@ CASADI_SYMBOL_EXPORT int paper_load_aware_record_chunk_work(casadi_int *sz_arg, 
   if (sz_arg) *sz_arg = 44;
   if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 56406;
+  if (sz_w) *sz_w = 56606;
   return 0;
 }
 
@@ -26959,7 +26959,7 @@ CASADI_SYMBOL_EXPORT int paper_load_aware_record_chunk_work_bytes(casadi_int *sz
   if (sz_arg) *sz_arg = 44*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 56406*sizeof(casadi_real);
+  if (sz_w) *sz_w = 56606*sizeof(casadi_real);
   return 0;
 }
 

@@ -123,7 +123,7 @@ static const casadi_int casadi_s7[3] = {91, 2, 1};
 static const casadi_int casadi_s8[3] = {4, 1, 1};
 static const casadi_int casadi_s9[3] = {1, 1, 1};
 static const casadi_int casadi_s10[3] = {19, 1, 1};
-static const casadi_int casadi_s11[3] = {13, 1, 1};
+static const casadi_int casadi_s11[3] = {15, 1, 1};
 static const casadi_int casadi_s12[3] = {9, 1, 1};
 static const casadi_int casadi_s13[3] = {210, 1, 1};
 static const casadi_int casadi_s14[3] = {105, 100, 1};
@@ -137,7 +137,7 @@ static const casadi_int casadi_s20[3] = {210, 100, 1};
 static const casadi_real casadi_zeros[10500] = 
   {0.};
 
-/* swing_geometric_record:(x[105],load_ref[20],wind[3x2],noise[9x2],wind_rate[3x2],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4],payload[19],load_aware[13],geometric[9])->(record[210]) */
+/* swing_geometric_record:(x[105],load_ref[20],wind[3x2],noise[9x2],wind_rate[3x2],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4],payload[19],load_aware[15],geometric[9])->(record[210]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -9123,7 +9123,7 @@ CASADI_SYMBOL_EXPORT int swing_geometric_record_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* map100_swing_geometric_record:(x[105x100],load_ref[20x100],wind[3x200],noise[9x200],wind_rate[3x200],uav[4x200],limits[7x200],arm[21x200],arm_nominal[21x200],ctrl[91x200],load[4x100],world[1x100],obstacle[4x100],payload[19x100],load_aware[13x100],geometric[9x100])->(record[210x100]) */
+/* map100_swing_geometric_record:(x[105x100],load_ref[20x100],wind[3x200],noise[9x200],wind_rate[3x200],uav[4x200],limits[7x200],arm[21x200],arm_nominal[21x200],ctrl[91x200],load[4x100],world[1x100],obstacle[4x100],payload[19x100],load_aware[15x100],geometric[9x100])->(record[210x100]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i;
@@ -9149,20 +9149,20 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
     if (arg1[11]) arg1[11]+=1;
     if (arg1[12]) arg1[12]+=4;
     if (arg1[13]) arg1[13]+=19;
-    if (arg1[14]) arg1[14]+=13;
+    if (arg1[14]) arg1[14]+=15;
     if (arg1[15]) arg1[15]+=9;
     if (res1[0]) res1[0]+=210;
   }
   return 0;
 }
 
-/* swing_geometric_record_chunk:(x[105x100],load_ref[20x100],t[1x100],wind[6x100],wind_rate[6x100],noise[18x100],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4],payload[19],load_aware[13],geometric[9],events[2])->(record[210x100]) */
+/* swing_geometric_record_chunk:(x[105x100],load_ref[20x100],t[1x100],wind[6x100],wind_rate[6x100],noise[18x100],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4],payload[19],load_aware[15],geometric[9],events[2])->(record[210x100]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i, j;
   casadi_real **res1=res+1, *rr, *w06=w+361, *w08=w+1161, *w10=w+2561, *w11=w+6761, *w13=w+10961, *w14=w+29161, *w15=w+29165, w16, *w17=w+29565, *w18=w+29665;
   casadi_real *w20=w+30065, w21, *w22=w+30067, *w23=w+30167, *w24=w+30267, *w26=w+30367, *w27=w+30967, *w28=w+31067, *w29=w+31167, *w30=w+31267, *w31=w+31367, *w32=w+31967;
-  casadi_real *w34=w+32567, *w35=w+33767, *w36=w+34967, *w37=w+36867, *w39=w+38767, *w41=w+40067, *w42=w+40967;
+  casadi_real *w34=w+32567, *w35=w+33767, *w36=w+34967, *w37=w+36867, *w39=w+38767, *w41=w+40267, *w42=w+41167;
   const casadi_real **arg1=arg+18, *cr, *cs, *wr00, *wr01, *wr02, *wr03, *wr04, *wr05, *wr07, *wr09, *wr12;
   const casadi_real *wr19, *wr22, *wr25, *wr33, *wr38, *wr40;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
@@ -9250,7 +9250,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   for (i=0, rr=w37, cs=w36; i<19; ++i) for (j=0; j<100; ++j) rr[i+j*19] = *cs++;
   wr38 = arg[15] ? arg[15] : casadi_zeros;
   for (i=0;i<100;++i) {
-    casadi_copy(wr38, 13, w39+ i*13);
+    casadi_copy(wr38, 15, w39+ i*15);
   }
   wr40 = arg[16] ? arg[16] : casadi_zeros;
   for (i=0;i<100;++i) {
@@ -9372,7 +9372,7 @@ CASADI_SYMBOL_EXPORT int swing_geometric_record_chunk_work(casadi_int *sz_arg, c
   if (sz_arg) *sz_arg = 50;
   if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 61967;
+  if (sz_w) *sz_w = 62167;
   return 0;
 }
 
@@ -9380,7 +9380,7 @@ CASADI_SYMBOL_EXPORT int swing_geometric_record_chunk_work_bytes(casadi_int *sz_
   if (sz_arg) *sz_arg = 50*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 61967*sizeof(casadi_real);
+  if (sz_w) *sz_w = 62167*sizeof(casadi_real);
   return 0;
 }
 

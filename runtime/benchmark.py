@@ -265,7 +265,17 @@ def main(argv: list[str] | None = None) -> int:
         default=ROOT / "scenarios" / "paper_swing.toml",
         help="scenario of (e), (f): the swinging plant",
     )
-    parser.add_argument("--out", type=Path, default=ROOT / "out" / "benchmark.json")
+    parser.add_argument(
+        "--no-build",
+        action="store_true",
+        help="do not time codegen and compile (about 90 s here; reported as null)",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=ROOT / "out" / "benchmark.json",
+        help="report file (JSON; default out/benchmark.json)",
+    )
     args = parser.parse_args(argv)
     # first, before this process grows: a forked child's peak RSS counts the parent's pages
     memory_mb = peak_memory_mb(args.scenario)
@@ -278,7 +288,11 @@ def main(argv: list[str] | None = None) -> int:
     rows = {}
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        t_gen, t_cc = bench_codegen(work)
+        if args.no_build:
+            t_gen = t_cc = None
+        else:
+            print("timing codegen and compile into a scratch folder (about 90 s) ...", flush=True)
+            t_gen, t_cc = bench_codegen(work)
         driver, _ = bare_c_driver(lib, sc, params, x0, n_steps, work)
         ta, tb, res, xb = interleaved(sc, lib, horizon, driver, args.reps)
         rows["a_simulate_loop"] = {"horizon_s": horizon, "times_s": ta}
@@ -359,7 +373,10 @@ def main(argv: list[str] | None = None) -> int:
             f"  {name:<26}{r['horizon_s']:>8.1f}s{r['median_s']:>10.3f}s"
             f"{r['real_time_factor']:>12.1f}x{ratio:>12.3f}"
         )
-    print(f"  codegen {t_gen:.1f} s, compile {t_cc:.1f} s (2 jobs, {library_cflags()})")
+    if t_gen is None:
+        print("  codegen, compile: not timed (--no-build)")
+    else:
+        print(f"  codegen {t_gen:.1f} s, compile {t_cc:.1f} s (2 jobs, {library_cflags()})")
     print(f"  peak memory of a full run: {report['peak_memory_mb_full_run']:.0f} MB")
     if "campaign" in report:
         c = report["campaign"]

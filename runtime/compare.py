@@ -35,6 +35,26 @@ CONTROLLERS = {
     ],
     "geometric": ['controller="geometric"'],
 }
+#: The swing feedback's measurement (``[load_measurement]``): label -> overrides, flown by
+#: ``load_aware_fb`` on the swinging plant.
+MEASUREMENTS = {
+    "markers, exact": [],
+    "markers, 20 ms": ["load_measurement.delay_s=0.02"],
+    "markers, 50 ms": ["load_measurement.delay_s=0.05"],
+    "markers, 100 ms": ["load_measurement.delay_s=0.1"],
+    "markers, noise 5 mm, 2 cm/s": [
+        "load_measurement.position_std_m=0.005",
+        "load_measurement.velocity_std_m_s=0.02",
+    ],
+    "cables, exact": ['load_measurement.source="cables"'],
+    "cables, 20 ms, noise 2 mrad, 0.02 rad/s": [
+        'load_measurement.source="cables"',
+        "load_measurement.delay_s=0.02",
+        "load_measurement.direction_std_rad=0.002",
+        "load_measurement.direction_rate_std_rad_s=0.02",
+    ],
+}
+MEASUREMENT_PACES = (1.0, 3.0)
 #: Plant label -> base scenario.
 PLANTS = {
     "quasi-static": ROOT / "scenarios" / "paper.toml",
@@ -110,6 +130,23 @@ def run_all(lib: Library, controllers: list[str], paces, faults, log) -> list[Ro
     return rows
 
 
+def run_measurements(lib: Library, paces, log) -> list[Row]:
+    """``load_aware_fb`` on the swinging plant with each measurement of ``MEASUREMENTS``."""
+    rows = []
+    total = len(paces) * len(MEASUREMENTS)
+    for pace in paces:
+        for label, extra in MEASUREMENTS.items():
+            start = time.perf_counter()
+            overrides = [PROFILE, *CONTROLLERS["load_aware_fb"], f"trajectory.pace={pace}"]
+            m, t, err = fly(PLANTS["swinging"], [*overrides, *extra], lib)
+            rows.append(Row(f"swinging {pace:g}x", label, m, t=t, load_error=err))
+            log(
+                f"[{len(rows)}/{total}] measurement {pace:g}x {label:<40} {m['status']:<10} "
+                f"{time.perf_counter() - start:5.1f} s"
+            )
+    return rows
+
+
 def _cm(v: float | None) -> str:
     return "n/a" if v is None else f"{100 * v:.2f}"
 
@@ -142,13 +179,13 @@ def _columns(with_criterion: bool) -> list[str]:
     return cols + ["criterion"] if with_criterion else cols
 
 
-def markdown(rows: list[Row]) -> str:
-    """The comparison tables as Markdown."""
+def markdown(rows: list[Row], measured: list[Row] | None = None) -> str:
+    """The comparison tables as Markdown; ``measured``: the measurement table's rows."""
 
-    def table(selected, with_criterion):
+    def table(selected, with_criterion, second="controller"):
         cols = _columns(with_criterion)
         lines = [
-            "| case | controller | " + " | ".join(cols) + " |",
+            f"| case | {second} | " + " | ".join(cols) + " |",
             "| --- | --- | " + " | ".join("---" for _ in cols) + " |",
         ]
         for r in selected:
@@ -183,6 +220,16 @@ def markdown(rows: list[Row]) -> str:
         "## Fault scenarios (scenarios/faults/, quasi-static plant)\n\n"
         f"{table(fault_rows, True)}\n\n"
         "![load error over time](figures/comparison.png)\n"
+        + (
+            "\n## What the swing feedback measures (`[load_measurement]`)\n\n"
+            "`load_aware_fb` on the swinging plant, the payload read by markers at the\n"
+            "attachment points or from the cables' directions (docs/model.md), late by a\n"
+            "first-order lag of the given time constant, with Gaussian errors per step\n"
+            "(seed 0).\n\n"
+            f"{table(measured, False, 'measurement')}\n"
+            if measured
+            else ""
+        )
     )
 
 
@@ -248,16 +295,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--no-faults", action="store_true", help="skip the fault scenarios (default: fly them)"
     )
+    parser.add_argument(
+        "--no-measurements",
+        action="store_true",
+        help="skip the swing feedback's measurement table (default: fly it)",
+    )
     args = parser.parse_args(argv)
     try:
         lib = Library()
         rows = run_all(lib, args.controllers, PACES, [] if args.no_faults else FAULTS, print)
+        measured = [] if args.no_measurements else run_measurements(lib, MEASUREMENT_PACES, print)
     except (ScenarioError, LibraryError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     (args.out / "figures").mkdir(parents=True, exist_ok=True)
     figure(rows, args.out / "figures" / "comparison.png")
-    (args.out / "comparison.md").write_text(markdown(rows))
+    (args.out / "comparison.md").write_text(markdown(rows, measured))
     print(f"tables in {args.out / 'comparison.md'}, figure in {args.out / 'figures'}/")
     return 0
 

@@ -378,6 +378,39 @@ class NoiseParams:
 
 
 @dataclass
+class LoadMeasurementTable:
+    """What the load-aware swing feedback measures of the payload (``symbolic/load_measurement``).
+
+    Read on the swinging plant with ``controller = "load_aware"``. Errors are Gaussian, drawn
+    per step and held over it, independent per cable and axis.
+    """
+
+    source: str = "markers"
+    """``"markers"``: motion capture at each attachment point; ``"cables"``: each cable's
+    direction and its rate, measured at its vehicle."""
+    delay_s: float = 0.0
+    """Time constant of the measurement's first-order lag [s] (0: none; else at least dt)."""
+    position_std_m: float = 0.0
+    """Markers: standard deviation of each attachment point's position error [m]."""
+    velocity_std_m_s: float = 0.0
+    """Markers: standard deviation of each attachment point's velocity error [m/s]."""
+    direction_std_rad: float = 0.0
+    """Cables: standard deviation of each cable direction's error [rad] (per axis)."""
+    direction_rate_std_rad_s: float = 0.0
+    """Cables: standard deviation of each cable direction's rate error [rad/s]."""
+    seed: int = 0
+    """Seed of the errors' sequence."""
+
+    SOURCES = ("markers", "cables")
+
+    def stds(self) -> np.ndarray:
+        """Each cable's six error standard deviations (``load_measurement.NOISE_PER_CABLE``)."""
+        if self.source == "cables":
+            return np.repeat([self.direction_std_rad, self.direction_rate_std_rad_s], 3)
+        return np.repeat([self.position_std_m, self.velocity_std_m_s], 3)
+
+
+@dataclass
 class PayloadParams:
     """A rigid payload on pull-only cables (beyond the paper; ``symbolic/payload.py``).
 

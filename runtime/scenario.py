@@ -25,6 +25,7 @@ from runtime.params import (
     ControllerGains,
     DesignTruthParams,
     LimitsParams,
+    LoadMeasurementTable,
     LoadParams,
     NoiseParams,
     ObstacleParams,
@@ -182,7 +183,9 @@ class LoadAwareTable:
     filter_damping: float = 0.8
     """Damping ratio of that filter."""
 
-    def fields(self, load: LoadParams, payload: PayloadTable) -> dict[str, float]:
+    def fields(
+        self, load: LoadParams, payload: PayloadTable, measurement: LoadMeasurementTable
+    ) -> dict[str, float]:
         """Values by manifest field name of the ``load_aware`` vector."""
         k = payload.stiffness_n_m if self.stiffness_n_m is None else self.stiffness_n_m
         out = {
@@ -195,6 +198,8 @@ class LoadAwareTable:
             "feedback_swing_washout": self.feedback_swing_washout_rad_s,
             "filter_omega": self.filter_omega_rad_s,
             "filter_damping": self.filter_damping,
+            "measurement_from_cables": float(measurement.source == "cables"),
+            "measurement_delay": measurement.delay_s,
         }
         for i, length in enumerate(load.cable_length_m, start=1):
             out[f"cable_length_{i}"] = length
@@ -303,6 +308,7 @@ class Scenario:
     ``"geometric"``: the baseline cascade of ``symbolic/geometric.py``."""
     load_aware: LoadAwareTable = field(default_factory=LoadAwareTable)
     geometric: GeometricTable = field(default_factory=GeometricTable)
+    load_measurement: LoadMeasurementTable = field(default_factory=LoadMeasurementTable)
 
     @property
     def kind(self) -> str:
@@ -332,7 +338,9 @@ class Scenario:
             "limits": pack_agents(f("limits"), [a.limits for a in self.agents], "limits"),
             "payload": pack(f("payload"), self.payload.params(self.load).fields(), "payload"),
             "load_aware": pack(
-                f("load_aware"), self.load_aware.fields(self.load, self.payload), "load_aware"
+                f("load_aware"),
+                self.load_aware.fields(self.load, self.payload, self.load_measurement),
+                "load_aware",
             ),
             "geometric": pack(f("geometric"), self.geometric.fields(), "geometric"),
         }
@@ -378,6 +386,7 @@ _POSITIVE = (
 )
 _NON_NEGATIVE = (
     "feedback_",
+    "delay_s",
     "com_fraction",
     "obstacle_gain",
     "joint_gain",
@@ -543,6 +552,7 @@ TOP_KEYS = (
     "controller",
     "load_aware",
     "geometric",
+    "load_measurement",
     "name",
     "description",
     "plant",
@@ -563,6 +573,7 @@ _TABLES = {
     "payload": PayloadTable,
     "load_aware": LoadAwareTable,
     "geometric": GeometricTable,
+    "load_measurement": LoadMeasurementTable,
     "simulation": SimulationParams,
     "load": LoadParams,
     "events": EventParams,
@@ -754,12 +765,46 @@ def scenario_from_data(data: dict, path: Path) -> Scenario:
         controller=_convert(path, "controller", "controller", data.get("controller", "paper"), str),
         load_aware=build(LoadAwareTable, data.get("load_aware", {}), path, "load_aware"),
         geometric=build(GeometricTable, data.get("geometric", {}), path, "geometric"),
+        load_measurement=build(
+            LoadMeasurementTable, data.get("load_measurement", {}), path, "load_measurement"
+        ),
     )
     # pace k: the run's duration and the load-mass step come k times sooner too
     sc.simulation.duration_s /= pace
     sc.events.load_mass_step_time_s /= pace
     check_consistency(sc, data)
     return sc
+
+
+def _check_load_measurement(sc: Scenario, data: dict) -> None:
+    """``[load_measurement]``: only where the swing feedback reads it, each key its source's."""
+    f, m = sc.path, sc.load_measurement
+    given = data.get("load_measurement", {})
+    if given and not (sc.plant == "swing" and sc.controller == "load_aware"):
+        _fail(
+            f,
+            f"load_measurement.{next(iter(given))}",
+            'only the swing feedback measures the payload (plant = "swing", '
+            'controller = "load_aware")',
+        )
+    if m.source not in m.SOURCES:
+        _fail(
+            f,
+            "load_measurement.source",
+            f"expected one of {', '.join(m.SOURCES)}, got {m.source!r}",
+        )
+    other = "cables" if m.source == "markers" else "markers"
+    keys = {"markers": ("position_std_m", "velocity_std_m_s"),
+            "cables": ("direction_std_rad", "direction_rate_std_rad_s")}  # fmt: skip
+    for key in keys[other]:
+        if getattr(m, key):
+            _fail(f, f"load_measurement.{key}", f'applies to source = "{other}", not "{m.source}"')
+    if 0 < m.delay_s < sc.simulation.dt_s:
+        _fail(
+            f,
+            "load_measurement.delay_s",
+            f"{m.delay_s} s is shorter than the step dt_s = {sc.simulation.dt_s} s (0 for none)",
+        )
 
 
 def _inertia_ok(diag) -> bool:
@@ -841,6 +886,7 @@ def check_consistency(sc: Scenario, data: dict) -> None:
                 "simulation.lyapunov_every_step",
                 "the geometric baseline has no Lyapunov function",
             )
+    _check_load_measurement(sc, data)
     if sim.controller not in CONTROLLERS:
         _fail(
             f,

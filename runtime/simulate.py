@@ -90,9 +90,17 @@ def initial_state(sc: Scenario, lib: Library, params: dict[str, np.ndarray]) -> 
             world=params["world"],
         )["x_payload"]
         x0 = np.concatenate([x0, rest])
-    # states past the payload's (the load-aware references' correction filter) start at rest
+    # states past the payload's (the load-aware references' correction filter) start at rest,
+    # the payload measurement's lag (last) at the exact reading
     n_x = lib.function(f"{sc.kind}_step").inputs[0].size
     x0 = np.concatenate([x0, np.zeros(n_x - x0.size)])
+    if f"{sc.kind}_measurement" in lib.function_names:
+        measure = lib.function(f"{sc.kind}_measurement")
+        quiet = np.zeros(next(p.shape for p in measure.inputs if p.name == "cable_noise"))
+        y = measure(
+            x=x0, cable_noise=quiet, **{k: params[k] for k in ("arm", "world", "load_aware")}
+        )["y"]
+        x0[n_x - y.size :] = y.ravel()
     if sc.controller == "geometric":  # where the NSB reference was: the payload-error integral
         names = lib.manifest["state"]["agent"]
         for i in range(len(sc.agents)):
@@ -110,18 +118,28 @@ def initial_state(sc: Scenario, lib: Library, params: dict[str, np.ndarray]) -> 
     return x0
 
 
-def measurement_noise(sc: Scenario, n_steps: int) -> np.ndarray | None:
-    """Seeded per-step measurement errors (n_steps, 18), or None without noise."""
+def measurement_noise(sc: Scenario, n_steps: int, rows: int = 9) -> np.ndarray | None:
+    """Seeded per-step measurement errors (n_steps, rows * agents), or None without noise.
+
+    Each agent's block of ``rows`` is its own nine (``[agents.*.noise]``) then, where the
+    family measures the payload (``rows`` > 9), its cable's six (``[load_measurement]``).
+    """
+    cable_std = sc.load_measurement.stds()
     if all(
         a.noise.position_std_m == a.noise.angle_std_rad == a.noise.joint_std_rad == 0
         for a in sc.agents
-    ):
+    ) and (rows == 9 or not cable_std.any()):
         return None
+    n_cable = rows - 9
+    cable = np.random.default_rng(sc.load_measurement.seed).standard_normal(
+        (n_steps, n_cable * len(sc.agents))
+    )
     cols = []
-    for a in sc.agents:
+    for i, a in enumerate(sc.agents):
         n = a.noise
         std = np.repeat([n.position_std_m, n.angle_std_rad, n.joint_std_rad], 3)
         cols.append(np.random.default_rng(n.seed).standard_normal((n_steps, 9)) * std)
+        cols.append(cable[:, n_cable * i : n_cable * (i + 1)] * cable_std[:n_cable])
     return np.hstack(cols)
 
 
@@ -136,7 +154,8 @@ def run_scenario(
     )
     x0 = initial_state(sc, lib, params)
     horizon = sc.simulation.duration_s if duration is None else duration
-    noise = measurement_noise(sc, int(round(horizon / sc.simulation.dt_s)) // loop.sub + 1)
+    n_macro = int(round(horizon / sc.simulation.dt_s)) // loop.sub + 1
+    noise = measurement_noise(sc, n_macro, loop.n_noise // len(sc.agents))
     start = time.perf_counter()
     res = loop.run(
         x0,

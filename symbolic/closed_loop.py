@@ -68,6 +68,8 @@ E3 = ca.DM([0.0, 0.0, 1.0])
 N_PLANT = 18
 N_AGENT = N_PLANT + N_STATE
 N_REF = 20
+#: Rows of an agent's measurement error (its ``q``); a family may stack more below them.
+N_NOISE = 9
 
 
 @dataclass(frozen=True)
@@ -99,7 +101,8 @@ class Exogenous:
 
     ``load_ref`` (20,): load pose and three derivatives; ``wind`` (3x2): force on each
     quadrotor [N], world frame; ``wind_rate`` (3x2) [N/s] (Lyapunov rate only);
-    ``noise`` (9x2): error added to each controller's measured ``q`` [m, rad].
+    ``noise`` (9x2): error added to each controller's measured ``q`` [m, rad] (rows
+    ``N_NOISE``; a family whose references measure the payload stacks its errors below).
     """
 
     load_ref: SX
@@ -390,7 +393,7 @@ def _multibody_agents(
             tension[i],
             refs[i],
             exo.wind[:, i],
-            exo.noise[:, i],
+            exo.noise[:N_NOISE, i],
             pl,
             controllers[i],
             gravity,
@@ -501,6 +504,12 @@ def reference_filter_slice(n_filter: int) -> slice:
     return slice(start, start + n_filter)
 
 
+def measurement_lag_slice(n_filter: int, n_lag: int) -> slice:
+    """Slice of the ``n_lag`` states after the references' filter (the measurement's lag)."""
+    start = reference_filter_slice(n_filter).stop
+    return slice(start, start + n_lag)
+
+
 def swing_coupling(
     x: SX,
     load_ref: SX,
@@ -565,7 +574,7 @@ def design_closed_loop(
         q, q_dot, xc = agents[i]
         tr, cp = truths[i], controllers[i]
         ctl = agent_controller(
-            q + exo.noise[:, i], q_dot, xc, refs[i]["p"], refs[i]["v"], refs[i]["a"], cp
+            q + exo.noise[:N_NOISE, i], q_dot, xc, refs[i]["p"], refs[i]["v"], refs[i]["a"], cp
         )
         ctl["applied_thrust"] = ctl["thrust"]
         ctl["applied_torque"], ctl["applied_joint_torque"] = ctl["torque"], ctl["joint_torque"]

@@ -10,6 +10,7 @@ from runtime.params import (
     ControllerGains,
     DesignTruthParams,
     LimitsParams,
+    LoadMeasurementTable,
     ModelParams,
     ObstacleParams,
     PayloadParams,
@@ -43,7 +44,9 @@ def vectors(lib: Library) -> dict[str, np.ndarray]:
     la = LoadAwareTable(
         feedback_position_per_s2=0.7, feedback_velocity_per_s=0.4, feedback_swing_rate_per_s=1.3
     )
-    out["load_aware"] = pack(f("load_aware"), la.fields(p.load, PayloadTable()), "load_aware")
+    out["load_aware"] = pack(
+        f("load_aware"), la.fields(p.load, PayloadTable(), LoadMeasurementTable()), "load_aware"
+    )
     gains = [ControllerGains(), ControllerGains(gamma_theta=(1e3, 1e3, 1e4))]
     out["agents"] = {
         "uav": pack_agents(f("uav"), [p.uav, p.uav], "uav"),

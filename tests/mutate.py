@@ -35,6 +35,7 @@ PAY, SW = "tests/test_payload.py", "tests/test_swing.py"
 LA = "tests/test_load_aware.py"
 PROJ = "tests/test_projection.py"
 GEO = "tests/test_geometric.py"
+MEAS = "tests/test_load_measurement.py"
 
 
 @dataclass(frozen=True)
@@ -564,6 +565,38 @@ MUTATIONS = (
         'ref["p"] = ref["p"] + c',
         (LA,),
         "the swing-rate correction in the references' rates but not in their position",
+    ),
+    Mutation(
+        "cable_direction_rate_sign",
+        "symbolic/load_measurement.py",
+        "from_cable_vel = v_e + length * q_dot_meas",
+        "from_cable_vel = v_e - length * q_dot_meas",
+        (MEAS,),
+        "the attachment point's velocity from its cable's rate with the sign flipped",
+    ),
+    Mutation(
+        "delay_reads_the_reading",
+        "symbolic/load_measurement.py",
+        "return on * lag_state + (1 - on) * measured, rate",
+        "return measured, rate",
+        (MEAS,),
+        "the lag integrated but the feedback reading the undelayed measurement",
+    ),
+    Mutation(
+        "cable_length_unstretched",
+        "codegen/unpack.py",
+        'share = LOAD_AWARE.get(vec, "mass") * g / N_CABLES',
+        "share = 0 * g",
+        (MEAS,),
+        "the cable-direction source at the unstretched length",
+    ),
+    Mutation(
+        "marker_velocity_error_from_position_rows",
+        "symbolic/load_measurement.py",
+        "marker_vel = attach_vel[:, i] + noise[3:6, i]",
+        "marker_vel = attach_vel[:, i] + noise[0:3, i]",
+        (MEAS,),
+        "the markers' velocity error taken from their position error's rows",
     ),
 )
 

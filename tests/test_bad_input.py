@@ -18,6 +18,7 @@ def edit(old: str, new: str) -> str:
 
 
 SWING = PAPER.replace('plant = "paper"', 'plant = "swing"', 1)
+LOAD_AWARE_SWING = SWING.replace('plant = "swing"', 'plant = "swing"\ncontroller = "load_aware"', 1)
 
 # (case id, scenario text, text the one-line message must contain)
 SCENARIO_CASES = [
@@ -53,8 +54,7 @@ SCENARIO_CASES = [
     ),
     (
         "load-aware-zero-mass",
-        SWING.replace('plant = "swing"', 'plant = "swing"\ncontroller = "load_aware"', 1)
-        + "\n[load_aware]\nmass_kg = 0.0\n",
+        LOAD_AWARE_SWING + "\n[load_aware]\nmass_kg = 0.0\n",
         "load_aware.mass_kg: must be > 0",
     ),
     (
@@ -90,6 +90,31 @@ SCENARIO_CASES = [
             "lyapunov_every_step = false", "lyapunov_every_step = true"
         ),
         "simulation.lyapunov_every_step: the geometric baseline has no Lyapunov function",
+    ),
+    (
+        "load-measurement-without-swing-feedback",
+        PAPER + "\n[load_measurement]\ndelay_s = 0.02\n",
+        'load_measurement.delay_s: only the swing feedback measures the payload (plant = "swing"',
+    ),
+    (
+        "load-measurement-unknown-source",
+        LOAD_AWARE_SWING + '\n[load_measurement]\nsource = "lidar"\n',
+        "load_measurement.source: expected one of markers, cables, got 'lidar'",
+    ),
+    (
+        "load-measurement-key-of-the-other-source",
+        LOAD_AWARE_SWING + "\n[load_measurement]\ndirection_std_rad = 0.01\n",
+        'load_measurement.direction_std_rad: applies to source = "cables", not "markers"',
+    ),
+    (
+        "load-measurement-delay-below-the-step",
+        LOAD_AWARE_SWING + "\n[load_measurement]\ndelay_s = 0.0004\n",
+        "load_measurement.delay_s: 0.0004 s is shorter than the step dt_s = 0.001 s",
+    ),
+    (
+        "load-measurement-negative-noise",
+        LOAD_AWARE_SWING + "\n[load_measurement]\nposition_std_m = -0.01\n",
+        "load_measurement.position_std_m: must be >= 0",
     ),
     ("malformed-toml", PAPER.replace("[load]", "[load", 1), "malformed TOML"),
     (

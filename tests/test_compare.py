@@ -11,7 +11,7 @@ def test_compare_writes_a_row_per_case_and_controller(tmp_path):
     """Two controllers, no faults: 2 plants x 3 paces x 2 controllers = 12 rows, each with
     a finished run's figures; the figure is written; the one-line progress per run."""
     cmd = [sys.executable, "-m", "runtime.compare", "--out", str(tmp_path),
-           "--controllers", "paper", "geometric", "--no-faults"]  # fmt: skip
+           "--controllers", "paper", "geometric", "--no-faults", "--no-measurements"]  # fmt: skip
     res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr
     assert res.stdout.count("completed") == 12

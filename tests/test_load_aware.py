@@ -30,6 +30,7 @@ def model_vector(lib, mass, length, radius, cables, stiffness):
     values = {"mass": mass, "length": length, "radius": radius}
     values.update(feedback_position=0.0, feedback_velocity=0.0, filter_omega=10, filter_damping=1)
     values.update(feedback_swing_rate=0.0, feedback_swing_washout=0.5)
+    values.update(measurement_from_cables=0.0, measurement_delay=0.0)
     for i, (c, k) in enumerate(zip(cables, stiffness, strict=True), start=1):
         values[f"cable_length_{i}"] = c
         values[f"stiffness_{i}"] = k
@@ -357,7 +358,8 @@ def test_zero_feedback_gains_leave_the_correction_filter_at_rest(lib):
             [f"load_aware.feedback_velocity_per_s={gain}", "simulation.record_every=1"],
         )
         res, _ = run_scenario(sc, lib, 2.0)
-        filt = res.x[:, -lib.function("load_aware_feedback").inputs[2].size :]
+        lo, hi = lib.manifest["state"]["blocks"][sc.kind]["reference_filter"]
+        filt = res.x[:, lo:hi]
         assert (np.abs(filt).max() > 1e-9) == moves
 
 

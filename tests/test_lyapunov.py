@@ -252,6 +252,7 @@ def matched_loop(lib, vectors, rng, dt=1e-3, table=False, kind="design", ctrl=No
         model.update(feedback_position=0.0, feedback_velocity=0.0, filter_omega=10.0)
         model.update(feedback_swing_rate=0.0, feedback_swing_washout=0.5)
         model["filter_damping"] = 0.8
+        model.update(measurement_from_cables=0.0, measurement_delay=0.0)
         for i in (1, 2):
             model[f"cable_length_{i}"] = rng.uniform(0.4, 0.8)
             model[f"stiffness_{i}"] = rng.uniform(5e3, 3e4)
@@ -353,14 +354,25 @@ def test_matched_trajectory_vdot_nonpositive_and_v_nonincreasing(lib, vectors, r
             "agents.common.projection.enabled=true",
             "agents.common.projection.link_mass_kg=[0.099, 0.2]",
         ],
+        [
+            'controller="load_aware"',
+            'trajectory.profile="minimum_crackle"',
+            "load_aware.feedback_velocity_per_s=1.0",
+            "load_aware.feedback_swing_rate_per_s=2.0",
+            'load_measurement.source="cables"',
+            "load_measurement.delay_s=0.03",
+            "load_measurement.direction_std_rad=0.004",
+            "load_measurement.direction_rate_std_rad_s=0.02",
+        ],
     ],
-    ids=["paper", "load_aware_feedback_projection"],
+    ids=["paper", "load_aware_feedback_projection", "load_aware_cables_delay_noise"],
 )
 def test_swinging_plant_residual_accounting_identity(lib, overrides):
     """On the swinging plant, along 12 s of the paper scenario (the obstacle's approach, every
     step recorded), V_dot - nominal = lag + disturbance rate + arm coupling + projection to
     1e-9, with the paper's controller and with the load-aware references, their swing
-    feedback and the projection acting (a link-mass box whose layer holds the estimate)."""
+    feedback and the projection acting (a link-mass box whose layer holds the estimate),
+    and with the feedback reading noisy, late cable directions."""
     from pathlib import Path
 
     from runtime.scenario import load_scenario
