@@ -2,7 +2,10 @@
 PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
-CC     ?= gcc
+# make's built-in default for CC is cc: take gcc unless CC was given (environment or command)
+ifeq ($(origin CC),default)
+CC     := gcc
+endif
 # Flags chosen by measurement (docs/performance.md). The library is compiled on the machine
 # that runs it, so -march=native is safe; -ffp-contract=off keeps it from fusing multiply-adds,
 # so results are the same bits with or without it. -fvisibility=hidden with CasADi's export
@@ -25,19 +28,21 @@ FLAGS_STAMP := $(BUILD)/.flags
 FLAGS_LINE := $(CC) $(CFLAGS) $(OPT) (and $(OPT_COLD) for $(notdir $(COLD)))
 
 
-.PHONY: help venv codegen lib check-cc test run bench compare lint mutate clean FORCE
+.PHONY: help venv codegen lib check-cc test run animate bench compare lint mutate clean FORCE
 
 help:
 	@echo "make venv     create $(VENV) and install the project with its test tools"
 	@echo "make codegen  regenerate generated/*.c + manifest.json and compile generated/libacm.so"
 	@echo "make test     run the test suite (after codegen)"
-	@echo "make run      the paper scenario end to end; figures in out/paper/"
+	@echo "make run      the paper scenario end to end; figures and replay.html in out/paper/"
+	@echo "make animate  the paper run as a video, out/paper/animation.mp4 (RUN=DIR: another run)"
 	@echo "make bench    speed benchmark"
 	@echo "make compare  fly the paper's, the load-aware and the geometric controllers side by side"
 	@echo "make lint     ruff check + format check"
 	@echo "make mutate   plant each listed bug in symbolic/, regenerate, test: every one must be killed"
 
 $(VENV)/.installed: pyproject.toml
+	@echo "installing the project and its test tools into $(VENV) (pip, about a minute) ..."
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e ".[dev]"
@@ -46,6 +51,7 @@ $(VENV)/.installed: pyproject.toml
 venv: $(VENV)/.installed
 
 codegen: $(VENV)/.installed
+	@echo "generating the C from symbolic/ (about 20 s) ..."
 	$(PY) -m codegen
 	@$(MAKE) --no-print-directory -j2 lib
 
@@ -64,6 +70,7 @@ FORCE:
 
 $(BUILD)/%.o: $(GEN)/%.c $(FLAGS_STAMP)
 	@mkdir -p $(BUILD)
+	@echo "compiling $(notdir $<) ($$(wc -c < $<) bytes; the records files take the longest, up to a minute each) ..."
 	$(CC) $(CFLAGS) $(OPT) -c $< -o $@
 
 # the longest compiles (the records, one file per plant) first, so that two jobs finish together
@@ -76,7 +83,13 @@ test: codegen
 	$(PY) -m pytest -q
 
 run: codegen
-	$(PY) -m runtime.simulate
+	$(PY) -m runtime.simulate --replay
+
+# the run in $(RUN) as a video (the paper scenario's, run first if it is not there)
+RUN ?= out/paper
+animate: codegen
+	@test -f $(RUN)/result.npz || $(PY) -m runtime.simulate --out $(RUN)
+	$(PY) -m runtime.animate $(RUN)
 
 bench: codegen
 	$(PY) -m runtime.benchmark --campaign-runs 1000

@@ -1,6 +1,6 @@
-"""``python -m codegen``: emit every generated function as C plus ``generated/manifest.json``.
+"""python -m codegen: emit every generated function as C plus generated/manifest.json.
 
-Compilation is a separate step (``make codegen`` runs both); this module only writes C.
+Compilation is a separate step (make codegen runs both); this module only writes C.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ import casadi as ca
 
 from codegen import chunk, closed_loop, controller, model, payload, two_lane
 from codegen.params import ALL_VECTORS
+from codegen.record_docs import RECORD_DOCS, npz_shape
 from codegen.sources import HASHED_DIRS, hashed_files, source_hash
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -69,6 +70,27 @@ def state_layout() -> dict:
         "uav_estimate_names": list(UAV_EST),
         "reference": "load pose [x, y, z, alpha, beta] and its 1st, 2nd, 3rd derivatives (20)",
     }
+
+
+def record_entries(kind: str) -> list[dict]:
+    """The record layout of a family, for the manifest.
+
+    Per signal: its shape in result.npz (time first, then the agent), its shape in the
+    record vector (column-major), its unit and meaning.
+    """
+    out = []
+    for name, shape in closed_loop.record_layout(kind):
+        unit, meaning = RECORD_DOCS[name]
+        out.append(
+            {
+                "name": name,
+                "shape": ["T", *npz_shape(shape)],
+                "record_shape": list(shape),
+                "unit": unit,
+                "meaning": meaning,
+            }
+        )
+    return out
 
 
 def _shape(sp: ca.Sparsity) -> list[int]:
@@ -169,10 +191,7 @@ def generate(out_dir: Path) -> dict:
             **state_layout(),
             "blocks": {k: closed_loop.state_blocks(k) for k in closed_loop.KINDS},
         },
-        "records": {
-            k: [{"name": n, "shape": list(s)} for n, s in closed_loop.record_layout(k)]
-            for k in closed_loop.KINDS
-        },
+        "records": {k: record_entries(k) for k in closed_loop.KINDS},
         "chunk_steps": closed_loop.CHUNK_STEPS,
         "record_batch": closed_loop.RECORD_BATCH,
         "zoh_substeps": closed_loop.ZOH_SUBSTEPS,
@@ -185,7 +204,12 @@ def generate(out_dir: Path) -> dict:
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
     parser = argparse.ArgumentParser(prog="python -m codegen", description=__doc__)
-    parser.add_argument("--out", type=Path, default=ROOT / "generated", help="output folder")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=ROOT / "generated",
+        help="output folder (default: the repository's generated/)",
+    )
     args = parser.parse_args(argv)
     start = time.perf_counter()
     manifest = generate(args.out)

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from runtime.cli import HelpFormatter, plain_help
 from runtime.library import ROOT, Library
 from runtime.scenario import load_scenario
 from runtime.simulate import DEFAULT_SCENARIO, initial_state, measurement_noise, run_scenario
@@ -247,23 +248,36 @@ def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
     parser = argparse.ArgumentParser(
         prog="python -m runtime.benchmark",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=plain_help(__doc__),
+        formatter_class=HelpFormatter,
     )
-    parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO)
-    parser.add_argument("--reps", type=int, default=5)
-    parser.add_argument("--horizon", type=float, default=None, help="simulated s for (a), (b)")
+    parser.add_argument(
+        "--scenario",
+        type=Path,
+        default=DEFAULT_SCENARIO,
+        help="scenario of (a)-(d) (default: scenarios/paper.toml)",
+    )
+    parser.add_argument("--reps", type=int, default=5, help="repetitions of each loop")
+    parser.add_argument(
+        "--horizon",
+        type=float,
+        default=None,
+        help="simulated s for (a), (b), (e), (f) (default: the scenario's duration)",
+    )
     parser.add_argument(
         "--slow-horizon", type=float, default=1.0, help="simulated s for (c) and (d)"
     )
     parser.add_argument(
-        "--campaign-runs", type=int, default=0, help="also time a campaign of N runs"
+        "--campaign-runs",
+        type=int,
+        default=0,
+        help="also time a campaign of N runs of 10 s on 2 workers (0: none)",
     )
     parser.add_argument(
         "--swing-scenario",
         type=Path,
         default=ROOT / "scenarios" / "paper_swing.toml",
-        help="scenario of (e), (f): the swinging plant",
+        help="scenario of (e), (f): the swinging plant (default: scenarios/paper_swing.toml)",
     )
     parser.add_argument(
         "--no-build",
@@ -274,10 +288,11 @@ def main(argv: list[str] | None = None) -> int:
         "--out",
         type=Path,
         default=ROOT / "out" / "benchmark.json",
-        help="report file (JSON; default out/benchmark.json)",
+        help="report file, JSON (default: out/benchmark.json)",
     )
     args = parser.parse_args(argv)
     # first, before this process grows: a forked child's peak RSS counts the parent's pages
+    print("measuring the peak memory of a full run ...", flush=True)
     memory_mb = peak_memory_mb(args.scenario)
     lib = Library()
     sc = load_scenario(args.scenario)
@@ -294,6 +309,7 @@ def main(argv: list[str] | None = None) -> int:
             print("timing codegen and compile into a scratch folder (about 90 s) ...", flush=True)
             t_gen, t_cc = bench_codegen(work)
         driver, _ = bare_c_driver(lib, sc, params, x0, n_steps, work)
+        print(f"(a), (b): {args.reps + 1} repetitions of {horizon:g} s each ...", flush=True)
         ta, tb, res, xb = interleaved(sc, lib, horizon, driver, args.reps)
         rows["a_simulate_loop"] = {"horizon_s": horizon, "times_s": ta}
         rows["b_bare_c_loop"] = {"horizon_s": horizon, "times_s": tb}
@@ -303,6 +319,8 @@ def main(argv: list[str] | None = None) -> int:
             else None
         )
         n_slow = int(round(args.slow_horizon / sc.simulation.dt_s))
+        slow = args.slow_horizon
+        print(f"(c), (d): CasADi's interpreter, solve_ivp over {slow:g} s ...", flush=True)
         tc = bench_interpreter(sc, params, x0, n_slow, args.reps)
         rows["c_casadi_interpreter"] = {"horizon_s": args.slow_horizon, "times_s": tc}
         td, nfev = bench_solve_ivp(lib, sc, params, x0, args.slow_horizon, args.reps)
@@ -318,6 +336,7 @@ def main(argv: list[str] | None = None) -> int:
         s_horizon = swing.simulation.duration_s if args.horizon is None else args.horizon
         s_steps = int(round(s_horizon / swing.simulation.dt_s))
         s_driver, _ = bare_c_driver(lib, swing, sp, sx0, s_steps, work)
+        print("(e), (f): the swinging plant ...", flush=True)
         te, tf, sres, xf = interleaved(swing, lib, s_horizon, s_driver, args.reps)
         rows["e_swing_simulate_loop"] = {"horizon_s": s_horizon, "times_s": te}
         rows["f_swing_bare_c_loop"] = {
@@ -359,6 +378,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.campaign_runs:
         from runtime.campaign import benchmark_campaign
 
+        print(f"campaign: {args.campaign_runs} runs of 10 s on 2 workers ...", flush=True)
         report["campaign"] = benchmark_campaign(args.campaign_runs)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=2) + "\n")

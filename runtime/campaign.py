@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from runtime.cli import HelpFormatter, plain_help
 from runtime.library import ROOT, Library, LibraryError
 from runtime.scenario import (
     ScenarioError,
@@ -204,7 +205,12 @@ def run_one(campaign: Campaign, index: int) -> dict:
         "estimates_max_abs": m["estimates"]["max_abs"],
     }
     flat = {k: (None if v is None or not np.isfinite(v) else float(v)) for k, v in flat.items()}
-    return record | {"status": m["status"], "metrics": flat, "wall_time_s": wall}
+    return record | {
+        "status": m["status"],
+        "criterion_passed": m["criterion"]["passed"],
+        "metrics": flat,
+        "wall_time_s": wall,
+    }
 
 
 def read_runs(path: Path) -> dict[int, dict]:
@@ -282,6 +288,7 @@ def run_campaign(
     bar.close()
     elapsed = time.perf_counter() - start
     summary = summarize(campaign, done, len(todo), elapsed, workers if not scheduler else None)
+    summary["provenance"] = campaign_provenance(campaign)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
 
@@ -316,18 +323,21 @@ def summarize(
                 "index": r["index"],
                 "seed": r["seed"],
                 "value": r["metrics"][name],
-                "reproduce": " ".join(f"--set {k}={json.dumps(v)}" for k, v in r["values"].items()),
+                "reproduce": reproduce_command(campaign, r["values"]),
             }
             for r in ranked[:3]
         ]
-    statuses = {}
+    statuses, criterion = {}, {"passed": 0, "failed": 0}
     for r in runs.values():
         statuses[r["status"]] = statuses.get(r["status"], 0) + 1
+        if r.get("criterion_passed") is not None:
+            criterion["passed" if r["criterion_passed"] else "failed"] += 1
     return {
         "campaign": campaign.name,
         "scenario": campaign.scenario,
         "runs": len(runs),
         "statuses": statuses,
+        "criterion": criterion,
         "new_runs": n_new,
         "elapsed_s": elapsed,
         "runs_per_s": n_new / elapsed if elapsed > 0 else None,
@@ -335,6 +345,36 @@ def summarize(
         "metrics": dist,
         "worst": worst,
     }
+
+
+def campaign_provenance(campaign: Campaign) -> dict:
+    """What produced the campaign: its file and hash, and its scenario's provenance."""
+    import hashlib
+
+    from runtime.provenance import provenance
+
+    lib = _WORKER.get("lib") or Library()
+    path = Path(campaign.path)
+    digest = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+    base = provenance(Path(campaign.scenario), [], campaign.duration_s, lib)
+    base.pop("command")  # each run's own command is in "worst"
+    return {"campaign": str(path), "campaign_sha256": digest, **base}
+
+
+def reproduce_command(campaign: Campaign, values: dict) -> str:
+    """The shell command that repeats one run of the campaign, quoted to paste as printed."""
+    from runtime.provenance import command_line
+
+    overrides = [f"{k}={json.dumps(v)}" for k, v in values.items()]
+    if campaign.record_every is not None:
+        overrides.append(f"simulation.record_every={campaign.record_every}")
+    return command_line("runtime.simulate", Path(campaign.scenario), overrides, campaign.duration_s)
+
+
+def status_line(statuses: dict[str, int]) -> str:
+    """``998 completed, 2 diverged``: the most frequent first."""
+    ranked = sorted(statuses.items(), key=lambda kv: (-kv[1], kv[0]))
+    return ", ".join(f"{n} {status.replace('_', ' ')}" for status, n in ranked)
 
 
 def plot_summary(runs: dict[int, dict], path: Path) -> None:
@@ -386,18 +426,34 @@ class _Parser(argparse.ArgumentParser):
 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
-    parser = _Parser(prog="python -m runtime.campaign", description=__doc__)
+    parser = _Parser(
+        prog="python -m runtime.campaign",
+        description=plain_help(__doc__),
+        formatter_class=HelpFormatter,
+        epilog="exit codes: 0 done; 2 bad input (campaign file, its scenario, options, library)",
+    )
     parser.add_argument("campaign", type=Path, help="campaign TOML file")
-    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local processes")
     parser.add_argument(
-        "--scheduler", default=None, help="Dask scheduler address (tcp://host:port)"
+        "--workers",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="local worker processes (the machine's cores)",
     )
     parser.add_argument(
-        "--out", type=Path, default=None, help="output folder (default out/campaign/<name>)"
+        "--scheduler",
+        default=None,
+        help="Dask scheduler address (tcp://host:port); default: local processes",
     )
-    parser.add_argument("--resume", action="store_true", help="continue a stopped campaign")
-    parser.add_argument("--runs", type=int, default=None, help="override the number of runs")
-    parser.add_argument("--no-plots", action="store_true")
+    parser.add_argument(
+        "--out", type=Path, default=None, help="output folder (default: out/campaign/<name>/)"
+    )
+    parser.add_argument(
+        "--resume", action="store_true", help="continue a stopped campaign in its folder"
+    )
+    parser.add_argument(
+        "--runs", type=int, default=None, help="number of runs instead of the file's runs"
+    )
+    parser.add_argument("--no-plots", action="store_true", help="skip the distributions figure")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     try:
@@ -423,11 +479,19 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_plots:
         plot_summary(read_runs(out / "runs.jsonl"), out / "distributions.png")
     print(
-        f"campaign {camp.name}: {summary['runs']} runs {summary['statuses']}, "
-        f"{summary['runs_per_s'] or 0:.1f} runs/s"
+        f"campaign {camp.name}: {summary['runs']} runs ({status_line(summary['statuses'])}), "
+        f"{summary['runs_per_s'] or 0:.1f} runs/s; the scenario's criterion: "
+        f"{summary['criterion']['passed']} passed, {summary['criterion']['failed']} failed"
     )
+    print(f"  {'metric':<26} {'min':>10} {'median':>10} {'p95':>10} {'max':>10}  worst run")
     for name, d in summary["metrics"].items():
-        print(f"  {name:<26} median {d['median']:.4g}  p95 {d['p95']:.4g}  max {d['max']:.4g}")
+        worst = summary["worst"][name][0]
+        side = "largest" if METRICS[name] else "smallest"
+        print(
+            f"  {name:<26} {d['min']:>10.4g} {d['median']:>10.4g} {d['p95']:>10.4g} "
+            f"{d['max']:>10.4g}  #{worst['index']} ({side}: {worst['value']:.4g})"
+        )
+    print("reproduce the worst run of each metric with the command in summary.json (worst)")
     print(f"results in {out}/")
     return 0
 

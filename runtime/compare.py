@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from runtime.cli import HelpFormatter
 from runtime.library import ROOT, Library, LibraryError
 from runtime.scenario import ScenarioError, load_scenario
 from runtime.simulate import apply_stop_conditions, compute_metrics, run_scenario
@@ -274,6 +275,7 @@ def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
     parser = argparse.ArgumentParser(
         prog="python -m runtime.compare",
+        formatter_class=HelpFormatter,
         description=(
             "Fly every controller over the paper's scenario (quasi-static and swinging plant, "
             "1x/2x/3x pace) and the fault scenarios; write a Markdown table and a figure."
@@ -290,7 +292,7 @@ def main(argv: list[str] | None = None) -> int:
         nargs="+",
         default=list(CONTROLLERS),
         choices=list(CONTROLLERS),
-        help="controllers to compare (default: all)",
+        help=f"controllers to compare, of {', '.join(CONTROLLERS)} (default: all)",
     )
     parser.add_argument(
         "--no-faults", action="store_true", help="skip the fault scenarios (default: fly them)"

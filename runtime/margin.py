@@ -15,6 +15,7 @@ import json
 import sys
 from pathlib import Path
 
+from runtime.cli import HelpFormatter, plain_help
 from runtime.library import Library, LibraryError
 from runtime.scenario import ScenarioError, read_scenario_data, scenario_from_data, set_value
 
@@ -76,14 +77,17 @@ def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
     parser = argparse.ArgumentParser(
         prog="python -m runtime.margin",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=plain_help(__doc__),
+        formatter_class=HelpFormatter,
+        epilog="exit codes: 0 done; 2 bad input (scenario, key, library)",
     )
-    parser.add_argument("scenario", type=Path)
-    parser.add_argument("key")
-    parser.add_argument("low", type=float)
-    parser.add_argument("high", type=float)
-    parser.add_argument("--iterations", type=int, default=6)
+    parser.add_argument("scenario", type=Path, help="scenario TOML file")
+    parser.add_argument("key", help="dotted key of the number to vary, e.g. load.mass_kg")
+    parser.add_argument("low", type=float, help="one end of the search interval")
+    parser.add_argument("high", type=float, help="the other end")
+    parser.add_argument(
+        "--iterations", type=int, default=6, help="bisection steps (each one full run)"
+    )
     parser.add_argument("--all-elements", action="store_true", help="set every element of a list")
     args = parser.parse_args(argv)
     try:

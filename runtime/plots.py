@@ -18,6 +18,7 @@ FIGURES = (
     "fig4_paths_3d.png",
     "fig5_load_tracking.png",
     "fig6_uav1_estimates.png",
+    "fig6_uav2_estimates.png",
     "fig7_obstacle_distance.png",
     "fig8_uav_tracking_errors.png",
     "fig9_arm_joints.png",
@@ -32,10 +33,31 @@ def _mark_step(ax, sc: Scenario):
         ax.axvline(sc.events.load_mass_step_time_s, color="0.5", ls=":", lw=1)
 
 
+def bar_ends(load_pos: np.ndarray, load_att: np.ndarray, length: float) -> np.ndarray:
+    """Attachment points (T, 2, 3) of a bar at ``load_pos`` (T, 3) along ``d(alpha, beta)``.
+
+    Cable 1 hangs from ``p - (l/2) d``, cable 2 from ``p + (l/2) d`` (the load's (7)-(9);
+    on the swinging plant ``load_att`` is the payload's own body-x axis, the same points).
+    """
+    a, b = load_att[:, 0], load_att[:, 1]
+    d = np.stack([np.cos(b) * np.cos(a), np.cos(b) * np.sin(a), np.sin(b)], axis=1)
+    return np.stack([load_pos - 0.5 * length * d, load_pos + 0.5 * length * d], axis=1)
+
+
+def equal_axes_3d(ax, points: np.ndarray) -> None:
+    """Limits of a 3-D axes with the same scale on x, y and z around ``points`` (n, 3)."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    centre, half = (lo + hi) / 2, max(float((hi - lo).max()) / 2, 0.5)
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_zlim(centre[2] - half, centre[2] + half)
+    ax.set_box_aspect((1, 1, 1))
+
+
 def fig_paths(sc: Scenario, res: RunResult, path: Path):
     """Fig. 4: 3-D paths of load, end-effectors and quadrotors, with the obstacle."""
     s = res.signals
-    fig = plt.figure(figsize=(9, 7))
+    fig = plt.figure(figsize=(9, 8))
     ax = fig.add_subplot(projection="3d")
     ax.plot(*s["load_pos_des"].T, "k--", lw=1, label="load, desired")
     ax.plot(*s["load_pos"].T, "k", lw=1.5, label="load")
@@ -43,10 +65,19 @@ def fig_paths(sc: Scenario, res: RunResult, path: Path):
         c = AGENT_COLORS[i]
         ax.plot(*s["uav_pos"][:, i].T, color=c, lw=1.5, label=f"UAV{i + 1}")
         ax.plot(*s["ee_pos"][:, i].T, color=c, lw=1, ls="-.", label=f"end-effector {i + 1}")
-    # the bar every 10 s
-    for k in np.linspace(0, res.t.size - 1, 7).astype(int):
-        a1, a2 = s["ee_pos"][k, 0] - [0, 0, 0.5], s["ee_pos"][k, 1] - [0, 0, 0.5]
-        ax.plot(*np.stack([a1, a2]).T, color="0.6", lw=2)
+    # the bar and its cables from the recorded geometry, every 10 s
+    ends = bar_ends(s["load_pos"], s["load_att"], sc.load.length_m)
+    for n, k in enumerate(np.unique(np.searchsorted(res.t, np.arange(0, res.t[-1] + 1e-9, 10)))):
+        k = min(k, res.t.size - 1)
+        ax.plot(*ends[k].T, color="0.45", lw=2.5, label="bar, every 10 s" if n == 0 else None)
+        for i in range(2):
+            cable = np.stack([s["ee_pos"][k, i], ends[k, i]])
+            ax.plot(*cable.T, color="0.6", lw=0.8, label="cables" if n == 0 and i == 0 else None)
+    if sc.plant != "design" and sc.events.load_mass_step_time_s <= res.t[-1]:
+        k = int(np.searchsorted(res.t, sc.events.load_mass_step_time_s))
+        k = min(k, res.t.size - 1)
+        ax.scatter(*s["load_pos"][k], color="k", marker="*", s=90,
+                   label=f"load-mass step ({sc.events.load_mass_step_time_s:g} s)")  # fmt: skip
     o = np.array(sc.obstacle.position_m)
     z = np.linspace(s["load_pos"][:, 2].min() - 0.5, s["uav_pos"][..., 2].max() + 0.3, 2)
     th = np.linspace(0, 2 * np.pi, 60)
@@ -54,18 +85,21 @@ def fig_paths(sc: Scenario, res: RunResult, path: Path):
     radius_big = sc.agents[0].controller.activation_radius_m
     if sc.obstacle.shape == "pole":
         ax.plot([o[0], o[0]], [o[1], o[1]], z, color="red", lw=3, label="obstacle (pole)")
-        for zz in (z[0], np.mean(s["uav_pos"][..., 2])):
-            ax.plot(o[0] + radius_r * np.cos(th), o[1] + radius_r * np.sin(th), zz, "r", lw=0.8)
-            ax.plot(
-                o[0] + radius_big * np.cos(th), o[1] + radius_big * np.sin(th), zz, "r:", lw=0.8
-            )
+        for n, zz in enumerate((z[0], np.mean(s["uav_pos"][..., 2]))):
+            rings = ((radius_r, "r", "r", "safety"), (radius_big, "r:", "R", "activation"))
+            for radius, style, what, role in rings:
+                label = f"{what} = {radius:g} m ({role})" if n == 0 else None
+                circle = (o[0] + radius * np.cos(th), o[1] + radius * np.sin(th))
+                ax.plot(*circle, zz, style, lw=0.8, label=label)
     else:
         ax.scatter(*o, color="red", s=40, label="obstacle (point)")
+    pts = np.concatenate([s["uav_pos"].reshape(-1, 3), s["load_pos"], o[None, :]])
+    equal_axes_3d(ax, pts)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
-    ax.set_title("Paths of the load, end-effectors and quadrotors (circles: r solid, R dotted)")
-    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title("Paths of the load, end-effectors and quadrotors (equal axis scales)")
+    ax.legend(loc="upper left", fontsize=7, ncol=2)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -91,10 +125,18 @@ def fig_load(sc: Scenario, res: RunResult, path: Path):
         _mark_step(ax, sc)
     err = np.linalg.norm(s["load_pos"] - s["load_pos_des"], axis=1)
     ax = axes[2, 1]
-    ax.plot(t, 100 * err, "tab:red", lw=1)
-    ax.axhline(2.0, color="0.5", ls="--", lw=0.8)
+    ax.plot(t, 100 * err, "tab:red", lw=1, label="|position error|")
+    ax.axhline(2.0, color="0.5", ls="--", lw=0.8, label="2 cm (recovery band)")
     ax.set_ylabel("|position error| [cm]")
     _mark_step(ax, sc)
+    twin = ax.twinx()
+    att_err = np.degrees(np.abs(s["load_att"] - s["load_att_des"]))
+    twin.plot(t, att_err[:, 0], "tab:blue", lw=0.8, label="|alpha error|")
+    twin.plot(t, att_err[:, 1], "tab:cyan", lw=0.8, label="|beta error|")
+    twin.set_ylabel("attitude error [deg]")
+    lines = ax.get_legend_handles_labels()
+    more = twin.get_legend_handles_labels()
+    ax.legend(lines[0] + more[0], lines[1] + more[1], fontsize=7, loc="upper left")
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     fig.suptitle("Load position and attitude (dotted line: load-mass step)")
@@ -118,24 +160,23 @@ def fig_estimates(sc: Scenario, res: RunResult, path: Path, agent: int = 0):
         ("tip load [N]", [16], ["f_tip"]),
     ]
     colors = ("tab:blue", "tab:orange", "tab:green")
-    for ax, (title, idx, names) in zip(axes.flat, groups, strict=False):
+    uav = sc.agents[agent].uav
+    table_one = {0: [uav.mass_kg], 1: list(uav.inertia_kg_m2)}  # the scenario's (Table I)
+    for n_ax, (ax, (title, idx, names)) in enumerate(zip(axes.flat, groups, strict=False)):
         for j, (k, n) in enumerate(zip(idx, names, strict=True)):
-            ax.plot(t, est[:, k], color=colors[j], lw=1.2, label=f"{n} estimate")
-            ax.plot(t, true[:, k], color=colors[j], lw=0.8, ls="--", label=f"{n} true")
+            ax.plot(t, est[:, k], color=colors[j], lw=1.2, label=n)
+            ax.plot(t, true[:, k], color=colors[j], lw=0.8, ls="--")
         if idx == [1, 2, 3] and sc.plant != "design":
             locked = s["inertia_locked_arm"][:, agent]
             for j in range(3):
-                ax.plot(
-                    t,
-                    locked[:, j],
-                    color=colors[j],
-                    lw=0.8,
-                    ls=":",
-                    label=f"{names[j]} with arm held",
-                )
+                ax.plot(t, locked[:, j], color=colors[j], lw=0.8, ls=":")
+        for j, value in enumerate(table_one.get(n_ax, [])):
+            ax.axhline(value, color=colors[j], lw=0.6, ls=(0, (1, 3)), alpha=0.9)
+            ax.annotate("Table I", (t[-1], value), fontsize=6, ha="right", va="bottom",
+                        color=colors[j])  # fmt: skip
         ax.set_ylabel(title)
         _mark_step(ax, sc)
-        ax.legend(fontsize=6, ncol=2)
+        ax.legend(fontsize=7, ncol=3, loc="best")
     ax = axes.flat[7]
     ax.plot(t, s["tension"][:, agent, 2], "k", lw=1, label="cable tension z")
     ax.plot(t, np.linalg.norm(s["tension"][:, agent], axis=1), "k:", lw=1, label="|tension|")
@@ -149,8 +190,9 @@ def fig_estimates(sc: Scenario, res: RunResult, path: Path, agent: int = 0):
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     fig.suptitle(
-        f"UAV{agent + 1}: estimates (solid) vs true / interaction values (dashed). The true "
-        "F_dis, tau_dis are the plant's actual interaction forces"
+        f"UAV{agent + 1}: estimates (solid), true values (dashed: for F_dis, tau_dis the plant's "
+        "interaction forces), inertia with the arm held (dotted), Table I values (fine dots)",
+        fontsize=10,
     )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -182,7 +224,8 @@ def fig_distance(sc: Scenario, res: RunResult, path: Path):
         color="tab:red",
         label=f"r = {sc.obstacle.safety_distance_m} m (safety)",
     )
-    ax.set_ylim(0, min(4.0, float(s["obstacle_distance"].max()) + 0.2))
+    top = max(float(s["obstacle_distance"].max()), big_r)
+    ax.set_ylim(0, 1.05 * top)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("distance to obstacle [m]")
     ax.set_title("Distance between the quadrotors and the obstacle")
@@ -217,20 +260,30 @@ def fig_uav_errors(sc: Scenario, res: RunResult, path: Path):
 
 
 def fig_joints(sc: Scenario, res: RunResult, path: Path):
-    """Fig. 9: arm joint angles against the NSB references."""
+    """Fig. 9: end-effector tracking (the paper's Fig. 9) next to the joint angles."""
     s, t = res.signals, res.t
-    fig, axes = plt.subplots(3, 2, figsize=(11, 7), sharex=True)
+    fig, axes = plt.subplots(3, 4, figsize=(15, 7.5), sharex=True)
     for i in range(2):
-        for k in range(3):
-            ax = axes[k, i]
-            ax.plot(t, np.degrees(s["eta_des"][:, i, k]), "k--", lw=1, label="reference")
-            ax.plot(t, np.degrees(s["eta"][:, i, k]), color=AGENT_COLORS[i], lw=1.2, label="joint")
+        c = AGENT_COLORS[i]
+        ee_ax, joint_ax = axes[:, 2 * i], axes[:, 2 * i + 1]
+        for k, n in enumerate("xyz"):
+            ax = ee_ax[k]
+            ax.plot(t, s["ee_pos_des"][:, i, k], "k--", lw=1, label="reference")
+            ax.plot(t, s["ee_pos"][:, i, k], color=c, lw=1.2, label="end-effector")
+            ax.set_ylabel(f"{n} [m]")
+            _mark_step(ax, sc)
+            ax = joint_ax[k]
+            ax.plot(t, np.degrees(s["eta_des"][:, i, k]), "k--", lw=1, label="NSB reference")
+            ax.plot(t, np.degrees(s["eta"][:, i, k]), color=c, lw=1.2, label="joint")
             ax.set_ylabel(f"eta{k + 1} [deg]")
             _mark_step(ax, sc)
-        axes[0, i].set_title(f"arm {i + 1}")
-        axes[0, i].legend(fontsize=8)
-        axes[-1, i].set_xlabel("t [s]")
-    fig.suptitle("Arm joint tracking")
+        ee_ax[0].set_title(f"end-effector {i + 1} (world)")
+        joint_ax[0].set_title(f"arm {i + 1} joints")
+        ee_ax[0].legend(fontsize=7)
+        joint_ax[0].legend(fontsize=7)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle("End-effector tracking and arm joints (dotted line: load-mass step)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -242,13 +295,13 @@ def fig_lyapunov(sc: Scenario, res: RunResult, path: Path):
     fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
     for i in range(2):
         axes[0, i].semilogy(t, np.maximum(s["V"][:, i], 1e-16), color=AGENT_COLORS[i])
-        axes[0, i].set_ylabel("V")
-        axes[0, i].set_title(f"agent {i + 1}")
+        axes[0, i].set_ylabel("V [mixed units]")
+        axes[0, i].set_title(f"UAV{i + 1} and its arm")
         axes[1, i].plot(t, s["Vdot"][:, i], "k", lw=1, label="V_dot")
         axes[1, i].plot(
             t, s["Vdot_nominal"][:, i], "tab:green", lw=1, label="nominal -sum c e^2 (22)"
         )
-        axes[1, i].set_ylabel("V_dot [1/s] (symlog)")
+        axes[1, i].set_ylabel("V_dot [mixed units / s]")
         axes[1, i].set_yscale("symlog", linthresh=1e-3)
         axes[2, i].set_yscale("symlog", linthresh=1e-3)
         axes[1, i].legend(fontsize=7)
@@ -263,14 +316,19 @@ def fig_lyapunov(sc: Scenario, res: RunResult, path: Path):
             axes[2, i].plot(
                 t, s[f"residual_{name}"][:, i], color=c, lw=1, label=name.replace("_", " ")
             )
-        axes[2, i].set_ylabel("residual of V_dot [1/s] (symlog)")
+        axes[2, i].set_ylabel("residual [mixed units / s]")
         axes[2, i].set_xlabel("t [s]")
         axes[2, i].legend(fontsize=7)
         for ax in axes[:, i]:
             _mark_step(ax, sc)
+            for tw in sc.trajectory.times_s[1:-1]:
+                ax.axvline(tw, color="0.75", ls="--", lw=0.6)
     fig.suptitle(
-        "Lyapunov function (21) + arm; V_dot = nominal + residual "
-        "(attitude lag, disturbance rate, arm coupling, projection)"
+        "Lyapunov function (21) + arm (V sums squared errors of mixed units); V_dot = nominal "
+        "+ residual (attitude lag, disturbance rate, arm coupling, projection); symlog axes\n"
+        "dashed: waypoint times, where a minimum-jerk reference's jerk jumps (the rates the "
+        "loops feed forward jump, and V_dot with them); dotted: the load-mass step",
+        fontsize=9,
     )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -314,6 +372,7 @@ def make_figures(out_dir: Path, sc: Scenario, res: RunResult) -> list[Path]:
         fig_paths,
         fig_load,
         fig_estimates,
+        lambda sc_, res_, p_: fig_estimates(sc_, res_, p_, agent=1),
         fig_distance,
         fig_uav_errors,
         fig_joints,

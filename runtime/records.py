@@ -6,10 +6,10 @@ import numpy as np
 
 
 def record_slices(layout: list[dict]) -> dict[str, tuple[slice, tuple[int, ...]]]:
-    """Name -> (slice into the record vector, shape) from a manifest record layout."""
+    """Name -> (slice into the record vector, its shape there) from a manifest record layout."""
     out, off = {}, 0
     for entry in layout:
-        shape = tuple(entry["shape"])
+        shape = tuple(entry["record_shape"])
         n = int(np.prod(shape))
         out[entry["name"]] = (slice(off, off + n), shape)
         off += n

@@ -309,6 +309,8 @@ class Scenario:
     load_aware: LoadAwareTable = field(default_factory=LoadAwareTable)
     geometric: GeometricTable = field(default_factory=GeometricTable)
     load_measurement: LoadMeasurementTable = field(default_factory=LoadMeasurementTable)
+    warnings: list[str] = field(default_factory=list)
+    """What is merely unusual in the file (``runtime/plausibility.py``), one line each."""
 
     @property
     def kind(self) -> str:
@@ -660,30 +662,87 @@ def effective_value(data: dict, dotted: str):
     return list(default) if isinstance(default, tuple) else default
 
 
-def apply_override(data: dict, assignment: str, file: Path) -> None:
-    """Apply ``dotted.key=value`` (value in TOML syntax) to the parsed scenario ``data``."""
+_BARE_WORD = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
+
+
+def parse_override(assignment: str) -> tuple[str, object]:
+    """``KEY=VALUE`` -> ``(key, value)``: VALUE in TOML syntax, or a bare word as a string."""
     if "=" not in assignment:
         raise ScenarioError(
             f"--set {assignment}: expected KEY=VALUE, e.g. simulation.duration_s=10"
         )
     key, _, text = assignment.partition("=")
+    key, text = key.strip(), text.strip()
+    if not key:
+        raise ScenarioError(f"--set {assignment}: the key before '=' is empty")
     try:
-        value = tomllib.loads(f"v = {text.strip()}")["v"]
+        return key, tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
-        raise ScenarioError(f"--set {key}: {text!r} is not a TOML value") from None
+        if _BARE_WORD.match(text) and text not in ("true", "false", "inf", "nan"):
+            return key, text  # plant=design: a plain string, as a shell user types it
+        raise ScenarioError(
+            f"--set {assignment}: {text!r} is neither a TOML value nor a plain word"
+        ) from None
+
+
+def apply_override(data: dict, assignment: str, file: Path) -> None:
+    """Apply ``dotted.key=value`` (``parse_override``) to the parsed scenario ``data``."""
+    key, value = parse_override(assignment)
     try:
         set_value(data, key, value)
     except ScenarioError as exc:
-        raise ScenarioError(f"{file}: {exc}") from None
+        raise ScenarioError(f"--set {assignment}: {exc}") from None
 
 
-def load_scenario(path: Path, overrides: list[str] | None = None) -> Scenario:
-    """Read and check a scenario file, with optional ``KEY=VALUE`` overrides."""
+def _generic_key(key: str) -> str:
+    """``agents.2.uav.mass_kg`` -> ``agents.common.uav.mass_kg`` (to match either spelling)."""
+    return re.sub(r"^agents\.\d+\.", "agents.common.", key)
+
+
+def _blame_override(exc: ScenarioError, path: Path, overrides: list[str]) -> ScenarioError:
+    """``exc`` reworded to name the ``--set`` whose key it is about, if one is."""
+    msg, prefix = str(exc), f"{path}: "
+    if not msg.startswith(prefix):
+        return exc
+    rest = msg[len(prefix) :]
+    key = _generic_key(rest.split(":", 1)[0])
+    for assignment in reversed(overrides):
+        k = _generic_key(assignment.partition("=")[0].strip())
+        if key == k or key.startswith((k + ".", k + "[")):
+            return ScenarioError(f"--set {assignment}: {rest}")
+    return exc
+
+
+def load_scenario(
+    path: Path, overrides: list[str] | None = None, duration_s: float | None = None
+) -> Scenario:
+    """Read and check a scenario file, with optional ``KEY=VALUE`` overrides.
+
+    ``duration_s`` (the command line's ``--duration``) replaces the run's simulated time
+    after the pace is applied, and goes through the same checks as
+    ``simulation.duration_s``; an error it causes names ``--duration``.
+    """
     path = Path(path)
+    overrides = list(overrides or [])
     data = read_scenario_data(path)
-    for assignment in overrides or []:
+    for assignment in overrides:
         apply_override(data, assignment, path)
-    return scenario_from_data(data, path)
+    if duration_s is not None:
+        if not (isinstance(duration_s, int | float) and math.isfinite(duration_s)):
+            raise ScenarioError(f"--duration: must be a finite number of seconds, got {duration_s}")
+        if duration_s <= 0:
+            raise ScenarioError(f"--duration: must be > 0, got {duration_s}")
+    try:
+        return scenario_from_data(data, path, duration_s)
+    except ScenarioError as exc:
+        rest = str(exc).removeprefix(f"{path}: ")
+        if duration_s is not None and rest.startswith(_DURATION_KEYS):
+            raise ScenarioError(f"--duration {duration_s:g}: {rest}") from None
+        raise _blame_override(exc, path, overrides) from None
+
+
+#: Errors of these keys with --duration given are about the duration.
+_DURATION_KEYS = ("simulation.duration_s:", "trajectory.times_s: the trajectory ends at")
 
 
 def read_scenario_data(path: Path) -> dict:
@@ -709,8 +768,11 @@ def read_scenario_data(path: Path) -> dict:
     return data
 
 
-def scenario_from_data(data: dict, path: Path) -> Scenario:
-    """Check parsed scenario data and build the Scenario (errors name ``path``)."""
+def scenario_from_data(data: dict, path: Path, duration_s: float | None = None) -> Scenario:
+    """Check parsed scenario data and build the Scenario (errors name ``path``).
+
+    ``duration_s``: the run's simulated time instead of the file's (after the pace).
+    """
     path = Path(path)
     for key in data:
         if key not in TOP_KEYS:
@@ -772,7 +834,10 @@ def scenario_from_data(data: dict, path: Path) -> Scenario:
     # pace k: the run's duration and the load-mass step come k times sooner too
     sc.simulation.duration_s /= pace
     sc.events.load_mass_step_time_s /= pace
+    if duration_s is not None:
+        sc.simulation.duration_s = float(duration_s)
     check_consistency(sc, data)
+    sc.warnings = check_plausible(sc, data)
     return sc
 
 
@@ -864,6 +929,22 @@ def _agent_key(data: dict, i: int, sub: str) -> str:
     return f"agents.{i}.{sub}"
 
 
+def check_plausible(sc: Scenario, data: dict) -> list[str]:
+    """Refuse what no aerial manipulator could fly; the warnings for what is unusual."""
+    from runtime import plausibility
+
+    def fail(key, msg):
+        _fail(sc.path, key, msg)
+
+    def agent_key(i, sub):
+        return _agent_key(data, i, sub)
+
+    warnings = plausibility.check_geometry(sc, fail, agent_key)
+    if sc.plant != "design":
+        warnings += plausibility.check_thrust(sc, fail, agent_key)
+    return warnings
+
+
 def check_consistency(sc: Scenario, data: dict) -> None:
     """Checks that involve more than one value (each error names the key to change)."""
     f, sim = sc.path, sc.simulation
@@ -920,12 +1001,7 @@ def check_consistency(sc: Scenario, data: dict) -> None:
             f"the trajectory ends at {end} s, before the run's end "
             f"({sim.duration_s} s): add a final waypoint",
         )
-    if sc.plant != "design" and not 0 <= sc.events.load_mass_step_time_s <= sim.duration_s:
-        _fail(
-            f,
-            "events.load_mass_step_time_s",
-            f"{sc.events.load_mass_step_time_s} s is outside the run (0 to {sim.duration_s} s)",
-        )
+    # (a load-mass step after the run's end does not happen: its metrics are not applicable)
     for i, a in enumerate(sc.agents, start=1):
         if not _inertia_ok(a.uav.inertia_kg_m2):
             _fail(

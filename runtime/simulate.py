@@ -1,8 +1,11 @@
 """``python -m runtime.simulate``: run a scenario end to end, write results, metrics, figures.
 
-Writes into ``--out`` (default ``out/<scenario name>/``): ``result.npz`` (SI units, time
-on axis 0, agents on axis 1), ``metrics.json`` and the PNG figures. Everything is first
-written to a temporary folder that replaces the output folder only when complete.
+Writes into ``--out``: ``result.npz`` (SI units, time on axis 0, agents on axis 1;
+docs/results.md), ``metrics.json`` (with the run's provenance) and the PNG figures.
+Everything is first written to a temporary folder that replaces the output folder only
+when complete. The default folder is out/<scenario name>/, or out/<name>-<run key>/ for a
+run with --set or --duration; a folder that holds another run's results is never
+replaced without --force.
 """
 
 from __future__ import annotations
@@ -19,9 +22,17 @@ from pathlib import Path
 
 import numpy as np
 
+from runtime.cli import HelpFormatter, plain_help
 from runtime.engine import ClosedLoop, RunResult
 from runtime.initial import hover_state
 from runtime.library import ROOT, Library, LibraryError
+from runtime.provenance import (
+    OutputError,
+    check_replaceable,
+    default_folder,
+    provenance,
+    run_key,
+)
 from runtime.scenario import Scenario, ScenarioError, load_scenario
 
 DEFAULT_SCENARIO = ROOT / "scenarios" / "paper.toml"
@@ -274,10 +285,11 @@ def evaluate_criterion(sc: Scenario, m: dict) -> dict:
     c = sc.criterion
     lp = m["load_position_error"]["after_settle"]
     est = m["estimates"]
+    # None: not applicable (a run that ends before the settle time has no settled error)
     checks = {
         "completed": m["status"] == Status.COMPLETED.value,
-        "load_error_max_m": lp["max_m"] is not None and lp["max_m"] <= c.load_error_max_m,
-        "load_rms_max_m": lp["rms_m"] is not None and lp["rms_m"] <= c.load_rms_max_m,
+        "load_error_max_m": None if lp["max_m"] is None else lp["max_m"] <= c.load_error_max_m,
+        "load_rms_max_m": None if lp["rms_m"] is None else lp["rms_m"] <= c.load_rms_max_m,
         "min_obstacle_distance_m": min(m["obstacle"]["min_distance_m"])
         >= c.min_obstacle_distance_m,
         "estimates_max_abs": est["finite"] and est["max_abs"] <= c.estimates_max_abs,
@@ -288,7 +300,18 @@ def evaluate_criterion(sc: Scenario, m: dict) -> dict:
         "min_obstacle_distance_m": c.min_obstacle_distance_m,
         "estimates_max_abs": c.estimates_max_abs,
     }
-    return {"passed": all(checks.values()), "checks": checks, "limits": limits}
+    passed = all(ok is not False for ok in checks.values())
+    return {"passed": passed, "checks": checks, "limits": limits}
+
+
+def criterion_line(crit: dict) -> str:
+    """``PASS``, ``FAIL (keys)``, with the checks that do not apply named."""
+    failed = [k for k, ok in crit["checks"].items() if ok is False]
+    na = [k for k, ok in crit["checks"].items() if ok is None]
+    text = "PASS" if crit["passed"] else f"FAIL ({', '.join(failed)})"
+    if na:
+        text += f"; not applicable: {', '.join(na)} (the run ends before the settle time)"
+    return text
 
 
 def _metrics(sc: Scenario, res: RunResult, wall_s: float, stop: Status | None, flags: dict) -> dict:
@@ -408,26 +431,46 @@ def swing_metrics(s: dict, t: np.ndarray, settle_s: float) -> dict:
     }
 
 
-def result_arrays(sc: Scenario, res: RunResult, lib: Library) -> dict[str, np.ndarray]:
-    """The arrays of ``result.npz``."""
+def result_arrays(
+    sc: Scenario, res: RunResult, lib: Library, metrics: dict | None = None
+) -> dict[str, np.ndarray]:
+    """The arrays of ``result.npz`` (docs/results.md); ``metrics``: its provenance."""
+    metrics = metrics or {}
     s = res.signals
     out = {"t": res.t, "state": res.x, "obstacle": np.array(sc.obstacle.position_m)}
     out.update({k: v for k, v in s.items()})
     out["estimate_names"] = np.array(lib.manifest["state"]["estimate_names"])
+    if "provenance" in metrics:
+        out["provenance"] = np.array(json.dumps(metrics["provenance"]))
     out["state_names"] = np.array(lib.manifest["state"]["agent"])
     return out
 
 
 def write_outputs(
-    out_dir: Path, sc: Scenario, res: RunResult, metrics: dict, lib: Library, plots: bool
+    out_dir: Path,
+    sc: Scenario,
+    res: RunResult,
+    metrics: dict,
+    lib: Library,
+    plots: bool,
+    csv: bool = False,
+    replay: bool = False,
 ):
     """Write everything to a temporary folder beside ``out_dir``, then swap it in."""
     out_dir = Path(out_dir)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
     try:
-        np.savez_compressed(tmp / "result.npz", **result_arrays(sc, res, lib))
+        np.savez_compressed(tmp / "result.npz", **result_arrays(sc, res, lib, metrics))
         (tmp / "metrics.json").write_text(json.dumps(metrics, indent=2, allow_nan=False) + "\n")
+        if csv:
+            from runtime.export import write_csv
+
+            write_csv(tmp, lib)
+        if replay:
+            from runtime.replay import write_replay
+
+            write_replay(tmp, lib)
         if plots:
             from runtime.plots import make_figures
 
@@ -440,118 +483,191 @@ def write_outputs(
         raise
 
 
+#: Exit codes of ``python -m runtime.simulate`` (README: Exit codes).
+EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_CRITERION_FAILED = 0, 1, 2, 3
+
+
+def _per_agent(values, fmt) -> str:
+    return ", ".join(f"UAV{i} {fmt(v)}" for i, v in enumerate(values, start=1))
+
+
 def summary(metrics: dict) -> str:
-    """A short table of the main metrics."""
+    """A short table of the main metrics, each agent's value named."""
     lp = metrics["load_position_error"]
     rows = [
         ("status", metrics["status"]),
         ("simulated", f"{metrics['simulated_s']:.1f} s"),
-        ("load error RMS / max (t >= settle)", _cm(lp["after_settle"])),
+        (f"load error RMS / max (t >= {lp['settle_time_s']:g} s)", _cm(lp["after_settle"])),
     ]
     if "after_mass_step" in lp:
         rows.append(("load error RMS / max after mass step", _cm(lp["after_mass_step"])))
         rows.append(("back within 2 cm after", f"{lp['recovery_time_s']:.2f} s"))
+    else:
+        rows.append(("load-mass step", "not in this run"))
     ob = metrics["obstacle"]
     rows.append(
-        ("min UAV-obstacle distance", " / ".join(f"{d:.3f} m" for d in ob["min_distance_m"]))
+        ("min UAV-obstacle distance", _per_agent(ob["min_distance_m"], lambda d: f"{d:.3f} m"))
     )
-    rows.append(("obstacle task active", " / ".join(str(a) for a in ob["task_active"])))
+    rows.append(
+        ("obstacle task active", _per_agent(ob["task_active"], lambda a: "yes" if a else "no"))
+    )
     if metrics["lyapunov"] is None:
         rows.append(("max V_dot / (1 + V)", "n/a (this controller has no Lyapunov function)"))
     else:
         ly = metrics["lyapunov"].get("every_step", metrics["lyapunov"]["recorded"])
-        rows.append(("max V_dot / (1 + V)", f"{ly['max_vdot_over_1_plus_v']:.3e}"))
+        rows.append(
+            (
+                "max V_dot / (1 + V)",
+                f"{ly['max_vdot_over_1_plus_v']:.3e}  (<= 1e-9: V never grew; certified on "
+                "the design model only)",
+            )
+        )
     rows.append(("real-time factor", f"{metrics['real_time_factor']:.1f}x"))
     width = max(len(r[0]) for r in rows)
     return "\n".join(f"  {k:<{width}}  {v}" for k, v in rows)
 
 
+def warnings(metrics: dict) -> list[str]:
+    """One line per monitored failure that happened without stopping the run."""
+    out = []
+    for name, f in metrics["failures"].items():
+        if f["first_time_s"] is not None and not f["stops_run"]:
+            counts = _per_agent(f["samples"], lambda n: f"{n} samples")
+            out.append(f"warning: {name} from t = {f['first_time_s']:.2f} s ({counts})")
+    return out
+
+
+def _shown(path: Path) -> str:
+    """``path`` relative to the working folder when inside it (shorter to read and paste)."""
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
+
+
 def _cm(stats: dict) -> str:
     if stats["rms_m"] is None:
-        return "n/a"
+        return "n/a (the run ends before the settle time)"
     return f"{100 * stats['rms_m']:.2f} cm / {100 * stats['max_m']:.2f} cm"
 
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit code 2, no usage dump
         print(f"{self.prog}: error: {message}", file=sys.stderr)
-        raise SystemExit(2)
+        raise SystemExit(EXIT_BAD_INPUT)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Command-line entry point."""
-    parser = _Parser(prog="python -m runtime.simulate", description=__doc__)
-    parser.add_argument(
-        "--scenario", type=Path, default=DEFAULT_SCENARIO, help="scenario TOML file"
+def parser() -> argparse.ArgumentParser:
+    """The command line (``--help``)."""
+    p = _Parser(
+        prog="python -m runtime.simulate",
+        description=plain_help(__doc__),
+        formatter_class=HelpFormatter,
+        epilog=(
+            "exit codes:\n"
+            "  0  the run completed and met its scenario's criterion\n"
+            "  1  the run failed: diverged, non-finite, or stopped by a monitor\n"
+            "  2  bad input: scenario, command line, library or output folder\n"
+            "  3  the run completed but failed its scenario's criterion"
+        ),
     )
-    parser.add_argument(
-        "--out", type=Path, default=None, help="output folder (default out/<name>/)"
+    p.add_argument(
+        "--scenario",
+        type=Path,
+        default=DEFAULT_SCENARIO,
+        help="scenario TOML file (default: scenarios/paper.toml)",
     )
-    parser.add_argument("--no-plots", action="store_true", help="skip the figures")
-    parser.add_argument(
-        "--duration", type=float, default=None, help="override the simulated time [s]"
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output folder (default: out/<name>/, or out/<name>-<run key>/ with --set or "
+        "--duration)",
     )
-    parser.add_argument(
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an output folder that holds another run's results",
+    )
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument(
+        "--csv", action="store_true", help="also write the time series as timeseries.csv"
+    )
+    p.add_argument(
+        "--replay",
+        action="store_true",
+        help="also write replay.html, the run in 3-D in a browser (python -m runtime.replay)",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="simulated time [s] instead of the scenario's simulation.duration_s",
+    )
+    p.add_argument(
         "--set",
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="override a scenario value, e.g. agents.common.controller.obstacle_gain=0",
+        help="override a scenario value (repeatable); VALUE in TOML syntax or a plain word, "
+        "e.g. --set plant=design --set agents.common.controller.obstacle_gain=0",
     )
-    args = parser.parse_args(argv)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point."""
+    args = parser().parse_args(argv)
     try:
-        sc = load_scenario(args.scenario, args.set)
-        if args.duration is not None and not (np.isfinite(args.duration) and args.duration > 0):
-            raise ScenarioError(
-                f"--duration: must be a positive number of seconds, got {args.duration}"
-            )
+        sc = load_scenario(args.scenario, args.set, args.duration)
         lib = Library()
-    except (ScenarioError, LibraryError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    out_dir = args.out or ROOT / "out" / sc.name
-    try:
-        if args.duration is not None and args.duration > sc.trajectory.end_s:
-            raise ScenarioError(
-                f"--duration: {args.duration} s runs past the trajectory's end "
-                f"({sc.trajectory.end_s} s)"
-            )
+        out_dir = args.out or default_folder(sc.name, sc.path, args.set, args.duration)
+        key = run_key(sc.path, args.set, args.duration)
         check_writable(out_dir)
-        res, wall = run_scenario(sc, lib, args.duration)
+        check_replaceable(out_dir, key, args.force)
+    except (ScenarioError, LibraryError, OutputError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    for line in sc.warnings:
+        print(f"warning: {_shown(sc.path)}: {line}", file=sys.stderr, flush=True)
+    print(f"running {sc.name} ({_shown(sc.path)}), {sc.simulation.duration_s:g} s ...", flush=True)
+    try:
+        res, wall = run_scenario(sc, lib)
     except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     res, stop, flags = apply_stop_conditions(sc, res)
     metrics = compute_metrics(sc, res, wall, stop, flags, lib.manifest["state"]["agent"])
+    metrics["provenance"] = provenance(sc.path, args.set, args.duration, lib)
     try:
-        write_outputs(out_dir, sc, res, metrics, lib, plots=not args.no_plots)
+        write_outputs(
+            out_dir, sc, res, metrics, lib, not args.no_plots, csv=args.csv, replay=args.replay
+        )
     except OSError as exc:
         print(f"error: {out_dir}: cannot write output: {exc.strerror or exc}", file=sys.stderr)
-        return 2
-    print(f"scenario {sc.name} ({sc.path})")
+        return EXIT_BAD_INPUT
     print(summary(metrics))
     crit = metrics["criterion"]
-    failed = [k for k, ok in crit["checks"].items() if not ok]
-    print(f"  criterion: {'PASS' if crit['passed'] else 'FAIL (' + ', '.join(failed) + ')'}")
-    print(f"results in {out_dir}/")
+    print(f"  criterion: {criterion_line(crit)}", flush=True)  # before the warnings (stderr)
+    for line in warnings(metrics):
+        print(line, file=sys.stderr)
+    code = EXIT_OK if crit["passed"] else EXIT_CRITERION_FAILED
     nf = metrics["non_finite"]
     if nf is not None:
         print(
-            f"error: non-finite state at t = {nf['time_s']:.3f} s: agent {nf['agent']}, "
-            f"{nf['quantity']} first; kept what was computed before it",
+            f"error: non-finite state at t = {nf['time_s']:.3f} s: "
+            + (f"UAV{nf['agent']}, " if nf["agent"] else "")
+            + f"{nf['quantity']} first; kept what was computed before it",
             file=sys.stderr,
         )
-        return 1
-    for name, f in metrics["failures"].items():
-        if f["first_time_s"] is not None and not f["stops_run"]:
-            print(
-                f"warning: {name} at t = {f['first_time_s']:.2f} s ({sum(f['samples'])} samples)",
-                file=sys.stderr,
-            )
-    if stop is not None:
+        code = EXIT_RUN_FAILED
+    elif stop is not None:
         print(f"error: stopped at t = {res.stop_time:.2f} s: {stop.value}", file=sys.stderr)
-        return 1
-    return 0
+        code = EXIT_RUN_FAILED
+    elif res.stopped_early:
+        code = EXIT_RUN_FAILED
+    print(f"results in {_shown(out_dir)}/", flush=True)
+    return code
 
 
 def check_writable(out_dir: Path) -> None:

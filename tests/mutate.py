@@ -27,6 +27,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))  # for runtime.cli when run as a file
+from runtime.cli import HelpFormatter, plain_help  # noqa: E402
 
 ARM, AM, ROT = "tests/test_arm.py", "tests/test_aerial_manipulator.py", "tests/test_rotations.py"
 LOAD, CTRL = "tests/test_load.py", "tests/test_controller.py"
@@ -668,12 +670,14 @@ def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
     parser = argparse.ArgumentParser(
         prog="python -m tests.mutate",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=plain_help(__doc__),
+        formatter_class=HelpFormatter,
+        epilog="exit codes: 0 every mutation killed; 1 one survived or had no effect; "
+        "2 an unknown --only name",
     )
     parser.add_argument("--only", nargs="+", metavar="NAME", help="run only these mutations")
     parser.add_argument("--list", action="store_true", help="list the mutations and exit")
-    parser.add_argument("--jobs", type=int, default=2, help="compile jobs (default 2)")
+    parser.add_argument("--jobs", type=int, default=2, help="parallel compile jobs")
     args = parser.parse_args(argv)
     chosen = [m for m in MUTATIONS if not args.only or m.name in args.only]
     if args.list or not chosen:

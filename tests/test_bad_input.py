@@ -116,6 +116,27 @@ SCENARIO_CASES = [
         LOAD_AWARE_SWING + "\n[load_measurement]\nposition_std_m = -0.01\n",
         "load_measurement.position_std_m: must be >= 0",
     ),
+    (
+        "bar-far-outside-any-vehicle",
+        edit("length_m = 2.0", "length_m = 1e9"),
+        "load.length_m: 1e+09 m is far outside any aerial manipulator (a bar above 100 m)",
+    ),
+    (
+        "vehicle-mass-far-outside",
+        edit("mass_kg = 0.9", "mass_kg = 5000.0"),
+        "agents.common.uav.mass_kg: 5000 kg is far outside any aerial manipulator",
+    ),
+    (
+        "waypoint-far-away",
+        edit("[6.0, 1.0, 1.5, 0.55, 0.20],", "[6.0e5, 1.0, 1.5, 0.55, 0.20],"),
+        "trajectory.poses[5]: 600000 m is far outside any aerial manipulator",
+    ),
+    (
+        "trajectory-needs-more-thrust-than-the-limit",
+        PAPER + "\n[agents.common.limits]\nthrust_max_n = 12.5\n",
+        "trajectory.times_s: at t = 48.17 s UAV1's end-effector reference needs 12.76 N of "
+        "thrust, more than agents.common.limits.thrust_max_n = 12.5 N",
+    ),
     ("malformed-toml", PAPER.replace("[load]", "[load", 1), "malformed TOML"),
     (
         "unknown-key-did-you-mean",
@@ -219,9 +240,9 @@ SCENARIO_CASES = [
         "trajectory.poses: expected 5 poses",
     ),
     (
-        "mass-step-outside-run",
-        edit("load_mass_step_time_s = 40.0", "load_mass_step_time_s = 70.0"),
-        "events.load_mass_step_time_s: 70.0 s is outside the run",
+        "mass-step-before-start",
+        edit("load_mass_step_time_s = 40.0", "load_mass_step_time_s = -1.0"),
+        "events.load_mass_step_time_s: must be > 0, got -1.0",
     ),
     (
         "joint-limits-inverted",
@@ -300,14 +321,39 @@ CLI_CASES = [
     (
         "bad-set-value",
         ["--set", "simulation.duration_s=fast"],
-        "--set simulation.duration_s: 'fast' is not a TOML value",
+        "--set simulation.duration_s=fast: simulation.duration_s: expected a number",
     ),
-    ("set-unknown-key", ["--set", "load.weight=3"], "load.weight: unknown key"),
-    ("negative-duration", ["--duration", "-1"], "--duration: must be a positive number"),
+    (
+        "set-value-neither-toml-nor-word",
+        ["--set", "load.mass_kg=1..2"],
+        "--set load.mass_kg=1..2: '1..2' is neither a TOML value nor a plain word",
+    ),
+    (
+        "set-plain-string-is-checked",
+        ["--set", "plant=toy"],
+        "--set plant=toy: plant: expected one of paper, design, swing",
+    ),
+    (
+        "set-names-the-override-in-a-cross-check",
+        ["--set", "agents.2.controller.activation_radius_m=0.5"],
+        "--set agents.2.controller.activation_radius_m=0.5: agents.2.controller."
+        "activation_radius_m: R = 0.5 m must exceed",
+    ),
+    (
+        "set-unknown-key",
+        ["--set", "load.weight=3"],
+        "--set load.weight=3: load.weight: unknown key",
+    ),
+    ("negative-duration", ["--duration", "-1"], "--duration: must be > 0, got -1.0"),
     (
         "duration-past-trajectory",
         ["--duration", "100"],
-        "--duration: 100.0 s runs past the trajectory's end",
+        "--duration 100: trajectory.times_s: the trajectory ends at 60.0 s, before the run's end",
+    ),
+    (
+        "duration-shorter-than-a-step",
+        ["--duration", "0.0001"],
+        "--duration 0.0001: simulation.duration_s: shorter than one step",
     ),
     ("duration-not-a-number", ["--duration", "soon"], "argument --duration: invalid float value"),
 ]

@@ -1,6 +1,7 @@
 """Fault scenarios meet the criterion stated in their files; failures are caught and explained."""
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -62,7 +63,7 @@ def test_arm_that_cannot_hold_its_load_is_reported_not_hidden(tmp_path):
     assert res.returncode == 1
     assert "Traceback" not in res.stderr
     line = [s for s in res.stderr.splitlines() if s.startswith("error:")][0]
-    assert "non-finite state at t = " in line and "agent " in line
+    assert "non-finite state at t = " in line and re.search(r": UAV[12], ", line)
     m = json.loads((tmp_path / "o" / "metrics.json").read_text())
     assert m["status"] == "diverged"
     nf = m["non_finite"]
@@ -76,7 +77,7 @@ def test_stop_condition_ends_the_run_at_the_violation(tmp_path):
     res = simulate(
         tmp_path / "o",
         "--set",
-        "agents.common.limits.thrust_max_n=12.5",
+        "agents.common.limits.thrust_max_n=12.9",  # above the 12.76 N the references need
         "--set",
         'monitor.stop_on=["saturation"]',
     )
@@ -84,17 +85,17 @@ def test_stop_condition_ends_the_run_at_the_violation(tmp_path):
     m = json.loads((tmp_path / "o" / "metrics.json").read_text())
     assert m["status"] == "saturated"
     t_stop = m["simulated_s"]
-    assert 40.0 <= t_stop < 41.0  # the mass step asks for more than 12.5 N
+    assert 40.0 <= t_stop < 41.0  # the transient after the mass step asks for more than 12.9 N
     r = np.load(tmp_path / "o" / "result.npz")
     assert r["t"][-1] == pytest.approx(t_stop)
 
 
 def test_warning_only_when_not_a_stop_condition(tmp_path):
     res = simulate(
-        tmp_path / "o", "--set", "agents.common.limits.thrust_max_n=12.5", "--duration", "45"
+        tmp_path / "o", "--set", "agents.common.limits.thrust_max_n=12.9", "--duration", "45"
     )
-    assert res.returncode == 0
-    assert "warning: saturation at t = 40." in res.stderr
+    assert res.returncode == 3  # completed, but the load error fails the criterion
+    assert "warning: saturation from t = 40." in res.stderr
     m = json.loads((tmp_path / "o" / "metrics.json").read_text())
     assert m["status"] == "completed" and m["failures"]["saturation"]["samples"][0] > 0
 

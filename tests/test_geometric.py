@@ -165,7 +165,9 @@ def test_geometric_run_records_no_lyapunov_function(tmp_path):
     cmd = [sys.executable, "-m", "runtime.simulate", "--scenario", str(SWING), "--out",
            str(out), "--no-plots", "--set", 'controller="geometric"', "--duration", "20"]  # fmt: skip
     res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
-    assert res.returncode == 0, res.stderr
+    # it completes, and fails the criterion: no obstacle avoidance, r is crossed (exit 3)
+    assert res.returncode == 3, res.stderr
+    assert "criterion: FAIL (min_obstacle_distance_m)" in res.stdout
     assert "no Lyapunov function" in res.stdout
     m = json.loads((out / "metrics.json").read_text())
     assert m["status"] == "completed" and m["lyapunov"] is None and m["controller"] == "geometric"

@@ -136,9 +136,11 @@ def test_without_the_subtask_the_uav_enters_the_safety_distance(tmp_path):
         "--set",
         "agents.common.controller.obstacle_gain=0",
     )
-    assert res.returncode == 0, res.stderr
+    # the run completes and fails its criterion (the safety distance): exit code 3
+    assert res.returncode == 3, res.stderr
     m = json.loads((tmp_path / "o" / "metrics.json").read_text())
     assert min(m["obstacle"]["min_distance_m"]) < R_SAFETY
+    assert m["criterion"]["checks"]["min_obstacle_distance_m"] is False
 
 
 def test_matched_scenario_vdot_nonpositive_at_every_step(matched_run):

@@ -1,0 +1,361 @@
+"""What a new user meets: results never lost, provenance, commands that paste, exit codes,
+help text, the terminal summary, the campaign summary, the build's compiler. The CLIs run
+as subprocesses, as a user would run them."""
+
+import json
+import re
+import shlex
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from runtime.campaign import METRICS, Campaign, run_campaign, status_line, summarize
+from runtime.provenance import default_folder, run_key
+from runtime.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+PAPER = ROOT / "scenarios" / "paper.toml"
+
+
+def simulate(*args, merged=False):
+    return subprocess.run(
+        [sys.executable, "-m", "runtime.simulate", "--no-plots", *args],
+        cwd=ROOT,
+        capture_output=not merged,
+        stdout=subprocess.PIPE if merged else None,
+        stderr=subprocess.STDOUT if merged else None,
+        text=True,
+        timeout=300,
+    )
+
+
+def test_a_run_never_replaces_another_runs_results(tmp_path):
+    """The same folder: a different run is refused (exit 2, files untouched), the same run
+    again replaces it, --force replaces anything."""
+    out = tmp_path / "out"
+    first = simulate("--duration", "1", "--out", str(out))
+    assert first.returncode == 0, first.stderr
+    before = (out / "metrics.json").read_bytes()
+    other = simulate("--duration", "1", "--set", "load.mass_kg=0.12", "--out", str(out))
+    assert other.returncode == 2
+    assert f"{out}: holds another run's results; pass --force" in other.stderr
+    assert (out / "metrics.json").read_bytes() == before
+    assert simulate("--duration", "1", "--out", str(out)).returncode == 0
+    forced = simulate("--duration", "1", "--set", "load.mass_kg=0.12", "--out", str(out), "--force")
+    assert forced.returncode == 0
+    assert json.loads((out / "metrics.json").read_text())["provenance"]["overrides"] == [
+        "load.mass_kg=0.12"
+    ]
+    # a folder of other files is not a run's: refused too
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("keep")
+    res = simulate("--duration", "1", "--out", str(tmp_path / "mine"))
+    assert res.returncode == 2 and "files that are not this run's results" in res.stderr
+
+
+def test_default_folders_differ_per_distinct_run():
+    """The scenario as written: out/<name>/; any override or duration: its own folder."""
+    assert default_folder("paper", PAPER, [], None) == ROOT / "out" / "paper"
+    a = default_folder("paper", PAPER, ["agents.common.controller.obstacle_gain=0"], None)
+    b = default_folder("paper", PAPER, [], 10.0)
+    assert len({a, b, ROOT / "out" / "paper"}) == 3
+    assert a.name == f"paper-{run_key(PAPER, ['agents.common.controller.obstacle_gain=0'], None)}"
+
+
+def test_a_run_is_reproduced_from_its_own_metrics(tmp_path):
+    """metrics.json and result.npz name what produced them; the recorded command, pasted
+    into a shell, gives the same arrays to the bit."""
+    out = tmp_path / "a"
+    res = simulate("--duration", "1.5", "--set", "load.mass_kg=0.11", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    prov = json.loads((out / "metrics.json").read_text())["provenance"]
+    manifest = json.loads((ROOT / "generated" / "manifest.json").read_text())
+    assert prov["scenario"] == "scenarios/paper.toml"
+    assert prov["overrides"] == ["load.mass_kg=0.11"] and prov["duration_s"] == 1.5
+    assert prov["library_source_hash"] == manifest["source_hash"]
+    assert prov["casadi_version"] == manifest["casadi_version"]
+    assert len(prov["scenario_sha256"]) == 64 and prov["project_version"]
+    with np.load(out / "result.npz") as z:
+        assert json.loads(str(z["provenance"])) == prov
+        first = {k: z[k] for k in z.files if k != "provenance"}
+    cmd = shlex.split(prov["command"])
+    assert cmd[:3] == ["python", "-m", "runtime.simulate"]
+    again = simulate(*cmd[3:], "--out", str(tmp_path / "b"))
+    assert again.returncode == 0, again.stderr
+    with np.load(tmp_path / "b" / "result.npz") as z:
+        for k, v in first.items():
+            assert np.array_equal(z[k], v), k
+
+
+def test_set_takes_plain_strings():
+    """--set plant=design, as typed in a shell, is the string "design"."""
+    sc = load_scenario(PAPER, ["plant=design", 'simulation.controller="continuous"'])
+    assert sc.plant == "design" and sc.simulation.controller == "continuous"
+
+
+def test_exit_code_3_for_a_failed_criterion_and_not_applicable_checks(tmp_path):
+    """A completed run that fails its criterion: exit 3, distinct from bad input (2) and a
+    failed run (1); a run shorter than the settle time: its settled-error checks are not
+    applicable (null in metrics.json), not a FAIL."""
+    out = str(tmp_path / "out")
+    res = simulate("--duration", "6", "--set", "criterion.load_rms_max_m=1e-6", "--out", out)
+    assert res.returncode == 3, res.stderr
+    assert "criterion: FAIL (load_rms_max_m)" in res.stdout
+    short = simulate("--duration", "2", "--out", out, "--force")
+    assert short.returncode == 0, short.stderr
+    assert "not applicable: load_error_max_m, load_rms_max_m" in short.stdout
+    crit = json.loads((tmp_path / "out" / "metrics.json").read_text())["criterion"]
+    assert crit["checks"]["load_rms_max_m"] is None and crit["passed"]
+
+
+def test_terminal_summary_names_agents_and_warns_before_the_last_line(tmp_path):
+    """Per-agent values named UAV1, UAV2; the V_dot ratio explained; a warning (the
+    saturation fault saturates both vehicles after the mass step) before 'results in'."""
+    res = simulate(
+        "--scenario", "scenarios/faults/saturation.toml", "--out", str(tmp_path / "s"), merged=True
+    )
+    assert res.returncode == 0, res.stdout
+    lines = res.stdout.splitlines()
+    dist = next(line for line in lines if "min UAV-obstacle distance" in line)
+    assert "UAV1 " in dist and ", UAV2 " in dist and dist.count(" m") >= 2
+    assert any("max V_dot / (1 + V)" in line and "V never grew" in line for line in lines)
+    warn = next(i for i, line in enumerate(lines) if line.startswith("warning: saturation"))
+    assert "UAV1 " in lines[warn] and "UAV2 " in lines[warn]
+    assert lines[-1].startswith("results in ") and warn < len(lines) - 1
+
+
+COMMANDS = [
+    "runtime.simulate",
+    "runtime.animate",
+    "runtime.export",
+    "runtime.replay",
+    "runtime.campaign",
+    "runtime.margin",
+    "runtime.compare",
+    "runtime.benchmark",
+    "codegen",
+    "tests.mutate",
+]
+
+
+@pytest.mark.parametrize("module", COMMANDS)
+def test_help_is_plain_text_with_every_argument_explained(module):
+    res = subprocess.run(
+        [sys.executable, "-m", module, "--help"], cwd=ROOT, capture_output=True, text=True
+    )
+    assert res.returncode == 0, res.stderr
+    assert "`" not in res.stdout  # no reStructuredText literals
+    options = res.stdout.split("options:")[1]
+    entries = [line for line in options.splitlines() if line.startswith("  -")]
+    for entry in entries:  # an argument's help on its line or on the next
+        parts = re.split(r"\s{2,}", entry.strip())
+        nxt = options.split(entry, 1)[1].splitlines()[1:2]
+        explained = parts[1] if len(parts) > 1 else (nxt[0].strip() if nxt else "")
+        assert explained and not explained.startswith("-"), entry
+    assert "None" not in res.stdout
+
+
+def test_campaign_worst_runs_and_reproduction_lines(tmp_path):
+    """Where small is bad (obstacle distance, tension) the worst runs are the smallest;
+    statuses read as words; a worst run's printed command, pasted, reproduces its metric."""
+    runs = {
+        i: {
+            "index": i,
+            "seed": [1, i],
+            "values": {"load.mass_kg": 0.1 + i / 100},
+            "status": "completed" if i else "tilt_exceeded",
+            "metrics": {"min_obstacle_distance_m": d, "tension_z_min_n": d, "load_rms_m": d},
+        }
+        for i, d in enumerate([0.7, 0.5, 0.9])
+    }
+    camp = Campaign("t", "t.toml", str(PAPER), 3, 1, 6.0, 20, {})
+    s = summarize(camp, runs, 3, 1.0, 1)
+    assert not METRICS["min_obstacle_distance_m"] and not METRICS["tension_z_min_n"]
+    assert [w["value"] for w in s["worst"]["min_obstacle_distance_m"]] == [0.5, 0.7, 0.9]
+    assert [w["value"] for w in s["worst"]["load_rms_m"]] == [0.9, 0.7, 0.5]
+    assert status_line(s["statuses"]) == "2 completed, 1 tilt exceeded"
+    # a real campaign of two 6 s runs, then its worst run again from the printed line
+    camp = Campaign("t", "t.toml", str(PAPER), 2, 7, 6.0, 20, {
+        "load.mass_kg": {"dist": "uniform", "low": 0.08, "high": 0.12},
+        "load.cable_length_m": {"dist": "uniform", "low": 0.45, "high": 0.55},
+    })  # fmt: skip
+    summary = run_campaign(camp, tmp_path / "c", workers=1, progress=False)
+    worst = summary["worst"]["load_rms_m"][0]
+    cmd = shlex.split(worst["reproduce"])
+    assert "--duration" in cmd and "simulation.record_every=20" in cmd
+    res = simulate(*cmd[3:], "--out", str(tmp_path / "again"))
+    assert res.returncode == 0, res.stderr
+    m = json.loads((tmp_path / "again" / "metrics.json").read_text())
+    assert m["load_position_error"]["after_settle"]["rms_m"] == worst["value"]
+
+
+def test_a_campaign_covers_the_obstacle_pass():
+    """scenarios/campaigns/obstacle_pass.toml runs past the obstacle (UAV2's subtask is
+    active from 13.3 s to 26.3 s in the paper run) and the mass step at 40 s."""
+    from runtime.campaign import load_campaign
+
+    camp = load_campaign(ROOT / "scenarios" / "campaigns" / "obstacle_pass.toml")
+    assert camp.duration_s >= 41 and "obstacle.position_m" in camp.parameters
+
+
+def test_make_takes_gcc_unless_cc_is_given():
+    """make's built-in CC is cc; the Makefile takes gcc, and honours CC=."""
+
+    def compile_line(*extra):
+        res = subprocess.run(
+            ["make", "-n", "-B", "generated/build/acm_meta.o", *extra],
+            cwd=ROOT, capture_output=True, text=True, check=True,
+        )  # fmt: skip
+        return next(line for line in res.stdout.splitlines() if " -c generated/acm_meta.c" in line)
+
+    assert compile_line().startswith("gcc ")
+    assert compile_line("CC=clang").startswith("clang ")
+
+
+def test_result_npz_matches_the_manifest_and_the_csv(tmp_path):
+    """Each recorded array of result.npz has the manifest's shape (time first, then the
+    agent); --csv writes every number once, named by signal, agent and entry."""
+    out = tmp_path / "r"
+    res = simulate("--duration", "1", "--csv", "--out", str(out), "--scenario",
+                   "scenarios/paper_swing.toml")  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    manifest = json.loads((ROOT / "generated" / "manifest.json").read_text())
+    with np.load(out / "result.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    t = arrays["t"].size
+    layout = manifest["records"]["swing"]
+    for e in layout:
+        assert list(arrays[e["name"]].shape) == [t, *e["shape"][1:]], e["name"]
+    import csv
+
+    with open(out / "timeseries.csv") as f:
+        rows = list(csv.reader(f))
+    header, values = rows[0], np.array(rows[1:], float)
+    assert values.shape == (t, 1 + sum(int(np.prod(e["shape"][1:])) for e in layout))
+    col = header.index("uav_pos[UAV2][1]")
+    assert np.array_equal(values[:, col], arrays["uav_pos"][:, 1, 1])
+    assert np.array_equal(values[:, header.index("swing[2]")], arrays["swing"][:, 2])
+
+
+def test_the_results_reference_is_current_and_its_example_runs():
+    """docs/results.md's table is the manifest's (python -m runtime.export --write-doc), and
+    its Python example runs as written."""
+    from runtime.export import TABLE_END, TABLE_START, results_table
+
+    doc = (ROOT / "docs" / "results.md").read_text()
+    manifest = json.loads((ROOT / "generated" / "manifest.json").read_text())
+    table = doc.split(TABLE_START, 1)[1].split(TABLE_END, 1)[0].strip()
+    assert table == results_table(manifest)
+    example = doc.split("```python", 1)[1].split("```", 1)[0]
+    scope: dict = {}
+    exec(compile(example, "docs/results.md", "exec"), scope)  # noqa: S102
+    assert scope["error"].shape[1] == 3 and scope["metrics"]["status"] == "completed"
+
+
+def test_unusual_values_are_warned_about_before_the_run(tmp_path):
+    """A 12 m bar is flown, with a warning naming the key before the run starts; a
+    trajectory 30 times faster needs more tilt than the tilt monitor allows: warned too."""
+    res = simulate("--duration", "1.5", "--set", "trajectory.pace=30", "--out",
+                   str(tmp_path / "w"), merged=True)  # fmt: skip
+    lines = res.stdout.splitlines()
+    warn = [i for i, line in enumerate(lines) if "needs a tilt of" in line]
+    assert warn and warn[0] < next(i for i, s in enumerate(lines) if s.startswith("running "))
+    assert "trajectory.times_s: at t = " in lines[warn[0]]
+    sc = load_scenario(PAPER, ["load.length_m=12.0"])
+    assert sc.warnings == ["load.length_m: a 12 m bar is unusually long (above 10 m)"]
+    assert load_scenario(PAPER).warnings == []
+
+
+def test_thrust_the_references_need_brackets_the_paper_runs_thrust():
+    """The plausibility bound (own, arm and half the load's mass along the end-effector
+    reference's acceleration) against the paper run's measured thrust 12.16-13.05 N: the
+    bound's largest value, 12.76 N, lies inside that range."""
+    from runtime import plausibility
+
+    sc = load_scenario(PAPER)
+    t, acc = plausibility.end_effector_accelerations(sc)
+    g = np.array([0.0, 0.0, sc.world.gravity_m_s2])
+    share = 0.5 * np.where(t < 40.0, 0.1, 0.2)
+    need = (0.9 + 0.3 + share)[:, None] * np.linalg.norm(acc + g, axis=2)
+    assert 12.16 <= need.max() <= 13.05
+    assert np.isclose(need[0, 0], (0.9 + 0.3 + 0.05) * 9.81)  # at rest: the weight
+
+
+def test_animation_draws_the_recorded_geometry_and_writes_a_video(tmp_path, lib):
+    """python -m runtime.animate: the drawn arm ends at the recorded end-effector (1e-9 m:
+    the drawing's rotation and the arm's kinematics agree with the plant's), the MP4 holds
+    one frame per 1/20 s of the run and its frames change; --format gif writes a GIF."""
+    from runtime.animate import frames
+
+    out = tmp_path / "run"
+    assert simulate("--duration", "3", "--scenario", "scenarios/paper_swing.toml",
+                    "--out", str(out)).returncode == 0  # fmt: skip
+    f = frames(out, lib, fps=20.0, speed=1.0)
+    for i in range(2):
+        assert np.abs(f["arms"][i][:, -1] - f["ee"][:, i]).max() <= 1e-9
+    res = subprocess.run([sys.executable, "-m", "runtime.animate", str(out)], cwd=ROOT,
+                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    import imageio_ffmpeg
+
+    reader = imageio_ffmpeg.read_frames(str(out / "animation.mp4"))
+    meta = next(reader)
+    shots = [np.frombuffer(b, np.uint8) for b in reader]
+    assert meta["size"] == (960, 416) and len(shots) == 61
+    assert np.abs(shots[0].astype(int) - shots[-1].astype(int)).mean() > 0.1
+    gif = subprocess.run([sys.executable, "-m", "runtime.animate", str(out), "--format", "gif",
+                          "--fps", "5"], cwd=ROOT, capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert gif.returncode == 0, gif.stderr
+    from PIL import Image
+
+    with Image.open(out / "animation.gif") as im:
+        assert im.n_frames == 16
+    bad = subprocess.run([sys.executable, "-m", "runtime.animate", str(tmp_path / "none")],
+                         cwd=ROOT, capture_output=True, text=True)  # fmt: skip
+    assert bad.returncode == 2 and "no result.npz" in bad.stderr
+
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def _chromium(url: str, *extra: str) -> subprocess.CompletedProcess:
+    cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
+           "--enable-logging=stderr", "--v=0", "--virtual-time-budget=5000",
+           "--window-size=1000,700", "--host-resolver-rules=MAP * ~NOTFOUND",  # offline
+           *extra, url]  # fmt: skip
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="no chromium (.ci/run installs it)")
+def test_browser_replay_loads_offline_and_plays(tmp_path):
+    """python -m runtime.replay writes one self-contained HTML file (no network: plotly.js
+    inline); in headless Chromium it loads without console errors, stays at its first frame
+    until played, and after play shows a later frame, on screen too."""
+    out = tmp_path / "run"
+    assert simulate("--duration", "4", "--out", str(out)).returncode == 0
+    res = subprocess.run([sys.executable, "-m", "runtime.replay", str(out)], cwd=ROOT,
+                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    page = out / "replay.html"
+    html = page.read_text()
+    assert re.findall(r"<script[^>]*\ssrc=", html) == []  # everything inline
+    url = page.as_uri()
+    still, played = _chromium(url, "--dump-dom"), _chromium(url + "#play", "--dump-dom")
+    for run in (still, played):
+        assert run.returncode == 0, run.stderr[-2000:]
+        assert "replay ready: 17 frames" in run.stderr  # 4 s at 4 frames per second
+        assert "Uncaught" not in run.stderr and "ERROR:CONSOLE" not in run.stderr
+    assert 'data-frame="0"' in still.stdout
+    frame = re.search(r'data-frame="(\d+)"', played.stdout)
+    assert frame and int(frame.group(1)) > 0
+    from PIL import Image, ImageChops
+
+    shots = []
+    for name, suffix in (("first.png", ""), ("played.png", "#play")):
+        assert _chromium(url + suffix, f"--screenshot={tmp_path / name}").returncode == 0
+        shots.append(Image.open(tmp_path / name).convert("RGB"))
+    assert ImageChops.difference(*shots).getbbox() is not None
