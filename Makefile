@@ -80,7 +80,7 @@ $(GEN)/libacm.so: $(RECORDS) $(filter-out $(RECORDS),$(OBJECTS))
 	@echo "compiled $@ from $(words $(OBJECTS)) C files"
 
 test: codegen
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2
 
 run: codegen
 	$(PY) -m runtime.simulate --replay
