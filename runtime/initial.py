@@ -37,7 +37,7 @@ def hover_state(
     )
     kin = lib.function("arm_kinematics")
     parts = []
-    for i in range(2):
+    for i in range(len(eta)):
         ee_body = kin(eta=eta[i], arm=arm[:, i])["ee"]
         zeta = des[f"ee_{i + 1}"] - _rz(psi[i]) @ ee_body
         if offsets is not None:

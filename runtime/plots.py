@@ -13,7 +13,8 @@ import numpy as np  # noqa: E402
 from runtime.engine import RunResult  # noqa: E402
 from runtime.scenario import Scenario  # noqa: E402
 
-AGENT_COLORS = ("tab:blue", "tab:orange")
+#: Agent i's colour: matplotlib's cycle (C0 tab:blue, C1 tab:orange, ...), for any N.
+AGENT_COLORS = tuple(f"C{i}" for i in range(10))
 FIGURES = (
     "fig4_paths_3d.png",
     "fig5_load_tracking.png",
@@ -61,7 +62,7 @@ def fig_paths(sc: Scenario, res: RunResult, path: Path):
     ax = fig.add_subplot(projection="3d")
     ax.plot(*s["load_pos_des"].T, "k--", lw=1, label="load, desired")
     ax.plot(*s["load_pos"].T, "k", lw=1.5, label="load")
-    for i in range(2):
+    for i in range(s["uav_pos"].shape[1]):
         c = AGENT_COLORS[i]
         ax.plot(*s["uav_pos"][:, i].T, color=c, lw=1.5, label=f"UAV{i + 1}")
         ax.plot(*s["ee_pos"][:, i].T, color=c, lw=1, ls="-.", label=f"end-effector {i + 1}")
@@ -70,7 +71,7 @@ def fig_paths(sc: Scenario, res: RunResult, path: Path):
     for n, k in enumerate(np.unique(np.searchsorted(res.t, np.arange(0, res.t[-1] + 1e-9, 10)))):
         k = min(k, res.t.size - 1)
         ax.plot(*ends[k].T, color="0.45", lw=2.5, label="bar, every 10 s" if n == 0 else None)
-        for i in range(2):
+        for i in range(s["uav_pos"].shape[1]):
             cable = np.stack([s["ee_pos"][k, i], ends[k, i]])
             ax.plot(*cable.T, color="0.6", lw=0.8, label="cables" if n == 0 and i == 0 else None)
     if sc.plant != "design" and sc.events.load_mass_step_time_s <= res.t[-1]:
@@ -203,7 +204,7 @@ def fig_distance(sc: Scenario, res: RunResult, path: Path):
     """Fig. 7: UAV-obstacle distance with R and r."""
     s, t = res.signals, res.t
     fig, ax = plt.subplots(figsize=(9, 4.5))
-    for i in range(2):
+    for i in range(s["uav_pos"].shape[1]):
         ax.plot(t, s["obstacle_distance"][:, i], color=AGENT_COLORS[i], label=f"UAV{i + 1}")
         act = s["obstacle_activation"][:, i] > 0
         if act.any():
@@ -238,8 +239,9 @@ def fig_distance(sc: Scenario, res: RunResult, path: Path):
 def fig_uav_errors(sc: Scenario, res: RunResult, path: Path):
     """Fig. 8: quadrotor tracking errors (position and attitude)."""
     s, t = res.signals, res.t
-    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True)
-    for i in range(2):
+    n = s["uav_pos"].shape[1]
+    fig, axes = plt.subplots(2, n, figsize=(5.5 * n, 6.5), sharex=True, squeeze=False)
+    for i in range(s["uav_pos"].shape[1]):
         e = s["uav_pos"][:, i] - s["uav_pos_des"][:, i]
         for k, n in enumerate("xyz"):
             axes[0, i].plot(t, 100 * e[:, k], lw=1, label=f"e_{n}")
@@ -262,8 +264,9 @@ def fig_uav_errors(sc: Scenario, res: RunResult, path: Path):
 def fig_joints(sc: Scenario, res: RunResult, path: Path):
     """Fig. 9: end-effector tracking (the paper's Fig. 9) next to the joint angles."""
     s, t = res.signals, res.t
-    fig, axes = plt.subplots(3, 4, figsize=(15, 7.5), sharex=True)
-    for i in range(2):
+    n = s["uav_pos"].shape[1]
+    fig, axes = plt.subplots(3, 2 * n, figsize=(7.5 * n, 7.5), sharex=True, squeeze=False)
+    for i in range(s["uav_pos"].shape[1]):
         c = AGENT_COLORS[i]
         ee_ax, joint_ax = axes[:, 2 * i], axes[:, 2 * i + 1]
         for k, n in enumerate("xyz"):
@@ -292,8 +295,9 @@ def fig_joints(sc: Scenario, res: RunResult, path: Path):
 def fig_lyapunov(sc: Scenario, res: RunResult, path: Path):
     """V per agent, and V_dot split into the nominal part (22) and the attributed residual."""
     s, t = res.signals, res.t
-    fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
-    for i in range(2):
+    n = s["uav_pos"].shape[1]
+    fig, axes = plt.subplots(3, n, figsize=(5.5 * n, 8), sharex=True, squeeze=False)
+    for i in range(n):
         axes[0, i].semilogy(t, np.maximum(s["V"][:, i], 1e-16), color=AGENT_COLORS[i])
         axes[0, i].set_ylabel("V [mixed units]")
         axes[0, i].set_title(f"UAV{i + 1} and its arm")
@@ -344,7 +348,7 @@ def fig_swing(sc: Scenario, res: RunResult, path: Path):
         axes[0].plot(t, swing[:, k], lw=1, label=f"swing {n}")
     axes[0].plot(t, np.linalg.norm(swing, axis=1), color="k", lw=1.2, label="|swing|")
     axes[0].set_ylabel("payload - quasi-static [cm]")
-    for i in range(2):
+    for i in range(s["uav_pos"].shape[1]):
         c = AGENT_COLORS[i]
         axes[1].plot(t, np.degrees(s["cable_angle"][:, i]), color=c, lw=1, label=f"cable {i + 1}")
         axes[2].plot(t, s["cable_tension"][:, i], color=c, lw=1, label=f"cable {i + 1}")

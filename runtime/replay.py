@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from matplotlib.colors import to_hex
 
 from runtime.animate import frames
 from runtime.cli import no_run_in, run_folder_parser
@@ -51,7 +52,7 @@ def _moving(f: dict, k: int) -> list[dict]:
     out = [_line(f["load"][: k + 1], line={"color": "black", "width": 4}, name="load")]
     out.append(_line(f["ends"][k], line={"color": "dimgray", "width": 10}, name="bar"))
     for i in range(len(f["arms"])):
-        c = AGENT_COLORS[i].removeprefix("tab:")
+        c = to_hex(AGENT_COLORS[i])
         cable = np.stack([f["ee"][k, i], f["ends"][k, i]])
         out.append(_line(cable, line={"color": "gray", "width": 2}, name=f"cable {i + 1}"))
         out.append(_line(f["crosses"][i][k], line={"color": c, "width": 6}, name=f"UAV{i + 1}"))

@@ -77,8 +77,11 @@ def initial_state(sc: Scenario, lib: Library, params: dict[str, np.ndarray]) -> 
         [a.initial.estimates() for a in sc.agents],
         [np.array(a.initial.offset_m) for a in sc.agents],
     )
-    kin = lib.function("ee_kinematics")
-    ee = [kin(q=x0[46 * i : 46 * i + 9], arm=params["arm"][:, i])["ee"] for i in range(2)]
+    kin, n_agent = lib.function("ee_kinematics"), len(lib.manifest["state"]["agent"])
+    ee = [
+        kin(q=x0[n_agent * i : n_agent * i + 9], arm=params["arm"][:, i])["ee"]
+        for i in range(len(sc.agents))
+    ]
     load = lib.function("load_from_ee")(
         ee_1=ee[0], ee_2=ee[1], load=params["load"], world=params["world"]
     )
@@ -119,8 +122,8 @@ def initial_state(sc: Scenario, lib: Library, params: dict[str, np.ndarray]) -> 
                 x0[len(names) * i + names.index(n)] = 0.0
     o = np.array(sc.obstacle.position_m)
     w = np.array([1.0, 1.0, 1.0 if sc.obstacle.shape == "point" else 0.0])
-    for i in range(2):
-        d = float(np.sqrt(np.sum(w * (x0[46 * i : 46 * i + 3] - o) ** 2)))
+    for i in range(len(sc.agents)):
+        d = float(np.sqrt(np.sum(w * (x0[n_agent * i : n_agent * i + 3] - o) ** 2)))
         if d < sc.obstacle.safety_distance_m:
             raise ScenarioError(
                 f"{f}: obstacle.position_m: UAV{i + 1} starts {d:.3f} m from the obstacle, inside "
@@ -181,7 +184,7 @@ def run_scenario(
 
 
 def monitors(sc: Scenario, res: RunResult) -> dict[str, np.ndarray]:
-    """Per recorded sample and agent, whether each monitored failure holds (T, 2) bools."""
+    """Per recorded sample and agent, whether each monitored failure holds (T, N) bools."""
     s = res.signals
     lim = [a.limits for a in sc.agents]
     tilt = np.abs(s["uav_euler"][..., :2]).max(axis=-1) > sc.monitor.tilt_limit_rad
@@ -352,7 +355,8 @@ def _metrics(sc: Scenario, res: RunResult, wall_s: float, stop: Status | None, f
             float(v) for v in active.sum(axis=0) * (t[1] - t[0] if t.size > 1 else 0)
         ],
         "min_distance_while_active_m": [
-            float(dist[active[:, i], i].min()) if active[:, i].any() else None for i in range(2)
+            float(dist[active[:, i], i].min()) if active[:, i].any() else None
+            for i in range(dist.shape[1])
         ],
     }
     m["lyapunov"] = _lyapunov_metrics(s, res) if "V" in s else None
