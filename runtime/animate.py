@@ -23,8 +23,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from runtime.cli import no_run_in, run_folder_parser  # noqa: E402
+from runtime.geometry import bar_ends  # noqa: E402
 from runtime.library import ROOT, Library, LibraryError  # noqa: E402
-from runtime.plots import AGENT_COLORS, bar_ends  # noqa: E402
+from runtime.plots import AGENT_COLORS  # noqa: E402
 from runtime.scenario import ScenarioError, load_scenario  # noqa: E402
 
 #: Half the rotor-to-rotor span of the drawn quadrotor [m] (a picture, not the model).

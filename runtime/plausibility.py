@@ -18,6 +18,8 @@ import typing
 
 import numpy as np
 
+from runtime.geometry import bar_direction
+
 if typing.TYPE_CHECKING:
     from runtime.scenario import Scenario
 
@@ -102,8 +104,7 @@ def end_effector_accelerations(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
     t = np.linspace(0.0, end, n)
     rows = sc.trajectory.evaluate(t, derivatives=2)
     h = t[1] - t[0]
-    alpha, beta = rows[:, 3], rows[:, 4]
-    d = np.stack([np.cos(beta) * np.cos(alpha), np.cos(beta) * np.sin(alpha), np.sin(beta)], 1)
+    d = bar_direction(rows[:, 3:5])
     d_ddot = np.zeros_like(d)
     d_ddot[1:-1] = (d[2:] - 2 * d[1:-1] + d[:-2]) / h**2
     a_load = rows[:, 10:13]

@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from runtime.engine import RunResult  # noqa: E402
+from runtime.geometry import bar_ends  # noqa: E402
 from runtime.scenario import Scenario  # noqa: E402
 
 #: Agent i's colour: matplotlib's cycle (C0 tab:blue, C1 tab:orange, ...), for any N.
@@ -32,17 +33,6 @@ SWING_FIGURE = "fig11_swing.png"
 def _mark_step(ax, sc: Scenario):
     if sc.plant != "design":
         ax.axvline(sc.events.load_mass_step_time_s, color="0.5", ls=":", lw=1)
-
-
-def bar_ends(load_pos: np.ndarray, load_att: np.ndarray, length: float) -> np.ndarray:
-    """Attachment points (T, 2, 3) of a bar at ``load_pos`` (T, 3) along ``d(alpha, beta)``.
-
-    Cable 1 hangs from ``p - (l/2) d``, cable 2 from ``p + (l/2) d`` (the load's (7)-(9);
-    on the swinging plant ``load_att`` is the payload's own body-x axis, the same points).
-    """
-    a, b = load_att[:, 0], load_att[:, 1]
-    d = np.stack([np.cos(b) * np.cos(a), np.cos(b) * np.sin(a), np.sin(b)], axis=1)
-    return np.stack([load_pos - 0.5 * length * d, load_pos + 0.5 * length * d], axis=1)
 
 
 def equal_axes_3d(ax, points: np.ndarray) -> None:

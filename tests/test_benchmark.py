@@ -24,7 +24,6 @@ def test_benchmark_short_run(tmp_path):
         "0.02",
         "--out",
         str(out),
-        "--no-build",  # the build's timing repeats `make codegen` (90 s): make bench has it
     ]
     scratch = tmp_path / "tmp"  # the benchmark's temporary folder: empty again afterwards
     scratch.mkdir()
@@ -47,5 +46,8 @@ def test_benchmark_short_run(tmp_path):
     # the same generated step from C and through the runtime: the same trajectory
     assert rows["b_bare_c_loop"]["final_state_max_diff_vs_a"] <= 1e-12
     assert rows["f_swing_bare_c_loop"]["final_state_max_diff_vs_e"] <= 1e-12
-    assert report["codegen_s"] is None and report["compile_s"] is None
-    assert report["peak_memory_mb_full_run"] > 0
+    assert (
+        report["codegen_s"] > 0
+        and report["compile_s"] > 0
+        and report["peak_memory_mb_full_run"] > 0
+    )

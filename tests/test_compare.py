@@ -31,3 +31,18 @@ def test_compare_rejects_an_unknown_controller(tmp_path):
     assert res.returncode == 2
     assert "invalid choice: 'lqr'" in res.stderr
     assert not (tmp_path / "comparison.md").exists()
+
+
+def test_measurement_table_flies_every_reading(lib):
+    """The swing feedback's measurement table: one completed run per reading of
+    MEASUREMENTS at the given pace, each in the Markdown under its label."""
+    from runtime.compare import MEASUREMENTS, markdown, run_measurements
+
+    rows = run_measurements(lib, (3.0,), lambda _line: None)
+    assert [r.controller for r in rows] == list(MEASUREMENTS)
+    assert all(r.metrics["status"] == "completed" for r in rows)
+    swing = {r.controller: r.metrics["swing"]["rms_after_settle_m"] for r in rows}
+    assert swing["markers, 100 ms"] != swing["markers, exact"]  # the lag does act
+    table = markdown([], rows)
+    for label in MEASUREMENTS:
+        assert f"| swinging 3x | {label} | completed |" in table
