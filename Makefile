@@ -28,11 +28,13 @@ FLAGS_STAMP := $(BUILD)/.flags
 FLAGS_LINE := $(CC) $(CFLAGS) $(OPT) (and $(OPT_COLD) for $(notdir $(COLD)))
 
 
-.PHONY: help venv codegen lib check-cc test run animate bench compare lint mutate clean FORCE
+.PHONY: help venv codegen team team-build lib check-cc test run animate bench compare lint mutate clean FORCE
 
 help:
 	@echo "make venv     create $(VENV) and install the project with its test tools"
 	@echo "make codegen  regenerate generated/*.c + manifest.json and compile generated/libacm.so"
+	@echo "              (and the team libraries generated/team/KIND-nN/ listed in TEAMS)"
+	@echo "make team AGENTS=N KIND=team_load_aware|team  a team library of N agents (2 to 8)"
 	@echo "make test     run the test suite (after codegen)"
 	@echo "make run      the paper scenario end to end; figures and replay.html in out/paper/"
 	@echo "make animate  the paper run as a video, out/paper/animation.mp4 (RUN=DIR: another run)"
@@ -54,6 +56,22 @@ codegen: $(VENV)/.installed
 	@echo "generating the C from symbolic/ (about 20 s) ..."
 	$(PY) -m codegen
 	@$(MAKE) --no-print-directory -j2 lib
+	@for t in $(TEAMS); do $(MAKE) --no-print-directory team KIND=$${t%-*} AGENTS=$${t#*-} || exit 1; done
+
+# The team libraries (N agents, any rigid payload), one folder per family and size: those the
+# scenarios in scenarios/team/ fly, and N = 2 for the tests against the paper's swinging
+# plant. Another is built on first use by the runtime (runtime/library.py: team_library).
+TEAMS ?= team_load_aware-3 team_load_aware-4 team_load_aware-6 team_load_aware-2 team-2
+AGENTS ?= 3
+KIND ?= team_load_aware
+team: $(VENV)/.installed
+	@$(MAKE) --no-print-directory team-build
+
+# (what the runtime calls, with PY set to its own interpreter)
+team-build:
+	@echo "generating $(KIND) for $(AGENTS) agents ..."
+	@$(PY) -m codegen --agents $(AGENTS) --kind $(KIND) --out $(GEN)/team/$(KIND)-n$(AGENTS)
+	@$(MAKE) --no-print-directory -j2 lib GEN=$(GEN)/team/$(KIND)-n$(AGENTS)
 
 lib: check-cc $(GEN)/libacm.so
 
@@ -107,4 +125,4 @@ lint: $(VENV)/.installed
 	$(PY) -m ruff format --check .
 
 clean:
-	rm -rf $(BUILD) generated/libacm.so out
+	rm -rf $(BUILD) generated/libacm.so generated/team out

@@ -15,7 +15,7 @@ from pathlib import Path
 import casadi as ca
 
 from codegen import chunk, closed_loop, controller, model, payload, two_lane
-from codegen.params import ALL_VECTORS
+from codegen.params import ALL_VECTORS, payload_vector, team_reference_vector
 from codegen.record_docs import RECORD_DOCS, npz_shape
 from codegen.sources import HASHED_DIRS, hashed_files, source_hash
 
@@ -32,6 +32,22 @@ CODEGEN_OPTIONS: dict[str, dict] = {}
 def _exact(f: ca.Function) -> bool:
     """Functions of the exact-measurement loop (with the two-lane agent pair it calls)."""
     return "noiseless" in f.name() or f.name() in ("paper_agent_pair", "paper_coupling")
+
+
+def team_groups(kind: str, n: int) -> dict[str, list[ca.Function]]:
+    """C files of the team library of family ``kind`` and ``n`` agents."""
+    loop = closed_loop.team_functions(kind, n)
+    return {
+        "team_loop": [f for f in loop if "record" not in f.name()],
+        f"records_{kind}": [f for f in loop if f.name().startswith(f"{kind}_record")],
+    }
+
+
+def team_vectors(n: int) -> dict:
+    """The parameter vectors of a team library: per-N payload and references' model."""
+    vectors = [v for v in ALL_VECTORS if v.name not in ("payload", "load_aware", "load")]
+    vectors += [payload_vector(n), team_reference_vector(n)]
+    return {v.name: v.manifest() for v in vectors}
 
 
 def groups() -> dict[str, list[ca.Function]]:
@@ -56,7 +72,7 @@ def param_vectors() -> dict:
     return {v.name: v.manifest() for v in ALL_VECTORS}
 
 
-def state_layout() -> dict:
+def state_layout(n: int = closed_loop.N) -> dict:
     """Names of the closed-loop state, per agent and in total."""
     from symbolic.backstepping import ESTIMATE_NAMES as UAV_EST
     from symbolic.controller import ESTIMATE_NAMES, STATE_NAMES
@@ -65,21 +81,21 @@ def state_layout() -> dict:
     agent = q_names + [f"{n}_dot" for n in q_names] + list(STATE_NAMES)
     return {
         "agent": agent,
-        "agents": 2,
+        "agents": n,
         "estimate_names": list(ESTIMATE_NAMES),
         "uav_estimate_names": list(UAV_EST),
         "reference": "load pose [x, y, z, alpha, beta] and its 1st, 2nd, 3rd derivatives (20)",
     }
 
 
-def record_entries(kind: str) -> list[dict]:
+def record_entries(kind: str, n: int = closed_loop.N) -> list[dict]:
     """The record layout of a family, for the manifest.
 
     Per signal: its shape in result.npz (time first, then the agent), its shape in the
     record vector (column-major), its unit and meaning.
     """
     out = []
-    for name, shape in closed_loop.record_layout(kind):
+    for name, shape in closed_loop.record_layout(kind, n):
         unit, meaning = RECORD_DOCS[name]
         out.append(
             {
@@ -139,13 +155,19 @@ def write_if_changed(path: Path, text: str) -> None:
         path.write_text(text)
 
 
-def generate(out_dir: Path) -> dict:
-    """Write the C files and the manifest into ``out_dir``; return the manifest."""
+def generate(out_dir: Path, team: int | None = None, kind: str = "team_load_aware") -> dict:
+    """Write the C files and the manifest into ``out_dir``; return the manifest.
+
+    ``team``: the library of family ``kind`` (``closed_loop.TEAM_KINDS``) for that many
+    agents instead of the main one (one family per library: each compiles in half the time).
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     files = hashed_files(ROOT)
     digest = source_hash(ROOT, files)
     entries = []
-    groups_ = groups()
+    groups_ = groups() if team is None else team_groups(kind, team)
+    kinds = closed_loop.KINDS if team is None else {kind: closed_loop.TEAM_KINDS[kind]}
+    n = closed_loop.N if team is None else team
     for file, funcs in groups_.items():
         opts = {"with_header": False, "verbose": False, **CODEGEN_OPTIONS.get(file, {})}
         cg = ca.CodeGenerator(f"{PREFIX}_{file}.c", opts)
@@ -186,12 +208,13 @@ def generate(out_dir: Path) -> dict:
         "source_hash_rule": "sha256 over 'path NUL content NUL' of each file below, in order",
         "hashed_dirs": list(HASHED_DIRS),
         "hashed_files": files,
-        "parameter_vectors": param_vectors(),
+        "team": None if team is None else {"agents": team, "kind": kind},
+        "parameter_vectors": param_vectors() if team is None else team_vectors(team),
         "state": {
-            **state_layout(),
-            "blocks": {k: closed_loop.state_blocks(k) for k in closed_loop.KINDS},
+            **state_layout(n),
+            "blocks": {k: closed_loop.state_blocks(k, n) for k in kinds},
         },
-        "records": {k: record_entries(k) for k in closed_loop.KINDS},
+        "records": {k: record_entries(k, n) for k in kinds},
         "chunk_steps": closed_loop.CHUNK_STEPS,
         "record_batch": closed_loop.RECORD_BATCH,
         "zoh_substeps": closed_loop.ZOH_SUBSTEPS,
@@ -210,9 +233,24 @@ def main(argv: list[str] | None = None) -> int:
         default=ROOT / "generated",
         help="output folder (default: the repository's generated/)",
     )
+    parser.add_argument(
+        "--agents",
+        type=int,
+        default=None,
+        metavar="N",
+        help="a team library of N agents (2 to 8; default: the main library)",
+    )
+    parser.add_argument(
+        "--kind",
+        choices=list(closed_loop.TEAM_KINDS),
+        default="team_load_aware",
+        help="the team library's family (default: team_load_aware)",
+    )
     args = parser.parse_args(argv)
+    if args.agents is not None and not 2 <= args.agents <= closed_loop.MAX_AGENTS:
+        parser.error(f"--agents: expected 2 to {closed_loop.MAX_AGENTS}, got {args.agents}")
     start = time.perf_counter()
-    manifest = generate(args.out)
+    manifest = generate(args.out, args.agents, args.kind)
     n = len(manifest["functions"])
     print(f"codegen: {n} functions -> {args.out} in {time.perf_counter() - start:.1f} s")
     return 0

@@ -20,12 +20,13 @@ from codegen.params import (
     LIMITS,
     LOAD,
     LOAD_AWARE,
-    N_CABLES,
     OBSTACLE,
     PAYLOAD,
     TRUTH,
     UAV,
     WORLD,
+    payload_vector,
+    team_reference_vector,
 )
 from codegen.unpack import (
     arm_model,
@@ -38,6 +39,8 @@ from codegen.unpack import (
     measurement_model,
     nominal_payload,
     payload_model,
+    team_measurement_model,
+    team_nominal_payload,
     uav_inertia,
 )
 from symbolic import aerial_manipulator as am
@@ -45,6 +48,7 @@ from symbolic import closed_loop as cl
 from symbolic import load_aware as la
 from symbolic import load_measurement as lm
 from symbolic import payload as payload_mod
+from symbolic import team
 from symbolic.controller import ESTIMATE_SLICE
 
 SX = ca.SX
@@ -57,12 +61,15 @@ RECORD_BATCH = 100
 ZOH_SUBSTEPS = 5
 
 
-def _per_agent(vec, name: str | None = None) -> SX:
-    return SX.sym(name or vec.name, vec.size, N)
+def _per_agent(vec, n: int, name: str | None = None) -> SX:
+    return SX.sym(name or vec.name, vec.size, n)
 
 
 #: Plants whose agents are the multibody aerial manipulators.
-MULTIBODY = ("paper", "swing")
+MULTIBODY = ("paper", "swing", "team")
+#: Plants with the swinging payload: the paper's bar (``swing``), or any rigid payload on
+#: one cable per agent (``team``, ``symbolic/team.py``; its own library per N, TEAM_KINDS).
+SWINGING = ("swing", "team")
 #: Function families: name -> (plant, references). ``paper`` references are (6), the
 #: paper's; ``load_aware`` ones lead the payload (``symbolic/load_aware.py``); with those
 #: the controllers are the paper's. ``geometric``: the baseline of ``symbolic/geometric.py``.
@@ -79,17 +86,23 @@ KINDS = {
 #: Families whose controller is not the paper's: the geometric baseline, its own controller
 #: per agent (``closed_loop.geometric_controls``), without a Lyapunov function.
 OWN_CONTROLLER = ("geometric",)
+#: Families of N agents and any rigid payload, generated per N into their own library
+#: (``team_functions``): the paper's controller with the rigid-body (6) and the load-aware one.
+TEAM_KINDS = {"team": ("team", "paper"), "team_load_aware": ("team", "load_aware")}
+ALL_KINDS = {**KINDS, **TEAM_KINDS}
+#: The largest team a library is generated for (the scenarios' range is 2 to 8).
+MAX_AGENTS = 8
 
 
-def state_blocks(kind: str) -> dict[str, list[int]]:
+def state_blocks(kind: str, n: int = N) -> dict[str, list[int]]:
     """``[start, stop)`` of each block of a family's closed-loop state (for the manifest)."""
-    plant = Plant(kind)
-    blocks = {"agents": [0, cl.N_AGENT * N]}
-    if plant.plant == "swing":
-        blocks["payload"] = [cl.payload_slice().start, cl.payload_slice().stop]
+    plant = Plant(kind, n)
+    blocks = {"agents": [0, cl.N_AGENT * n]}
+    if plant.plant in SWINGING:
+        blocks["payload"] = [cl.payload_slice(n).start, cl.payload_slice(n).stop]
     if plant.n_filter:
-        f = cl.reference_filter_slice(plant.n_filter)
-        lag = cl.measurement_lag_slice(plant.n_filter, plant.n_lag)
+        f = cl.reference_filter_slice(plant.n_filter, n)
+        lag = cl.measurement_lag_slice(plant.n_filter, plant.n_lag, n)
         blocks["reference_filter"] = [f.start, f.stop]
         blocks["measurement_lag"] = [lag.start, lag.stop]
     return blocks
@@ -99,54 +112,63 @@ class Plant:
     """Symbols and closed-loop expression builder of one function family (``KINDS``).
 
     Plants: ``paper`` (multibody agents, quasi-static load), ``swing`` (multibody agents,
-    swinging payload: 13 more states) or ``design`` (the controllers' design model).
+    swinging payload: 13 more states), ``design`` (the controllers' design model), or
+    ``team``: ``n`` multibody agents and any rigid payload on one cable each
+    (``TEAM_KINDS``; the others have the paper's two agents).
     """
 
-    def __init__(self, kind: str):
+    def __init__(self, kind: str, n: int = N):
         self.kind = kind
-        self.plant, self.references = KINDS[kind]
-        n_extra = payload_mod.N_STATE if self.plant == "swing" else 0
+        self.plant, self.references = ALL_KINDS[kind]
+        if self.plant != "team" and n != N:
+            raise ValueError(f"{kind}: the paper's plants have {N} agents, not {n}")
+        self.n = n
+        n_extra = payload_mod.N_STATE if self.plant in SWINGING else 0
         # the swing feedback needs a measured payload: its correction filter's states last,
         # then the measurement's lag; each agent's column of noise gains its cable's errors
         self.n_filter = self.n_lag = 0
         self.noise_rows = cl.N_NOISE
-        if self.plant == "swing" and self.references == "load_aware":
-            self.n_filter = la.FILTER_STATES_PER_CABLE * N_CABLES
-            self.n_lag = lm.STATES_PER_CABLE * N_CABLES
+        if self.plant in SWINGING and self.references == "load_aware":
+            self.n_filter = la.FILTER_STATES_PER_CABLE * n
+            self.n_lag = lm.STATES_PER_CABLE * n
             self.noise_rows += lm.NOISE_PER_CABLE
         n_extra += self.n_filter + self.n_lag
         n_ref = la.N_REF if self.references == "load_aware" else cl.N_REF
-        self.x = SX.sym("x", cl.N_AGENT * N + n_extra)
+        self.x = SX.sym("x", cl.N_AGENT * n + n_extra)
         self.exo = cl.Exogenous(
             load_ref=SX.sym("load_ref", n_ref),
-            wind=SX.sym("wind", 3, N),
-            wind_rate=SX.sym("wind_rate", 3, N),
-            noise=SX.sym("noise", cl.N_NOISE, N),
+            wind=SX.sym("wind", 3, n),
+            wind_rate=SX.sym("wind_rate", 3, n),
+            noise=SX.sym("noise", cl.N_NOISE, n),
         )
         self.cable_noise = None
         if self.n_lag:
-            self.cable_noise = SX.sym("cable_noise", lm.NOISE_PER_CABLE, N)
+            self.cable_noise = SX.sym("cable_noise", lm.NOISE_PER_CABLE, n)
             self.exo = replace(self.exo, noise=ca.vertcat(self.exo.noise, self.cable_noise))
         self.held = {
-            "thrust": SX.sym("thrust", N),
-            "torque": SX.sym("torque", 3, N),
-            "joint_torque": SX.sym("joint_torque", 3, N),
+            "thrust": SX.sym("thrust", n),
+            "torque": SX.sym("torque", 3, n),
+            "joint_torque": SX.sym("joint_torque", 3, n),
         }
         self.inputs: dict[str, SX] = {}
         if self.plant in MULTIBODY:
-            self.inputs["uav"] = _per_agent(UAV)
-            self.inputs["limits"] = _per_agent(LIMITS)
-        self.inputs["arm"] = _per_agent(ARM)
+            self.inputs["uav"] = _per_agent(UAV, n)
+            self.inputs["limits"] = _per_agent(LIMITS, n)
+        self.inputs["arm"] = _per_agent(ARM, n)
         if self.plant == "design":
-            self.inputs["truth"] = _per_agent(TRUTH)
-        self.inputs["arm_nominal"] = _per_agent(ARM, "arm_nominal")
-        self.inputs["ctrl"] = _per_agent(CTRL)
-        self.inputs["load"] = LOAD.symbol()
+            self.inputs["truth"] = _per_agent(TRUTH, n)
+        self.inputs["arm_nominal"] = _per_agent(ARM, n, "arm_nominal")
+        self.inputs["ctrl"] = _per_agent(CTRL, n)
+        if self.plant != "team":  # the paper's bar (the quasi-static load's geometry)
+            self.inputs["load"] = LOAD.symbol()
         self.inputs["world"] = WORLD.symbol()
         self.inputs["obstacle"] = OBSTACLE.symbol()
         if self.plant == "swing":
             self.inputs["payload"] = PAYLOAD.symbol()
-        if self.references in ("load_aware", "geometric"):  # the controllers' payload model
+        if self.plant == "team":  # the payload, and the references' nominal model of it
+            self.inputs["payload"] = payload_vector(n).symbol()
+            self.inputs["load_aware"] = team_reference_vector(n).symbol()
+        elif self.references in ("load_aware", "geometric"):  # the controllers' payload model
             self.inputs["load_aware"] = LOAD_AWARE.symbol()
         if self.references == "geometric":
             self.inputs["geometric"] = GEOMETRIC.symbol()
@@ -163,21 +185,28 @@ class Plant:
         velocity (swing feedback); ``filter_rate`` is then their correction filter's rate.
         """
         self.filter_rate = None
+        if self.plant == "team" and self.references == "paper":  # the rigid-body (6)
+            return team.vertical_references(self.load_ref, self.reference_model())
         if self.references != "load_aware":
             return None
         vec = self.inputs["load_aware"]
-        model, g = nominal_payload(vec), gravity(self.inputs["world"])
+        model, g = self.reference_model(), gravity(self.inputs["world"])
         if not self.n_filter:
             return la.feedforward_trajectory(self.load_ref, model, g)
-        lag = self.x[cl.measurement_lag_slice(self.n_filter, self.n_lag)]
-        delay = measurement_model(vec, g).delay
-        measured, lag_rate = lm.delayed(self.measurement(), lag, delay)
-        pos, vel = lm.unstack(measured, N_CABLES)
+        n = self.n
+        lag = self.x[cl.measurement_lag_slice(self.n_filter, self.n_lag, n)]
+        measured, lag_rate = lm.delayed(self.measurement(), lag, self._measurement_model().delay)
+        pos, vel = lm.unstack(measured, n)
         self.reading = (pos, vel)
         p_payload, v_payload = lm.payload_motion(pos, vel)
+        layout = LOAD_AWARE
+        if self.plant == "team":  # the centroid measured, the centre of mass compared
+            layout = team_reference_vector(n)
+            offset, offset_rate = team.centroid_offset(self.load_ref, model)
+            p_payload, v_payload = p_payload - offset, v_payload - offset_rate
         refs, self.filter_rate = la.feedback_references(
             self.load_ref, model, g, p_payload, v_payload,
-            self.x[cl.reference_filter_slice(self.n_filter)], feedback_gains(vec), vel,
+            self.x[cl.reference_filter_slice(self.n_filter, n)], feedback_gains(vec, layout), vel,
         )  # fmt: skip
         self.filter_rate = ca.vertcat(self.filter_rate, lag_rate)
         return refs
@@ -191,11 +220,11 @@ class Plant:
         (the rows of ``noise`` below ``N_NOISE``).
         """
         p = self.inputs
-        model = nominal_payload(p["load_aware"])
-        meas = measurement_model(p["load_aware"], gravity(p["world"]))
-        attach_pos, attach_vel = payload_mod.attachment_points(self.x[cl.payload_slice()], model)
+        model, meas = self.reference_model(), self._measurement_model()
+        x_payload = self.x[cl.payload_slice(self.n)]
+        attach_pos, attach_vel = payload_mod.attachment_points(x_payload, model)
         ee_pos, ee_vel = [], []
-        for i in range(N):
+        for i in range(self.n):
             q, q_dot, _ = cl.split_agent(self.x[cl.agent_slice(i)])
             e = am.ee_position(q, arm_model(p["arm"][:, i]))
             ee_pos.append(e)
@@ -204,6 +233,22 @@ class Plant:
             attach_pos, attach_vel, ca.horzcat(*ee_pos), ca.horzcat(*ee_vel), self.cable_noise, meas
         )
         return lm.stack(pos, vel)
+
+    def reference_model(self) -> payload_mod.PayloadModel:
+        """The controllers' nominal payload model (the bar's, or a team's rigid body)."""
+        if self.plant == "team":
+            return team_nominal_payload(self.inputs["load_aware"], self.n)
+        return nominal_payload(self.inputs["load_aware"])
+
+    def _measurement_model(self):
+        g = gravity(self.inputs["world"])
+        if self.plant == "team":
+            return team_measurement_model(self.inputs["load_aware"], g, self.n)
+        return measurement_model(self.inputs["load_aware"], g)
+
+    def payload_model(self) -> payload_mod.PayloadModel:
+        """The true payload (swinging plants), from the ``payload`` input."""
+        return payload_model(self.inputs["payload"], self.n)
 
     @property
     def has_lyapunov(self) -> bool:
@@ -215,14 +260,14 @@ class Plant:
 
         ``with_lyapunov`` is ignored for a family without a Lyapunov function.
         """
-        p = self.inputs
-        load = load_params(p["load"])
+        p, n = self.inputs, self.n
+        load = load_params(p["load"]) if "load" in p else None
         g = gravity(p["world"])
         refs = self.refs()
         with_lyapunov = with_lyapunov and self.has_lyapunov
         controls = None
         if self.plant in MULTIBODY:
-            cols = [{k: v[:, i] if v.shape[1] == N else v for k, v in p.items()} for i in range(N)]
+            cols = [{k: v[:, i] if v.shape[1] == n else v for k, v in p.items()} for i in range(n)]
             plants, ctrls = zip(*[_agent_models(c) for c in cols], strict=True)
             if self.references == "geometric":
                 controls = cl.geometric_controls(
@@ -230,8 +275,8 @@ class Plant:
                     nominal_payload(p["load_aware"]), geometric_gains(p["geometric"]), g,
                     None if self.plant == "swing" else load,
                 )  # fmt: skip
-        if self.plant == "swing":
-            payload = payload_model(p["payload"], N_CABLES)
+        if self.plant in SWINGING:
+            payload = self.payload_model()
             return cl.swing_closed_loop(
                 self.x, self.exo, list(plants), list(ctrls), load, payload, g, with_lyapunov,
                 self.held if held else None, refs, self.filter_rate, controls,
@@ -252,15 +297,16 @@ class Plant:
         )
 
 
-def record_layout(kind: str) -> list[tuple[str, tuple[int, ...]]]:
-    """Names and shapes of one recorded sample; per-agent signals are ``(k, 2)``.
+def record_layout(kind: str, n: int = N) -> list[tuple[str, tuple[int, ...]]]:
+    """Names and shapes of one recorded sample; per-agent signals are ``(k, n)``.
 
     The same for every plant, and the swinging payload's own signals for ``swing``; without
     the Lyapunov function's terms for the geometric baseline. The
     design plant records zero tension and no lag. For ``swing``, ``load_pos``/``load_att``
     are the payload's actual pose, ``tension`` each cable's force on it, ``swing`` its
     position minus the quasi-static one (7)-(9) of the same end-effectors, ``cable_angle``
-    each cable's angle from the vertical [rad].
+    each cable's angle from the vertical [rad]. A ``team`` (any payload) has no quasi-static
+    pose nor splay: its ``swing`` is ``symbolic.team.swing``.
     """
     n_est = ESTIMATE_SLICE.stop - ESTIMATE_SLICE.start
     layout = [
@@ -268,60 +314,64 @@ def record_layout(kind: str) -> list[tuple[str, tuple[int, ...]]]:
         ("load_att", (2,)),
         ("load_pos_des", (3,)),
         ("load_att_des", (2,)),
-        ("splay_cos", (2,)),
-        ("uav_pos", (3, N)),
-        ("uav_pos_des", (3, N)),
-        ("uav_euler", (3, N)),
-        ("uav_euler_des", (3, N)),
-        ("ee_pos", (3, N)),
-        ("ee_pos_des", (3, N)),
-        ("eta", (3, N)),
-        ("eta_des", (3, N)),
-        ("thrust", (1, N)),
-        ("torque", (3, N)),
-        ("joint_torque", (3, N)),
-        ("thrust_cmd", (1, N)),
-        ("torque_cmd", (3, N)),
-        ("joint_torque_cmd", (3, N)),
-        ("thrust_vector_cmd", (3, N)),
-        ("tension", (3, N)),
-        ("cable_force_ee", (3, N)),
-        ("obstacle_distance", (1, N)),
-        ("obstacle_activation", (1, N)),
-        ("joint_activation", (3, N)),
-        ("nsb_damping", (1, N)),
-        ("estimates", (n_est, N)),
-        ("estimates_true", (n_est, N)),
-        ("inertia_locked_arm", (3, N)),
-        ("V", (1, N)),
-        ("V_uav", (1, N)),
-        ("V_arm", (1, N)),
-        ("Vdot", (1, N)),
-        ("Vdot_uav", (1, N)),
-        ("Vdot_arm", (1, N)),
-        ("Vdot_nominal", (1, N)),
-        ("Vdot_nominal_uav", (1, N)),
-        ("Vdot_nominal_arm", (1, N)),
-        ("Vdot_residual", (1, N)),
-        ("residual_lag", (1, N)),
-        ("residual_disturbance_rate", (1, N)),
-        ("residual_arm_coupling", (1, N)),
-        ("residual_projection", (1, N)),
+        ("uav_pos", (3, n)),
+        ("uav_pos_des", (3, n)),
+        ("uav_euler", (3, n)),
+        ("uav_euler_des", (3, n)),
+        ("ee_pos", (3, n)),
+        ("ee_pos_des", (3, n)),
+        ("eta", (3, n)),
+        ("eta_des", (3, n)),
+        ("thrust", (1, n)),
+        ("torque", (3, n)),
+        ("joint_torque", (3, n)),
+        ("thrust_cmd", (1, n)),
+        ("torque_cmd", (3, n)),
+        ("joint_torque_cmd", (3, n)),
+        ("thrust_vector_cmd", (3, n)),
+        ("tension", (3, n)),
+        ("cable_force_ee", (3, n)),
+        ("obstacle_distance", (1, n)),
+        ("obstacle_activation", (1, n)),
+        ("joint_activation", (3, n)),
+        ("nsb_damping", (1, n)),
+        ("estimates", (n_est, n)),
+        ("estimates_true", (n_est, n)),
+        ("inertia_locked_arm", (3, n)),
+        ("V", (1, n)),
+        ("V_uav", (1, n)),
+        ("V_arm", (1, n)),
+        ("Vdot", (1, n)),
+        ("Vdot_uav", (1, n)),
+        ("Vdot_arm", (1, n)),
+        ("Vdot_nominal", (1, n)),
+        ("Vdot_nominal_uav", (1, n)),
+        ("Vdot_nominal_arm", (1, n)),
+        ("Vdot_residual", (1, n)),
+        ("residual_lag", (1, n)),
+        ("residual_disturbance_rate", (1, n)),
+        ("residual_arm_coupling", (1, n)),
+        ("residual_projection", (1, n)),
     ]
-    if KINDS[kind][1] in OWN_CONTROLLER:  # no Lyapunov function to record
+    if ALL_KINDS[kind][0] != "team":  # the quasi-static pose's arccos arguments (7)-(8)
+        layout.insert(4, ("splay_cos", (2,)))
+    if ALL_KINDS[kind][1] in OWN_CONTROLLER:  # no Lyapunov function to record
         layout = [e for e in layout if not e[0].startswith(("V", "residual_"))]
-    if KINDS[kind][0] == "swing":
+    if ALL_KINDS[kind][0] in SWINGING:
+        quasi = [("load_pos_quasi_static", (3,))] if ALL_KINDS[kind][0] == "swing" else []
         layout += [
             ("payload_quat", (4,)),
-            ("load_pos_quasi_static", (3,)),
+            *quasi,
             ("swing", (3,)),
-            ("cable_tension", (1, N)),
-            ("cable_taut", (1, N)),
-            ("cable_angle", (1, N)),
-            ("cable_stretch", (1, N)),
+            ("cable_tension", (1, n)),
+            ("cable_taut", (1, n)),
+            ("cable_angle", (1, n)),
+            ("cable_stretch", (1, n)),
         ]
-    if KINDS[kind] == ("swing", "load_aware"):  # what the swing feedback reads (after the lag)
-        layout += [("attach_pos_read", (3, N)), ("attach_vel_read", (3, N))]
+    if (
+        ALL_KINDS[kind][0] in SWINGING and ALL_KINDS[kind][1] == "load_aware"
+    ):  # what the swing feedback reads (after the lag)
+        layout += [("attach_pos_read", (3, n)), ("attach_vel_read", (3, n))]
     return layout
 
 
@@ -330,15 +380,16 @@ def _record(plant: Plant, ex: dict) -> dict[str, SX]:
     x = plant.x
     pose = ex["pose"]
     load_ref = plant.load_ref
-    agents = [cl.split_agent(x[cl.agent_slice(i)]) for i in range(N)]
+    n = plant.n
+    agents = [cl.split_agent(x[cl.agent_slice(i)]) for i in range(n)]
     ctl, lyap = ex["ctl"], ex.get("lyapunov")
 
     def cols(fn):
-        return ca.horzcat(*[fn(i) for i in range(N)])
+        return ca.horzcat(*[fn(i) for i in range(n)])
 
     zeros = ca.SX.zeros(1, 1)
     truth_estimates = []
-    for i in range(N):
+    for i in range(n):
         tr = ex["truth"][i]
         arm = arm_model(plant.inputs["arm"][:, i])
         if plant.plant in MULTIBODY:
@@ -367,9 +418,6 @@ def _record(plant: Plant, ex: dict) -> dict[str, SX]:
         "load_att": ca.vertcat(pose["alpha"], pose["beta"]),
         "load_pos_des": load_ref[0:3],
         "load_att_des": load_ref[3:5],
-        "splay_cos": ca.vertcat(
-            *[(ex.get("quasi_static") or pose)[f"splay_cos_{i + 1}"] for i in range(N)]
-        ),
         "uav_pos": cols(lambda i: agents[i][0][0:3]),
         "uav_pos_des": cols(lambda i: ctl[i]["q_cd"][0:3]),
         "uav_euler": cols(lambda i: agents[i][0][3:6]),
@@ -394,6 +442,9 @@ def _record(plant: Plant, ex: dict) -> dict[str, SX]:
         "estimates": cols(lambda i: agents[i][2][ESTIMATE_SLICE]),
         "estimates_true": cols(lambda i: truth_estimates[i]),
     }
+    if plant.plant != "team":
+        quasi = ex.get("quasi_static") or pose
+        rec["splay_cos"] = ca.vertcat(*[quasi[f"splay_cos_{i + 1}"] for i in range(n)])
     if "lyapunov" in ex:  # the paper's controller: its Lyapunov function's terms
         rec.update(
             {
@@ -422,13 +473,17 @@ def _record(plant: Plant, ex: dict) -> dict[str, SX]:
         )
     if plant.n_lag:
         rec["attach_pos_read"], rec["attach_vel_read"] = plant.reading
-    if plant.plant == "swing":
+    if plant.plant in SWINGING:
         cables, quasi = ex["cables"], ex["quasi_static"]
+        x_payload = x[cl.payload_slice(n)]
+        if quasi is not None:
+            rec["load_pos_quasi_static"] = quasi["centre"]
+            rec["swing"] = pose["centre"] - quasi["centre"]
+        else:
+            rec["swing"] = team.swing(x_payload, ca.horzcat(*ex["p_ee"]), plant.payload_model())
         rec.update(
             {
-                "payload_quat": x[cl.payload_slice()][6:10],
-                "load_pos_quasi_static": quasi["centre"],
-                "swing": pose["centre"] - quasi["centre"],
+                "payload_quat": x_payload[6:10],
                 "cable_tension": cables["tension"].T,
                 "cable_taut": cables["taut"].T,
                 "cable_angle": cols(lambda i: ca.acos(cables["direction"][2, i])),
@@ -450,71 +505,79 @@ def _flatten(rec: dict[str, SX], layout) -> SX:
 
 def functions() -> list[ca.Function]:
     """RHS, record, RK4 step and chunk functions for every plant, and the ZOH loop."""
-    out = []
     pairs = {noisy: _agent_pair(noisy) for noisy in (True, False)}
+    out = []
     for kind in KINDS:
-        plant = Plant(kind)
-        x, exo = plant.x, plant.exo
-        # multibody plants flying the paper's controller: both agents in two SIMD lanes
-        two_lanes = plant.plant in MULTIBODY and plant.has_lyapunov
-        ex_fast = plant.build(with_lyapunov=False) if not two_lanes or kind == "paper" else None
-        base = {"x": x, "load_ref": exo.load_ref, "wind": exo.wind, "noise": exo.noise}
-        if two_lanes:
-            # both agents in one pass of two SIMD lanes (codegen/two_lane.py)
-            coupling = _coupling(plant)
-            rhs = _two_lane_rhs(plant, coupling, pairs[True], noisy=True)
-            rhs_exact = _two_lane_rhs(plant, coupling, pairs[False], noisy=False)
-            pair_parts = [pairs[True], coupling, pairs[False]] if kind == "paper" else [coupling]
-        else:
-            rhs = make(f"{kind}_rhs", {**base, **plant.inputs}, {"x_dot": ex_fast["x_dot"]})
-        ex = plant.build(with_lyapunov=True)
-        rec_inputs = {**base, "wind_rate": exo.wind_rate, **plant.inputs}
-        layout = record_layout(kind)
-        record = make(
-            f"{kind}_record", rec_inputs, {"record": _flatten(_record(plant, ex), layout)}
+        out += _family(Plant(kind), pairs)
+    return out
+
+
+def team_functions(kind: str, n: int) -> list[ca.Function]:
+    """The family ``kind`` of ``TEAM_KINDS`` for ``n`` agents, with the agent pair it calls."""
+    pairs = {noisy: _agent_pair(noisy) for noisy in (True, False)}
+    return [pairs[True], pairs[False], *_family(Plant(kind, n), pairs)]
+
+
+def _family(plant: Plant, pairs: dict[bool, ca.Function]) -> list[ca.Function]:
+    """Every Function of one family (``plant.kind``): rhs, record, step, chunks, ..."""
+    kind = plant.kind
+    x, exo = plant.x, plant.exo
+    # multibody plants flying the paper's controller: the agents in two SIMD lanes
+    two_lanes = plant.plant in MULTIBODY and plant.has_lyapunov
+    ex_fast = plant.build(with_lyapunov=False) if not two_lanes or kind == "paper" else None
+    base = {"x": x, "load_ref": exo.load_ref, "wind": exo.wind, "noise": exo.noise}
+    if two_lanes:
+        # two agents in one pass of two SIMD lanes (codegen/two_lane.py)
+        coupling = _coupling(plant)
+        rhs = _two_lane_rhs(plant, coupling, pairs[True], noisy=True)
+        rhs_exact = _two_lane_rhs(plant, coupling, pairs[False], noisy=False)
+        pair_parts = [pairs[True], coupling, pairs[False]] if kind == "paper" else [coupling]
+    else:
+        rhs = make(f"{kind}_rhs", {**base, **plant.inputs}, {"x_dot": ex_fast["x_dot"]})
+    ex = plant.build(with_lyapunov=True)
+    rec_inputs = {**base, "wind_rate": exo.wind_rate, **plant.inputs}
+    layout = record_layout(kind, plant.n)
+    record = make(f"{kind}_record", rec_inputs, {"record": _flatten(_record(plant, ex), layout)})
+    step = _step(rhs, plant, kind)
+    # Exact measurement: with the noise structurally zero the controllers and the plant
+    # share their trigonometry, rotations and arm kinematics (a seventh of the C).
+    quiet = {k: v for k, v in base.items() if k != "noise"}
+    if not two_lanes:
+        x_dot_exact = ca.substitute(ex_fast["x_dot"], exo.noise, SX.zeros(exo.noise.shape))
+        pair_parts = []
+        rhs_exact = make(f"{kind}_noiseless_rhs", {**quiet, **plant.inputs}, {"x_dot": x_dot_exact})
+    step_exact = _step(rhs_exact, plant, f"{kind}_noiseless")
+    out = [
+        rhs,
+        record,
+        step,
+        _chunk(step, kind, CHUNK_STEPS),
+        _record_map(record, plant, kind),
+        *pair_parts,
+        rhs_exact,
+        step_exact,
+        _chunk(step_exact, f"{kind}_noiseless", CHUNK_STEPS),
+    ]
+    if kind == "paper":
+        out += _zoh_functions(plant, ex_fast)
+    if plant.n_lag:  # the swing feedback's reading (its lag starts at the exact one)
+        used = {k: plant.inputs[k] for k in ("arm", "world", "load_aware")}
+        out.append(
+            make(
+                f"{kind}_measurement",
+                {"x": x, "cable_noise": plant.cable_noise, **used},
+                {"y": plant.measurement()},
+            )  # fmt: skip
         )
-        step = _step(rhs, plant, kind)
-        # Exact measurement: with the noise structurally zero the controllers and the plant
-        # share their trigonometry, rotations and arm kinematics (a seventh of the C).
-        quiet = {k: v for k, v in base.items() if k != "noise"}
-        if not two_lanes:
-            x_dot_exact = ca.substitute(ex_fast["x_dot"], exo.noise, SX.zeros(exo.noise.shape))
-            pair_parts = []
-            rhs_exact = make(
-                f"{kind}_noiseless_rhs", {**quiet, **plant.inputs}, {"x_dot": x_dot_exact}
-            )
-        step_exact = _step(rhs_exact, plant, f"{kind}_noiseless")
-        out += [
-            rhs,
-            record,
-            step,
-            _chunk(step, kind, CHUNK_STEPS),
-            _record_map(record, plant, kind),
-            *pair_parts,
-            rhs_exact,
-            step_exact,
-            _chunk(step_exact, f"{kind}_noiseless", CHUNK_STEPS),
-        ]
-        if kind == "paper":
-            out += _zoh_functions(plant, ex_fast)
-        if plant.n_lag:  # the swing feedback's reading (its lag starts at the exact one)
-            used = {k: plant.inputs[k] for k in ("arm", "world", "load_aware")}
-            out.append(
-                make(
-                    f"{kind}_measurement",
-                    {"x": x, "cable_noise": plant.cable_noise, **used},
-                    {"y": plant.measurement()},
-                )  # fmt: skip
-            )
-        if kind == "swing":  # the plant alone, under given inputs (tests against MuJoCo)
-            held = plant.build(with_lyapunov=False, held=True)
-            out.append(
-                make(
-                    "swing_plant_rhs",
-                    {**base, **plant.held, **plant.inputs},
-                    {"x_dot": held["x_dot"]},
-                )  # fmt: skip
-            )
+    if kind == "swing" or plant.plant == "team":  # the plant alone (tests against MuJoCo)
+        held = plant.build(with_lyapunov=False, held=True)
+        out.append(
+            make(
+                f"{kind}_plant_rhs",
+                {**base, **plant.held, **plant.inputs},
+                {"x_dot": held["x_dot"]},
+            )  # fmt: skip
+        )
     return out
 
 
@@ -526,15 +589,17 @@ def _coupling(plant: Plant) -> ca.Function:
     and the sine and cosine of each agent's angles, which the two-lane agents read instead of
     computing them again.
     """
-    p = plant.inputs
-    arms = [arm_model(p["arm"][:, i]) for i in range(N)]
-    stub = [cl.AgentPlant(None, None, arms[i], None) for i in range(N)]
-    load, g = load_params(p["load"]), gravity(p["world"])
-    ins = {"x": plant.x, "load_ref": plant.load_ref, "arm": p["arm"], "load": p["load"]}
+    p, n = plant.inputs, plant.n
+    arms = [arm_model(p["arm"][:, i]) for i in range(n)]
+    stub = [cl.AgentPlant(None, None, arms[i], None) for i in range(n)]
+    load, g = (load_params(p["load"]) if "load" in p else None), gravity(p["world"])
+    ins = {"x": plant.x, "load_ref": plant.load_ref, "arm": p["arm"]}
+    if load is not None:
+        ins["load"] = p["load"]
     extra = {}
     refs = plant.refs()
-    if plant.plant == "swing":
-        payload = payload_model(p["payload"], N_CABLES)
+    if plant.plant in SWINGING:
+        payload = plant.payload_model()
         tied = cl.swing_coupling(plant.x, plant.load_ref, stub, load, payload, g, refs)
         ins["payload"] = p["payload"]
         extra["payload_rate"] = tied["payload_rate"]
@@ -553,7 +618,7 @@ def _coupling(plant: Plant) -> ca.Function:
         {
             "tension": ca.horzcat(*tied["tension"]),
             **{f"{k}_d": ca.horzcat(*[r[k] for r in tied["refs"]]) for k in ("p", "v", "a")},
-            "trig": ca.horzcat(*[_trig(plant.x[cl.agent_slice(i)]) for i in range(N)]),
+            "trig": ca.horzcat(*[_trig(plant.x[cl.agent_slice(i)]) for i in range(n)]),
             **extra,
         },
     )
@@ -608,31 +673,39 @@ def _two_lane_rhs(plant: Plant, coupling: ca.Function, pair: ca.Function, noisy:
     """``<kind>_rhs`` (``<kind>_noiseless_rhs``): the coupling, then the agent pair.
 
     The load ties the agents together only through ``coupling`` (small); the rest is the
-    pair. For ``swing`` the coupling also gives the payload's rate, appended.
+    pair, called once per two agents (agents 1-2, 3-4, ...; an odd last agent fills both
+    lanes, and the second is dropped). For a swinging payload the coupling also gives its
+    rate, appended.
     """
+    n = plant.n
     ins = {
         "x": ca.MX.sym("x", plant.x.shape[0]),
         "load_ref": ca.MX.sym("load_ref", plant.load_ref.shape[0]),
-        "wind": ca.MX.sym("wind", 3, N),
-        **({"noise": ca.MX.sym("noise", plant.noise_rows, N)} if noisy else {}),
+        "wind": ca.MX.sym("wind", 3, n),
+        **({"noise": ca.MX.sym("noise", plant.noise_rows, n)} if noisy else {}),
         **_mx_params(plant),
     }
     given = dict(ins)
     if plant.cable_noise is not None:  # the payload measurement's errors (exact: zero)
         rows = plant.noise_rows - cl.N_NOISE
-        given["cable_noise"] = ins["noise"][cl.N_NOISE :, :] if noisy else ca.MX(rows, N)
+        given["cable_noise"] = ins["noise"][cl.N_NOISE :, :] if noisy else ca.MX(rows, n)
     c = coupling(**{k: given[k] for k in coupling.name_in()})
-    args = {
-        "x": ca.reshape(ins["x"][: cl.N_AGENT * N], cl.N_AGENT, N),
+    per_agent = {
+        "x": ca.reshape(ins["x"][: cl.N_AGENT * n], cl.N_AGENT, n),
         **{k: c[k] for k in ("tension", "p_d", "v_d", "a_d")},
         **{k: ins[k] for k in ("wind", "uav", "limits", "arm", "arm_nominal", "ctrl")},
         **({"noise": ins["noise"][: cl.N_NOISE, :]} if noisy else {}),
-        "world": ins["world"],
-        "obstacle": ins["obstacle"],
         "trig": c["trig"],
     }
-    x_dot = ca.vec(pair(**args)["x_dot"])
-    if plant.plant == "swing":
+    parts = []
+    for first in range(0, n, 2):
+        lanes = [first, min(first + 1, n - 1)]
+        args = {k: v[:, lanes] for k, v in per_agent.items()}
+        args.update({"world": ins["world"], "obstacle": ins["obstacle"]})
+        out = pair(**args)["x_dot"]
+        parts.append(out if first + 1 < n else out[:, 0])
+    x_dot = ca.vec(ca.horzcat(*parts))
+    if plant.plant in SWINGING:
         x_dot = ca.vertcat(x_dot, c["payload_rate"])
     if plant.n_filter:
         x_dot = ca.vertcat(x_dot, c["filter_rate"])
@@ -673,11 +746,11 @@ def _mx_params(plant: Plant) -> dict[str, ca.MX]:
     return {k: ca.MX.sym(k, v.sparsity()) for k, v in plant.inputs.items()}
 
 
-def _mx_exo(n_stages: int, n_ref: int = cl.N_REF, noise_rows: int = cl.N_NOISE) -> dict:
+def _mx_exo(n_stages: int, n_ref: int = cl.N_REF, noise_rows: int = cl.N_NOISE, n: int = N) -> dict:
     return {
         "load_ref_stages": ca.MX.sym("load_ref_stages", n_ref, n_stages),
-        "wind_stages": ca.MX.sym("wind_stages", 3 * N, n_stages),
-        "noise": ca.MX.sym("noise", noise_rows * N),
+        "wind_stages": ca.MX.sym("wind_stages", 3 * n, n_stages),
+        "noise": ca.MX.sym("noise", noise_rows * n),
     }
 
 
@@ -704,7 +777,7 @@ def _step(rhs: ca.Function, plant: Plant, name: str) -> ca.Function:
     without the noise input).
     """
     x, t, h = ca.MX.sym("x", rhs.size1_in(0)), ca.MX.sym("t"), ca.MX.sym("dt")
-    exo = _mx_exo(3, plant.load_ref.shape[0], plant.noise_rows)
+    exo = _mx_exo(3, plant.load_ref.shape[0], plant.noise_rows, plant.n)
     with_noise = "noise" in rhs.name_in()
     if not with_noise:
         del exo["noise"]
@@ -712,10 +785,10 @@ def _step(rhs: ca.Function, plant: Plant, name: str) -> ca.Function:
     params = _mx_params(plant)
     args = _with_events(plant.plant, params, events, t)
     fixed = list(args.values())
-    noise = [ca.reshape(exo["noise"], plant.noise_rows, N)] if with_noise else []
+    noise = [ca.reshape(exo["noise"], plant.noise_rows, plant.n)] if with_noise else []
 
     def f(xx, k):
-        wind = ca.reshape(exo["wind_stages"][:, k], 3, N)
+        wind = ca.reshape(exo["wind_stages"][:, k], 3, plant.n)
         return rhs(xx, exo["load_ref_stages"][:, k], wind, *noise, *fixed)
 
     ins = {"x": x, "t": t, "dt": h, **exo, **params, "events": events}
@@ -828,21 +901,21 @@ def _zoh_functions(plant: Plant, ex_fast: dict) -> list[ca.Function]:
 
 def _record_map(record: ca.Function, plant: Plant, kind: str) -> ca.Function:
     """``record`` over ``RECORD_BATCH`` states at once, with the load-mass event applied."""
-    k = RECORD_BATCH
+    k, n = RECORD_BATCH, plant.n
     mapped = record.map(k)
     ins = {
         "x": ca.MX.sym("x", record.size1_in(0), k),
         "load_ref": ca.MX.sym("load_ref", plant.load_ref.shape[0], k),
         "t": ca.MX.sym("t", 1, k),
-        "wind": ca.MX.sym("wind", 3 * N, k),
-        "wind_rate": ca.MX.sym("wind_rate", 3 * N, k),
-        "noise": ca.MX.sym("noise", plant.noise_rows * N, k),
+        "wind": ca.MX.sym("wind", 3 * n, k),
+        "wind_rate": ca.MX.sym("wind_rate", 3 * n, k),
+        "noise": ca.MX.sym("noise", plant.noise_rows * n, k),
     }
     params = _mx_params(plant)
     events = ca.MX.sym("events", EVENTS.size)
 
-    def side_by_side(m, rows):  # (rows*N, k) -> (rows, N*k): each step's matrix, column-major
-        return ca.reshape(m, rows, N * k)
+    def side_by_side(m, rows):  # (rows*n, k) -> (rows, n*k): each step's matrix, column-major
+        return ca.reshape(m, rows, n * k)
 
     args = [
         ins["x"],
@@ -870,7 +943,7 @@ def _with_events(kind: str, params: dict[str, ca.MX], events: ca.MX, t: ca.MX) -
     args = dict(params)
     if kind == "paper":
         args["load"] = _event_load(params["load"], events, t)
-    if kind == "swing":
+    if kind in SWINGING:
         args["payload"] = _event_payload(params["payload"], events, t)
     return args
 

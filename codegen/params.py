@@ -277,6 +277,41 @@ LOAD_AWARE = ParamVector(
     ),
 )
 
+#: Fields of the swing feedback and its measurement, shared by ``LOAD_AWARE`` and the team's.
+_FEEDBACK_FIELDS = LOAD_AWARE.fields[-8:]
+assert _FEEDBACK_FIELDS[0].name == "feedback_position"
+
+
+def team_reference_vector(n_agents: int) -> ParamVector:
+    """The team references' nominal payload (any rigid body, ``n_agents`` cables).
+
+    Named ``load_aware`` as the bar's: the same role, a general layout (mass, inertia
+    tensor, attachment points, cable lengths and stiffness, then the swing feedback's
+    gains and measurement). The paper's controller of a team reads only its geometry.
+    """
+    per_cable = []
+    for i in range(1, n_agents + 1):
+        per_cable += [
+            *_xyz(f"attach_{i}", "m", f"attachment point of cable {i}, body frame from the CoM"),
+            Field(f"cable_length_{i}", "m", f"unstretched length of cable {i}"),
+            Field(f"stiffness_{i}", "N/m", f"stiffness of cable {i} (references add its stretch)"),
+        ]
+    return ParamVector(
+        "load_aware",
+        f"The references' model of a rigid payload on {n_agents} cables (nominal values, "
+        "not changed by the load-mass step), and the swing feedback's gains.",
+        (
+            Field("mass", "kg", "payload mass"),
+            *[
+                Field(f"inertia_{e}", "kg m^2", f"inertia tensor about the CoM, body frame, {e}")
+                for e in _INERTIA_ENTRIES
+            ],
+            *per_cable,
+            *_FEEDBACK_FIELDS,
+        ),
+    )
+
+
 GEOMETRIC = ParamVector(
     "geometric",
     "The geometric baseline's loops (symbolic/geometric.py; beyond the paper).",

@@ -16,6 +16,9 @@ from codegen.params import (
     TRUTH,
     UAV,
     WORLD,
+    ParamVector,
+    payload_vector,
+    team_reference_vector,
 )
 from symbolic import closed_loop as cl
 from symbolic import geometric as geo
@@ -126,20 +129,63 @@ def design_truth(vec: SX) -> cl.DesignTruth:
 
 def payload_model(vec: SX, n_cables: int, mass: SX | None = None) -> PayloadModel:
     """A ``payload`` vector as a PayloadModel; with ``mass`` the inertia scales with it."""
-    nominal = PAYLOAD.get(vec, "mass")
-    xx, yy, zz, xy, xz, yz = (
-        PAYLOAD.get(vec, f"inertia_{e}") for e in ("xx", "yy", "zz", "xy", "xz", "yz")
-    )
-    inertia = ca.vertcat(ca.horzcat(xx, xy, xz), ca.horzcat(xy, yy, yz), ca.horzcat(xz, yz, zz))
+    layout = PAYLOAD if n_cables == PAYLOAD_CABLES else payload_vector(n_cables)
+    nominal = layout.get(vec, "mass")
+    inertia = _inertia(layout, vec)
     if mass is not None:
         inertia = inertia * (mass / nominal)
     return PayloadModel(
         mass=nominal if mass is None else mass,
         inertia=inertia,
-        attach=ca.horzcat(*[PAYLOAD.get_xyz(vec, f"attach_{i + 1}") for i in range(n_cables)]),
-        cable_length=PAYLOAD.get(vec, "cable_length", n_cables),
-        stiffness=PAYLOAD.get(vec, "stiffness", n_cables),
-        damping=PAYLOAD.get(vec, "damping", n_cables),
+        attach=ca.horzcat(*[layout.get_xyz(vec, f"attach_{i + 1}") for i in range(n_cables)]),
+        cable_length=layout.get(vec, "cable_length", n_cables),
+        stiffness=layout.get(vec, "stiffness", n_cables),
+        damping=layout.get(vec, "damping", n_cables),
+    )
+
+
+PAYLOAD_CABLES = N_CABLES
+
+
+def _inertia(layout: ParamVector, vec: SX) -> SX:
+    """The symmetric inertia tensor from its six ``inertia_*`` fields."""
+    xx, yy, zz, xy, xz, yz = (
+        layout.get(vec, f"inertia_{e}") for e in ("xx", "yy", "zz", "xy", "xz", "yz")
+    )
+    return ca.vertcat(ca.horzcat(xx, xy, xz), ca.horzcat(xy, yy, yz), ca.horzcat(xz, yz, zz))
+
+
+def team_nominal_payload(vec: SX, n_agents: int) -> PayloadModel:
+    """The team references' payload model from its ``load_aware`` vector (no damping)."""
+    layout = team_reference_vector(n_agents)
+    return PayloadModel(
+        mass=layout.get(vec, "mass"),
+        inertia=_inertia(layout, vec),
+        attach=ca.horzcat(*[layout.get_xyz(vec, f"attach_{i + 1}") for i in range(n_agents)]),
+        cable_length=layout.get(vec, "cable_length", n_agents),
+        stiffness=layout.get(vec, "stiffness", n_agents),
+        damping=ca.SX.zeros(n_agents),
+    )
+
+
+def team_measurement_model(vec: SX, g: SX, n_agents: int) -> lm.MeasurementModel:
+    """What a team's swing feedback measures; ``g`` [m/s^2].
+
+    Each cable's length under its share of the nominal weight at rest, the shares from the
+    references' own split (``load_aware.distribute_wrench`` at the payload's level pose).
+    """
+    layout = team_reference_vector(n_agents)
+    model = team_nominal_payload(vec, n_agents)
+    weight = model.mass * g * ca.DM([0.0, 0.0, 1.0])
+    shares = la.distribute_wrench(weight, ca.SX.zeros(3), model.attach)
+    stretched = ca.vertcat(
+        *[
+            model.cable_length[i] + ca.norm_2(shares[:, i]) / model.stiffness[i]
+            for i in range(n_agents)
+        ]
+    )
+    return lm.MeasurementModel(
+        layout.get(vec, "measurement_from_cables"), layout.get(vec, "measurement_delay"), stretched
     )
 
 
@@ -154,15 +200,15 @@ def nominal_payload(vec: SX) -> PayloadModel:
     )
 
 
-def feedback_gains(vec: SX) -> la.FeedbackGains:
-    """The swing feedback's gains from the ``load_aware`` vector."""
+def feedback_gains(vec: SX, layout: ParamVector = LOAD_AWARE) -> la.FeedbackGains:
+    """The swing feedback's gains from the ``load_aware`` vector (of ``layout``)."""
     return la.FeedbackGains(
-        LOAD_AWARE.get(vec, "feedback_position"),
-        LOAD_AWARE.get(vec, "feedback_velocity"),
-        LOAD_AWARE.get(vec, "feedback_swing_rate"),
-        LOAD_AWARE.get(vec, "feedback_swing_washout"),
-        LOAD_AWARE.get(vec, "filter_omega"),
-        LOAD_AWARE.get(vec, "filter_damping"),
+        layout.get(vec, "feedback_position"),
+        layout.get(vec, "feedback_velocity"),
+        layout.get(vec, "feedback_swing_rate"),
+        layout.get(vec, "feedback_swing_washout"),
+        layout.get(vec, "filter_omega"),
+        layout.get(vec, "filter_damping"),
     )
 
 

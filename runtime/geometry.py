@@ -19,3 +19,30 @@ def bar_ends(load_pos: np.ndarray, load_att: np.ndarray, length: float) -> np.nd
     """
     d = bar_direction(load_att)
     return np.stack([load_pos - 0.5 * length * d, load_pos + 0.5 * length * d], axis=1)
+
+
+def rotation_from_quaternion(quat: np.ndarray) -> np.ndarray:
+    """World-from-body rotations (T, 3, 3) of quaternions ``[w, x, y, z]`` (T, 4), normalised."""
+    q = quat / np.linalg.norm(quat, axis=1, keepdims=True)
+    w, x, y, z = q.T
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        axis=1,
+    )
+
+
+def load_points(sc, signals: dict[str, np.ndarray]) -> np.ndarray:
+    """The recorded payload's attachment points (T, N, 3) for the scenario ``sc``.
+
+    A team's from its payload's pose (``payload_quat``) and attachment points; the paper's
+    bar's from ``bar_ends``.
+    """
+    if sc.plant == "team":
+        rot = rotation_from_quaternion(signals["payload_quat"])
+        arms = rot @ np.array(sc.team_payload.attach_m).T  # (T, 3, N)
+        return signals["load_pos"][:, None, :] + arms.transpose(0, 2, 1)
+    return bar_ends(signals["load_pos"], signals["load_att"], sc.load.length_m)

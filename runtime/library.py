@@ -15,6 +15,9 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import json
+import os
+import subprocess
+import sys
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -231,3 +234,37 @@ class Library:
     def parameter_fields(self, vector: str) -> list[str]:
         """Field names of parameter vector ``vector``, in order."""
         return [f["name"] for f in self.manifest["parameter_vectors"][vector]["fields"]]
+
+
+def team_directory(kind: str, n_agents: int, generated: Path = GENERATED) -> Path:
+    """The folder of the team library of family ``kind`` for ``n_agents`` agents."""
+    return generated / "team" / f"{kind}-n{n_agents}"
+
+
+def team_library(kind: str, n_agents: int, build: bool = True) -> Library:
+    """The library of family ``kind`` for a team of ``n_agents``, built on first use.
+
+    ``make codegen`` builds those the repository's scenarios fly; another, or one whose
+    sources changed since (a stale manifest), is generated and compiled here once (up to a
+    minute) into its own hash-stamped folder: a stale library is never used. ``build=False``
+    raises LibraryError instead.
+    """
+    folder = team_directory(kind, n_agents)
+    try:
+        return Library(folder)
+    except LibraryError as exc:
+        if not build:
+            raise LibraryError(f"{exc} (make team KIND={kind} AGENTS={n_agents})") from None
+    print(
+        f"building {kind} for {n_agents} agents into {folder} (once; up to a minute) ...",
+        file=sys.stderr,
+        flush=True,
+    )
+    cmd = ["make", "-s", "--no-print-directory", "team-build", f"KIND={kind}", f"AGENTS={n_agents}"]
+    cmd.append(f"PY={sys.executable}")
+    env = {**os.environ, "MAKEFLAGS": ""}
+    done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
+    if done.returncode != 0:
+        tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or ["no output"]
+        raise LibraryError(f"building {folder} failed ({' '.join(cmd)}): {tail[0]}")
+    return Library(folder)

@@ -19,6 +19,7 @@ import typing
 import numpy as np
 
 from runtime.geometry import bar_direction
+from runtime.team import rotation, static_tensions
 
 if typing.TYPE_CHECKING:
     from runtime.scenario import Scenario
@@ -42,11 +43,24 @@ def check_geometry(sc: Scenario, fail, agent_key) -> list[str]:
     """Refuse absurd sizes, masses and positions; warn about unusual ones."""
     warnings = []
     load = sc.load
-    lengths = [("load.length_m", load.length_m, "a bar")]
-    lengths += [
-        (f"load.cable_length_m[{k}]", v, "a cable") for k, v in enumerate(load.cable_length_m)
-    ]
-    masses = [("load.mass_kg", load.mass_kg)]
+    if sc.plant == "team":  # its payload in [payload]: the span of its attachment points
+        team = sc.team_payload
+        points = np.array(team.attach_m)
+        span = float(np.linalg.norm(points[:, None] - points[None], axis=2).max())
+        lengths = [("payload.attach_m", span, "a payload")]
+        lengths += [
+            (f"payload.cable_length_m[{k}]", v, "a cable")
+            for k, v in enumerate(team.cable_length_m)
+        ]
+        masses = [("payload.mass_kg", team.mass_kg)]
+        cables = list(enumerate(team.cable_length_m))
+    else:
+        lengths = [("load.length_m", load.length_m, "a bar")]
+        lengths += [
+            (f"load.cable_length_m[{k}]", v, "a cable") for k, v in enumerate(load.cable_length_m)
+        ]
+        masses = [("load.mass_kg", load.mass_kg)]
+        cables = list(enumerate(load.cable_length_m))
     masses.append(("events.load_mass_after_kg", sc.events.load_mass_after_kg))
     for i, a in enumerate(sc.agents, start=1):
         for k, v in enumerate(a.arm.link_length_m):
@@ -79,25 +93,29 @@ def check_geometry(sc: Scenario, fail, agent_key) -> list[str]:
     if np.abs(sc.obstacle.position_m).max() > far:
         top = float(np.abs(sc.obstacle.position_m).max())
         _refuse(fail, "obstacle.position_m", top, "a coordinate", far, "m")
-    if WARN["bar_m"] < load.length_m:
+    key, size, what = lengths[0]
+    if WARN["bar_m"] < size:
         warnings.append(
-            f"load.length_m: a {load.length_m:g} m bar is unusually long "
-            f"(above {WARN['bar_m']:g} m)"
+            f"{key}: {what} of {size:g} m is unusually long (above {WARN['bar_m']:g} m)"
+            if sc.plant == "team"
+            else f"{key}: a {size:g} m bar is unusually long (above {WARN['bar_m']:g} m)"
         )
-    for k, v in enumerate(load.cable_length_m):
+    table = "payload" if sc.plant == "team" else "load"
+    for k, v in cables:
         if WARN["cable_m"] < v:
             warnings.append(
-                f"load.cable_length_m[{k}]: a {v:g} m cable is unusually long "
+                f"{table}.cable_length_m[{k}]: a {v:g} m cable is unusually long "
                 f"(above {WARN['cable_m']:g} m)"
             )
     return warnings
 
 
 def end_effector_accelerations(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
-    """Times (n,) and each end-effector reference's acceleration (n, 2, 3) from (6).
+    """Times (n,) and each end-effector reference's acceleration (n, N, 3) from (6).
 
     ``e_i = p -/+ (l / 2) d(alpha, beta) + const``: the load centre's acceleration plus
-    the bar's end's, the latter by central differences of ``d`` on the sample grid.
+    the bar's end's, the latter by central differences of ``d`` on the sample grid. A
+    team's ``e_i = p + R(alpha, beta) a_i + const`` (the rigid-body (6)) likewise.
     """
     end = min(sc.simulation.duration_s, sc.trajectory.end_s)
     n = max(3, int(math.ceil(end * SAMPLES_PER_S)) + 1)
@@ -108,6 +126,12 @@ def end_effector_accelerations(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
     d_ddot = np.zeros_like(d)
     d_ddot[1:-1] = (d[2:] - 2 * d[1:-1] + d[:-2]) / h**2
     a_load = rows[:, 10:13]
+    if sc.plant == "team":
+        rot = np.array([rotation(a, b) for a, b in rows[:, 3:5]])  # (n, 3, 3)
+        arms = rot @ np.array(sc.team_payload.attach_m).T  # (n, 3, N)
+        arms_ddot = np.zeros_like(arms)
+        arms_ddot[1:-1] = (arms[2:] - 2 * arms[1:-1] + arms[:-2]) / h**2
+        return t, a_load[:, None, :] + arms_ddot.transpose(0, 2, 1)
     half = 0.5 * sc.load.length_m
     return t, np.stack([a_load - half * d_ddot, a_load + half * d_ddot], 1)
 
@@ -118,12 +142,16 @@ def check_thrust(sc: Scenario, fail, agent_key) -> list[str]:
     t, acc = end_effector_accelerations(sc)
     need = acc + np.array([0.0, 0.0, g])
     ev = sc.events
-    load_share = 0.5 * np.where(
-        t < ev.load_mass_step_time_s, sc.load.mass_kg, ev.load_mass_after_kg
-    )
+    if sc.plant == "team":  # each cable's static share of the payload's weight
+        team = sc.team_payload
+        shares = static_tensions(team, 0.0, 0.0, g) / (team.mass_kg * g)
+        before = team.mass_kg
+    else:
+        shares, before = np.full(2, 0.5), sc.load.mass_kg
+    load_mass = np.where(t < ev.load_mass_step_time_s, before, ev.load_mass_after_kg)
     warnings = []
     for i, a in enumerate(sc.agents, start=1):
-        mass = a.uav.mass_kg + sum(a.arm.link_mass_kg) + load_share
+        mass = a.uav.mass_kg + sum(a.arm.link_mass_kg) + shares[i - 1] * load_mass
         thrust = mass * np.linalg.norm(need[:, i - 1], axis=1)
         k = int(np.argmax(thrust))
         if thrust[k] > a.limits.thrust_max_n:

@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from runtime.engine import RunResult  # noqa: E402
-from runtime.geometry import bar_ends  # noqa: E402
+from runtime.geometry import load_points  # noqa: E402
 from runtime.scenario import Scenario  # noqa: E402
 
 #: Agent i's colour: matplotlib's cycle (C0 tab:blue, C1 tab:orange, ...), for any N.
@@ -56,11 +56,14 @@ def fig_paths(sc: Scenario, res: RunResult, path: Path):
         c = AGENT_COLORS[i]
         ax.plot(*s["uav_pos"][:, i].T, color=c, lw=1.5, label=f"UAV{i + 1}")
         ax.plot(*s["ee_pos"][:, i].T, color=c, lw=1, ls="-.", label=f"end-effector {i + 1}")
-    # the bar and its cables from the recorded geometry, every 10 s
-    ends = bar_ends(s["load_pos"], s["load_att"], sc.load.length_m)
+    # the payload and its cables from the recorded geometry, every 10 s (a team's payload as
+    # the outline of its attachment points)
+    ends = load_points(sc, s)
+    what = "payload" if sc.plant == "team" else "bar"
     for n, k in enumerate(np.unique(np.searchsorted(res.t, np.arange(0, res.t[-1] + 1e-9, 10)))):
         k = min(k, res.t.size - 1)
-        ax.plot(*ends[k].T, color="0.45", lw=2.5, label="bar, every 10 s" if n == 0 else None)
+        outline = np.concatenate([ends[k], ends[k][:1]]) if ends.shape[1] > 2 else ends[k]
+        ax.plot(*outline.T, color="0.45", lw=2.5, label=f"{what}, every 10 s" if n == 0 else None)
         for i in range(s["uav_pos"].shape[1]):
             cable = np.stack([s["ee_pos"][k, i], ends[k, i]])
             ax.plot(*cable.T, color="0.6", lw=0.8, label="cables" if n == 0 and i == 0 else None)
@@ -337,7 +340,9 @@ def fig_swing(sc: Scenario, res: RunResult, path: Path):
     for k, n in enumerate("xyz"):
         axes[0].plot(t, swing[:, k], lw=1, label=f"swing {n}")
     axes[0].plot(t, np.linalg.norm(swing, axis=1), color="k", lw=1.2, label="|swing|")
-    axes[0].set_ylabel("payload - quasi-static [cm]")
+    # the paper's bar: from its quasi-static pose (7)-(9); a team's: symbolic.team.swing
+    what = "mean cable offset" if sc.plant == "team" else "payload - quasi-static"
+    axes[0].set_ylabel(f"{what} [cm]")
     for i in range(s["uav_pos"].shape[1]):
         c = AGENT_COLORS[i]
         axes[1].plot(t, np.degrees(s["cable_angle"][:, i]), color=c, lw=1, label=f"cable {i + 1}")
@@ -379,7 +384,7 @@ def make_figures(out_dir: Path, sc: Scenario, res: RunResult) -> list[Path]:
         p = Path(out_dir) / name
         maker(sc, res, p)
         paths.append(p)
-    if sc.plant == "swing":
+    if sc.plant in ("swing", "team"):
         paths.append(Path(out_dir) / SWING_FIGURE)
         fig_swing(sc, res, paths[-1])
     return paths

@@ -36,10 +36,18 @@ from runtime.params import (
     pack,
     pack_agents,
 )
+from runtime.team import (
+    MAX_AGENTS,
+    MIN_AGENTS,
+    PayloadError,
+    TeamPayloadTable,
+    reference_fields,
+    static_tensions,
+)
 from runtime.trajectory import PROFILES, Waypoints
 from runtime.wind import WindParams
 
-PLANTS = ("paper", "design", "swing")
+PLANTS = ("paper", "design", "swing", "team")
 
 
 class ScenarioError(ValueError):
@@ -192,6 +200,16 @@ class LoadAwareTable:
             "mass": load.mass_kg if self.mass_kg is None else self.mass_kg,
             "length": load.length_m,
             "radius": payload.radius_m if self.radius_m is None else self.radius_m,
+            **self.feedback_fields(measurement),
+        }
+        for i, length in enumerate(load.cable_length_m, start=1):
+            out[f"cable_length_{i}"] = length
+            out[f"stiffness_{i}"] = k
+        return out
+
+    def feedback_fields(self, measurement: LoadMeasurementTable) -> dict[str, float]:
+        """The swing feedback's fields of the ``load_aware`` vector (the bar's or a team's)."""
+        return {
             "feedback_position": self.feedback_position_per_s2,
             "feedback_velocity": self.feedback_velocity_per_s,
             "feedback_swing_rate": self.feedback_swing_rate_per_s,
@@ -201,10 +219,6 @@ class LoadAwareTable:
             "measurement_from_cables": float(measurement.source == "cables"),
             "measurement_delay": measurement.delay_s,
         }
-        for i, length in enumerate(load.cable_length_m, start=1):
-            out[f"cable_length_{i}"] = length
-            out[f"stiffness_{i}"] = k
-        return out
 
 
 @dataclass
@@ -301,7 +315,10 @@ class Scenario:
     agents: list[AgentConfig]
     monitor: MonitorParams = field(default_factory=MonitorParams)
     criterion: CriterionParams = field(default_factory=CriterionParams)
-    payload: PayloadTable = field(default_factory=PayloadTable)
+    payload: PayloadTable | TeamPayloadTable = field(default_factory=PayloadTable)
+    """The bar's table (``swing``), or a team's payload (``team``, ``runtime/team.py``)."""
+    team_payload: PayloadParams | None = None
+    """A team's payload, resolved from ``payload`` (``plant = "team"``)."""
     controller: str = "paper"
     """``"paper"``: the paper's references (6); ``"load_aware"``: references that lead the
     payload (beyond the paper, ``symbolic/load_aware.py``), with the paper's NSB and loops;
@@ -316,6 +333,16 @@ class Scenario:
     def kind(self) -> str:
         """The generated function family that runs this scenario (plant and controller)."""
         return self.plant if self.controller == "paper" else f"{self.plant}_{self.controller}"
+
+    @property
+    def n_agents(self) -> int:
+        """Number of aerial manipulators."""
+        return len(self.agents)
+
+    @property
+    def team_size(self) -> int | None:
+        """The number of agents of a team (its library's), None for the paper's plants."""
+        return self.n_agents if self.plant == "team" else None
 
     def param_arrays(self, field_names) -> dict[str, np.ndarray]:
         """Parameter vectors in manifest order; ``field_names(vector)`` gives the order."""
@@ -334,19 +361,26 @@ class Scenario:
                 )
             ),
             "truth": pack_agents(f("truth"), [a.truth for a in self.agents], "truth"),
-            "load": pack(f("load"), self.load.fields(), "load"),
             "world": pack(f("world"), self.world.fields(), "world"),
             "obstacle": pack(f("obstacle"), self.obstacle.fields(), "obstacle"),
             "limits": pack_agents(f("limits"), [a.limits for a in self.agents], "limits"),
-            "payload": pack(f("payload"), self.payload.params(self.load).fields(), "payload"),
-            "load_aware": pack(
+        }
+        if self.plant == "team":  # the team library's layouts: no bar
+            la = self.load_aware
+            feedback = la.feedback_fields(self.load_measurement)
+            fields = reference_fields(self.team_payload, la.mass_kg, la.stiffness_n_m, feedback)
+            out["payload"] = pack(f("payload"), self.team_payload.fields(), "payload")
+            out["load_aware"] = pack(f("load_aware"), fields, "load_aware")
+        else:
+            out["load"] = pack(f("load"), self.load.fields(), "load")
+            out["payload"] = pack(f("payload"), self.payload.params(self.load).fields(), "payload")
+            out["load_aware"] = pack(
                 f("load_aware"),
                 self.load_aware.fields(self.load, self.payload, self.load_measurement),
                 "load_aware",
-            ),
-            "geometric": pack(f("geometric"), self.geometric.fields(), "geometric"),
-        }
-        if self.plant in ("paper", "swing"):
+            )
+            out["geometric"] = pack(f("geometric"), self.geometric.fields(), "geometric")
+        if self.plant in ("paper", "swing", "team"):
             out["events"] = np.array(
                 [self.events.load_mass_after_kg, self.events.load_mass_step_time_s]
             )
@@ -417,7 +451,7 @@ def _check_number(file: Path, key: str, value, name: str, kind: type):
     unbounded_ok = name.endswith(("_max_n", "_max_n_m", "_max_m", "_max_abs"))  # limits
     if math.isnan(value) or value == -math.inf or (value == math.inf and not unbounded_ok):
         _fail(file, key, f"must be finite, got {value!r}")
-    if "_hat" not in name:
+    if "_hat" not in name and "products" not in name:  # estimates, products of inertia: free
         if any(p in name for p in _POSITIVE) and value <= 0:
             _fail(file, key, f"must be > 0, got {value!r}")
         if any(p in name for p in _NON_NEGATIVE) and value < 0:
@@ -480,6 +514,22 @@ def build(cls, table, file: Path, prefix: str):
             _fail(file, path, f"unknown key{hint}")
         kwargs[key] = _convert(file, path, key, value, hints[key])
     return cls(**kwargs)
+
+
+def _agent_count(path: Path, plant: str, agents_table: dict) -> int:
+    """``agents.count``: 2 to 8 agents in a team, the paper's two otherwise."""
+    if "count" not in agents_table:
+        return 2
+    count = agents_table["count"]
+    if isinstance(count, bool) or not isinstance(count, int):
+        _fail(path, "agents.count", f"expected an integer, got {count!r}")
+    if plant != "team" and count != 2:
+        _fail(
+            path, "agents.count", f'the paper\'s plants fly 2 agents; plant = "team" flies {count}'
+        )
+    if not MIN_AGENTS <= count <= MAX_AGENTS:
+        _fail(path, "agents.count", f"expected {MIN_AGENTS} to {MAX_AGENTS} agents, got {count}")
+    return count
 
 
 def _merge(base: dict, over: dict) -> dict:
@@ -764,6 +814,9 @@ def read_scenario_data(path: Path) -> dict:
             raise ScenarioError(f"{path}: base: expected the path of a scenario file")
         base_data = read_scenario_data(path.parent / base)
         base_data.pop("criterion", None)  # a derived scenario states its own pass criterion
+        if data.get("plant") == "team" and base_data.get("plant") != "team":
+            for key in BAR_TABLES:  # the paper's bar and its mass step are not a team's
+                base_data.pop(key, None)
         data = _merge(base_data, data)
     return data
 
@@ -789,14 +842,19 @@ def scenario_from_data(data: dict, path: Path, duration_s: float | None = None) 
     agents_table = data.get("agents", {})
     if not isinstance(agents_table, dict):
         _fail(path, "agents", "expected a table")
+    n_agents = _agent_count(path, plant, agents_table)
+    numbers = [str(i) for i in range(1, n_agents + 1)]
     for key in agents_table:
-        if key not in ("common", "1", "2"):
-            _fail(path, f"agents.{key}", "unknown key (expected common, 1, 2)")
+        if key not in ("common", "count", *numbers):
+            expected = f"common, count, 1 .. {n_agents}"
+            _fail(
+                path,
+                f"agents.{key}",
+                f"unknown key (expected {expected}; agents.count = {n_agents})",
+            )
     common = agents_table.get("common", {})
     _agent(path, common, "agents.common")  # so that an error in a shared value names its key
-    agents = [
-        _agent(path, _merge(common, agents_table.get(str(i), {})), f"agents.{i}") for i in (1, 2)
-    ]
+    agents = [_agent(path, _merge(common, agents_table.get(i, {})), f"agents.{i}") for i in numbers]
     obstacle = build(ObstacleParams, data.get("obstacle", {}), path, "obstacle")
     monitor = build(MonitorParams, data.get("monitor", {}), path, "monitor")
     for i, name in enumerate(monitor.stop_on):
@@ -823,7 +881,12 @@ def scenario_from_data(data: dict, path: Path, duration_s: float | None = None) 
         agents=agents,
         monitor=monitor,
         criterion=build(CriterionParams, data.get("criterion", {}), path, "criterion"),
-        payload=build(PayloadTable, data.get("payload", {}), path, "payload"),
+        payload=build(
+            TeamPayloadTable if plant == "team" else PayloadTable,
+            data.get("payload", {}),
+            path,
+            "payload",
+        ),
         controller=_convert(path, "controller", "controller", data.get("controller", "paper"), str),
         load_aware=build(LoadAwareTable, data.get("load_aware", {}), path, "load_aware"),
         geometric=build(GeometricTable, data.get("geometric", {}), path, "geometric"),
@@ -831,6 +894,15 @@ def scenario_from_data(data: dict, path: Path, duration_s: float | None = None) 
             LoadMeasurementTable, data.get("load_measurement", {}), path, "load_measurement"
         ),
     )
+    if plant == "team":
+        try:
+            sc.team_payload = sc.payload.params(n_agents)
+            pose = sc.trajectory.poses[0]  # held still at the start (runtime.team.rest_state)
+            static_tensions(sc.team_payload, pose[3], pose[4], sc.world.gravity_m_s2)
+        except PayloadError as e:
+            _fail(path, f"payload.{e.key}", e.msg)
+        if "events" not in data:  # no mass step unless the file asks for one
+            sc.events = EventParams(sc.team_payload.mass_kg, math.inf)
     # pace k: the run's duration and the load-mass step come k times sooner too
     sc.simulation.duration_s /= pace
     sc.events.load_mass_step_time_s /= pace
@@ -845,11 +917,11 @@ def _check_load_measurement(sc: Scenario, data: dict) -> None:
     """``[load_measurement]``: only where the swing feedback reads it, each key its source's."""
     f, m = sc.path, sc.load_measurement
     given = data.get("load_measurement", {})
-    if given and not (sc.plant == "swing" and sc.controller == "load_aware"):
+    if given and not (sc.plant in ("swing", "team") and sc.controller == "load_aware"):
         _fail(
             f,
             f"load_measurement.{next(iter(given))}",
-            'only the swing feedback measures the payload (plant = "swing", '
+            'only the swing feedback measures the payload (plant = "swing" or "team", '
             'controller = "load_aware")',
         )
     if m.source not in m.SOURCES:
@@ -870,6 +942,19 @@ def _check_load_measurement(sc: Scenario, data: dict) -> None:
             "load_measurement.delay_s",
             f"{m.delay_s} s is shorter than the step dt_s = {sc.simulation.dt_s} s (0 for none)",
         )
+
+
+#: Tables of a paper scenario that describe its bar: a team based on it does not inherit them.
+BAR_TABLES = ("load", "payload", "load_aware", "events")
+
+
+def _check_team(sc: Scenario, data: dict) -> None:
+    """A team: its keys where they apply (the bar's tables do not)."""
+    f = sc.path
+    if sc.load_aware.radius_m is not None:
+        _fail(f, "load_aware.radius_m", "a bar's radius: a team's references use [payload]")
+    if data.get("load"):
+        _fail(f, f"load.{next(iter(data['load']))}", "a team's payload is [payload], not [load]")
 
 
 def _inertia_ok(diag) -> bool:
@@ -956,7 +1041,11 @@ def check_consistency(sc: Scenario, data: dict) -> None:
         )
     if sc.controller != "paper" and sim.controller == "zoh":
         _fail(f, "simulation.controller", "the zero-order-hold loop runs the paper's controller")
+    if sc.plant == "team":
+        _check_team(sc, data)
     if sc.controller == "geometric":
+        if sc.plant == "team":
+            _fail(f, "controller", 'a team flies "paper" or "load_aware" (no geometric baseline)')
         if sc.plant == "design":
             _fail(
                 f, "controller", 'the geometric baseline needs a payload: plant "paper" or "swing"'

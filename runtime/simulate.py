@@ -22,10 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
+from runtime import team as team_mod
 from runtime.cli import HelpFormatter, plain_help
 from runtime.engine import ClosedLoop, RunResult
 from runtime.initial import hover_state
-from runtime.library import ROOT, Library, LibraryError
+from runtime.library import ROOT, Library, LibraryError, team_library
 from runtime.provenance import (
     OutputError,
     check_replaceable,
@@ -60,6 +61,11 @@ MONITOR_STATUS = {
 }
 
 
+def scenario_library(sc: Scenario) -> Library:
+    """The library that flies ``sc``: the main one, or its team's (built on first use)."""
+    return Library() if sc.team_size is None else team_library(sc.kind, sc.team_size)
+
+
 def initial_state(sc: Scenario, lib: Library, params: dict[str, np.ndarray]) -> np.ndarray:
     """Hover start of the scenario's agents (``runtime.initial``), checked.
 
@@ -67,6 +73,76 @@ def initial_state(sc: Scenario, lib: Library, params: dict[str, np.ndarray]) -> 
     arccos of (7)-(8) out of its domain, or a slack cable) or a quadrotor starts closer
     to the obstacle than the safety distance.
     """
+    if sc.plant == "team":
+        x0 = _team_start(sc, params)
+    else:
+        x0 = _paper_start(sc, lib, params)
+    return _start_tail(sc, lib, x0, params)
+
+
+#: Closest two quadrotors of a team may start [m] (centre to centre).
+MIN_UAV_GAP_M = 0.5
+
+
+def _team_start(sc: Scenario, params: dict[str, np.ndarray]) -> np.ndarray:
+    """A team's agents and payload at rest (``runtime.team.rest_state``), checked.
+
+    Each cable must be taut at the start (an initial offset may not slacken it, nor
+    stretch it beyond ten times its share of the weight) and no two quadrotors closer
+    than ``MIN_UAV_GAP_M``. The kinematics come from the main library (a team's has only
+    its loop).
+    """
+    model, f = Library(), sc.path
+    pose = sc.trajectory.evaluate([0.0])[0, :5]
+    payload = sc.team_payload
+    try:
+        x_payload, rest_ee = team_mod.rest_state(payload, pose, sc.world.gravity_m_s2)
+    except team_mod.PayloadError as exc:
+        raise ScenarioError(f"{f}: payload.{exc.key}: {exc.msg}") from None
+    x0 = hover_state(
+        model, params["arm"], None, sc.trajectory,
+        [np.array(a.initial.eta_rad) for a in sc.agents],
+        [a.initial.psi_rad for a in sc.agents],
+        [a.initial.estimates() for a in sc.agents],
+        [np.array(a.initial.offset_m) for a in sc.agents],
+        ee_targets=rest_ee,
+    )  # fmt: skip
+    kin, n_agent = model.function("ee_kinematics"), len(model.manifest["state"]["agent"])
+    n = sc.n_agents
+    ee = np.column_stack(
+        [kin(q=x0[n_agent * i : n_agent * i + 9], arm=params["arm"][:, i])["ee"] for i in range(n)]
+    )
+    points = (
+        x_payload[:3, None] + team_mod.rotation(pose[3], pose[4]) @ np.array(payload.attach_m).T
+    )
+    length = np.array(payload.cable_length_m)
+    stretch = np.linalg.norm(ee - points, axis=0) - length
+    rest = np.linalg.norm(rest_ee - points, axis=0) - length
+    for i in range(n):
+        key = f"agents.{i + 1}.initial.offset_m"
+        if stretch[i] <= 0:
+            raise ScenarioError(
+                f"{f}: {key}: cable {i + 1} starts slack ({stretch[i] * 1e3:.1f} mm)"
+            )
+        if stretch[i] > 10 * rest[i]:
+            raise ScenarioError(
+                f"{f}: {key}: cable {i + 1} starts stretched by {stretch[i] * 1e3:.2f} mm, "
+                f"{stretch[i] / rest[i]:.0f} times its stretch under its share of the weight"
+            )
+    uav = np.column_stack([x0[n_agent * i : n_agent * i + 3] for i in range(n)])
+    for i in range(n):
+        for j in range(i):
+            gap = float(np.linalg.norm(uav[:, i] - uav[:, j]))
+            if gap < MIN_UAV_GAP_M:
+                raise ScenarioError(
+                    f"{f}: payload.attach_m: UAV{j + 1} and UAV{i + 1} start {gap:.2f} m apart "
+                    f"(less than {MIN_UAV_GAP_M} m): spread the attachment points"
+                )
+    return np.concatenate([x0, x_payload])
+
+
+def _paper_start(sc: Scenario, lib: Library, params: dict[str, np.ndarray]) -> np.ndarray:
+    """The paper's two agents hovering (and the bar at rest below them on ``swing``)."""
     x0 = hover_state(
         lib,
         params["arm"],
@@ -104,6 +180,14 @@ def initial_state(sc: Scenario, lib: Library, params: dict[str, np.ndarray]) -> 
             world=params["world"],
         )["x_payload"]
         x0 = np.concatenate([x0, rest])
+    return x0
+
+
+def _start_tail(
+    sc: Scenario, lib: Library, x0: np.ndarray, params: dict[str, np.ndarray]
+) -> np.ndarray:
+    """The states after the payload's, and the check of the start against the obstacle."""
+    f, n_agent = sc.path, len(lib.manifest["state"]["agent"])
     # states past the payload's (the load-aware references' correction filter) start at rest,
     # the payload measurement's lag (last) at the exact reading
     n_x = lib.function(f"{sc.kind}_step").inputs[0].size
@@ -198,7 +282,7 @@ def monitors(sc: Scenario, res: RunResult) -> dict[str, np.ndarray]:
         )
     if sc.plant == "paper":
         slack = ~(s["tension"][..., 2] > 0) | ~(np.abs(s["splay_cos"]) < 1)
-    elif sc.plant == "swing":
+    elif sc.plant in ("swing", "team"):
         slack = ~(s["cable_taut"] > 0)
     else:
         slack = np.zeros_like(tilt)
@@ -336,7 +420,7 @@ def _metrics(sc: Scenario, res: RunResult, wall_s: float, stop: Status | None, f
         "load_attitude_error_max_rad": float(att_err[settled].max()) if settled.any() else None,
     }
     t_step = sc.events.load_mass_step_time_s
-    if sc.plant in ("paper", "swing") and t_step < res.stop_time:
+    if sc.plant in ("paper", "swing", "team") and t_step < res.stop_time:
         after = t >= t_step
         above = np.nonzero(after & (err >= RECOVERY_BAND_M))[0]
         m["load_position_error"]["after_mass_step"] = _err_stats(err[after])
@@ -367,7 +451,7 @@ def _metrics(sc: Scenario, res: RunResult, wall_s: float, stop: Status | None, f
     }
     m["thrust_range_n"] = [float(s["thrust"].min()), float(s["thrust"].max())]
     m["tension_z_min_n"] = float(s["tension"][..., 2].min()) if sc.plant != "design" else None
-    if sc.plant == "swing":
+    if sc.plant in ("swing", "team"):
         m["swing"] = swing_metrics(s, t, sc.simulation.settle_time_s)
     m["max_roll_pitch_rad"] = float(np.abs(s["uav_euler"][..., :2]).max())
     dt_rec = float(t[1] - t[0]) if t.size > 1 else 0.0
@@ -415,12 +499,13 @@ def swing_metrics(s: dict, t: np.ndarray, settle_s: float) -> dict:
     """The swinging payload's figures: swing, slack, tension, cable angles.
 
     The swing is the payload's position minus the quasi-static position (7)-(9) of the same
-    end-effectors; a slack event is a cable going from taut to slack between two records.
+    end-effectors (a team's: ``symbolic.team.swing``); a slack event is a cable going from
+    taut to slack between two records.
     """
     swing = np.linalg.norm(s["swing"], axis=1)
     settled = t >= settle_s
     taut = s["cable_taut"] > 0
-    events = [int(v) for v in (taut[:-1] & ~taut[1:]).sum(axis=0)] if t.size > 1 else [0, 0]
+    events = [int(v) for v in (taut[:-1] & ~taut[1:]).sum(axis=0)]
     return {
         "rms_m": float(np.sqrt(np.mean(swing**2))),
         "max_m": float(swing.max()),
@@ -624,7 +709,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     try:
         sc = load_scenario(args.scenario, args.set, args.duration)
-        lib = Library()
+        lib = scenario_library(sc)
         out_dir = args.out or default_folder(sc.name, sc.path, args.set, args.duration)
         key = run_key(sc.path, args.set, args.duration)
         check_writable(out_dir)

@@ -153,7 +153,7 @@ def locked_inertia(plant: AgentPlant, eta: SX) -> SX:
 
 
 def agent_slice(i: int) -> slice:
-    """Slice of agent ``i`` (0 or 1) in the closed-loop state."""
+    """Slice of agent ``i`` (from 0) in the closed-loop state."""
     return slice(N_AGENT * i, N_AGENT * (i + 1))
 
 
@@ -375,10 +375,11 @@ def _multibody_agents(
     Lyapunov function (``with_lyapunov`` must be False).
     """
     assert controls is None or not with_lyapunov
-    agents = [split_agent(x[agent_slice(i)]) for i in range(2)]
+    n = len(plants)
+    agents = [split_agent(x[agent_slice(i)]) for i in range(n)]
 
     x_dot_parts, sig = [], {k: [] for k in ("ctl", "q_ddot", "truth", "thrust_vector")}
-    for i in range(2):
+    for i in range(n):
         q, q_dot, xc = agents[i]
         pl = plants[i]
         held_i = None
@@ -424,7 +425,7 @@ def _multibody_agents(
     if not with_lyapunov:
         return out
     lyap_terms = []
-    for i in range(2):
+    for i in range(n):
         q, q_dot, _ = agents[i]
         pl, cp = plants[i], controllers[i]
         a_true = ca.vertcat(pl.arm.link_mass, tension[i][2])
@@ -442,7 +443,7 @@ def _multibody_agents(
         ]
     )
     rates = _total_rate(stacked, x, x_dot, exo)
-    for i in range(2):
+    for i in range(n):
         r = rates[9 * i : 9 * i + 9]
         terms, ctl, truth = lyap_terms[i], sig["ctl"][i], sig["truth"][i]
         est, gains = ctl["estimates"], controllers[i].backstepping
@@ -462,7 +463,7 @@ def swing_closed_loop(
     exo: Exogenous,
     plants: list[AgentPlant],
     controllers: list[ControllerParams],
-    load: LoadParams,
+    load: LoadParams | None,
     payload: PayloadModel,
     gravity: SX,
     with_lyapunov: bool = True,
@@ -473,9 +474,10 @@ def swing_closed_loop(
 ) -> dict[str, SX]:
     """Closed loop with the multibody agents and the swinging payload on pull-only cables.
 
-    The state is both agents' (``agent_slice``) then the payload's 13 (``payload_slice``).
-    The controllers are the paper's, unchanged; their references are ``refs``, by default
-    (6) with the load's nominal geometry (``load``), as if the cables hung vertically.
+    The state is the agents' (``agent_slice``, one per cable) then the payload's 13
+    (``payload_slice``). The controllers are the paper's, unchanged; their references are
+    ``refs``, by default (6) with the load's nominal geometry (``load``, the paper's bar; None
+    for another payload, with ``refs`` given), as if the cables hung vertically.
     ``held`` as for ``paper_closed_loop`` (the plant driven by given inputs, the
     controllers still). ``extra_rate``: the rate of states after the payload's (the
     load-aware references' correction filter), appended. ``controls`` as for
@@ -493,20 +495,20 @@ def swing_closed_loop(
     return out
 
 
-def payload_slice() -> slice:
-    """Slice of the payload's state in the swinging closed loop's state."""
-    return slice(2 * N_AGENT, 2 * N_AGENT + payload_mod.N_STATE)
+def payload_slice(n_agents: int = 2) -> slice:
+    """Slice of the payload's state in the swinging closed loop's state (after the agents)."""
+    return slice(n_agents * N_AGENT, n_agents * N_AGENT + payload_mod.N_STATE)
 
 
-def reference_filter_slice(n_filter: int) -> slice:
+def reference_filter_slice(n_filter: int, n_agents: int = 2) -> slice:
     """Slice of the ``n_filter`` states after the payload's (the references' filter)."""
-    start = 2 * N_AGENT + payload_mod.N_STATE
+    start = payload_slice(n_agents).stop
     return slice(start, start + n_filter)
 
 
-def measurement_lag_slice(n_filter: int, n_lag: int) -> slice:
+def measurement_lag_slice(n_filter: int, n_lag: int, n_agents: int = 2) -> slice:
     """Slice of the ``n_lag`` states after the references' filter (the measurement's lag)."""
-    start = reference_filter_slice(n_filter).stop
+    start = reference_filter_slice(n_filter, n_agents).stop
     return slice(start, start + n_lag)
 
 
@@ -514,34 +516,40 @@ def swing_coupling(
     x: SX,
     load_ref: SX,
     plants: list[AgentPlant],
-    load: LoadParams,
+    load: LoadParams | None,
     payload: PayloadModel,
     gravity: SX,
     refs: list[dict[str, SX]] | None = None,
 ) -> dict[str, SX]:
     """What ties the agents to the swinging payload: cable forces, payload rate, references.
 
-    Also the quasi-static pose (7)-(9) of the same end-effectors (the reference the swing is
-    measured from) and the payload's own pose as ``centre``, ``alpha``, ``beta`` of its body
+    One agent per cable (``len(plants)`` of each). Also the quasi-static pose (7)-(9) of the
+    same end-effectors (the reference the swing is measured from; only for the paper's bar,
+    ``load``: None for another payload, whose ``quasi_static`` is None and whose ``refs``
+    must be given) and the payload's own pose as ``centre``, ``alpha``, ``beta`` of its body
     x axis (the bar's direction from attachment point 1 to 2). ``refs`` as for
     ``load_coupling``.
     """
-    refs = paper_references(load_ref, load) if refs is None else refs
-    x_payload = x[payload_slice()]
+    n = len(plants)
+    if refs is None:
+        refs = paper_references(load_ref, load)
+    x_payload = x[payload_slice(n)]
     p_ee, v_ee = [], []
-    for i in range(2):
+    for i in range(n):
         q, q_dot, _ = split_agent(x[agent_slice(i)])
         p = am.ee_position(q, plants[i].arm)
         p_ee.append(p)
         v_ee.append(ca.jtimes(p, q, q_dot))
     cables = payload_mod.cable_tensions(x_payload, ca.horzcat(*p_ee), ca.horzcat(*v_ee), payload)
     rate = payload_mod.payload_rate(x_payload, cables["force_payload"], payload, gravity)
-    quasi = load_mod.load_pose_from_ee(
-        p_ee[0], p_ee[1], load.length, load.cable_length_1, load.cable_length_2
-    )
+    quasi = None
+    if load is not None:
+        quasi = load_mod.load_pose_from_ee(
+            p_ee[0], p_ee[1], load.length, load.cable_length_1, load.cable_length_2
+        )
     return {
         "refs": refs,
-        "tension": [cables["force_payload"][:, i] for i in range(2)],
+        "tension": [cables["force_payload"][:, i] for i in range(n)],
         "payload_rate": rate,
         "p_ee": p_ee,
         "cables": cables,
@@ -569,8 +577,9 @@ def design_closed_loop(
     refs = paper_references(exo.load_ref, load) if refs is None else refs
     x_dot_parts, sig = [], {k: [] for k in ("ctl", "q_ddot", "truth", "thrust_vector")}
     p_ee = []
-    agents = [split_agent(x[agent_slice(i)]) for i in range(2)]
-    for i in range(2):
+    n = len(truths)
+    agents = [split_agent(x[agent_slice(i)]) for i in range(n)]
+    for i in range(n):
         q, q_dot, xc = agents[i]
         tr, cp = truths[i], controllers[i]
         ctl = agent_controller(
@@ -606,7 +615,7 @@ def design_closed_loop(
     if not with_lyapunov:
         return out
     lyap_terms = []
-    for i in range(2):
+    for i in range(n):
         q, q_dot, _ = agents[i]
         ctl, truth, tr = sig["ctl"][i], sig["truth"][i], truths[i]
         a_true = ca.vertcat(arms[i].link_mass, tr.tip_load)
@@ -621,7 +630,7 @@ def design_closed_loop(
         lyap_terms.append(terms)
     stacked = ca.vertcat(*[ca.vertcat(t["V_uav"], t["V_arm"]) for t in lyap_terms])
     rates = _total_rate(stacked, x, x_dot, exo)
-    for i in range(2):
+    for i in range(n):
         lyap_terms[i]["V_dot_uav"], lyap_terms[i]["V_dot_arm"] = rates[2 * i], rates[2 * i + 1]
     out["lyapunov"] = lyap_terms
     return out

@@ -5,7 +5,8 @@ Each aerial manipulator is a free body (the quadrotor, inertia about its centre 
 with three hinged links as the docs describe them: joint 1 about body z at the mount,
 joints 2 and 3 about the turned y axis, links hanging along -z at zero angles, centres of
 mass at their fractions, diagonal inertias in the links' frames. The bar is a free body
-with its full inertia tensor. Each cable is a spatial tendon between an end-effector site
+with its full inertia tensor (any rigid payload of a team: its attachment points and tensor
+from ``runtime/team.py``). Each cable is a spatial tendon between an end-effector site
 and an attachment site with a dead-band spring (``springlength="0 L"``): no force up to its
 length, ``k (l - L)`` beyond it, the same pull-only spring as ``symbolic/payload.py``
 (undamped: MuJoCo's tendon damping would also act while slack).
@@ -54,7 +55,7 @@ def mjcf(sc: Scenario, dt: float) -> str:
             motors += f'<motor site="rotor{i}" gear="{gear}" ctrllimited="false"/>'
         for k in range(1, 4):
             motors += f'<motor joint="eta{k}_{i}" gear="1" ctrllimited="false"/>'
-    p = sc.payload.params(sc.load)
+    p = sc.team_payload if sc.plant == "team" else sc.payload.params(sc.load)
     sites = "".join(f'<site name="a{i + 1}" pos="{_v(pt)}"/>' for i, pt in enumerate(p.attach_m))
     bar = (
         f'<body name="bar"><freejoint/><inertial pos="0 0 0" mass="{p.mass_kg!r}" '
@@ -84,7 +85,8 @@ def set_state(model, data, x: np.ndarray, n_agent: int) -> None:
     """MuJoCo's ``qpos``/``qvel`` from the project's swing state (agents, then payload)."""
     import mujoco
 
-    for i in range(2):
+    n = model.nu // 7  # seven motors per agent
+    for i in range(n):
         q, q_dot = x[n_agent * i : n_agent * i + 9], x[n_agent * i + 9 : n_agent * i + 18]
         j = model.jnt_qposadr[model.body_jntadr[model.body(f"uav{i + 1}").id]]
         d = model.jnt_dofadr[model.body_jntadr[model.body(f"uav{i + 1}").id]]
@@ -104,7 +106,7 @@ def set_state(model, data, x: np.ndarray, n_agent: int) -> None:
             jid = model.joint(f"eta{k + 1}_{i + 1}").id
             data.qpos[model.jnt_qposadr[jid]] = q[6 + k]
             data.qvel[model.jnt_dofadr[jid]] = q_dot[6 + k]
-    xp = x[2 * n_agent : 2 * n_agent + 13]
+    xp = x[n * n_agent : n * n_agent + 13]
     j = model.jnt_qposadr[model.body_jntadr[model.body("bar").id]]
     d = model.jnt_dofadr[model.body_jntadr[model.body("bar").id]]
     data.qpos[j : j + 3], data.qpos[j + 3 : j + 7] = xp[0:3], xp[6:10] / np.linalg.norm(xp[6:10])
@@ -115,6 +117,6 @@ def set_state(model, data, x: np.ndarray, n_agent: int) -> None:
 def apply_inputs(model, data, thrust, torque, joint_torque) -> None:
     """Thrust along each body z, body torques and joint torques, for the next step."""
     ctrl = []
-    for i in range(2):
+    for i in range(len(thrust)):
         ctrl += [thrust[i], *torque[:, i], *joint_torque[:, i]]
     data.ctrl[:] = ctrl

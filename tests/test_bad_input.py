@@ -20,8 +20,108 @@ def edit(old: str, new: str) -> str:
 SWING = PAPER.replace('plant = "paper"', 'plant = "swing"', 1)
 LOAD_AWARE_SWING = SWING.replace('plant = "swing"', 'plant = "swing"\ncontroller = "load_aware"', 1)
 
+TEAM = (ROOT / "scenarios" / "team" / "triangle3.toml").read_text()
+TEAM = TEAM.replace('base = "../paper.toml"', f'base = "{ROOT / "scenarios" / "paper.toml"}"', 1)
+CUSTOM3 = "thickness_m = 0.01\n"
+
+
+def team(old: str, new: str) -> str:
+    assert old in TEAM, old
+    return TEAM.replace(old, new, 1)
+
+
+TEAM_CASES = [
+    (
+        "team-too-many",
+        team("count = 3", "count = 9"),
+        "agents.count: expected 2 to 8 agents, got 9",
+    ),
+    ("team-of-one", team("count = 3", "count = 1"), "agents.count: expected 2 to 8 agents, got 1"),
+    (
+        "paper-plant-of-three",
+        PAPER + "\n[agents]\ncount = 3\n",
+        'agents.count: the paper\'s plants fly 2 agents; plant = "team" flies 3',
+    ),
+    (
+        "agent-beyond-count",
+        TEAM + "\n[agents.4.uav]\nmass_kg = 1.0\n",
+        "agents.4: unknown key (expected common, count, 1 .. 3",
+    ),
+    (
+        "team-unknown-kind",
+        team('kind = "triangle"', 'kind = "disc"'),
+        "payload.kind: expected one of bar, triangle, plate, box, custom, got 'disc'",
+    ),
+    (
+        "team-kind-for-another-count",
+        team('kind = "triangle"', 'kind = "bar"\nlength_m = 2.0'),
+        "payload.kind: 2 attachment points for 3 agents (agents.count)",
+    ),
+    (
+        "team-duplicate-points",
+        team(
+            CUSTOM3, CUSTOM3 + "attach_m = [[0.5, 0.0, 0.0], [-0.5, 0.5, 0.0], [0.5, 0.0, 0.0]]\n"
+        ),
+        "payload.attach_m: attachment points 1 and 3 are the same point",
+    ),
+    (
+        "team-points-on-a-line",
+        team(
+            CUSTOM3, CUSTOM3 + "attach_m = [[-1.0, 0.0, 0.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]\n"
+        ),
+        "payload.attach_m: the attachment points lie on one line",
+    ),
+    (
+        "team-points-for-another-count",
+        team(CUSTOM3, CUSTOM3 + "attach_m = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]\n"),
+        "payload.attach_m: 2 attachment points for 3 agents",
+    ),
+    (
+        "team-plate-of-five",
+        team('kind = "triangle"', 'kind = "plate"\nsize_m = [2.0, 1.0]').replace(
+            "count = 3", "count = 5"
+        ),
+        "payload.attach_m: a plate has no default points for 5 cables: give them",
+    ),
+    (
+        "team-centre-of-mass-outside",
+        team(CUSTOM3, CUSTOM3 + "com_offset_m = [1.5, 0.0, 0.0]\n"),
+        "payload.com_offset_m: cable 3 would have to push (-0.612 N)",
+    ),
+    (
+        "team-cables-per-cable",
+        team("cable_length_m = [0.5]", "cable_length_m = [0.5, 0.5]"),
+        "payload.cable_length_m: expected 1 value or 3 (one per cable), got 2",
+    ),
+    (
+        "team-bad-inertia",
+        team(CUSTOM3, CUSTOM3 + "inertia_kg_m2 = [0.01, 0.01, 0.05]\n"),
+        "payload.inertia_kg_m2: principal moments",
+    ),
+    (
+        "team-with-a-load-table",
+        TEAM + "\n[load]\nmass_kg = 0.3\n",
+        "load.mass_kg: a team's payload is [payload], not [load]",
+    ),
+    (
+        "team-geometric",
+        team('controller = "load_aware"', 'controller = "geometric"'),
+        'controller: a team flies "paper" or "load_aware"',
+    ),
+    (
+        "team-cable-starts-slack",
+        TEAM + "\n[agents.2.initial]\noffset_m = [0.0, 0.0, -0.2]\n",
+        "agents.2.initial.offset_m: cable 2 starts slack",
+    ),
+    (
+        "team-uavs-too-close",
+        team("side_m = 1.6", "side_m = 0.3"),
+        "payload.attach_m: UAV1 and UAV2 start 0.30 m apart",
+    ),
+]
+
 # (case id, scenario text, text the one-line message must contain)
-SCENARIO_CASES = [
+SCENARIO_CASES = TEAM_CASES + [
     (
         "payload-zero-radius",
         SWING + "\n[payload]\nradius_m = 0.0\n",
