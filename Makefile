@@ -55,8 +55,7 @@ venv: $(VENV)/.installed
 codegen: $(VENV)/.installed
 	@echo "generating the C from symbolic/ (about 20 s) ..."
 	$(PY) -m codegen
-	@$(MAKE) --no-print-directory -j2 lib
-	@for t in $(TEAMS); do $(MAKE) --no-print-directory team KIND=$${t%-*} AGENTS=$${t#*-} || exit 1; done
+	@$(MAKE) --no-print-directory -j2 lib $(addprefix teamlib-,$(TEAMS))
 
 # The team libraries (N agents, any rigid payload), one folder per family and size: those the
 # scenarios in scenarios/team/ fly, and N = 2 for the tests against the paper's swinging
@@ -64,14 +63,22 @@ codegen: $(VENV)/.installed
 TEAMS ?= team_load_aware-3 team_load_aware-4 team_load_aware-6 team_load_aware-2 team-2
 AGENTS ?= 3
 KIND ?= team_load_aware
+# a team's records (one file of 1-3 MB) at -O0: 3x faster to compile than at -O1, and no
+# slower runs or campaigns, measured (the records run beside the loop, every 10th step)
+OPT_TEAM_RECORDS ?= -O0
 team: $(VENV)/.installed
-	@$(MAKE) --no-print-directory team-build
+	@$(MAKE) --no-print-directory -j2 team-build
+
+# one entry of TEAMS, e.g. teamlib-team_load_aware-3 (make codegen runs them beside the main
+# library's compile, two jobs in all)
+teamlib-%:
+	@$(MAKE) --no-print-directory team-build KIND=$(firstword $(subst -, ,$*)) AGENTS=$(lastword $(subst -, ,$*))
 
 # (what the runtime calls, with PY set to its own interpreter)
 team-build:
 	@echo "generating $(KIND) for $(AGENTS) agents ..."
 	@$(PY) -m codegen --agents $(AGENTS) --kind $(KIND) --out $(GEN)/team/$(KIND)-n$(AGENTS)
-	@$(MAKE) --no-print-directory -j2 lib GEN=$(GEN)/team/$(KIND)-n$(AGENTS)
+	@$(MAKE) --no-print-directory lib GEN=$(GEN)/team/$(KIND)-n$(AGENTS) OPT_COLD=$(OPT_TEAM_RECORDS)
 
 lib: check-cc $(GEN)/libacm.so
 

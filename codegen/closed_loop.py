@@ -505,20 +505,38 @@ def _flatten(rec: dict[str, SX], layout) -> SX:
 
 def functions() -> list[ca.Function]:
     """RHS, record, RK4 step and chunk functions for every plant, and the ZOH loop."""
-    pairs = {noisy: _agent_pair(noisy) for noisy in (True, False)}
+    pairs = {noisy: {2: _agent_pair(noisy)} for noisy in (True, False)}
     out = []
     for kind in KINDS:
         out += _family(Plant(kind), pairs)
     return out
 
 
+def lane_groups(n: int) -> list[list[int]]:
+    """The agents' groups, each one call of the pair (2 lanes) or of the quad (4 lanes).
+
+    Four at a time while four are left; then three go in a quad and one lane is dropped,
+    two in a pair, one in a pair whose second lane is dropped (a padded lane repeats the
+    group's last agent). Two agents are one pair, as the paper's two.
+    """
+    groups, first = [], 0
+    while first < n:
+        left = n - first
+        width = 4 if left >= 3 else 2
+        take = min(width, left)
+        groups.append([first + k for k in range(take)] + [first + take - 1] * (width - take))
+        first += take
+    return groups
+
+
 def team_functions(kind: str, n: int) -> list[ca.Function]:
     """The family ``kind`` of ``TEAM_KINDS`` for ``n`` agents, with the agent pair it calls."""
-    pairs = {noisy: _agent_pair(noisy) for noisy in (True, False)}
-    return [pairs[True], pairs[False], *_family(Plant(kind, n), pairs)]
+    widths = sorted({len(g) for g in lane_groups(n)})
+    agents = {noisy: {w: _agent_pair(noisy, w) for w in widths} for noisy in (True, False)}
+    return [*[f for a in agents.values() for f in a.values()], *_family(Plant(kind, n), agents)]
 
 
-def _family(plant: Plant, pairs: dict[bool, ca.Function]) -> list[ca.Function]:
+def _family(plant: Plant, pairs: dict[bool, dict[int, ca.Function]]) -> list[ca.Function]:
     """Every Function of one family (``plant.kind``): rhs, record, step, chunks, ..."""
     kind = plant.kind
     x, exo = plant.x, plant.exo
@@ -531,7 +549,7 @@ def _family(plant: Plant, pairs: dict[bool, ca.Function]) -> list[ca.Function]:
         coupling = _coupling(plant)
         rhs = _two_lane_rhs(plant, coupling, pairs[True], noisy=True)
         rhs_exact = _two_lane_rhs(plant, coupling, pairs[False], noisy=False)
-        pair_parts = [pairs[True], coupling, pairs[False]] if kind == "paper" else [coupling]
+        pair_parts = [pairs[True][2], coupling, pairs[False][2]] if kind == "paper" else [coupling]
     else:
         rhs = make(f"{kind}_rhs", {**base, **plant.inputs}, {"x_dot": ex_fast["x_dot"]})
     ex = plant.build(with_lyapunov=True)
@@ -624,7 +642,7 @@ def _coupling(plant: Plant) -> ca.Function:
     )
 
 
-def _agent_pair(noisy: bool) -> ca.Function:
+def _agent_pair(noisy: bool, lanes: int = 2) -> ca.Function:
     """One agent's closed loop (``agent_closed_loop``), run for both agents as two SIMD lanes.
 
     With ``noisy`` each agent's controller sees its state plus its column of ``noise``. The
@@ -665,17 +683,17 @@ def _agent_pair(noisy: bool) -> ca.Function:
     one = make("paper_agent", single, {"x_dot": agent["x_dot"]})
     # the coupling already takes sine and cosine of every attitude and joint angle
     one = trigonometry_as_input(one, "x", ANGLES, "trig")
-    pair_name = "paper_noisy_agent_pair" if noisy else "paper_agent_pair"
-    return two_lane.pair_function(one, pair_name, {"world", "obstacle"})
+    group = "pair" if lanes == 2 else "quad"
+    pair_name = f"paper_noisy_agent_{group}" if noisy else f"paper_agent_{group}"
+    return two_lane.pair_function(one, pair_name, {"world", "obstacle"}, lanes)
 
 
-def _two_lane_rhs(plant: Plant, coupling: ca.Function, pair: ca.Function, noisy: bool):
-    """``<kind>_rhs`` (``<kind>_noiseless_rhs``): the coupling, then the agent pair.
+def _two_lane_rhs(plant: Plant, coupling: ca.Function, pair: dict[int, ca.Function], noisy: bool):
+    """``<kind>_rhs`` (``<kind>_noiseless_rhs``): the coupling, then the agents in lanes.
 
     The load ties the agents together only through ``coupling`` (small); the rest is the
-    pair, called once per two agents (agents 1-2, 3-4, ...; an odd last agent fills both
-    lanes, and the second is dropped). For a swinging payload the coupling also gives its
-    rate, appended.
+    agent Function of each group of ``lane_groups`` (``pair[lanes]``: two lanes, or four
+    for a team). For a swinging payload the coupling also gives its rate, appended.
     """
     n = plant.n
     ins = {
@@ -698,12 +716,12 @@ def _two_lane_rhs(plant: Plant, coupling: ca.Function, pair: ca.Function, noisy:
         "trig": c["trig"],
     }
     parts = []
-    for first in range(0, n, 2):
-        lanes = [first, min(first + 1, n - 1)]
-        args = {k: v[:, lanes] for k, v in per_agent.items()}
+    for group in lane_groups(n):
+        args = {k: v[:, group] for k, v in per_agent.items()}
         args.update({"world": ins["world"], "obstacle": ins["obstacle"]})
-        out = pair(**args)["x_dot"]
-        parts.append(out if first + 1 < n else out[:, 0])
+        out = pair[len(group)](**args)["x_dot"]
+        kept = len(dict.fromkeys(group))  # padded lanes repeat the last agent: dropped
+        parts.append(out if kept == len(group) else out[:, :kept])
     x_dot = ca.vec(ca.horzcat(*parts))
     if plant.plant in SWINGING:
         x_dot = ca.vertcat(x_dot, c["payload_rate"])

@@ -12,6 +12,8 @@ is bit-identical to evaluating the agent twice, in about half the time (docs/per
 
 ``pair_function`` builds the two-agent Function as CasADi sees it (each per-agent input and
 output gets a second column); ``install`` replaces its generated body by the two-lane one.
+``lanes=4`` does the same with four agents in the lanes of a 32-byte vector (AVX's width;
+a team's agents four at a time, ``codegen/closed_loop.py``), with the same rules.
 The C-versus-CasADi test of every generated function then checks the rewrite. A statement
 form this module does not know stops code generation, so a CasADi upgrade cannot silently
 change the arithmetic.
@@ -25,11 +27,19 @@ import casadi as ca
 
 SX = ca.SX
 
-#: Pair Function name -> (one-agent Function, names of inputs both agents share).
-_PAIRS: dict[str, tuple[ca.Function, frozenset[str]]] = {}
+#: Pair Function name -> (one-agent Function, names of inputs the agents share, lanes).
+_PAIRS: dict[str, tuple[ca.Function, frozenset[str], int]] = {}
 
 #: Scalar functions of the same files whose sine-cosine pairs share a call.
 SINCOS_SCALAR = frozenset({"paper_coupling"})
+
+#: Names of the vector type and macros per lane count (two lanes: the original names).
+_NAMES = {
+    2: {"v": "acm_v2d", "i": "acm_v2i", "le": "ACM_V_LE", "pick": "ACM_V_PICK",
+        "fmin": "ACM_V_FMIN", "fmax": "ACM_V_FMAX", "f1": "ACM_V1", "f2": "ACM_V2"},
+    4: {"v": "acm_v4d", "i": "acm_v4i", "le": "ACM_Q_LE", "pick": "ACM_Q_PICK",
+        "fmin": "ACM_Q_FMIN", "fmax": "ACM_Q_FMAX", "f1": "ACM_Q1", "f2": "ACM_Q2"},
+}  # fmt: skip
 
 PRELUDE = """/* Two-lane (both agents) arithmetic, see codegen/two_lane.py */
 typedef double acm_v2d __attribute__((vector_size(16)));
@@ -43,46 +53,71 @@ typedef long long acm_v2i __attribute__((vector_size(16)));
 #define ACM_V2(f, x, y) ((acm_v2d){f((x)[0], (y)[0]), f((x)[1], (y)[1])})
 """
 
+PRELUDE_4 = """/* Four-lane (four agents) arithmetic, see codegen/two_lane.py */
+typedef double acm_v4d __attribute__((vector_size(32)));
+typedef long long acm_v4i __attribute__((vector_size(32)));
+#define ACM_Q_LE(x, y) __builtin_convertvector(-((x) <= (y)), acm_v4d)
+#define ACM_Q_PICK(m, x, y) ((acm_v4d)(((acm_v4i)(x) & (m)) | ((acm_v4i)(y) & ~(m))))
+#define ACM_Q_FMIN(x, y) ACM_Q_PICK(((x) < (y)) | ((y) != (y)), x, y)
+#define ACM_Q_FMAX(x, y) ACM_Q_PICK(((x) > (y)) | ((y) != (y)), x, y)
+#define ACM_Q1(f, x) ((acm_v4d){f((x)[0]), f((x)[1]), f((x)[2]), f((x)[3])})
+#define ACM_Q2(f, x, y) ((acm_v4d){f((x)[0], (y)[0]), f((x)[1], (y)[1]), \\
+                                   f((x)[2], (y)[2]), f((x)[3], (y)[3])})
+"""
+
 _A = r"(a\d+)"
 _NUM = r"([-+0-9.eE]+|-?inf|nan)"
-_RULES = [
-    (rf"{_A}=\({_A}([*+/-]){_A}\);", lambda m: f"{m[1]}=({m[2]}{m[3]}{m[4]});"),
-    (rf"{_A}=\({_A}<={_A}\);", lambda m: f"{m[1]}=ACM_V_LE({m[2]},{m[3]});"),
-    (rf"{_A}=\(-{_A}\);", lambda m: f"{m[1]}=(-{m[2]});"),
-    (rf"{_A}=casadi_sq\({_A}\);", lambda m: f"{m[1]}=({m[2]}*{m[2]});"),
-    (rf"{_A}=casadi_(fmin|fmax)\({_A},{_A}\);",
-     lambda m: f"{m[1]}=ACM_V_{m[2].upper()}({m[3]},{m[4]});"),
-    (rf"{_A}=(sin|cos|tan|sqrt|asin|acos|atan|exp|log|fabs)\({_A}\);",
-     lambda m: f"{m[1]}=ACM_V1({m[2]},{m[3]});"),
-    (rf"{_A}=atan2\({_A},{_A}\);", lambda m: f"{m[1]}=ACM_V2(atan2,{m[2]},{m[3]});"),
-    (rf"{_A}={_NUM};", lambda m: f"{m[1]}=(acm_v2d){{{m[2]},{m[2]}}};"),
-]  # fmt: skip
-_RULES = [(re.compile(rf"^  {p}$"), r) for p, r in _RULES]
+
+
+def _rules(lanes: int) -> list:
+    """The statement rewrites for ``lanes`` lanes: (compiled pattern, rewrite)."""
+    n = _NAMES[lanes]
+
+    def splat(m):
+        return f"{m[1]}=({n['v']}){{{','.join([m[2]] * lanes)}}};"
+
+    rules = [
+        (rf"{_A}=\({_A}([*+/-]){_A}\);", lambda m: f"{m[1]}=({m[2]}{m[3]}{m[4]});"),
+        (rf"{_A}=\({_A}<={_A}\);", lambda m: f"{m[1]}={n['le']}({m[2]},{m[3]});"),
+        (rf"{_A}=\(-{_A}\);", lambda m: f"{m[1]}=(-{m[2]});"),
+        (rf"{_A}=casadi_sq\({_A}\);", lambda m: f"{m[1]}=({m[2]}*{m[2]});"),
+        (rf"{_A}=casadi_(fmin|fmax)\({_A},{_A}\);",
+         lambda m: f"{m[1]}={n[m[2]]}({m[3]},{m[4]});"),
+        (rf"{_A}=(sin|cos|tan|sqrt|asin|acos|atan|exp|log|fabs)\({_A}\);",
+         lambda m: f"{m[1]}={n['f1']}({m[2]},{m[3]});"),
+        (rf"{_A}=atan2\({_A},{_A}\);", lambda m: f"{m[1]}={n['f2']}(atan2,{m[2]},{m[3]});"),
+        (rf"{_A}={_NUM};", splat),
+    ]  # fmt: skip
+    return [(re.compile(rf"^  {p}$"), r) for p, r in rules]
+
+
+_RULES = {lanes: _rules(lanes) for lanes in _NAMES}
 _INPUT = re.compile(rf"^  {_A}=arg\[(\d+)\]\? arg\[\d+\]\[(\d+)\] : 0;$")
 _OUTPUT = re.compile(rf"^  if \(res\[(\d+)\]!=0\) res\[\d+\]\[(\d+)\]={_A};$")
 _DECL = re.compile(r"^  casadi_real (a\d+(?:, a\d+)*);$")
 
 
-def pair_function(agent: ca.Function, name: str, shared: set[str]) -> ca.Function:
+def pair_function(agent: ca.Function, name: str, shared: set[str], lanes: int = 2) -> ca.Function:
     """The two-agent Function: ``agent`` on column 0 and on column 1 of each input.
 
     Inputs named in ``shared`` keep their shape and go to both agents; every other input
-    and every output gets two columns (agent 1, agent 2). Registered for ``install``.
+    and every output gets two columns (agent 1, agent 2), or ``lanes`` columns (2 or 4).
+    Registered for ``install``.
     """
     ins, names = [], []
     for i in range(agent.n_in()):
         n, sp = agent.name_in(i), agent.sparsity_in(i)
         if not sp.is_dense() or sp.size2() != 1:
             raise ValueError(f"{agent.name()}: input {n} must be a dense column")
-        ins.append(SX.sym(n, sp.size1(), 1 if n in shared else 2))
+        ins.append(SX.sym(n, sp.size1(), 1 if n in shared else lanes))
         names.append(n)
     cols = [
         agent.call([x if n in shared else x[:, lane] for n, x in zip(names, ins, strict=True)])
-        for lane in range(2)
+        for lane in range(lanes)
     ]
-    outs = [ca.horzcat(cols[0][j], cols[1][j]) for j in range(agent.n_out())]
+    outs = [ca.horzcat(*[c[j] for c in cols]) for j in range(agent.n_out())]
     pair = ca.Function(name, ins, outs, names, agent.name_out(), {"cse": True})
-    _PAIRS[name] = (agent, frozenset(shared))
+    _PAIRS[name] = (agent, frozenset(shared), lanes)
     return pair
 
 
@@ -141,6 +176,16 @@ def _sincos_pairs(lines: list[str], lanes: int = 2) -> tuple[dict[int, str], int
                 f"__builtin_sincos({arg}[1], &s1, &c1); acm_sin{i}=(acm_v2d){{s0, s1}}; "
                 f"acm_cos{i}=(acm_v2d){{c0, c1}}; }}"
             )
+        elif lanes > 2:
+            ls = range(lanes)
+            decl = ", ".join(f"s{k}, c{k}" for k in ls)
+            calls = " ".join(f"__builtin_sincos({arg}[{k}], &s{k}, &c{k});" for k in ls)
+            v = _NAMES[lanes]["v"]
+            sins, coss = ", ".join(f"s{k}" for k in ls), ", ".join(f"c{k}" for k in ls)
+            both = (
+                f"{{ double {decl}; {calls} acm_sin{i}=({v}){{{sins}}}; "
+                f"acm_cos{i}=({v}){{{coss}}}; }}"
+            )
         else:
             both = f"__builtin_sincos({arg}, &acm_sin{i}, &acm_cos{i});"
         out[first[0]] = f"  {both} {first[1]}=acm_{first[2]}{i};"
@@ -168,8 +213,8 @@ def share_sincos(source: str, public: str) -> str:
     return source[:start] + "\n".join(out) + "\n" + source[end:]
 
 
-def _two_lane_body(agent: ca.Function, shared: frozenset[str], fname: str) -> str:
-    """The two-lane C of ``agent``'s body, as a function ``fname`` with the pair's layout."""
+def _two_lane_body(agent: ca.Function, shared: frozenset[str], fname: str, lanes: int = 2) -> str:
+    """The ``lanes``-lane C of ``agent``'s body, as a function ``fname`` with the pair's layout."""
     cg = ca.CodeGenerator(f"{agent.name()}_one_lane.c", {"with_header": False})
     cg.add(agent)
     _, _, single = _function_body(cg.dump(), agent.name())
@@ -181,7 +226,8 @@ def _two_lane_body(agent: ca.Function, shared: frozenset[str], fname: str) -> st
         "casadi_real* w, int mem) {",
     ]  # strict_c (codegen/__main__.py) adds the (void) casts of the unused arguments
     lines = single.splitlines()[1:]
-    paired, n_pairs = _sincos_pairs(lines)
+    paired, n_pairs = _sincos_pairs(lines, lanes)
+    vec = _NAMES[lanes]["v"]
     for k, line in enumerate(lines):
         if k in paired:
             out.append(paired[k])
@@ -190,23 +236,23 @@ def _two_lane_body(agent: ca.Function, shared: frozenset[str], fname: str) -> st
             out.append(line)
             continue
         if m := _DECL.match(line):
-            out.append(f"  acm_v2d {m[1]};")
+            out.append(f"  {vec} {m[1]};")
             if not any(ln.startswith("  casadi_real") for ln in lines[k + 1 :]):
-                out += [f"  acm_v2d acm_sin{i}, acm_cos{i};" for i in range(n_pairs)]
+                out += [f"  {vec} acm_sin{i}, acm_cos{i};" for i in range(n_pairs)]
         elif m := _INPUT.match(line):
             i, j = int(m[2]), int(m[3])
-            out.append(
-                f"  {m[1]}=(acm_v2d){{arg[{i}] ? arg[{i}][{j}] : 0, "
-                f"arg[{i}] ? arg[{i}][{j + lane_in[i]}] : 0}};"
+            reads = ", ".join(
+                f"arg[{i}] ? arg[{i}][{j + lane * lane_in[i]}] : 0" for lane in range(lanes)
             )
+            out.append(f"  {m[1]}=({vec}){{{reads}}};")
         elif m := _OUTPUT.match(line):
             i, j = int(m[1]), int(m[2])
-            out.append(
-                f"  if (res[{i}]) {{ res[{i}][{j}]={m[3]}[0]; "
-                f"res[{i}][{j + n_out[i]}]={m[3]}[1]; }}"
+            writes = " ".join(
+                f"res[{i}][{j + lane * n_out[i]}]={m[3]}[{lane}];" for lane in range(lanes)
             )
+            out.append(f"  if (res[{i}]) {{ {writes} }}")
         else:
-            for pattern, rewrite in _RULES:
+            for pattern, rewrite in _RULES[lanes]:
                 if m := pattern.match(line):
                     out.append(f"  {rewrite(m)}")
                     break
@@ -223,11 +269,14 @@ def install(source: str) -> str:
     for name in sorted(SINCOS_SCALAR):
         if f"int {name}(" in source:
             source = share_sincos(source, name)
+    widths = set()
     for name in present:
-        agent, shared = _PAIRS[name]
+        agent, shared, lanes = _PAIRS[name]
+        widths.add(lanes)
         start, end, block = _function_body(source, name)
         fname = re.match(r"static int (casadi_f\d+)\(", block)[1]
-        source = source[:start] + _two_lane_body(agent, shared, fname) + source[end:]
+        source = source[:start] + _two_lane_body(agent, shared, fname, lanes) + source[end:]
     include = "#include <math.h>\n"
     at = source.index(include) + len(include)
-    return source[:at] + PRELUDE + source[at:]
+    prelude = (PRELUDE if 2 in widths else "") + (PRELUDE_4 if 4 in widths else "")
+    return source[:at] + prelude + source[at:]

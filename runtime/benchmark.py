@@ -7,6 +7,8 @@ On the paper scenario, in one process, the median of ``--reps`` repetitions of
 (c) the same step evaluated by CasADi's interpreter, called from Python per step;
 (d) ``scipy.integrate.solve_ivp`` (RK45) over the generated right-hand side;
 (e), (f): (a) and (b) on the swinging plant (``--swing-scenario``);
+(g): (a) and (b) for teams of N agents (``--team-sizes``, ``team_scenario``), a plate or
+     a triangle of the same load per agent, and the cost per agent and step;
 
 (a) and (b), like (e) and (f), run in turn, one repetition each, after one of each that is
 not counted, so that a slow spell of the machine does not fall on one side of their ratio;
@@ -32,8 +34,8 @@ from pathlib import Path
 import numpy as np
 
 from runtime.cli import HelpFormatter, plain_help
-from runtime.library import ROOT, Library
-from runtime.scenario import load_scenario
+from runtime.library import ROOT, Library, team_library
+from runtime.scenario import load_scenario, read_scenario_data, scenario_from_data
 from runtime.simulate import DEFAULT_SCENARIO, initial_state, measurement_noise, run_scenario
 from runtime.wind import stacked
 
@@ -94,7 +96,7 @@ def bare_c_driver(lib, sc, params, x0, n_steps, work: Path):
                 np.asfortranarray(fixed[p.name]).reshape(-1, order="F").astype(float).tofile(f)
         np.hstack([per_step[n] for n in names if n in per_step]).astype(float).tofile(f)
     exe = work / f"{tag}_loop"
-    lib_dir = ROOT / "generated"
+    lib_dir = lib.directory
     start = time.perf_counter()
     subprocess.run(
         [
@@ -199,6 +201,55 @@ def bench_solve_ivp(lib, sc, params, x0, horizon, reps) -> tuple[list[float], in
     return times, nfev
 
 
+def team_scenario(n: int, horizon: float):
+    """The benchmark's team of ``n``: ``scenarios/team/six.toml`` with ``n`` agents.
+
+    A bar (2), a triangle (3) or a 2 m x 1.2 m plate (4, 6, 8), 0.1 kg per agent, so each
+    agent carries what it carries in the team scenarios; the load-aware references.
+    """
+    path = ROOT / "scenarios" / "team" / "six.toml"
+    data = read_scenario_data(path)
+    data["agents"]["count"] = n
+    shapes = {2: {"kind": "bar", "length_m": 2.0}, 3: {"kind": "triangle", "side_m": 1.6}}
+    payload = {k: v for k, v in data["payload"].items() if k not in ("kind", "size_m")}
+    payload.update(shapes.get(n, {"kind": "plate", "size_m": [2.0, 1.2]}))
+    payload["mass_kg"] = 0.1 * n
+    data["payload"] = payload
+    data["events"] = {"load_mass_after_kg": 0.15 * n, "load_mass_step_time_s": 40.0}
+    return scenario_from_data(data, path, horizon)
+
+
+def bench_teams(sizes: list[int], horizon: float, reps: int, work: Path) -> dict:
+    """(g): the simulate loop and the bare C loop for each team size, interleaved."""
+    out = {}
+    for n in sizes:
+        sc = team_scenario(n, horizon)
+        lib = team_library(sc.kind, n)
+        params = sc.param_arrays(lib.parameter_fields)
+        x0 = initial_state(sc, lib, params)
+        n_steps = int(round(horizon / sc.simulation.dt_s))
+        driver, _ = bare_c_driver(lib, sc, params, x0, n_steps, work)
+        print(f"(g): a team of {n}, {reps + 1} repetitions of {horizon:g} s ...", flush=True)
+        ta, tb, res, xb = interleaved(sc, lib, horizon, driver, reps)
+        row = {"agents": n, "horizon_s": horizon, "steps": n_steps}
+        for name, times in (("simulate_loop", ta), ("bare_c_loop", tb)):
+            med = _median(times)
+            row[name] = {
+                "times_s": times,
+                "median_s": med,
+                "real_time_factor": horizon / med,
+                "us_per_step_per_agent": 1e6 * med / n_steps / n,
+            }
+        row["final_state_max_diff"] = float(np.abs(xb - res.x[-1]).max())
+        out[str(n)] = row
+    first = out[str(sizes[0])]
+    for row in out.values():
+        for name in ("simulate_loop", "bare_c_loop"):
+            cost, ref = row[name]["us_per_step_per_agent"], first[name]["us_per_step_per_agent"]
+            row[name]["cost_per_agent_vs_first"] = cost / ref
+    return out
+
+
 def library_cflags() -> str:
     """Compiler and flags that built ``generated/libacm.so`` (the Makefile's stamp)."""
     stamp = ROOT / "generated" / "build" / ".flags"
@@ -280,6 +331,18 @@ def main(argv: list[str] | None = None) -> int:
         help="scenario of (e), (f): the swinging plant (default: scenarios/paper_swing.toml)",
     )
     parser.add_argument(
+        "--team-sizes",
+        default="2,3,4,6,8",
+        help="(g): team sizes, comma-separated ('' for none; a missing library is built)",
+    )
+    parser.add_argument("--team-horizon", type=float, default=10.0, help="(g): simulated s per run")
+    parser.add_argument(
+        "--team-campaign-runs",
+        type=int,
+        default=0,
+        help="also time a campaign of N runs of 10 s of the four-agent box (0: none)",
+    )
+    parser.add_argument(
         "--no-build",
         action="store_true",
         help="do not time codegen and compile (about 90 s here; reported as null)",
@@ -346,6 +409,8 @@ def main(argv: list[str] | None = None) -> int:
             if s_steps % swing.simulation.record_every == 0
             else None,
         }
+        sizes = [int(v) for v in args.team_sizes.split(",") if v.strip()]
+        teams = bench_teams(sizes, args.team_horizon, args.reps, work) if sizes else {}
     for r in rows.values():
         r["median_s"] = _median(r["times_s"])
         r["real_time_factor"] = r["horizon_s"] / r["median_s"]
@@ -374,12 +439,19 @@ def main(argv: list[str] | None = None) -> int:
         "compile_s": t_cc,
         "rows": rows,
         "peak_memory_mb_full_run": memory_mb,
+        "teams": teams,
     }
     if args.campaign_runs:
         from runtime.campaign import benchmark_campaign
 
         print(f"campaign: {args.campaign_runs} runs of 10 s on 2 workers ...", flush=True)
         report["campaign"] = benchmark_campaign(args.campaign_runs)
+    if args.team_campaign_runs:
+        from runtime.campaign import benchmark_campaign
+
+        runs = args.team_campaign_runs
+        print(f"campaign: {runs} runs of 10 s of the four-agent box on 2 workers ...", flush=True)
+        report["team_campaign"] = benchmark_campaign(runs, name="team_box4")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=2) + "\n")
     print(
@@ -404,6 +476,21 @@ def main(argv: list[str] | None = None) -> int:
             f"  campaign: {c['runs']} runs of {c['duration_s']} s on {c['workers']} workers: "
             f"{c['runs_per_s']:.1f} runs/s"
         )
+    if teams:
+        print(
+            f"  (g) teams, {args.team_horizon:g} s: x real time (loop, bare), us per step and agent"
+        )
+        for n, row in teams.items():
+            a, b = row["simulate_loop"], row["bare_c_loop"]
+            print(
+                f"    N = {n}: {a['real_time_factor']:7.1f}x {b['real_time_factor']:7.1f}x   "
+                f"{a['us_per_step_per_agent']:6.2f} {b['us_per_step_per_agent']:6.2f}   "
+                f"(vs N = {sizes[0]}: {a['cost_per_agent_vs_first']:.2f}, "
+                f"{b['cost_per_agent_vs_first']:.2f})"
+            )
+    if "team_campaign" in report:
+        c = report["team_campaign"]
+        print(f"  team campaign (box of 4): {c['runs']} runs: {c['runs_per_s']:.1f} runs/s")
     print(f"written to {args.out}")
     return 0
 

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from runtime.cli import HelpFormatter, plain_help
-from runtime.library import ROOT, Library, LibraryError
+from runtime.library import ROOT, Library, LibraryError, team_library
 from runtime.scenario import (
     ScenarioError,
     effective_value,
@@ -175,6 +175,7 @@ def run_one(campaign: Campaign, index: int) -> dict:
     if "lib" not in _WORKER:
         _WORKER["lib"] = Library()
         _WORKER["base"] = {}
+        _WORKER["teams"] = {}
     if campaign.scenario not in _WORKER["base"]:  # parsed once per worker
         _WORKER["base"][campaign.scenario] = read_scenario_data(Path(campaign.scenario))
     base = _WORKER["base"][campaign.scenario]
@@ -187,7 +188,13 @@ def run_one(campaign: Campaign, index: int) -> dict:
     record = {"index": index, "seed": [campaign.seed, index], "values": values}
     try:
         sc = scenario_from_data(data, Path(campaign.scenario))
-        res, wall = run_scenario(sc, _WORKER["lib"], campaign.duration_s)
+        lib = _WORKER["lib"]
+        if sc.team_size is not None:  # a team's own library, loaded once per worker
+            key = (sc.kind, sc.team_size)
+            if key not in _WORKER["teams"]:
+                _WORKER["teams"][key] = team_library(*key)
+            lib = _WORKER["teams"][key]
+        res, wall = run_scenario(sc, lib, campaign.duration_s)
     except ScenarioError as exc:
         return record | {"status": "invalid", "error": str(exc), "metrics": {}}
     res, stop, flags = apply_stop_conditions(sc, res)
@@ -268,6 +275,9 @@ def run_campaign(
         runs_path.write_text("".join(json.dumps(done[i]) + "\n" for i in sorted(done)))
     todo = [i for i in range(campaign.runs) if i not in done]
     failures = sum(1 for r in done.values() if r["status"] != "completed")
+    sc = scenario_from_data(read_scenario_data(Path(campaign.scenario)), Path(campaign.scenario))
+    if sc.team_size is not None:  # built here once if missing, not by each worker at once
+        team_library(sc.kind, sc.team_size)
     start = time.perf_counter()
     bar = tqdm(
         total=campaign.runs,
@@ -401,15 +411,16 @@ def plot_summary(runs: dict[int, dict], path: Path) -> None:
     plt.close(fig)
 
 
-def benchmark_campaign(n_runs: int, workers: int = 2) -> dict:
-    """Throughput of ``n_runs`` runs of 10 s of the example campaign on local workers."""
+def benchmark_campaign(n_runs: int, workers: int = 2, name: str = "robustness") -> dict:
+    """Throughput of ``n_runs`` runs of 10 s of campaign ``name`` on local workers."""
     import tempfile
 
-    camp = load_campaign(ROOT / "scenarios" / "campaigns" / "robustness.toml")
+    camp = load_campaign(ROOT / "scenarios" / "campaigns" / f"{name}.toml")
     camp = Campaign(**{**camp.__dict__, "runs": n_runs, "duration_s": 10.0})
     with tempfile.TemporaryDirectory() as tmp:
         s = run_campaign(camp, Path(tmp), workers, progress=False)
     return {
+        "campaign": name,
         "runs": n_runs,
         "duration_s": 10.0,
         "workers": workers,

@@ -187,6 +187,7 @@ class Library:
         manifest_path = directory / "manifest.json"
         if not manifest_path.exists():
             raise LibraryError(f"{manifest_path} not found: run `make codegen`")
+        self.directory = Path(directory)
         self.manifest: dict = json.loads(manifest_path.read_text())
         path = directory / self.manifest["library"]
         if not path.exists():
@@ -260,7 +261,8 @@ def team_library(kind: str, n_agents: int, build: bool = True) -> Library:
         file=sys.stderr,
         flush=True,
     )
-    cmd = ["make", "-s", "--no-print-directory", "team-build", f"KIND={kind}", f"AGENTS={n_agents}"]
+    cmd = ["make", "-s", "-j2", "--no-print-directory", "team-build", f"KIND={kind}"]
+    cmd.append(f"AGENTS={n_agents}")
     cmd.append(f"PY={sys.executable}")
     env = {**os.environ, "MAKEFLAGS": ""}
     done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)

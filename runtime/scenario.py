@@ -704,6 +704,8 @@ def effective_value(data: dict, dotted: str):
     cls = None
     if len(parts) == 2:
         cls = _TABLES.get(parts[0])
+        if parts[0] == "payload" and data.get("plant") == "team":
+            cls = TeamPayloadTable
     elif len(parts) == 4 and parts[0] == "agents":
         cls = _AGENT_TABLES.get(parts[2])
     if cls is None or parts[-1] not in {f.name for f in dataclasses.fields(cls)}:

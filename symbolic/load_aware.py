@@ -33,8 +33,8 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from symbolic.linalg import symmetric_inverse_3x3
 from symbolic.payload import PayloadModel
-from symbolic.rotations import skew
 
 SX = ca.SX
 E3 = ca.DM([0.0, 0.0, 1.0])
@@ -110,7 +110,11 @@ def distribute_wrench(force: SX, moment: SX, arms: SX) -> SX:
     and is dropped; with ``r_i = s_i d``,
     ``T_1 = (s_2 F + d x M) / (s_2 - s_1)`` and ``T_2 = F - T_1`` (the axial force shared
     by the lever rule, the transverse moment exactly). For N > 2 (points not on one line)
-    the minimum-norm solution ``G^T (G G^T)^-1 [F; M]`` of the 6 x 3N grasp matrix.
+    the minimum-norm solution ``G^T (G G^T)^-1 [F; M]`` of the 6 x 3N grasp matrix, in
+    closed form: with ``c`` the points' centroid and ``p_i = r_i - c``, the multipliers of
+    the two constraints give ``T_i = F / N + mu x p_i``, where ``K mu = M - c x F`` and
+    ``K = sum_i (|p_i|^2 I - p_i p_i^T)`` (symmetric, positive definite unless the points
+    are on one line): one 3 x 3 symmetric inverse instead of a 6 x 6 solve.
     """
     n = arms.shape[1]
     if n == 2:
@@ -119,13 +123,14 @@ def distribute_wrench(force: SX, moment: SX, arms: SX) -> SX:
         s1, s2 = ca.dot(d, arms[:, 0]), ca.dot(d, arms[:, 1])
         t1 = (s2 * force + ca.cross(d, moment)) / (s2 - s1)
         return ca.horzcat(t1, force - t1)
-    grasp = ca.vertcat(
-        ca.horzcat(*[SX.eye(3) for _ in range(n)]),
-        ca.horzcat(*[skew(arms[:, i]) for i in range(n)]),
-    )
-    wrench = ca.vertcat(force, moment)
-    stacked = grasp.T @ ca.solve(grasp @ grasp.T, wrench)
-    return ca.reshape(stacked, 3, n)
+    centroid = ca.sum2(arms) / n
+    spread = [arms[:, i] - centroid for i in range(n)]
+    k = SX.zeros(3, 3)
+    for p in spread:
+        k += ca.dot(p, p) * SX.eye(3) - p @ p.T
+    k_inv, _ = symmetric_inverse_3x3(k)
+    mu = k_inv @ (moment - ca.cross(centroid, force))
+    return ca.horzcat(*[force / n + ca.cross(mu, p) for p in spread])
 
 
 def ee_targets(model: PayloadModel, centre: SX, rot: SX, cable_forces: SX) -> list[SX]:

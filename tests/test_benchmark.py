@@ -22,6 +22,11 @@ def test_benchmark_short_run(tmp_path):
         "0.5",
         "--slow-horizon",
         "0.02",
+        "--team-sizes",
+        "2,3",
+        "--team-horizon",
+        "0.2",
+        "--no-build",
         "--out",
         str(out),
     ]
@@ -46,8 +51,14 @@ def test_benchmark_short_run(tmp_path):
     # the same generated step from C and through the runtime: the same trajectory
     assert rows["b_bare_c_loop"]["final_state_max_diff_vs_a"] <= 1e-12
     assert rows["f_swing_bare_c_loop"]["final_state_max_diff_vs_e"] <= 1e-12
-    assert (
-        report["codegen_s"] > 0
-        and report["compile_s"] > 0
-        and report["peak_memory_mb_full_run"] > 0
-    )
+    # (the build's timing, codegen then compile into a scratch folder, is left to make
+    # bench: it would double this test's 2-minute share of make test)
+    assert report["codegen_s"] is None and report["peak_memory_mb_full_run"] > 0
+    # (g): the same team step from C and through the runtime, the cost per agent relative
+    # to the first size
+    teams = report["teams"]
+    assert set(teams) == {"2", "3"}
+    for row in teams.values():
+        assert row["final_state_max_diff"] <= 1e-12
+        assert row["bare_c_loop"]["us_per_step_per_agent"] > 0
+    assert teams["2"]["bare_c_loop"]["cost_per_agent_vs_first"] == 1.0
