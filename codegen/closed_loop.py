@@ -532,8 +532,10 @@ def lane_groups(n: int) -> list[list[int]]:
 def team_functions(kind: str, n: int) -> list[ca.Function]:
     """The family ``kind`` of ``TEAM_KINDS`` for ``n`` agents, with the agent pair it calls."""
     widths = sorted({len(g) for g in lane_groups(n)})
-    agents = {noisy: {w: _agent_pair(noisy, w) for w in widths} for noisy in (True, False)}
-    return [*[f for a in agents.values() for f in a.values()], *_family(Plant(kind, n), agents)]
+    # the measured-state agents only: no exact-measurement loop (a team's library compiles
+    # in about half the time; that loop would be about 9 % faster)
+    agents = {True: {w: _agent_pair(True, w) for w in widths}}
+    return [*agents[True].values(), *_family(Plant(kind, n), agents)]
 
 
 def _family(plant: Plant, pairs: dict[bool, dict[int, ca.Function]]) -> list[ca.Function]:
@@ -548,7 +550,9 @@ def _family(plant: Plant, pairs: dict[bool, dict[int, ca.Function]]) -> list[ca.
         # two agents in one pass of two SIMD lanes (codegen/two_lane.py)
         coupling = _coupling(plant)
         rhs = _two_lane_rhs(plant, coupling, pairs[True], noisy=True)
-        rhs_exact = _two_lane_rhs(plant, coupling, pairs[False], noisy=False)
+        rhs_exact = (
+            _two_lane_rhs(plant, coupling, pairs[False], noisy=False) if False in pairs else None
+        )
         pair_parts = [pairs[True][2], coupling, pairs[False][2]] if kind == "paper" else [coupling]
     else:
         rhs = make(f"{kind}_rhs", {**base, **plant.inputs}, {"x_dot": ex_fast["x_dot"]})
@@ -564,7 +568,6 @@ def _family(plant: Plant, pairs: dict[bool, dict[int, ca.Function]]) -> list[ca.
         x_dot_exact = ca.substitute(ex_fast["x_dot"], exo.noise, SX.zeros(exo.noise.shape))
         pair_parts = []
         rhs_exact = make(f"{kind}_noiseless_rhs", {**quiet, **plant.inputs}, {"x_dot": x_dot_exact})
-    step_exact = _step(rhs_exact, plant, f"{kind}_noiseless")
     out = [
         rhs,
         record,
@@ -572,10 +575,10 @@ def _family(plant: Plant, pairs: dict[bool, dict[int, ca.Function]]) -> list[ca.
         _chunk(step, kind, CHUNK_STEPS),
         _record_map(record, plant, kind),
         *pair_parts,
-        rhs_exact,
-        step_exact,
-        _chunk(step_exact, f"{kind}_noiseless", CHUNK_STEPS),
     ]
+    if rhs_exact is not None:  # the exact-measurement loop (not for a team)
+        step_exact = _step(rhs_exact, plant, f"{kind}_noiseless")
+        out += [rhs_exact, step_exact, _chunk(step_exact, f"{kind}_noiseless", CHUNK_STEPS)]
     if kind == "paper":
         out += _zoh_functions(plant, ex_fast)
     if plant.n_lag:  # the swing feedback's reading (its lag starts at the exact one)

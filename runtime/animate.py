@@ -23,8 +23,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from runtime.cli import no_run_in, run_folder_parser  # noqa: E402
-from runtime.geometry import bar_ends  # noqa: E402
+from runtime.geometry import load_points  # noqa: E402
 from runtime.library import ROOT, Library, LibraryError  # noqa: E402
+from runtime.params import pack_agents  # noqa: E402
 from runtime.plots import AGENT_COLORS  # noqa: E402
 from runtime.scenario import ScenarioError, load_scenario  # noqa: E402
 
@@ -59,7 +60,10 @@ def arm_polylines(lib: Library, arm: np.ndarray, eta: np.ndarray, rot, base) -> 
 
 
 def frames(run_dir: Path, lib: Library, fps: float, speed: float) -> dict:
-    """What the video draws, sampled at the video's frame times."""
+    """What the video draws, sampled at the video's frame times.
+
+    ``lib``: the main library (its arm kinematics; a team's library has only its loop).
+    """
     with np.load(run_dir / "result.npz") as z:
         r = {k: z[k] for k in z.files}
     prov = json.loads(str(r["provenance"])) if "provenance" in r else None
@@ -71,21 +75,24 @@ def frames(run_dir: Path, lib: Library, fps: float, speed: float) -> dict:
     t = r["t"]
     want = np.arange(0.0, t[-1] + 1e-9, speed / fps)
     idx = np.minimum(np.searchsorted(t, want - 1e-9), t.size - 1)
-    params = sc.param_arrays(lib.parameter_fields)
+    arm = pack_agents(lib.parameter_fields("arm"), [a.arm for a in sc.agents], "arm")
     arms, crosses = [], []
     for i in range(len(sc.agents)):
         rot = rotation(r["uav_euler"][idx, i])
         base = r["uav_pos"][idx, i]
-        arms.append(arm_polylines(lib, params["arm"][:, i], r["eta"][idx, i], rot, base))
+        arms.append(arm_polylines(lib, arm[:, i], r["eta"][idx, i], rot, base))
         ex, ey = rot[:, :, 0] * ROTOR_ARM_M, rot[:, :, 1] * ROTOR_ARM_M
         crosses.append(np.stack([base - ex, base + ex, base * np.nan, base - ey, base + ey], 1))
+    ends = load_points(sc, r)[idx]
     return {
         "sc": sc,
         "t": t[idx],
         "idx": idx,
         "arms": arms,
         "crosses": crosses,
-        "ends": bar_ends(r["load_pos"], r["load_att"], sc.load.length_m)[idx],
+        "ends": ends,
+        # the payload drawn through its attachment points (a team's closed around them)
+        "outline": np.concatenate([ends, ends[:, :1]], axis=1) if ends.shape[1] > 2 else ends,
         "ee": r["ee_pos"][idx],
         "load": r["load_pos"][idx],
         "load_des": r["load_pos_des"],
@@ -138,12 +145,13 @@ def render(run_dir: Path, lib: Library, fmt: str, fps: float, speed: float) -> P
     top.legend(fontsize=7, loc="upper left", ncol=2)
     stamp = fig.text(0.5, 0.95, "", ha="center", fontsize=11)
     step_t = sc.events.load_mass_step_time_s if sc.plant != "design" else np.inf
-    mass = (sc.load.mass_kg, sc.events.load_mass_after_kg)
+    before = sc.team_payload.mass_kg if sc.plant == "team" else sc.load.mass_kg
+    mass = (before, sc.events.load_mass_after_kg)
 
     def draw(k):
         for _ax, a, b, trail, bar, per_agent in artists:
             trail.set_data(f["load"][: k + 1, a], f["load"][: k + 1, b])
-            bar.set_data(f["ends"][k, :, a], f["ends"][k, :, b])
+            bar.set_data(f["outline"][k, :, a], f["outline"][k, :, b])
             for i, (cross, arm, cable) in enumerate(per_agent):
                 cross.set_data(f["crosses"][i][k, :, a], f["crosses"][i][k, :, b])
                 arm.set_data(f["arms"][i][k, :, a], f["arms"][i][k, :, b])

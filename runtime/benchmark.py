@@ -47,15 +47,21 @@ def _median(xs):
     return float(statistics.median(xs))
 
 
-def step_name(sc) -> str:
-    """The step function the simulate loop integrates this scenario with (see engine)."""
+def step_name(sc, lib=None) -> str:
+    """The step function the simulate loop integrates this scenario with (see engine).
+
+    The exact-measurement step when there is no noise and ``lib`` has it (a team's has not).
+    """
     quiet = measurement_noise(sc, 1) is None
-    return f"{sc.kind}_noiseless_step" if quiet else f"{sc.kind}_step"
+    exact = f"{sc.kind}_noiseless_step"
+    if quiet and (lib is None or exact in lib.function_names):
+        return exact
+    return f"{sc.kind}_step"
 
 
 def step_inputs(lib, sc, params, n_steps):
     """Inputs of the scenario's step for ``n_steps`` steps: fixed by name, per-step arrays."""
-    step = lib.function(step_name(sc))
+    step = lib.function(step_name(sc, lib))
     rows = {p.name: p.shape[0] for p in step.inputs}
     dt = sc.simulation.dt_s
     ks = np.arange(n_steps)

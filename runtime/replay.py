@@ -50,7 +50,7 @@ def _line(points: np.ndarray, **style) -> dict:
 def _moving(f: dict, k: int) -> list[dict]:
     """The traces that move, at frame ``k`` (the same order in every frame)."""
     out = [_line(f["load"][: k + 1], line={"color": "black", "width": 4}, name="load")]
-    out.append(_line(f["ends"][k], line={"color": "dimgray", "width": 10}, name="bar"))
+    out.append(_line(f["outline"][k], line={"color": "dimgray", "width": 10}, name="payload"))
     for i in range(len(f["arms"])):
         c = to_hex(AGENT_COLORS[i])
         cable = np.stack([f["ee"][k, i], f["ends"][k, i]])

@@ -559,7 +559,7 @@ def write_outputs(
         if replay:
             from runtime.replay import write_replay
 
-            write_replay(tmp, lib)
+            write_replay(tmp, lib if sc.team_size is None else Library())  # kinematics
         if plots:
             from runtime.plots import make_figures
 

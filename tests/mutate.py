@@ -38,6 +38,8 @@ LA = "tests/test_load_aware.py"
 PROJ = "tests/test_projection.py"
 GEO = "tests/test_geometric.py"
 MEAS = "tests/test_load_measurement.py"
+TEAM = "tests/test_team.py"
+TEAM3 = ("team_load_aware", 3)
 
 
 @dataclass(frozen=True)
@@ -51,9 +53,68 @@ class Mutation:
     tests: tuple[str, ...]
     """Test files to run, the likeliest killer first."""
     why: str
+    team: tuple[str, int] | None = None
+    """A team library's family and size whose C the bug changes (not the main library's):
+    regenerated and compared instead; the tests build the other team libraries they need."""
 
 
 MUTATIONS = (
+    Mutation(
+        "team_vertical_cable_down",
+        "symbolic/team.py",
+        "pose[0:3] + rot @ model.attach[:, i] + model.cable_length[i] * E3",
+        "pose[0:3] + rot @ model.attach[:, i] - model.cable_length[i] * E3",
+        (f"{TEAM}::test_vertical_references_are_the_rigid_body_6_and_its_rates",),
+        "a team's paper references with each end-effector below its attachment point",
+        ("team", 3),
+    ),
+    Mutation(
+        "team_centroid_unrotated",
+        "symbolic/team.py",
+        "offset = bar_rotation(levels[0][3], levels[0][4]) @ mean",
+        "offset = mean",
+        (f"{TEAM}::test_centroid_offset_is_the_rotated_mean_point_and_its_rate",),
+        "the swing feedback's centroid offset in the body frame, not the world's",
+        TEAM3,
+    ),
+    Mutation(
+        "team_swing_length_sign",
+        "symbolic/team.py",
+        "return ca.sum2(attach_pos - ee_pos) / n + (ca.sum1(model.cable_length) / n) * E3",
+        "return ca.sum2(attach_pos - ee_pos) / n - (ca.sum1(model.cable_length) / n) * E3",
+        (f"{TEAM}::test_team_swing_is_the_mean_offset_of_the_cables",),
+        "a team's swing measured with the cables' length the wrong way",
+        TEAM3,
+    ),
+    Mutation(
+        "team_min_norm_cross_order",
+        "symbolic/load_aware.py",
+        "return ca.horzcat(*[force / n + ca.cross(mu, p) for p in spread])",
+        "return ca.horzcat(*[force / n + ca.cross(p, mu) for p in spread])",
+        (LA, TEAM),
+        "the minimum-norm split's moment part with the cross product reversed",
+        TEAM3,
+    ),
+    Mutation(
+        "team_min_norm_centroid_moment",
+        "symbolic/load_aware.py",
+        "mu = k_inv @ (moment - ca.cross(centroid, force))",
+        "mu = k_inv @ moment",
+        (LA, TEAM),
+        "the minimum-norm split's moment taken about the centre of mass, not the centroid",
+        TEAM3,
+    ),
+    Mutation(
+        "quad_lane_offset",
+        "codegen/two_lane.py",
+        'f"arg[{i}] ? arg[{i}][{j + lane * lane_in[i]}] : 0" for lane in range(lanes)',
+        'f"arg[{i}] ? arg[{i}][{j + min(lane, 1) * lane_in[i]}] : 0" for lane in range(lanes)',
+        (
+            "tests/test_codegen.py::test_four_lane_quad_is_bit_identical_to_the_scalar_agent_four_times",
+        ),
+        "the quad's third and fourth lanes reading the second agent's inputs",
+        TEAM3,
+    ),
     Mutation(
         "rotation_xyz_order",
         "symbolic/rotations.py",
@@ -620,8 +681,11 @@ def _run(cmd: list[str], cwd: Path, timeout: float = 900) -> subprocess.Complete
     return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout)
 
 
-def _generate(work: Path, out: str) -> None:
-    res = _run([sys.executable, "-m", "codegen", "--out", out], work)
+def _generate(work: Path, out: str, team: tuple[str, int] | None = None) -> None:
+    cmd = [sys.executable, "-m", "codegen", "--out", out]
+    if team is not None:
+        cmd += ["--kind", team[0], "--agents", str(team[1])]
+    res = _run(cmd, work)
     if res.returncode:
         raise RuntimeError(f"codegen failed:\n{res.stderr[-2000:]}")
 
@@ -642,10 +706,21 @@ def run_mutation(m: Mutation, work: Path, baseline: Path, jobs: int) -> tuple[st
     original = path.read_text()
     if original.count(m.old) != 1:
         return "BAD", f"the text to replace occurs {original.count(m.old)} times in {m.file}"
+    team_baseline = None
+    if m.team is not None:  # the team library before the bug, to compare with
+        team_baseline = work / f"baseline-{m.team[0]}-n{m.team[1]}"
+        if not team_baseline.exists():
+            _generate(work, str(team_baseline), m.team)
     path.write_text(original.replace(m.old, m.new))
     try:
         _generate(work, "generated")
-        if _same_c(work / "generated", baseline):
+        if m.team is not None:
+            kind, n = m.team
+            folder = work / "generated" / "team" / f"{kind}-n{n}"
+            _generate(work, str(folder), m.team)
+            if _same_c(folder, team_baseline):
+                return "NO EFFECT", "the generated C of the team library is unchanged"
+        elif _same_c(work / "generated", baseline):
             return "NO EFFECT", "the generated C is unchanged"
         res = _run(["make", "--no-print-directory", "-s", f"-j{jobs}", "lib", "OPT=-O1"], work)
         if res.returncode:

@@ -355,6 +355,56 @@ def test_two_lane_pair_is_bit_identical_to_the_scalar_agent_twice(tmp_path, vect
     assert finite >= 20  # most cases compared real numbers
 
 
+def test_four_lane_quad_is_bit_identical_to_the_scalar_agent_four_times(tmp_path, vectors, rng):
+    """The teams' quad (four agents in the lanes of one 32-byte vector): each lane does the
+    scalar agent's operations, every output bit equal to four scalar calls, on plausible
+    and on extreme inputs, with the measured-state agent (its projection's selects)."""
+    import casadi as ca
+
+    from codegen import closed_loop, two_lane
+
+    quad_fn = closed_loop._agent_pair(True, 4)
+    single = two_lane.single_of("paper_noisy_agent_quad")
+    cg = ca.CodeGenerator("one4.c", {"with_header": False})
+    cg.add(single)
+    one = _compile_shared(tmp_path, "one4", cg.dump())
+    cg = ca.CodeGenerator("four.c", {"with_header": False})
+    cg.add(quad_fn)
+    four = _compile_shared(tmp_path, "four", two_lane.install(cg.dump()))
+    shared = {"world", "obstacle"}
+    n_x = single.sparsity_out(0).nnz()
+    finite = 0
+    for case in range(20):
+        lanes = []
+        for _ in range(4):
+            args = random_inputs(single, vectors, rng)
+            flat = [
+                np.asarray(args[single.name_in(i)], float).ravel(order="F")
+                for i in range(single.n_in())
+            ]
+            if case % 10 == 9:
+                for a in flat:
+                    a[rng.integers(a.size)] = rng.choice([np.nan, np.inf, -np.inf, 0.0, -0.0])
+            lanes.append(flat)
+        for i in range(single.n_in()):
+            if single.name_in(i) in shared:
+                for k in range(1, 4):
+                    lanes[k][i] = lanes[0][i]
+        scalar = np.concatenate([_call(one, single.name(), lanes[k], [n_x])[0] for k in range(4)])
+        quad_in = [
+            lanes[0][i]
+            if single.name_in(i) in shared
+            else np.concatenate([lanes[k][i] for k in range(4)])
+            for i in range(single.n_in())
+        ]
+        got = _call(four, "paper_noisy_agent_quad", quad_in, [4 * n_x])[0]
+        finite += int(np.isfinite(got).all())
+        assert np.array_equal(got.view(np.uint64), scalar.view(np.uint64)) or (
+            np.array_equal(got, scalar, equal_nan=True)
+        ), f"case {case}"
+    assert finite >= 14
+
+
 def test_two_lane_rewrite_refuses_an_unknown_statement():
     """A C statement form the rewrite does not know stops code generation (here ``<``)."""
     import casadi as ca

@@ -7,6 +7,7 @@ the undamped whole system, and MuJoCo built from the same scenario (``tests/mujo
 
 import copy
 
+import casadi as ca
 import mujoco
 import numpy as np
 import pytest
@@ -15,6 +16,8 @@ from scipy.spatial.transform import Rotation
 from runtime.library import team_library
 from runtime.scenario import load_scenario, read_scenario_data, scenario_from_data
 from runtime.simulate import compute_metrics, evaluate_criterion, initial_state, run_scenario
+from symbolic import payload as payload_sym
+from symbolic import team as team_sym
 from tests.mujoco_model import apply_inputs, mjcf, set_state
 
 N_AGENT = 46
@@ -275,3 +278,115 @@ def test_team_scenarios_meet_their_criteria(lib, name):
     print(name, m["load_position_error"]["after_settle"], m["obstacle"]["min_distance_m"])
     assert res.signals["uav_pos"].shape[1] == sc.n_agents
     assert crit["passed"], crit
+
+
+def _model(rng, n):
+    """A random payload of ``n`` cables (unequal lengths, points off the centre of mass)."""
+    attach = rng.uniform(-1, 1, (3, n))
+    return payload_sym.PayloadModel(
+        ca.SX(0.4), ca.SX(np.diag([0.02, 0.03, 0.04])), ca.SX(attach),
+        ca.SX(rng.uniform(0.4, 0.6, n)), ca.SX(np.full(n, 1.5e4)), ca.SX(np.zeros(n)),
+    ), attach  # fmt: skip
+
+
+def _polynomial_reference(rng, t, levels=4):
+    """A cubic load pose in time and its exact derivatives, stacked as ``load_ref``."""
+    c = rng.uniform(-0.5, 0.5, (4, 5))
+    pose = [c[0] + c[1] * t + c[2] * t**2 + c[3] * t**3, c[1] + 2 * c[2] * t + 3 * c[3] * t**2,
+            2 * c[2] + 6 * c[3] * t, 6 * c[3], np.zeros(5), np.zeros(5)]  # fmt: skip
+    return np.concatenate(pose[:levels]), c
+
+
+def _pose_at(c, t):
+    return c[0] + c[1] * t + c[2] * t**2 + c[3] * t**3
+
+
+def _rotation(alpha, beta):
+    return Rotation.from_euler("ZY", [alpha, -beta]).as_matrix()  # Rz(alpha) Ry(-beta)
+
+
+def test_vertical_references_are_the_rigid_body_6_and_its_rates(rng):
+    """``e_i = p + Rz(a) Ry(-b) a_i + L_i e3`` (SciPy's rotation) and its velocity and
+    acceleration equal central differences in time (1e-6 m/s, 1e-4 m/s^2) along a cubic pose."""
+    for n in (3, 5):
+        model, attach = _model(rng, n)
+        ref = ca.SX.sym("ref", 20)
+        fn = ca.Function("v", [ref], [ca.horzcat(*[ca.vertcat(r["p"], r["v"], r["a"])
+                         for r in team_sym.vertical_references(ref, model)])])  # fmt: skip
+        t, h = 0.7, 1e-4
+        load_ref, c = _polynomial_reference(rng, t)
+        out = np.array(fn(load_ref))
+        lengths = np.array(ca.DM(model.cable_length)).ravel()
+
+        def targets(tt, c=c, attach=attach, lengths=lengths):
+            pose = _pose_at(c, tt)
+            rot = _rotation(pose[3], pose[4])
+            return pose[:3, None] + rot @ attach + lengths * np.array([[0], [0], [1]])
+
+        assert np.abs(out[0:3] - targets(t)).max() <= 1e-12
+        v_fd = (targets(t + h) - targets(t - h)) / (2 * h)
+        a_fd = (targets(t + h) - 2 * targets(t) + targets(t - h)) / h**2
+        assert np.abs(out[3:6] - v_fd).max() <= 1e-6
+        assert np.abs(out[6:9] - a_fd).max() <= 1e-4
+
+
+def test_centroid_offset_is_the_rotated_mean_point_and_its_rate(rng):
+    """``R_d mean(a_i)`` and its rate against central differences (1e-7 m/s)."""
+    model, attach = _model(rng, 4)
+    ref = ca.SX.sym("ref", 30)
+    fn = ca.Function("c", [ref], list(team_sym.centroid_offset(ref, model)))
+    t, h = 0.3, 1e-5
+    load_ref, c = _polynomial_reference(rng, t, levels=6)
+    offset, rate = (np.array(v).ravel() for v in fn(load_ref))
+
+    def want(tt):
+        pose = _pose_at(c, tt)
+        return _rotation(pose[3], pose[4]) @ attach.mean(axis=1)
+
+    assert np.abs(offset - want(t)).max() <= 1e-12
+    assert np.abs(rate - (want(t + h) - want(t - h)) / (2 * h)).max() <= 1e-7
+    assert np.linalg.norm(offset) > 0.05  # the points are not centred: it matters
+
+
+def test_team_swing_is_the_mean_offset_of_the_cables(rng):
+    """``mean_i (a_i - e_i) + mean(L) e3`` at a random payload pose (SciPy), and zero
+    horizontally for a payload hanging still on vertical cables."""
+    model, attach = _model(rng, 3)
+    x, ee = ca.SX.sym("x", 13), ca.SX.sym("ee", 3, 3)
+    fn = ca.Function("s", [x, ee], [team_sym.swing(x, ee, model)])
+    rot = Rotation.random(random_state=rng)
+    xw, xx, yy, zz = np.roll(rot.as_quat(), 1)
+    state = np.concatenate([[0.3, -0.2, 1.1], np.zeros(3), [xw, xx, yy, zz], np.zeros(3)])
+    points = state[:3, None] + rot.as_matrix() @ attach
+    ends = points + rng.normal(scale=0.3, size=(3, 3))
+    lengths = np.array(ca.DM(model.cable_length)).ravel()
+    want = (points - ends).mean(axis=1) + [0, 0, lengths.mean()]
+    assert np.abs(np.array(fn(state, ends)).ravel() - want).max() <= 1e-12
+    hanging = points + np.outer([0, 0, 1], lengths + 1e-4)
+    got = np.array(fn(state, hanging)).ravel()
+    assert np.abs(got[:2]).max() <= 1e-12 and abs(got[2] + 1e-4) <= 1e-12
+
+
+def test_team_run_writes_its_figures_replay_and_csv(tmp_path):
+    """``python -m runtime.simulate`` on the four-agent box: every figure (one line per
+    agent), the browser replay and the CSV; the per-agent arrays of ``result.npz`` keep the
+    agent axis with four entries; and the video's geometry draws the box's four points."""
+    import subprocess
+    import sys
+
+    from runtime.animate import frames
+    from runtime.library import Library
+
+    out = tmp_path / "box4"
+    res = subprocess.run(
+        [sys.executable, "-m", "runtime.simulate", "--scenario", BOX, "--duration", "2",
+         "--out", str(out), "--replay", "--csv"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    names = {p.name for p in out.iterdir()}
+    assert {"replay.html", "timeseries.csv", "fig4_paths_3d.png", "fig11_swing.png"} <= names
+    with np.load(out / "result.npz") as z:
+        assert z["uav_pos"].shape[1:] == (4, 3) and z["cable_tension"].shape[1:] == (4,)
+    f = frames(out, Library(), 5.0, 1.0)
+    assert f["ends"].shape[1:] == (4, 3) and f["outline"].shape[1:] == (5, 3)
