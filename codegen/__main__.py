@@ -37,9 +37,12 @@ def _exact(f: ca.Function) -> bool:
 def team_groups(kind: str, n: int) -> dict[str, list[ca.Function]]:
     """C files of the team library of family ``kind`` and ``n`` agents."""
     loop = closed_loop.team_functions(kind, n)
+    # the records and the plant alone (for the tests) are off the hot loop: one file,
+    # compiled at -O0 (the Makefile's OPT_TEAM_RECORDS)
+    cold = (f"{kind}_record", f"{kind}_plant_rhs")
     return {
-        "team_loop": [f for f in loop if "record" not in f.name()],
-        f"records_{kind}": [f for f in loop if f.name().startswith(f"{kind}_record")],
+        "team_loop": [f for f in loop if not f.name().startswith(cold)],
+        f"records_{kind}": [f for f in loop if f.name().startswith(cold)],
     }
 
 

@@ -1,5 +1,6 @@
 """The generated C: equal to CasADi, deterministic, standalone, and refused when stale."""
 
+import functools
 import shutil
 import subprocess
 import sys
@@ -16,8 +17,10 @@ GENERATED = ROOT / "generated"
 REL_TOL = 1e-12
 
 
+@functools.cache
 def all_functions():
-    return [f for funcs in groups().values() for f in funcs]
+    """Every Function of the main library, built once per test process (about 20 s)."""
+    return tuple(f for funcs in groups().values() for f in funcs)
 
 
 def checked_functions():

@@ -16,5 +16,9 @@ def test_every_mutation_applies_once_to_its_file():
         text = (ROOT / m.file).read_text()
         assert text.count(m.old) == 1, m.name
         assert text.replace(m.old, m.new) != text, m.name
-        for test in m.tests:
-            assert (ROOT / test).is_file(), (m.name, test)
+        for test in m.tests:  # a file, or one test of it (``file::name``)
+            file, _, name = test.partition("::")
+            assert (ROOT / file).is_file(), (m.name, test)
+            assert not name or f"def {name}(" in (ROOT / file).read_text(), (m.name, test)
+        if m.team is not None:  # the team library whose C the bug changes
+            assert m.team[0] in ("team", "team_load_aware") and 2 <= m.team[1] <= 8
