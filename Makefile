@@ -117,7 +117,7 @@ animate: codegen
 	$(PY) -m runtime.animate $(RUN)
 
 bench: codegen
-	$(PY) -m runtime.benchmark --campaign-runs 1000
+	$(PY) -m runtime.benchmark --campaign-runs 1000 --team-campaign-runs 1000
 
 # the controllers side by side: docs/comparison.md and docs/figures/comparison.png
 compare: codegen
