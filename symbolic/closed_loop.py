@@ -1,7 +1,7 @@
-"""The closed loops: two agents, their controllers, the load; and the controllers' design model.
+"""The closed loops: the agents, their controllers, the load; and the controllers' design model.
 
 State of agent i (46): ``[q (9), q_dot (9), controller state (28)]``; the closed loop
-stacks agent 1 then agent 2 (92). ``load_ref`` (20) is the desired load pose and its
+stacks the agents in order (92 for the paper's two; the swinging payload's 13 after them). ``load_ref`` (20) is the desired load pose and its
 first three derivatives (30, five derivatives, for the load-aware references of
 ``load_aware``, which any closed loop takes as ``refs``).
 
@@ -99,9 +99,9 @@ class AgentPlant:
 class Exogenous:
     """Inputs from outside the loop.
 
-    ``load_ref`` (20,): load pose and three derivatives; ``wind`` (3x2): force on each
-    quadrotor [N], world frame; ``wind_rate`` (3x2) [N/s] (Lyapunov rate only);
-    ``noise`` (9x2): error added to each controller's measured ``q`` [m, rad] (rows
+    ``load_ref`` (20,): load pose and three derivatives; ``wind`` (3xN): force on each
+    quadrotor [N], world frame; ``wind_rate`` (3xN) [N/s] (Lyapunov rate only);
+    ``noise`` (9xN): error added to each controller's measured ``q`` [m, rad] (rows
     ``N_NOISE``; a family whose references measure the payload stacks its errors below).
     """
 
@@ -364,7 +364,8 @@ def _multibody_agents(
     payload_rate: SX | None = None,
     controls: list | None = None,
 ) -> dict[str, SX]:
-    """Both multibody agents pulled by their cables, and the Lyapunov bookkeeping.
+    """The multibody agents (one per entry of ``plants``) pulled by their cables, and the
+    Lyapunov bookkeeping.
 
     ``tension`` is each cable's force on the load; the design model's unknowns are defined
     from the agents' motion.
@@ -569,7 +570,7 @@ def design_closed_loop(
     with_lyapunov: bool = True,
     refs: list[dict[str, SX]] | None = None,
 ) -> dict[str, SX]:
-    """Closed loop of both agents, each on the controllers' design model (matched case).
+    """Closed loop of the agents, each on the controllers' design model (matched case).
 
     The wind adds to each agent's constant ``F_dis``. ``refs`` as for ``load_coupling``.
     """
