@@ -140,7 +140,7 @@ def fig_load(sc: Scenario, res: RunResult, path: Path):
 
 
 def fig_estimates(sc: Scenario, res: RunResult, path: Path, agent: int = 0):
-    """Fig. 6: UAV1's estimates against the true values, and the interaction forces."""
+    """Fig. 6: one agent's estimates (``agent``, from 0) against the true values, and the forces."""
     s, t = res.signals, res.t
     est, true = s["estimates"][:, agent], s["estimates_true"][:, agent]
     fig, axes = plt.subplots(3, 3, figsize=(13, 9), sharex=True)
@@ -384,6 +384,9 @@ def make_figures(out_dir: Path, sc: Scenario, res: RunResult) -> list[Path]:
         p = Path(out_dir) / name
         maker(sc, res, p)
         paths.append(p)
+    for agent in range(2, res.signals["uav_pos"].shape[1]):  # a team's agents from the third
+        paths.append(Path(out_dir) / f"fig6_uav{agent + 1}_estimates.png")
+        fig_estimates(sc, res, paths[-1], agent=agent)
     if sc.plant in ("swing", "team"):
         paths.append(Path(out_dir) / SWING_FIGURE)
         fig_swing(sc, res, paths[-1])

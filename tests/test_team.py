@@ -386,6 +386,7 @@ def test_team_run_writes_its_figures_replay_and_csv(tmp_path):
     assert res.returncode == 0, res.stderr
     names = {p.name for p in out.iterdir()}
     assert {"replay.html", "timeseries.csv", "fig4_paths_3d.png", "fig11_swing.png"} <= names
+    assert {f"fig6_uav{i}_estimates.png" for i in range(1, 5)} <= names  # one per agent
     with np.load(out / "result.npz") as z:
         assert z["uav_pos"].shape[1:] == (4, 3) and z["cable_tension"].shape[1:] == (4,)
     f = frames(out, Library(), 5.0, 1.0)
