@@ -28,7 +28,8 @@ FLAGS_STAMP := $(BUILD)/.flags
 FLAGS_LINE := $(CC) $(CFLAGS) $(OPT) (and $(OPT_COLD) for $(notdir $(COLD)))
 
 
-.PHONY: help venv codegen team team-build lib check-cc test run animate bench compare lint mutate clean FORCE
+.PHONY: help venv codegen team team-build lib check-cc test run animate bench compare lint mutate clean FORCE \
+	sil sil-build mcu
 
 help:
 	@echo "make venv     create $(VENV) and install the project with its test tools"
@@ -40,6 +41,8 @@ help:
 	@echo "make animate  the paper run as a video, out/paper/animation.mp4 (RUN=DIR: another run)"
 	@echo "make bench    speed benchmark"
 	@echo "make compare  fly the paper's, the load-aware and the geometric controllers side by side"
+	@echo "make sil      the packaged C controller flying the plant in C, against the runtime"
+	@echo "make mcu      cross-compile the controller package for a Cortex-M7: sizes and stack"
 	@echo "make lint     ruff check + format check"
 	@echo "make mutate   plant each listed bug in symbolic/, regenerate, test: every one must be killed"
 
@@ -122,6 +125,38 @@ bench: codegen
 # the controllers side by side: docs/comparison.md and docs/figures/comparison.png
 compare: codegen
 	$(PY) -m runtime.compare
+
+# The controller package (generated/package/paper, docs/deploying.md) in a C program that
+# flies the plant of the zero-order-hold loop from libacm.so (runtime/c/sil_main.c), in
+# double and in single precision. The package's own flags: strict C99, no FMA contraction
+# (the same bits as the library's), nothing else.
+PKG       := $(GEN)/package/paper
+PKG_SRC   := $(PKG)/acm_paper.c $(PKG)/acm_paper_functions.c
+PKG_FLAGS := -std=c99 -Wall -Wextra -Werror -pedantic -O2 -ffp-contract=off
+SIL_SRC   := runtime/c/sil_main.c
+# (libacm.so is linked at run time through the rpath, and not a prerequisite: the runtime
+# checks it is current, and its own flags, e.g. make mutate's OPT=-O1, stay as built)
+$(BUILD)/sil: $(SIL_SRC) $(PKG_SRC) $(PKG)/acm_paper.h
+	$(CC) $(PKG_FLAGS) $(NATIVE) -I$(PKG) $(SIL_SRC) $(PKG_SRC) -L$(GEN) -lacm \
+		-Wl,-rpath,$(abspath $(GEN)) -lm -o $@
+$(BUILD)/sil_float: $(SIL_SRC) $(PKG_SRC) $(PKG)/acm_paper.h
+	$(CC) $(PKG_FLAGS) $(NATIVE) -DACM_FLOAT -I$(PKG) $(SIL_SRC) $(PKG_SRC) -L$(GEN) -lacm \
+		-Wl,-rpath,$(abspath $(GEN)) -lm -o $@
+sil-build: $(BUILD)/sil $(BUILD)/sil_float
+
+sil: codegen
+	$(PY) -m runtime.sil
+
+# The package cross-compiled for a Cortex-M7 (runtime/mcu.py): sizes, worst stack, heap.
+# Installs the cross compiler from the system packages when it is missing and apt-get can.
+mcu: codegen
+	@command -v arm-none-eabi-gcc >/dev/null 2>&1 || { \
+		echo "installing gcc-arm-none-eabi and newlib (apt-get, about 20 s) ..."; \
+		apt-get install -y -q gcc-arm-none-eabi libnewlib-arm-none-eabi >/dev/null 2>&1 || \
+		{ apt-get update -q >/dev/null 2>&1 && \
+		  apt-get install -y -q gcc-arm-none-eabi libnewlib-arm-none-eabi >/dev/null 2>&1; } || \
+		echo "could not install it: apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi"; }
+	$(PY) -m runtime.mcu
 
 # not part of `make test`: about 25 s per mutation (tests/mutate.py lists them)
 mutate: $(VENV)/.installed

@@ -917,7 +917,24 @@ def _zoh_functions(plant: Plant, ex_fast: dict) -> list[ca.Function]:
     ins = {"x": xs, "t": t, "dt": h, **exo_mx, **params, "events": events}
     period = ca.Function("paper_zoh_period", list(ins.values()), [x_next], list(ins), ["x_next"])
     k_periods = CHUNK_STEPS // n
-    return [controllers, plant_rhs, period, _chunk(period, "paper", k_periods, "paper_zoh_chunk")]
+    # the plant alone over one period, driven by held inputs (the software-in-the-loop
+    # program flies the packaged controller on it): the same RK4 as the period above
+    held = {k: ca.MX.sym(k, v.sparsity()) for k, v in plant.held.items()}
+    u_held = list(held.values())
+
+    def f_held(xx, k):
+        wind = ca.reshape(exo_mx["wind_stages"][:, k], 3, N)
+        return plant_rhs(xx, exo_mx["load_ref_stages"][:, k], wind, noise, *u_held, *fixed)
+
+    ins_plant = {"x": xs, "t": t, "dt": h, **exo_mx, **held, **params, "events": events}
+    plant_period = ca.Function(
+        "paper_plant_period", list(ins_plant.values()), [_rk4(f_held, xs, h, n)],
+        list(ins_plant), ["x_next"],
+    )  # fmt: skip
+    return [
+        controllers, plant_rhs, period, plant_period,
+        _chunk(period, "paper", k_periods, "paper_zoh_chunk"),
+    ]  # fmt: skip
 
 
 def _record_map(record: ca.Function, plant: Plant, kind: str) -> ca.Function:

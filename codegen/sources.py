@@ -1,8 +1,12 @@
-"""The source hash that ties ``generated/`` to the ``symbolic/`` and ``codegen/`` sources."""
+"""The source hash that ties ``generated/`` to ``symbolic/`` and ``codegen/``; strict C.
+
+Also the textual edit that makes CasADi's C pass the project's warnings (``strict_c``).
+"""
 
 from __future__ import annotations
 
 import hashlib
+import re
 from pathlib import Path
 
 HASHED_DIRS = ("symbolic", "codegen")
@@ -12,7 +16,9 @@ def hashed_files(root: Path) -> list[str]:
     """Repository-relative paths of the files whose content the hash covers, sorted."""
     files = []
     for d in HASHED_DIRS:
-        files += [p.relative_to(root).as_posix() for p in (root / d).rglob("*.py")]
+        # the Python sources and the C templates of the controller package
+        for pattern in ("*.py", "templates/*"):
+            files += [p.relative_to(root).as_posix() for p in (root / d).rglob(pattern)]
     return sorted(files)
 
 
@@ -25,3 +31,24 @@ def source_hash(root: Path, files: list[str]) -> str:
     for rel in files:
         h.update(rel.encode() + b"\0" + (root / rel).read_bytes() + b"\0")
     return h.hexdigest()
+
+
+_BODY_SIGNATURE = re.compile(
+    r"^(static int casadi_f\d+\(const casadi_real\*\* arg, casadi_real\*\* res, "
+    r"casadi_int\* iw, casadi_real\* w, int mem\) \{)$",
+    re.MULTILINE,
+)
+_RELEASE_SIGNATURE = re.compile(
+    r"^(CASADI_SYMBOL_EXPORT void \w+_release\(int mem\) \{)$", re.MULTILINE
+)
+
+
+def strict_c(source: str) -> str:
+    """Mark the work arguments CasADi leaves unused, so ``-Wall -Wextra -Werror`` passes.
+
+    A textual, deterministic edit: ``(void)`` casts at the top of each function body.
+    """
+    source = _BODY_SIGNATURE.sub(
+        r"\1\n  (void)arg; (void)res; (void)iw; (void)w; (void)mem;", source
+    )
+    return _RELEASE_SIGNATURE.sub(r"\1\n  (void)mem;", source)

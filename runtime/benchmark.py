@@ -9,6 +9,9 @@ On the paper scenario, in one process, the median of ``--reps`` repetitions of
 (e), (f): (a) and (b) on the swinging plant (``--swing-scenario``);
 (g): (a) and (b) for teams of N agents (``--team-sizes``, ``team_scenario``), a plate or
      a triangle of the same load per agent, and the cost per agent and step;
+(h): one agent's step of the controller package (``generated/package/paper``) in double
+     and in single precision, timed in C inside the software-in-the-loop program
+     (``runtime/sil.py``) over the zero-order-hold paper run, 24 000 steps per repetition;
 
 (a) and (b), like (e) and (f), run in turn, one repetition each, after one of each that is
 not counted, so that a slow spell of the machine does not fall on one side of their ratio;
@@ -256,6 +259,24 @@ def bench_teams(sizes: list[int], horizon: float, reps: int, work: Path) -> dict
     return out
 
 
+def bench_package(reps: int) -> dict:
+    """(h): seconds per agent step of the package, double and float in turn, ``reps`` each."""
+    from runtime import sil
+
+    lib = Library()
+    sil.build()
+    sc = load_scenario(sil.DEFAULT_SCENARIO)
+    n_periods = int(round(sc.simulation.duration_s / sc.simulation.dt_s)) // 5
+    times: dict[str, list[float]] = {"double": [], "float": []}
+    for _ in range(reps):
+        for precision in times:
+            times[precision].append(sil.run_program(precision, sc, lib, n_periods).step_s)
+    return {
+        p: {"step_us": [1e6 * t for t in ts], "median_step_us": 1e6 * _median(ts)}
+        for p, ts in times.items()
+    } | {"agent_steps_per_repetition": 2 * n_periods}
+
+
 def library_cflags() -> str:
     """Compiler and flags that built ``generated/libacm.so`` (the Makefile's stamp)."""
     stamp = ROOT / "generated" / "build" / ".flags"
@@ -417,6 +438,8 @@ def main(argv: list[str] | None = None) -> int:
         }
         sizes = [int(v) for v in args.team_sizes.split(",") if v.strip()]
         teams = bench_teams(sizes, args.team_horizon, args.reps, work) if sizes else {}
+        print("(h): the controller package's step, double and float ...", flush=True)
+        package = bench_package(args.reps)
     for r in rows.values():
         r["median_s"] = _median(r["times_s"])
         r["real_time_factor"] = r["horizon_s"] / r["median_s"]
@@ -446,6 +469,7 @@ def main(argv: list[str] | None = None) -> int:
         "rows": rows,
         "peak_memory_mb_full_run": memory_mb,
         "teams": teams,
+        "package": package,
     }
     if args.campaign_runs:
         from runtime.campaign import benchmark_campaign
@@ -494,6 +518,10 @@ def main(argv: list[str] | None = None) -> int:
                 f"(vs N = {sizes[0]}: {a['cost_per_agent_vs_first']:.2f}, "
                 f"{b['cost_per_agent_vs_first']:.2f})"
             )
+    print(
+        f"  (h) package step, one agent: double {package['double']['median_step_us']:.3f} us, "
+        f"float {package['float']['median_step_us']:.3f} us"
+    )
     if "team_campaign" in report:
         c = report["team_campaign"]
         print(f"  team campaign (box of 4): {c['runs']} runs: {c['runs_per_s']:.1f} runs/s")

@@ -185,7 +185,7 @@ class ClosedLoop:
         call.point("record", out[rows].T)
         call()
 
-    def _records(
+    def records(
         self,
         t: np.ndarray,
         x: np.ndarray,
@@ -371,7 +371,7 @@ class ClosedLoop:
         noise: np.ndarray,
         refs: np.ndarray | None = None,
     ) -> None:
-        sig = unpack(self.layout, self._records(t, x, noise, refs))
+        sig = unpack(self.layout, self.records(t, x, noise, refs))
         v, v_dot = sig["V"], sig["Vdot"]
         stats["max_vdot"] = max(stats["max_vdot"], float(v_dot.max()))
         stats["max_vdot_ratio"] = max(stats["max_vdot_ratio"], float((v_dot / (1 + v)).max()))

@@ -56,7 +56,8 @@ def _current_sources(root: Path, dirs: list[str]) -> list[str]:
     # the manifest names the folders (codegen/sources.py); a new file there makes it stale
     files = []
     for d in dirs:
-        files += [p.relative_to(root).as_posix() for p in (root / d).rglob("*.py")]
+        for pattern in ("*.py", "templates/*"):  # the C templates of the controller package
+            files += [p.relative_to(root).as_posix() for p in (root / d).rglob(pattern)]
     return sorted(files)
 
 

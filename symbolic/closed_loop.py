@@ -1,9 +1,10 @@
 """The closed loops: the agents, their controllers, the load; and the controllers' design model.
 
 State of agent i (46): ``[q (9), q_dot (9), controller state (28)]``; the closed loop
-stacks the agents in order (92 for the paper's two; the swinging payload's 13 after them). ``load_ref`` (20) is the desired load pose and its
-first three derivatives (30, five derivatives, for the load-aware references of
-``load_aware``, which any closed loop takes as ``refs``).
+stacks the agents in order (92 for the paper's two; the swinging payload's 13 after them).
+``load_ref`` (20) is the desired load pose and its first three derivatives (30, five
+derivatives, for the load-aware references of ``load_aware``, which any closed loop takes
+as ``refs``).
 
 Two plants:
 
@@ -364,8 +365,9 @@ def _multibody_agents(
     payload_rate: SX | None = None,
     controls: list | None = None,
 ) -> dict[str, SX]:
-    """The multibody agents (one per entry of ``plants``) pulled by their cables, and the
-    Lyapunov bookkeeping.
+    """The multibody agents (one per entry of ``plants``) pulled by their cables.
+
+    With them, the Lyapunov bookkeeping.
 
     ``tension`` is each cable's force on the load; the design model's unknowns are defined
     from the agents' motion.

@@ -77,15 +77,25 @@ def measured_attachments(
         q_meas = q + noise[0:3, i]
         q_meas = q_meas / ca.norm_2(q_meas)
         q_dot_meas = q_dot + noise[3:6, i]
-        length = model.cable_length[i]
-        from_cable_pos = e + length * q_meas
-        from_cable_vel = v_e + length * q_dot_meas
+        from_cable_pos, from_cable_vel = from_cable(
+            e, v_e, q_meas, q_dot_meas, model.cable_length[i]
+        )
         marker_pos = attach_pos[:, i] + noise[0:3, i]
         marker_vel = attach_vel[:, i] + noise[3:6, i]
         c = model.from_cables
         pos.append((1 - c) * marker_pos + c * from_cable_pos)
         vel.append((1 - c) * marker_vel + c * from_cable_vel)
     return ca.horzcat(*pos), ca.horzcat(*vel)
+
+
+def from_cable(ee_pos: SX, ee_vel: SX, direction: SX, direction_rate: SX, length: SX):
+    """An attachment point's position and velocity from its cable's unit vector and rate.
+
+    ``ee_pos``, ``ee_vel`` (3,): the cable's top, the end-effector [m, m/s]; ``direction``
+    (3,): the unit vector from it to the attachment point, ``direction_rate`` its rate
+    [1/s]; ``length`` [m]: the cable's length (under its static share of the weight).
+    """
+    return ee_pos + length * direction, ee_vel + length * direction_rate
 
 
 def delayed(measured: SX, lag_state: SX, delay: SX) -> tuple[SX, SX]:

@@ -38,6 +38,7 @@ LA = "tests/test_load_aware.py"
 PROJ = "tests/test_projection.py"
 GEO = "tests/test_geometric.py"
 MEAS = "tests/test_load_measurement.py"
+PKGT = "tests/test_package.py"
 TEAM = "tests/test_team.py"
 TEAM3 = ("team_load_aware", 3)
 
@@ -59,6 +60,46 @@ class Mutation:
 
 
 MUTATIONS = (
+    Mutation(
+        "package_yaw_unwrapped_the_wrong_way",
+        "codegen/templates/package.c",
+        "return turns != 0 ? measured + turns * two_pi : measured;",
+        "return turns != 0 ? measured - turns * two_pi : measured;",
+        (f"{PKGT}::test_yaw_readings_that_jump_by_two_pi_change_nothing",),
+        "the package's yaw unwrapping moving a jumped reading further away",
+    ),
+    Mutation(
+        "package_state_advanced_without_dt",
+        "codegen/templates/package.c",
+        "state->x[i] += dt * rate[i];",
+        "state->x[i] += rate[i] * (dt > 0);",
+        (f"{PKGT}::test_sil_reproduces_the_runtime_zero_order_hold_run_to_the_bit",),
+        "the package's forward-Euler step forgetting the period",
+    ),
+    Mutation(
+        "package_filter_starts_level",
+        "codegen/package.py",
+        "x0 = ca.vertcat(q[am.CONTROLLED], q[3], 0, q[4], 0, estimates)",
+        "x0 = ca.vertcat(q[am.CONTROLLED], 0, 0, 0, 0, estimates)",
+        (PKGT,),
+        "the package's command filter starting level whatever the measured attitude",
+    ),
+    Mutation(
+        "quaternion_pitch_sign",
+        "symbolic/measurement.py",
+        "theta = ca.asin(ca.fmin(ca.fmax(2 * (w * y - z * x), -1), 1))",
+        "theta = ca.asin(ca.fmin(ca.fmax(2 * (w * y + z * x), -1), 1))",
+        (f"{PKGT}::test_quaternion_and_body_rates_give_the_euler_coordinates",),
+        "the quaternion's pitch with the wrong sign of its second product",
+    ),
+    Mutation(
+        "body_rates_as_euler_rates",
+        "symbolic/measurement.py",
+        "return euler_rate_matrix(euler) @ omega_body",
+        "return omega_body",
+        (f"{PKGT}::test_quaternion_and_body_rates_give_the_euler_coordinates",),
+        "body angular velocity passed on as Euler-angle rates",
+    ),
     Mutation(
         "team_vertical_cable_down",
         "symbolic/team.py",
@@ -690,9 +731,16 @@ def _generate(work: Path, out: str, team: tuple[str, int] | None = None) -> None
         raise RuntimeError(f"codegen failed:\n{res.stderr[-2000:]}")
 
 
+def _generated_sources(folder: Path) -> list[str]:
+    """The C and headers that one codegen run writes: the library's and the packages'."""
+    names = [p.name for p in folder.glob("*.c")]
+    names += [p.relative_to(folder).as_posix() for p in folder.glob("package/*/*.[ch]")]
+    return sorted(names)
+
+
 def _same_c(a: Path, b: Path) -> bool:
-    names = sorted(p.name for p in a.glob("*.c"))
-    return names == sorted(p.name for p in b.glob("*.c")) and all(
+    names = _generated_sources(a)
+    return names == _generated_sources(b) and all(
         filecmp.cmp(a / n, b / n, shallow=False) for n in names
     )
 

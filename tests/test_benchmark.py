@@ -62,3 +62,9 @@ def test_benchmark_short_run(tmp_path):
         assert row["final_state_max_diff"] <= 1e-12
         assert row["bare_c_loop"]["us_per_step_per_agent"] > 0
     assert teams["2"]["bare_c_loop"]["cost_per_agent_vs_first"] == 1.0
+    # (h): the package's step timed in the software-in-the-loop program, both precisions
+    package = report["package"]
+    assert package["agent_steps_per_repetition"] == 24000
+    for precision in ("double", "float"):
+        assert len(package[precision]["step_us"]) == 1
+        assert package[precision]["median_step_us"] > 0

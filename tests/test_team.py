@@ -2,7 +2,7 @@
 
 Against what the team path does not contain: the paper's two-agent swinging plant (the same
 bar through the team's code, to 1e-12), the statics of a rigid body at rest, the energy of
-the undamped whole system, and MuJoCo built from the same scenario (``tests/mujoco_model.py``).
+the undamped whole system, and MuJoCo built from the same scenario (``runtime/mujoco_model.py``).
 """
 
 import copy
@@ -14,11 +14,11 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from runtime.library import team_library
+from runtime.mujoco_model import apply_inputs, mjcf, set_state
 from runtime.scenario import load_scenario, read_scenario_data, scenario_from_data
 from runtime.simulate import compute_metrics, evaluate_criterion, initial_state, run_scenario
 from symbolic import payload as payload_sym
 from symbolic import team as team_sym
-from tests.mujoco_model import apply_inputs, mjcf, set_state
 
 N_AGENT = 46
 TRIANGLE = "scenarios/team/triangle3.toml"

@@ -1,5 +1,7 @@
-"""The swinging plant of a scenario as a MuJoCo model (MJCF), an engine this project did not
-write, for the tests to compare against.
+"""The swinging plant of a scenario as a MuJoCo model (MJCF), an engine not written here.
+
+For the tests to compare against, and for ``examples/mujoco_cosim.py`` to fly the packaged
+controller in.
 
 Each aerial manipulator is a free body (the quadrotor, inertia about its centre of mass)
 with three hinged links as the docs describe them: joint 1 about body z at the mount,
@@ -9,7 +11,9 @@ with its full inertia tensor (any rigid payload of a team: its attachment points
 from ``runtime/team.py``). Each cable is a spatial tendon between an end-effector site
 and an attachment site with a dead-band spring (``springlength="0 L"``): no force up to its
 length, ``k (l - L)`` beyond it, the same pull-only spring as ``symbolic/payload.py``
-(undamped: MuJoCo's tendon damping would also act while slack).
+(undamped: MuJoCo's tendon damping would also act while slack). With ``sensors`` each
+vehicle carries what a flight computer reads: the position, world velocity, attitude
+quaternion and gyro (body rates) at its centre of mass, and each joint's angle and rate.
 """
 
 from __future__ import annotations
@@ -24,8 +28,8 @@ def _v(values) -> str:
     return " ".join(repr(float(v)) for v in values)
 
 
-def mjcf(sc: Scenario, dt: float) -> str:
-    """The MJCF text of the scenario's swinging plant, RK4 at step ``dt`` [s]."""
+def mjcf(sc: Scenario, dt: float, integrator: str = "RK4", sensors: bool = False) -> str:
+    """The MJCF text of the scenario's swinging plant, ``integrator`` at step ``dt`` [s]."""
     agents = []
     for i, a in enumerate(sc.agents, start=1):
         arm = a.arm
@@ -44,7 +48,8 @@ def mjcf(sc: Scenario, dt: float) -> str:
             )
         agents.append(
             f'<body name="uav{i}"><freejoint/>'
-            f'<inertial pos="0 0 0" mass="{a.uav.mass_kg!r}" diaginertia="{_v(a.uav.inertia_kg_m2)}"/>'
+            f'<inertial pos="0 0 0" mass="{a.uav.mass_kg!r}" '
+            f'diaginertia="{_v(a.uav.inertia_kg_m2)}"/>'
             f'<site name="rotor{i}"/>{links}</body>'
         )
     # body-fixed thrust and torques (a site's frame moves with the body within each RK4
@@ -67,11 +72,24 @@ def mjcf(sc: Scenario, dt: float) -> str:
         f'<site site="ee{i + 1}"/><site site="a{i + 1}"/></spatial>'
         for i in range(len(p.cable_length_m))
     )
+    readings = ""
+    if sensors:
+        for i in range(1, len(sc.agents) + 1):
+            readings += (
+                f'<framepos name="pos{i}" objtype="site" objname="rotor{i}"/>'
+                f'<framelinvel name="vel{i}" objtype="site" objname="rotor{i}"/>'
+                f'<framequat name="quat{i}" objtype="site" objname="rotor{i}"/>'
+                f'<gyro name="gyro{i}" site="rotor{i}"/>'
+            )
+            for k in (1, 2, 3):
+                readings += f'<jointpos name="eta{k}_{i}" joint="eta{k}_{i}"/>'
+                readings += f'<jointvel name="eta{k}_dot_{i}" joint="eta{k}_{i}"/>'
     return (
         '<mujoco model="swing"><compiler angle="radian"/>'
-        f'<option timestep="{dt!r}" integrator="RK4" gravity="0 0 {-sc.world.gravity_m_s2!r}"/>'
+        f'<option timestep="{dt!r}" integrator="{integrator}" '
+        f'gravity="0 0 {-sc.world.gravity_m_s2!r}"/>'
         f"<worldbody>{''.join(agents)}{bar}</worldbody><tendon>{tendons}</tendon>"
-        f"<actuator>{motors}</actuator></mujoco>"
+        f"<actuator>{motors}</actuator><sensor>{readings}</sensor></mujoco>"
     )
 
 

@@ -1,0 +1,264 @@
+"""The controllers as self-contained C packages for a flight computer or another simulator.
+
+``make codegen`` writes ``generated/package/paper/`` and ``generated/package/load_aware/``:
+the CasADi C of one agent's controller (the same ``symbolic/controller.py`` expression the
+closed loop runs), of the reference generator (the paper's (6), or the load-aware
+references with swing feedback and the load measured from the cables) and of the
+quaternion helper (``symbolic/measurement.py``); the API around them
+(``codegen/templates/package.c``: init and a fixed-rate step that advances the controller
+state by forward Euler, as the zero-order-hold loop does); and a header with every size and
+parameter index as a ``#define`` (``codegen/templates/package.h``). No heap, no
+globals (CasADi's read-only sparsity tables only), reentrant; ``-DACM_FLOAT`` builds it in
+single precision. ``package.json`` records the source hash and the sizes.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import casadi as ca
+
+from codegen.model import make
+from codegen.params import ARM, CTRL, LOAD, LOAD_AWARE, N_CABLES, OBSTACLE, WORLD, ParamVector
+from codegen.sources import strict_c
+from codegen.unpack import (
+    arm_model,
+    controller_params,
+    feedback_gains,
+    gravity,
+    load_params,
+    measurement_model,
+    nominal_payload,
+)
+from symbolic import aerial_manipulator as am
+from symbolic import closed_loop as cl
+from symbolic import load_aware as la
+from symbolic import load_measurement as lm
+from symbolic import measurement
+from symbolic.controller import (
+    ESTIMATE_NAMES,
+    FILTER_NAMES,
+    N_STATE,
+    REFERENCE_NAMES,
+    STATE_NAMES,
+    agent_controller,
+)
+
+SX = ca.SX
+TEMPLATES = Path(__file__).resolve().parent / "templates"
+_REAL = "#ifndef casadi_real\n#define casadi_real double\n#endif\n"
+# the generated code's scalar type follows the package's (-DACM_FLOAT: float)
+_REAL_SWITCH = (
+    "#ifndef casadi_real\n#ifdef ACM_FLOAT\n#define casadi_real float\n#else\n"
+    "#define casadi_real double\n#endif\n#endif\n"
+)
+
+
+def agent_functions(prefix: str) -> list[ca.Function]:
+    """One agent's controller, its initial state and the quaternion helper (every package)."""
+    p_arm, p_ctrl, p_obs, p_world = (
+        ARM.symbol("arm_nominal"),
+        CTRL.symbol(),
+        OBSTACLE.symbol(),
+        WORLD.symbol(),
+    )
+    cp = controller_params(p_ctrl, p_obs, p_arm, p_world)
+    q, q_dot, xc = SX.sym("q", 9), SX.sym("q_dot", 9), SX.sym("xc", N_STATE)
+    p_d, v_d, a_d = SX.sym("p_d", 3), SX.sym("v_d", 3), SX.sym("a_d", 3)
+    ctl = agent_controller(q, q_dot, xc, p_d, v_d, a_d, cp)
+    agent = make(
+        f"{prefix}_agent_fn",
+        {"q": q, "q_dot": q_dot, "xc": xc, "p_d": p_d, "v_d": v_d, "a_d": a_d,
+         "arm_nominal": p_arm, "ctrl": p_ctrl, "obstacle": p_obs, "world": p_world},
+        {"thrust": ctl["thrust"], "torque": ctl["torque"],
+         "joint_torque": ctl["joint_torque"], "xc_dot": ctl["xc_dot"]},
+    )  # fmt: skip
+
+    # the controller state at rest: NSB references at the measured coordinates, the command
+    # filter at the measured roll and pitch (at rest, the raw command's), estimates as given
+    estimates = SX.sym("estimates", len(ESTIMATE_NAMES))
+    assert FILTER_NAMES == ("phi_f", "phi_f_dot", "theta_f", "theta_f_dot")
+    x0 = ca.vertcat(q[am.CONTROLLED], q[3], 0, q[4], 0, estimates)
+    initial = make(f"{prefix}_initial_state_fn", {"q": q, "estimates": estimates}, {"xc": x0})
+    return [agent, initial, coordinates_function(prefix)]
+
+
+def paper_reference_functions(prefix: str) -> list[ca.Function]:
+    """The paper's reference generator (6): end-effector references from the load's."""
+    p_load, load_ref = LOAD.symbol(), SX.sym("load_ref", cl.N_REF)
+    refs = cl.paper_references(load_ref, load_params(p_load))
+    return [
+        make(
+            f"{prefix}_references_fn",
+            {"load_ref": load_ref, "load": p_load},
+            {k: ca.horzcat(*[r[k] for r in refs]) for k in ("p", "v", "a")},
+        )
+    ]
+
+
+def load_aware_reference_functions(prefix: str) -> list[ca.Function]:
+    """The load-aware references with swing feedback, and the load measured from cables.
+
+    As the closed loop's (``codegen.closed_loop.Plant.refs``): the payload's position and
+    velocity are the attachment points' mean, each cable's swing rate its attachment
+    point's velocity; the correction filter's rate is returned for the caller to integrate.
+    """
+    n = N_CABLES
+    vec, p_world = LOAD_AWARE.symbol(), WORLD.symbol()
+    g = gravity(p_world)
+    model = nominal_payload(vec)
+    load_ref = SX.sym("load_ref", la.N_REF)
+    pos, vel = SX.sym("attach_position", 3, n), SX.sym("attach_velocity", 3, n)
+    filt = SX.sym("filter", la.FILTER_STATES_PER_CABLE * n)
+    p_payload, v_payload = lm.payload_motion(pos, vel)
+    refs, rate = la.feedback_references(
+        load_ref, model, g, p_payload, v_payload, filt, feedback_gains(vec), vel
+    )
+    references = make(
+        f"{prefix}_references_fn",
+        {"load_ref": load_ref, "attach_position": pos, "attach_velocity": vel, "filter": filt,
+         "load_aware": vec, "world": p_world},
+        {**{k: ca.horzcat(*[r[k] for r in refs]) for k in ("p", "v", "a")},
+         "filter_rate": rate},
+    )  # fmt: skip
+    ee, ee_dot = SX.sym("ee_position", 3, n), SX.sym("ee_velocity", 3, n)
+    d, d_dot = SX.sym("direction", 3, n), SX.sym("direction_rate", 3, n)
+    length = measurement_model(vec, g).cable_length
+    cables = [
+        lm.from_cable(ee[:, i], ee_dot[:, i], d[:, i] / ca.norm_2(d[:, i]), d_dot[:, i], length[i])
+        for i in range(n)
+    ]
+    from_cables = make(
+        f"{prefix}_load_from_cables_fn",
+        {"ee_position": ee, "ee_velocity": ee_dot, "direction": d, "direction_rate": d_dot,
+         "load_aware": vec, "world": p_world},
+        {"position": ca.horzcat(*[c[0] for c in cables]),
+         "velocity": ca.horzcat(*[c[1] for c in cables])},
+    )  # fmt: skip
+    q, q_dot, p_arm = SX.sym("q", 9), SX.sym("q_dot", 9), ARM.symbol("arm_nominal")
+    e = am.ee_position(q, arm_model(p_arm))
+    end_effector = make(
+        f"{prefix}_end_effector_fn",
+        {"q": q, "q_dot": q_dot, "arm_nominal": p_arm},
+        {"position": e, "velocity": ca.jtimes(e, q, q_dot)},
+    )
+    return [references, from_cables, end_effector]
+
+
+def coordinates_function(prefix: str) -> ca.Function:
+    """Quaternion and body rates -> the controller's ``q``, ``q_dot`` (``symbolic/measurement``)."""
+    ins = {
+        "position": SX.sym("position", 3),
+        "velocity": SX.sym("velocity", 3),
+        "quat": SX.sym("quat", 4),
+        "omega_body": SX.sym("omega_body", 3),
+        "joints": SX.sym("joints", 3),
+        "joint_rates": SX.sym("joint_rates", 3),
+    }
+    q, q_dot = measurement.coordinates(*ins.values())
+    return make(f"{prefix}_coordinates_fn", ins, {"q": q, "q_dot": q_dot})
+
+
+def _index_defines(upper: str, vec: ParamVector, tag: str) -> list[str]:
+    out = [f"#define {upper}_N_{tag} {vec.size} /* {vec.doc} */"]
+    for i, f in enumerate(vec.fields):
+        name = re.sub(r"[^A-Za-z0-9]", "_", f.name).upper()
+        out.append(f"#define {upper}_{tag}_{name} {i} /* [{f.unit}] {f.doc} */")
+    return out
+
+
+def _size_of(f: ca.Function, name: str, out: bool = False) -> int:
+    sp = f.sparsity_out(name) if out else f.sparsity_in(name)
+    return int(sp.numel())
+
+
+#: The packages: title, reference generator, the parameter vectors of their #defines.
+KINDS = {
+    "paper": (
+        "the paper's controller, references from (6)",
+        paper_reference_functions,
+        "references_paper",
+        ((LOAD, "LOAD"),),
+    ),
+    "load_aware": (
+        "the paper's controller on the load-aware references with swing feedback",
+        load_aware_reference_functions,
+        "references_load_aware",
+        ((LOAD_AWARE, "LOAD_AWARE"),),
+    ),
+}
+
+
+def write_package(kind: str, out_dir: Path, header: str, digest: str) -> dict:
+    """Write the package ``kind`` (``KINDS``) into ``out_dir``; return its description."""
+    title, reference_functions, fragment, vectors = KINDS[kind]
+    prefix = f"acm_{kind}"
+    upper = prefix.upper()
+    funcs = agent_functions(prefix) + reference_functions(prefix)
+    agent, references = funcs[0], funcs[3]
+    cg = ca.CodeGenerator(f"{prefix}_functions.c", {"with_header": False, "verbose": False})
+    for f in funcs:
+        cg.add(f)
+    source = cg.dump()
+    assert _REAL in source
+    source = strict_c(source.replace(_REAL, _REAL_SWITCH))
+    sizes = {
+        "N_AGENTS": N_CABLES,
+        "N_Q": _size_of(agent, "q"),
+        "N_STATE": _size_of(agent, "xc"),
+        "N_ESTIMATES": len(ESTIMATE_NAMES),
+        "N_LOAD_REF": _size_of(references, "load_ref"),
+    }
+    if kind == "load_aware":
+        sizes["N_FILTER"] = _size_of(references, "filter")
+    defines = [f"#define {upper}_{k} {v}" for k, v in sizes.items()]
+    defines.append(f'#define {upper}_SOURCE_HASH "{digest}"')
+    for vec, tag in ((ARM, "ARM_NOMINAL"), (CTRL, "CTRL"), (OBSTACLE, "OBSTACLE"),
+                     (WORLD, "WORLD"), *vectors):  # fmt: skip
+        defines += _index_defines(upper, vec, tag)
+    for i, name in enumerate(STATE_NAMES):
+        defines.append(f"#define {upper}_STATE_{name.upper()} {i}")
+    subs = {
+        "@HEADER@": header.strip(),
+        "@TITLE@": title,
+        "@DEFINES@": "\n".join(defines),
+        "@REFERENCES_H@": (TEMPLATES / f"{fragment}.h").read_text().strip(),
+        "@REFERENCES_C@": (TEMPLATES / f"{fragment}.c").read_text().strip(),
+    }
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for template, name in (("package.h", f"{prefix}.h"), ("package.c", f"{prefix}.c")):
+        text = (TEMPLATES / template).read_text()
+        for k, v in subs.items():
+            text = text.replace(k, v)
+        # the prefix last: the fragments use it too
+        text = text.replace("@PU@", upper).replace("@P@", prefix)
+        _write(out_dir / name, text)
+    _write(out_dir / f"{prefix}_functions.c", header + source)
+    info = {
+        "generated_by": "make codegen",
+        "source_hash": digest,
+        "kind": kind,
+        "prefix": prefix,
+        "files": [f"{prefix}.h", f"{prefix}.c", f"{prefix}_functions.c"],
+        "sizes": sizes,
+        "state": list(STATE_NAMES),
+        "references": list(REFERENCE_NAMES),
+        "functions": {
+            f.name(): {
+                "inputs": [[f.name_in(i), _size_of(f, f.name_in(i))] for i in range(f.n_in())],
+                "outputs": [
+                    [f.name_out(i), _size_of(f, f.name_out(i), True)] for i in range(f.n_out())
+                ],
+            }
+            for f in funcs
+        },
+    }
+    _write(out_dir / "package.json", json.dumps(info, indent=1) + "\n")
+    return info
+
+
+def _write(path: Path, text: str) -> None:
+    if not path.exists() or path.read_text() != text:
+        path.write_text(text)

@@ -1,0 +1,89 @@
+int @P@_references_fn(const acm_real **arg, acm_real **res, long long int *iw, acm_real *w,
+                      int mem);
+int @P@_load_from_cables_fn(const acm_real **arg, acm_real **res, long long int *iw,
+                            acm_real *w, int mem);
+int @P@_end_effector_fn(const acm_real **arg, acm_real **res, long long int *iw, acm_real *w,
+                        int mem);
+
+void @P@_reference_init(@P@_reference_state *state)
+{
+    int i;
+    for (i = 0; i < @PU@_N_FILTER; ++i) {
+        state->filter[i] = 0;
+    }
+}
+
+int @P@_references(@P@_reference_state *state, const acm_real load_aware[@PU@_N_LOAD_AWARE],
+                   const acm_real world[@PU@_N_WORLD], const acm_real load_ref[@PU@_N_LOAD_REF],
+                   const @P@_load_measurement *measured, acm_real dt,
+                   @P@_reference references[@PU@_N_AGENTS])
+{
+    acm_real p[3 * @PU@_N_AGENTS], v[3 * @PU@_N_AGENTS], a[3 * @PU@_N_AGENTS];
+    acm_real rate[@PU@_N_FILTER];
+    const acm_real *arg[6];
+    acm_real *res[4];
+    int i, k;
+    if (!(dt > 0)) {
+        return @PU@_BAD_DT;
+    }
+    arg[0] = load_ref;
+    arg[1] = measured->position;
+    arg[2] = measured->velocity;
+    arg[3] = state->filter;
+    arg[4] = load_aware;
+    arg[5] = world;
+    res[0] = p;
+    res[1] = v;
+    res[2] = a;
+    res[3] = rate;
+    @P@_references_fn(arg, res, 0, 0, 0);
+    for (i = 0; i < @PU@_N_AGENTS; ++i) {
+        for (k = 0; k < 3; ++k) {
+            references[i].p[k] = p[3 * i + k];
+            references[i].v[k] = v[3 * i + k];
+            references[i].a[k] = a[3 * i + k];
+        }
+    }
+    if (!all_finite(p, 3 * @PU@_N_AGENTS) || !all_finite(v, 3 * @PU@_N_AGENTS) ||
+        !all_finite(a, 3 * @PU@_N_AGENTS) || !all_finite(rate, @PU@_N_FILTER)) {
+        return @PU@_NOT_FINITE;
+    }
+    for (i = 0; i < @PU@_N_FILTER; ++i) {
+        state->filter[i] += dt * rate[i];
+    }
+    return @PU@_OK;
+}
+
+void @P@_load_from_cables(const acm_real load_aware[@PU@_N_LOAD_AWARE],
+                          const acm_real world[@PU@_N_WORLD],
+                          const acm_real ee_position[3 * @PU@_N_AGENTS],
+                          const acm_real ee_velocity[3 * @PU@_N_AGENTS],
+                          const acm_real direction[3 * @PU@_N_AGENTS],
+                          const acm_real direction_rate[3 * @PU@_N_AGENTS],
+                          @P@_load_measurement *measured)
+{
+    const acm_real *arg[6];
+    acm_real *res[2];
+    arg[0] = ee_position;
+    arg[1] = ee_velocity;
+    arg[2] = direction;
+    arg[3] = direction_rate;
+    arg[4] = load_aware;
+    arg[5] = world;
+    res[0] = measured->position;
+    res[1] = measured->velocity;
+    @P@_load_from_cables_fn(arg, res, 0, 0, 0);
+}
+
+void @P@_end_effector(const @P@_params *params, const @P@_measurement *measured,
+                      acm_real position[3], acm_real velocity[3])
+{
+    const acm_real *arg[3];
+    acm_real *res[2];
+    arg[0] = measured->q;
+    arg[1] = measured->q_dot;
+    arg[2] = params->arm_nominal;
+    res[0] = position;
+    res[1] = velocity;
+    @P@_end_effector_fn(arg, res, 0, 0, 0);
+}

@@ -1,0 +1,307 @@
+"""The controller packages (generated/package/): strict C, no state outside the caller's
+structs, the same bits as the runtime in a C software-in-the-loop run, their conventions.
+
+References not written here: the runtime's zero-order-hold loop (its generated period
+function, driven from Python), SciPy's rotations for the quaternion helper, and the
+compiler and binutils for what the objects hold.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from runtime import sil
+from runtime.library import GENERATED
+from runtime.package import Package
+from runtime.scenario import load_scenario
+
+PKG = GENERATED / "package" / "paper"
+KINDS = ("paper", "load_aware")
+STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2"]
+#: What the package may call: libm (and the compiler's own helpers, none on x86-64).
+LIBM = {"sin", "cos", "sincos", "atan2", "asin", "sqrt", "sqrtf", "fmax", "fmin", "floor"}
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_package_is_strict_c99_without_globals_heap_or_io(tmp_path, kind, precision):
+    """Compiles with -std=c99 -Wall -Wextra -Werror -pedantic; no writable data, only libm."""
+    flags = STRICT + (["-DACM_FLOAT"] if precision == "float" else [])
+    objects = []
+    folder = GENERATED / "package" / kind
+    for src in (folder / f"acm_{kind}.c", folder / f"acm_{kind}_functions.c"):
+        obj = tmp_path / (src.stem + ".o")
+        subprocess.run(["gcc", *flags, "-c", str(src), "-o", str(obj)], check=True)
+        objects.append(str(obj))
+    sizes = subprocess.run(["size", "-A", *objects], capture_output=True, text=True, check=True)
+    for line in sizes.stdout.splitlines():
+        parts = line.split()
+        if parts and parts[0].startswith((".data", ".bss")):
+            assert int(parts[1]) == 0, line  # no mutable globals
+    undefined = subprocess.run(["nm", "-u", *objects], capture_output=True, text=True, check=True)
+    names = {ln.split()[-1] for ln in undefined.stdout.splitlines() if ln.strip().startswith("U")}
+    ours = {n for n in names if n.startswith(f"acm_{kind}_")}
+    assert names - ours <= LIBM, names - ours - LIBM  # no malloc, printf, ...
+
+
+def _scenario(overrides=()):
+    return load_scenario(sil.DEFAULT_SCENARIO, list(overrides))
+
+
+@pytest.fixture(scope="module")
+def programs():
+    sil.build()
+
+
+# 0.3 mm and 0.3 mrad: at 200 Hz the loop diverges with 1 mm and 1 mrad (at 16 s, measured;
+# the runtime's as well as the package's: docs/deploying.md)
+NOISE = [
+    "agents.common.noise.position_std_m=0.0003",
+    "agents.common.noise.angle_std_rad=0.0003",
+    "agents.common.noise.joint_std_rad=0.0003",
+    "agents.2.noise.seed=7",
+]
+
+
+@pytest.mark.parametrize("overrides", [[], NOISE], ids=["exact", "noisy"])
+def test_sil_reproduces_the_runtime_zero_order_hold_run_to_the_bit(lib, programs, overrides):
+    """The package in C + the plant's period in C == the runtime's ZOH loop, every state.
+
+    The whole paper scenario (60 s, 12000 periods, the load's mass doubling at 40 s), and
+    20 s with seeded measurement noise on every agent.
+    """
+    sc = _scenario(overrides)
+    n_periods = (12000, 4000)[bool(overrides)]
+    x_runtime, _ = sil.run_runtime(sc, lib, n_periods)
+    run = sil.run_program("double", sc, lib, n_periods)
+    assert x_runtime.shape[0] == n_periods + 1  # the runtime's run did not stop early
+    assert run.x.shape == x_runtime.shape
+    assert np.array_equal(run.x, x_runtime), float(np.max(np.abs(run.x - x_runtime)))
+
+
+def test_float_build_stays_within_a_millimetre_of_double(lib, programs):
+    """The single-precision package over the paper run: load within 1 mm of the double run's.
+
+    Measured: 0.12 mm at most over 60 s (2026-12-17); the bound is a regression guard.
+    """
+    out = sil.compare(_scenario(), lib)
+    assert out["identical_double"]
+    assert 0 < out["float_max_load_position_difference_m"] < 1e-3
+    assert out["load_error_max_m"]["float"] < out["load_error_max_m"]["double"] + 1e-3
+
+
+def test_yaw_readings_that_jump_by_two_pi_change_nothing(lib, programs):
+    """Yaw readings off by -2 pi, 0, +2 pi in turn: the unwrapped loop is the plain one.
+
+    Unwrapping adds and removes 2 pi, a rounding of 1e-15 rad; over 20 s the states stay
+    within 1e-9 of the plain run (measured 0.0 to 1e-12). Without unwrapping the yaw error
+    jumps by 2 pi every period and the run falls apart.
+    """
+    sc, n_periods = _scenario(), 4000
+    plain = sil.run_program("double", sc, lib, n_periods)
+    jumps = sil.run_program("double", sc, lib, n_periods, yaw_jumps=True)
+    assert np.all(np.isfinite(jumps.x))
+    assert np.max(np.abs(jumps.x - plain.x)) < 1e-9
+
+
+# ---- the API through ctypes -------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def api(tmp_path_factory):
+    """The package compiled as a shared object and bound through ctypes."""
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc not found")
+    return Package(build_dir=tmp_path_factory.mktemp("package"))
+
+
+def test_init_starts_the_references_at_the_measurement_and_the_filter_at_its_attitude(api, rng):
+    q, q_dot = rng.normal(size=9), rng.normal(size=9)
+    est = rng.normal(size=17)
+    s = api.init(api.measurement(q, q_dot), est)
+    x = np.array(s.x)
+    np.testing.assert_array_equal(x[:7], q[[0, 1, 2, 5, 6, 7, 8]])
+    np.testing.assert_array_equal(x[7:11], [q[3], 0.0, q[4], 0.0])
+    np.testing.assert_array_equal(x[11:], est)
+    assert s.yaw == q[5]
+
+
+def test_step_refuses_a_bad_period_and_a_non_finite_measurement_untouched(lib, api, vectors):
+    p = api.params(
+        vectors["arm"], vectors["agents"]["ctrl"][:, 1], vectors["obstacle"], vectors["world"]
+    )
+    m = api.measurement([0.1, -0.2, 1.3, 0.01, -0.02, 0.3, 0.1, 0.6, -1.0], np.zeros(9))
+    r = api.Reference()
+    r.p[:] = [0.2, -0.1, 0.5]
+    s = api.init(m, np.ones(17))
+    before = np.array(s.x)
+    for dt in (0.0, -0.005, float("nan")):
+        assert api.step(s, p, m, r, dt)[0] == 1
+    np.testing.assert_array_equal(np.array(s.x), before)
+    m.q_dot[4] = float("nan")
+    assert api.step(s, p, m, r, 0.005)[0] == 2
+    np.testing.assert_array_equal(np.array(s.x), before)
+    m.q_dot[4] = 0.0
+    code, u = api.step(s, p, m, r, 0.005)
+    assert code == 0
+    # the step advanced the state by dt times the rate the library's controller gives
+    ref = lib.function("agent_controller")(
+        q=np.array(m.q), q_dot=np.array(m.q_dot), xc=before, p_d=np.array(r.p),
+        v_d=np.zeros(3), a_d=np.zeros(3), arm_nominal=vectors["arm"],
+        ctrl=vectors["agents"]["ctrl"][:, 1], obstacle=vectors["obstacle"],
+        world=vectors["world"],
+    )  # fmt: skip
+    np.testing.assert_array_equal(np.array(s.x), before + 0.005 * ref["xc_dot"])
+    assert u.thrust == ref["thrust"]
+    np.testing.assert_array_equal(np.array(u.torque), ref["torque"])
+    np.testing.assert_array_equal(np.array(u.joint_torque), ref["joint_torque"])
+
+
+def test_quaternion_and_body_rates_give_the_euler_coordinates(api, rng):
+    """Against SciPy's ZYX angles, and body rates from a central difference of R(t).
+
+    The quaternion is scaled by 1.7 or negated (the same rotation); yaw near +-pi too.
+    Tolerances: angles 1e-12 rad, rates 1e-7 rad/s (the difference's error at h = 1e-6).
+    """
+    for k in range(20):
+        euler = rng.uniform([-1.2, -1.3, -np.pi], [1.2, 1.3, np.pi])
+        if k == 0:
+            euler[2] = np.pi - 1e-9
+        rates = rng.normal(size=3)
+        rot = Rotation.from_euler("ZYX", euler[::-1])
+        h = 1e-6
+        r_plus = Rotation.from_euler("ZYX", (euler + h * rates)[::-1]).as_matrix()
+        r_minus = Rotation.from_euler("ZYX", (euler - h * rates)[::-1]).as_matrix()
+        omega_hat = rot.as_matrix().T @ (r_plus - r_minus) / (2 * h)
+        omega_body = np.array([omega_hat[2, 1], omega_hat[0, 2], omega_hat[1, 0]])
+        x, y, z, w = rot.as_quat()
+        quat = np.array([w, x, y, z]) * (1.7 if k % 2 else -1.0)
+        pos, vel, eta, eta_dot = (rng.normal(size=3) for _ in range(4))
+        m = api.measurement_from_quaternion(pos, vel, quat, omega_body, eta, eta_dot)
+        q, q_dot = np.array(m.q), np.array(m.q_dot)
+        np.testing.assert_array_equal(q[[0, 1, 2, 6, 7, 8]], np.r_[pos, eta])
+        np.testing.assert_array_equal(q_dot[[0, 1, 2, 6, 7, 8]], np.r_[vel, eta_dot])
+        wrapped = (q[3:6] - euler + np.pi) % (2 * np.pi) - np.pi
+        np.testing.assert_allclose(wrapped, 0, atol=1e-12)
+        np.testing.assert_allclose(q_dot[3:6], rates, atol=1e-7)
+
+
+def test_reference_generator_is_the_librarys_6(lib, api, vectors, rng):
+    load_ref = rng.normal(size=20) * 0.3 + np.r_[0, 0, 1, 0, 0, np.zeros(15)]
+    refs = api.references(load_ref, vectors["load"])
+    want = lib.function("ee_desired_trajectory")(load_ref=load_ref, load=vectors["load"])
+    for i in range(2):
+        for k in "pva":
+            np.testing.assert_array_equal(np.array(getattr(refs[i], k)), want[f"{k}_{i + 1}"])
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_package_manifest_matches_the_header(kind):
+    """Sizes in package.json are the header's #defines (what a user compiles against)."""
+    folder = GENERATED / "package" / kind
+    info = json.loads((folder / "package.json").read_text())
+    header = (folder / f"acm_{kind}.h").read_text()
+    upper = f"ACM_{kind.upper()}"
+    for name, value in info["sizes"].items():
+        assert f"#define {upper}_{name} {value}\n" in header
+    assert f'#define {upper}_SOURCE_HASH "{info["source_hash"]}"' in header
+    assert (
+        info["source_hash"] == json.loads((GENERATED / "manifest.json").read_text())["source_hash"]
+    )
+    assert (folder / f"acm_{kind}.c").exists()
+
+
+# ---- the load-aware package's reference generator and load measurement -------------------
+
+
+@pytest.fixture(scope="module")
+def load_aware_api(tmp_path_factory):
+    return Package("load_aware", build_dir=tmp_path_factory.mktemp("load_aware"))
+
+
+def _bar_state(rng):
+    """A swinging bar's state [p, v, quaternion w x y z, body rates] and its attachment
+    points' positions and velocities (3, 2), from SciPy's rotation."""
+    p, v = rng.normal(size=3) * 0.3 + [0.1, 0.2, 1.0], rng.normal(size=3) * 0.4
+    rot = Rotation.from_rotvec(rng.normal(size=3) * 0.2)
+    omega_b = rng.normal(size=3)
+    x, y, z, w = rot.as_quat()
+    attach_body = np.array([[-1.0, 0, 0], [1.0, 0, 0]])  # the nominal bar of length 2 m
+    r = rot.apply(attach_body)
+    omega = rot.apply(omega_b)
+    pos = (p + r).T
+    vel = (v + np.cross(omega, r)).T
+    return np.r_[p, v, w, x, y, z, omega_b], pos, vel
+
+
+def test_load_aware_references_are_the_librarys_feedback(lib, load_aware_api, vectors, rng):
+    """The package's generator against ``load_aware_feedback`` of the library, which reads
+    the payload's state instead of its attachment points (their mean is its centre).
+
+    Swing feedback on (nonzero gains), a filter state off zero. References within 1e-12,
+    and the filter advanced by dt times the library's rate.
+    """
+    api = load_aware_api
+    x_payload, pos, vel = _bar_state(rng)
+    load_ref = rng.normal(size=30) * 0.2 + np.r_[0, 0, 1, 0, 0, np.zeros(25)]
+    filt = rng.normal(size=24) * 0.01
+    want = lib.function("load_aware_feedback")(
+        load_ref=load_ref, x_payload=x_payload, filter=filt, load_aware=vectors["load_aware"],
+        world=vectors["world"],
+    )  # fmt: skip
+    state = api.reference_state()
+    np.testing.assert_array_equal(np.array(state.filter), 0.0)
+    state.filter[:] = filt
+    measured = api.LoadMeasurement()
+    measured.position[:], measured.velocity[:] = pos.T.reshape(-1), vel.T.reshape(-1)
+    code, refs = api.load_aware_references(
+        state, vectors["load_aware"], vectors["world"], load_ref, measured, 0.004
+    )
+    assert code == 0
+    for i in range(2):
+        for k in "pva":
+            np.testing.assert_allclose(getattr(refs[i], k), want[f"{k}_d"][:, i], atol=1e-12)
+    np.testing.assert_allclose(
+        np.array(state.filter), filt + 0.004 * want["filter_rate"], atol=1e-14
+    )
+
+
+def test_load_from_cables_puts_each_point_a_stretched_cable_below_its_end_effector(
+    lib, load_aware_api, vectors, rng
+):
+    """Against the measurement model written out here: the length under a static half of
+    the nominal weight along the normalised direction; the rate scaled by that length."""
+    api = load_aware_api
+    fields = lib.parameter_fields("load_aware")
+    la = dict(zip(fields, vectors["load_aware"], strict=True))
+    g = vectors["world"][0]
+    ee, ee_dot = rng.normal(size=(3, 2)), rng.normal(size=(3, 2))
+    direction = rng.normal(size=(3, 2)) * 2.0  # not unit: the package normalises
+    rate = rng.normal(size=(3, 2))
+    m = api.load_from_cables(vectors["load_aware"], vectors["world"], ee, ee_dot, direction, rate)
+    for i in range(2):
+        length = la[f"cable_length_{i + 1}"] + la["mass"] * g / 2 / la[f"stiffness_{i + 1}"]
+        unit = direction[:, i] / np.linalg.norm(direction[:, i])
+        np.testing.assert_allclose(
+            m.position[3 * i : 3 * i + 3], ee[:, i] + length * unit, atol=1e-14
+        )
+        np.testing.assert_allclose(
+            m.velocity[3 * i : 3 * i + 3], ee_dot[:, i] + length * rate[:, i], atol=1e-14
+        )
+
+
+def test_end_effector_is_the_librarys_kinematics(lib, load_aware_api, vectors, rng):
+    """Position against ``ee_kinematics``, velocity against its Jacobian times q_dot."""
+    api = load_aware_api
+    p = api.params(vectors["arm"], vectors["ctrl"], vectors["obstacle"], vectors["world"])
+    q, q_dot = rng.normal(size=9), rng.normal(size=9)
+    pos, vel = api.end_effector(p, api.measurement(q, q_dot))
+    want = lib.function("ee_kinematics")(q=q, arm=vectors["arm"])
+    np.testing.assert_allclose(pos, want["ee"], atol=1e-14)
+    np.testing.assert_allclose(vel, want["J"] @ q_dot, atol=1e-13)
