@@ -673,8 +673,8 @@ MUTATIONS = (
     Mutation(
         "cable_direction_rate_sign",
         "symbolic/load_measurement.py",
-        "from_cable_vel = v_e + length * q_dot_meas",
-        "from_cable_vel = v_e - length * q_dot_meas",
+        "return ee_pos + length * direction, ee_vel + length * direction_rate",
+        "return ee_pos + length * direction, ee_vel - length * direction_rate",
         (MEAS,),
         "the attachment point's velocity from its cable's rate with the sign flipped",
     ),

@@ -92,6 +92,9 @@ def test_every_generated_function_is_in_the_manifest(lib):
     assert sorted(lib.function_names) == sorted(f.name() for f in all_functions())
 
 
+CODEGEN = (".c", ".h", ".json")
+
+
 def test_codegen_is_deterministic_and_matches_committed(tmp_path):
     """Regenerating twice gives byte-identical files, equal to what is committed."""
     for out in ("a", "b"):
@@ -101,10 +104,15 @@ def test_codegen_is_deterministic_and_matches_committed(tmp_path):
             check=True,
             capture_output=True,
         )
-    names = sorted(p.name for p in (tmp_path / "a").iterdir())
-    assert names == sorted(p.name for p in (tmp_path / "b").iterdir())
-    committed = sorted(p.name for p in GENERATED.iterdir() if p.suffix in (".c", ".json"))
-    assert names == committed
+
+    def files(folder: Path) -> list[str]:  # the library's and the packages' (not team/, build/)
+        paths = [*folder.glob("*.*"), *folder.glob("package/*/*.*")]
+        return sorted(p.relative_to(folder).as_posix() for p in paths if p.suffix in CODEGEN)
+
+    names = files(tmp_path / "a")
+    assert names == files(tmp_path / "b")
+    assert any(n.startswith("package/paper/") for n in names)
+    assert names == files(GENERATED)
     for n in names:
         a = (tmp_path / "a" / n).read_bytes()
         assert a == (tmp_path / "b" / n).read_bytes(), n
