@@ -55,10 +55,10 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-from runtime.library import Library  # noqa: E402
+from runtime.library import Library, LibraryError  # noqa: E402
 from runtime.mujoco_model import apply_inputs, mjcf, set_state  # noqa: E402
 from runtime.package import Package  # noqa: E402
-from runtime.scenario import Scenario, load_scenario  # noqa: E402
+from runtime.scenario import Scenario, ScenarioError, load_scenario  # noqa: E402
 from runtime.simulate import initial_state  # noqa: E402
 
 DEFAULT = ROOT / "scenarios" / "paper_swing.toml"
@@ -126,22 +126,33 @@ def cable_readings(model, data, n: int) -> tuple[np.ndarray, np.ndarray]:
     return direction, rate
 
 
+def check(sc: Scenario, duration_s: float, rate_hz: float) -> int:
+    """Physics steps per controller step; ValueError naming the file and key otherwise."""
+    if sc.controller not in ("paper", "load_aware"):
+        raise ValueError(f"{sc.path}: controller: {sc.controller!r} has no C package")
+    if sc.plant != "swing":
+        raise ValueError(f"{sc.path}: plant: MuJoCo flies the swinging plant, not {sc.plant!r}")
+    end = sc.trajectory.times_s[-1]
+    if not 0 < duration_s <= end:
+        raise ValueError(f"--duration {duration_s:g}: must be in (0, {end:g}] s, the trajectory")
+    every = int(round(1.0 / (rate_hz * PHYSICS_DT_S))) if rate_hz > 0 else 0
+    if every < 1 or abs(every * PHYSICS_DT_S * rate_hz - 1) > 1e-9:
+        raise ValueError(f"--rate-hz {rate_hz:g}: must divide {1 / PHYSICS_DT_S:g} Hz")
+    return every
+
+
 def fly(sc: Scenario, duration_s: float, rate_hz: float = DEFAULT_RATE_HZ) -> Flight:
     """The scenario in MuJoCo with the packaged controller at ``rate_hz`` for ``duration_s``.
 
     The scenario's controller picks the package: ``paper`` (references from (6)) or
     ``load_aware`` (references from the payload as the cables' directions show it, read
     exactly and at once: the scenario's measurement noise and delay are not simulated here).
-    Raises RuntimeError when the controller refuses a step or MuJoCo's state blows up.
+    Raises ValueError on a scenario it cannot fly (``check``), RuntimeError when the
+    controller refuses a step or MuJoCo's state blows up.
     """
     import mujoco
 
-    if sc.controller not in ("paper", "load_aware"):
-        raise ValueError(f"{sc.path}: controller = {sc.controller!r} has no C package")
-
-    every = int(round(1.0 / (rate_hz * PHYSICS_DT_S)))  # physics steps per controller step
-    if every < 1 or abs(every * PHYSICS_DT_S * rate_hz - 1) > 1e-9:
-        raise ValueError(f"rate_hz = {rate_hz}: must divide {1 / PHYSICS_DT_S:g} Hz")
+    every = check(sc, duration_s, rate_hz)  # physics steps per controller step
 
     lib = Library()
     n = len(sc.agents)
@@ -228,10 +239,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rate-hz", type=float, default=DEFAULT_RATE_HZ, metavar="HZ")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args(argv)
-    sc = load_scenario(args.scenario, args.set)
+    try:  # bad input: exit 2, one line
+        sc = load_scenario(args.scenario, args.set)
+        check(sc, args.duration, args.rate_hz)
+    except (ScenarioError, LibraryError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     try:
         flight = fly(sc, args.duration, args.rate_hz)
-    except (RuntimeError, ValueError) as exc:
+    except RuntimeError as exc:  # the flight failed
         print(f"error: {exc}", file=sys.stderr)
         return 1
     err = flight.load_error

@@ -4,6 +4,9 @@ For simulators written in Python (``examples/mujoco_cosim.py``) and for the test
 the package's two C files into a shared object once (``gcc``, the package's own strict
 flags), and mirrors its structs from ``package.json``. Each call is one C call; the state
 lives in the caller's ``State`` (the package has no globals).
+
+``python -m runtime.package SCENARIO [--out FILE]`` writes a scenario's parameters as a C
+file for its controller's package (``c_parameters``).
 """
 
 from __future__ import annotations
@@ -203,3 +206,112 @@ class Package:
             _array(joints, 3), _array(rates, 3), ctypes.byref(m),
         )  # fmt: skip
         return m
+
+
+def c_parameters(sc, lib) -> str:
+    """A C file of scenario ``sc``'s parameters for its controller's package.
+
+    ``<prefix>_scenario_params[N]`` (each agent's struct), ``..._estimates[N][...]`` (the
+    initial estimates) and the reference generator's vector (``..._load`` or
+    ``..._load_aware``), every value written exactly (17 significant digits) with its field
+    name and unit beside it.
+    """
+    kind = sc.controller
+    if kind not in PACKAGES_KINDS:
+        raise ValueError(f"controller = {kind!r} has no C package (expected one of "
+                         f"{', '.join(PACKAGES_KINDS)})")  # fmt: skip
+    pre = f"acm_{kind}"
+    up = pre.upper()
+    p = sc.param_arrays(lib.parameter_fields)
+    n = len(sc.agents)
+
+    def vector(name: str, values, indent: str) -> str:
+        fields = lib.manifest["parameter_vectors"][name]["fields"]
+        values = np.asarray(values, float).reshape(-1)
+        rows = [f"{indent}{float(v)!r}, /* {f['name']} [{f['unit']}] */"
+                for f, v in zip(fields, values, strict=True)]  # fmt: skip
+        return "{\n" + "\n".join(rows) + f"\n{indent[:-4]}}}"
+
+    def column(name: str, i: int):
+        a = np.asarray(p[name], dtype=float)
+        return a[:, i] if a.ndim == 2 else a
+
+    agents = []
+    for i in range(n):
+        parts = [vector(k if k != "arm_nominal" else "arm", column(k, i), " " * 12)
+                 for k in ("arm_nominal", "ctrl", "obstacle", "world")]  # fmt: skip
+        agents.append(
+            f"    {{ /* agent {i + 1} */\n        " + ",\n        ".join(parts) + "\n    }"
+        )
+    estimates = ",\n".join(
+        "    {" + ", ".join(repr(float(v)) for v in a.initial.estimates()) + "}" for a in sc.agents
+    )
+    ref_name = "load" if kind == "paper" else "load_aware"
+    return (
+        f"/* The parameters of {sc.path.name} for {pre} (python -m runtime.package). */\n"
+        f'#include "{pre}.h"\n\n'
+        f"const {pre}_params {pre}_scenario_params[{up}_N_AGENTS] = {{\n"
+        + ",\n".join(agents)
+        + "\n};\n\n"
+        f"/* initial estimates, in the order of the {up}_STATE_* indices from M_HAT */\n"
+        f"const acm_real {pre}_scenario_estimates[{up}_N_AGENTS][{up}_N_ESTIMATES] = {{\n"
+        f"{estimates}\n}};\n\n"
+        f"const acm_real {pre}_scenario_{ref_name}[{up}_N_{ref_name.upper()}] = "
+        + vector(ref_name, p[ref_name], " " * 4)
+        + ";\n"
+    )
+
+
+PACKAGES_KINDS = ("paper", "load_aware")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m runtime.package SCENARIO [--out FILE]``: the scenario's parameters in C."""
+    import argparse
+    import sys
+
+    from runtime.cli import HelpFormatter, plain_help
+    from runtime.library import Library
+    from runtime.scenario import ScenarioError, load_scenario
+
+    parser = argparse.ArgumentParser(
+        prog="python -m runtime.package",
+        description=plain_help(
+            "Write a scenario's parameters as a C file for its controller's package "
+            "(generated/package/<controller>): each agent's parameter struct, the initial "
+            "estimates and the reference generator's vector."
+        ),
+        formatter_class=HelpFormatter,
+    )
+    parser.add_argument(
+        "scenario", type=Path, help="scenario file (paper or load_aware controller)"
+    )
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a scenario value (as for runtime.simulate)")  # fmt: skip
+    parser.add_argument("--out", type=Path, default=None, help="C file to write (default: print)")
+    args = parser.parse_args(argv)
+    try:
+        sc = load_scenario(args.scenario, args.set)
+        text = c_parameters(sc, Library())
+    except (ScenarioError, LibraryError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except ValueError as exc:
+        print(f"error: {args.scenario}: controller: {exc}", file=sys.stderr)
+        return 2
+    if args.out is None:
+        sys.stdout.write(text)
+        return 0
+    try:
+        tmp = args.out.with_name(args.out.name + ".tmp")
+        tmp.write_text(text)
+        tmp.replace(args.out)
+    except OSError as exc:
+        print(f"error: {args.out}: cannot write: {exc.strerror}", file=sys.stderr)
+        return 2
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

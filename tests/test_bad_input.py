@@ -506,3 +506,53 @@ def test_no_c_compiler_is_one_clear_line(tmp_path):
     )
     assert res.returncode != 0
     assert "C compiler '/nonexistent/gcc' not found" in res.stderr + res.stdout
+
+
+# the controller package's command lines (docs/deploying.md)
+PACKAGE_CLI_CASES = [
+    (
+        "sil-continuous-controller",
+        ["-m", "runtime.sil", "scenarios/paper.toml"],
+        "scenarios/paper.toml: simulation.controller: the software-in-the-loop run needs",
+    ),
+    (
+        "sil-unknown-key",
+        ["-m", "runtime.sil", "--set", "load.weight=3"],
+        "--set load.weight=3: load.weight: unknown key",
+    ),
+    (
+        "package-params-geometric",
+        ["-m", "runtime.package", "scenarios/paper.toml", "--set", "controller=geometric"],
+        "controller: controller = 'geometric' has no C package",
+    ),
+    (
+        "package-params-unwritable",
+        ["-m", "runtime.package", "scenarios/paper.toml", "--out", "/nonexistent/dir/p.c"],
+        "/nonexistent/dir/p.c: cannot write",
+    ),
+    (
+        "cosim-paper-plant",
+        ["examples/mujoco_cosim.py", "scenarios/paper.toml"],
+        "scenarios/paper.toml: plant: MuJoCo flies the swinging plant, not 'paper'",
+    ),
+    (
+        "cosim-rate",
+        ["examples/mujoco_cosim.py", "--rate-hz", "300"],
+        "--rate-hz 300: must divide 1000 Hz",
+    ),
+    (
+        "cosim-duration",
+        ["examples/mujoco_cosim.py", "--duration", "100"],
+        "--duration 100: must be in (0, 60] s",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    "case, args, needle", PACKAGE_CLI_CASES, ids=[c[0] for c in PACKAGE_CLI_CASES]
+)
+def test_bad_package_command_line(case, args, needle):
+    res = subprocess.run(
+        [sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=300
+    )
+    assert_clean_failure(res, needle)

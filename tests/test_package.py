@@ -305,3 +305,42 @@ def test_end_effector_is_the_librarys_kinematics(lib, load_aware_api, vectors, r
     want = lib.function("ee_kinematics")(q=q, arm=vectors["arm"])
     np.testing.assert_allclose(pos, want["ee"], atol=1e-14)
     np.testing.assert_allclose(vel, want["J"] @ q_dot, atol=1e-13)
+
+
+@pytest.mark.parametrize(
+    "scenario", ["scenarios/paper.toml", "scenarios/load_aware/feedback_cables.toml"]
+)
+def test_scenario_parameters_in_c_are_the_runtimes(lib, tmp_path, scenario):
+    """``python -m runtime.package`` writes C that compiles with the package (strict flags)
+    and holds the runtime's packed values exactly (read back through ctypes)."""
+    import ctypes
+
+    from runtime.library import ROOT
+    from runtime.package import c_parameters
+
+    sc = load_scenario(ROOT / scenario)
+    kind = sc.controller
+    api = Package(kind, build_dir=tmp_path)
+    src = tmp_path / "params.c"
+    src.write_text(c_parameters(sc, lib))
+    folder = GENERATED / "package" / kind
+    so = tmp_path / "libparams.so"
+    subprocess.run(
+        ["gcc", *STRICT, "-fPIC", "-shared", f"-I{folder}", str(src), "-o", str(so)], check=True
+    )
+    dll = ctypes.CDLL(str(so))
+    pre = f"acm_{kind}"
+    params = (api.Params * 2).in_dll(dll, f"{pre}_scenario_params")
+    p = sc.param_arrays(lib.parameter_fields)
+    for i in range(2):
+        for name in ("arm_nominal", "ctrl", "obstacle", "world"):
+            want = np.asarray(p[name], float)
+            want = want[:, i] if want.ndim == 2 else want.reshape(-1)
+            np.testing.assert_array_equal(np.array(getattr(params[i], name)), want)
+    est = (ctypes.c_double * (2 * 17)).in_dll(dll, f"{pre}_scenario_estimates")
+    want = np.concatenate([a.initial.estimates() for a in sc.agents])
+    np.testing.assert_array_equal(np.array(est), want)
+    ref = "load" if kind == "paper" else "load_aware"
+    vec = np.asarray(p[ref], float).reshape(-1)
+    got = (ctypes.c_double * vec.size).in_dll(dll, f"{pre}_scenario_{ref}")
+    np.testing.assert_array_equal(np.array(got), vec)
