@@ -47,7 +47,7 @@ def functions() -> list[ca.Function]:
         WORLD.symbol(),
     )
     cp = controller_params(p_ctrl, p_obs, p_arm, p_world)
-    q_c, p_d, v_d, a_d = SX.sym("q_c", 7), SX.sym("p_d", 3), SX.sym("v_d", 3), SX.sym("a_d", 3)
+    q_c, p_d, v_d = SX.sym("q_c", 7), SX.sym("p_d", 3), SX.sym("v_d", 3)
     nsb = nsb_velocity(q_c, p_d, v_d, cp.arm, cp.nsb)
     out.append(
         make(
@@ -78,34 +78,35 @@ def functions() -> list[ca.Function]:
         )
     )
 
-    q, q_dot, xc = SX.sym("q", 9), SX.sym("q_dot", 9), SX.sym("xc", N_STATE)
-    ctl = agent_controller(q, q_dot, xc, p_d, v_d, a_d, cp)
-    out.append(
-        make(
-            "agent_controller",
-            {
-                "q": q,
-                "q_dot": q_dot,
-                "xc": xc,
-                "p_d": p_d,
-                "v_d": v_d,
-                "a_d": a_d,
-                "arm_nominal": p_arm,
-                "ctrl": p_ctrl,
-                "obstacle": p_obs,
-                "world": p_world,
-            },
-            {
-                "thrust": ctl["thrust"],
-                "torque": ctl["torque"],
-                "joint_torque": ctl["joint_torque"],
-                "xc_dot": ctl["xc_dot"],
-                "u": ctl["u"],
-                "q_dot_cd": ctl["q_dot_cd"],
-                "q_ddot_cd": ctl["q_ddot_cd"],
-                "phi_raw": ctl["phi_raw"],
-                "theta_raw": ctl["theta_raw"],
-            },
-        )
-    )
+    out.append(agent_function("agent_controller", AGENT_OUTPUTS))
     return out
+
+
+#: The commands and the state rate: what a deployed controller needs of one agent.
+COMMANDS = ("thrust", "torque", "joint_torque", "xc_dot")
+#: ``agent_controller``'s outputs: the commands, then signals for the tests and records.
+AGENT_OUTPUTS = (*COMMANDS, "u", "q_dot_cd", "q_ddot_cd", "phi_raw", "theta_raw")
+
+
+def agent_function(name: str, outputs: tuple[str, ...]) -> ca.Function:
+    """One agent's controller (``symbolic/controller.py``) as a Function with ``outputs``.
+
+    Inputs: the measured ``q``, ``q_dot`` (9), the controller state ``xc``, the desired
+    end-effector ``p_d``, ``v_d``, ``a_d`` and the parameter vectors ``arm_nominal``,
+    ``ctrl``, ``obstacle``, ``world``.
+    """
+    p_arm, p_ctrl, p_obs, p_world = (
+        ARM.symbol("arm_nominal"),
+        CTRL.symbol(),
+        OBSTACLE.symbol(),
+        WORLD.symbol(),
+    )
+    cp = controller_params(p_ctrl, p_obs, p_arm, p_world)
+    q, q_dot, xc = SX.sym("q", 9), SX.sym("q_dot", 9), SX.sym("xc", N_STATE)
+    p_d, v_d, a_d = SX.sym("p_d", 3), SX.sym("v_d", 3), SX.sym("a_d", 3)
+    ctl = agent_controller(q, q_dot, xc, p_d, v_d, a_d, cp)
+    inputs = {
+        "q": q, "q_dot": q_dot, "xc": xc, "p_d": p_d, "v_d": v_d, "a_d": a_d,
+        "arm_nominal": p_arm, "ctrl": p_ctrl, "obstacle": p_obs, "world": p_world,
+    }  # fmt: skip
+    return make(name, inputs, {k: ctl[k] for k in outputs})

@@ -20,12 +20,12 @@ from pathlib import Path
 
 import casadi as ca
 
+from codegen import controller
 from codegen.model import make
 from codegen.params import ARM, CTRL, LOAD, LOAD_AWARE, N_CABLES, OBSTACLE, WORLD, ParamVector
 from codegen.sources import strict_c
 from codegen.unpack import (
     arm_model,
-    controller_params,
     feedback_gains,
     gravity,
     load_params,
@@ -40,10 +40,8 @@ from symbolic import measurement
 from symbolic.controller import (
     ESTIMATE_NAMES,
     FILTER_NAMES,
-    N_STATE,
     REFERENCE_NAMES,
     STATE_NAMES,
-    agent_controller,
 )
 
 SX = ca.SX
@@ -58,23 +56,8 @@ _REAL_SWITCH = (
 
 def agent_functions(prefix: str) -> list[ca.Function]:
     """One agent's controller, its initial state and the quaternion helper (every package)."""
-    p_arm, p_ctrl, p_obs, p_world = (
-        ARM.symbol("arm_nominal"),
-        CTRL.symbol(),
-        OBSTACLE.symbol(),
-        WORLD.symbol(),
-    )
-    cp = controller_params(p_ctrl, p_obs, p_arm, p_world)
-    q, q_dot, xc = SX.sym("q", 9), SX.sym("q_dot", 9), SX.sym("xc", N_STATE)
-    p_d, v_d, a_d = SX.sym("p_d", 3), SX.sym("v_d", 3), SX.sym("a_d", 3)
-    ctl = agent_controller(q, q_dot, xc, p_d, v_d, a_d, cp)
-    agent = make(
-        f"{prefix}_agent_fn",
-        {"q": q, "q_dot": q_dot, "xc": xc, "p_d": p_d, "v_d": v_d, "a_d": a_d,
-         "arm_nominal": p_arm, "ctrl": p_ctrl, "obstacle": p_obs, "world": p_world},
-        {"thrust": ctl["thrust"], "torque": ctl["torque"],
-         "joint_torque": ctl["joint_torque"], "xc_dot": ctl["xc_dot"]},
-    )  # fmt: skip
+    agent = controller.agent_function(f"{prefix}_agent_fn", controller.COMMANDS)
+    q = SX.sym("q", 9)
 
     # the controller state at rest: NSB references at the measured coordinates, the command
     # filter at the measured roll and pitch (at rest, the raw command's), estimates as given

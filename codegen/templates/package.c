@@ -23,6 +23,20 @@ static int all_finite(const acm_real *v, int n)
     return 1;
 }
 
+/* Each agent's reference from the generated function's (3, agents) columns. */
+static void split_references(const acm_real *p, const acm_real *v, const acm_real *a,
+                             @P@_reference references[@PU@_N_AGENTS])
+{
+    int i, k;
+    for (i = 0; i < @PU@_N_AGENTS; ++i) {
+        for (k = 0; k < 3; ++k) {
+            references[i].p[k] = p[3 * i + k];
+            references[i].v[k] = v[3 * i + k];
+            references[i].a[k] = a[3 * i + k];
+        }
+    }
+}
+
 /* The yaw reading nearest the last one: measured + 2 pi k. Exactly the reading when k = 0,
  * so that a run without crossings is the same bits as one without unwrapping. */
 static acm_real unwrap(acm_real previous, acm_real measured)

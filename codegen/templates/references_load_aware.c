@@ -22,7 +22,7 @@ int @P@_references(@P@_reference_state *state, const acm_real load_aware[@PU@_N_
     acm_real rate[@PU@_N_FILTER];
     const acm_real *arg[6];
     acm_real *res[4];
-    int i, k;
+    int i;
     if (!(dt > 0)) {
         return @PU@_BAD_DT;
     }
@@ -37,13 +37,7 @@ int @P@_references(@P@_reference_state *state, const acm_real load_aware[@PU@_N_
     res[2] = a;
     res[3] = rate;
     @P@_references_fn(arg, res, 0, 0, 0);
-    for (i = 0; i < @PU@_N_AGENTS; ++i) {
-        for (k = 0; k < 3; ++k) {
-            references[i].p[k] = p[3 * i + k];
-            references[i].v[k] = v[3 * i + k];
-            references[i].a[k] = a[3 * i + k];
-        }
-    }
+    split_references(p, v, a, references);
     if (!all_finite(p, 3 * @PU@_N_AGENTS) || !all_finite(v, 3 * @PU@_N_AGENTS) ||
         !all_finite(a, 3 * @PU@_N_AGENTS) || !all_finite(rate, @PU@_N_FILTER)) {
         return @PU@_NOT_FINITE;

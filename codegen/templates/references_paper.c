@@ -7,20 +7,13 @@ int @P@_references(const acm_real load_ref[@PU@_N_LOAD_REF], const acm_real load
     acm_real p[3 * @PU@_N_AGENTS], v[3 * @PU@_N_AGENTS], a[3 * @PU@_N_AGENTS];
     const acm_real *arg[2];
     acm_real *res[3];
-    int i, k;
     arg[0] = load_ref;
     arg[1] = load;
     res[0] = p;
     res[1] = v;
     res[2] = a;
     @P@_references_fn(arg, res, 0, 0, 0);
-    for (i = 0; i < @PU@_N_AGENTS; ++i) {
-        for (k = 0; k < 3; ++k) {
-            references[i].p[k] = p[3 * i + k];
-            references[i].v[k] = v[3 * i + k];
-            references[i].a[k] = a[3 * i + k];
-        }
-    }
+    split_references(p, v, a, references);
     return all_finite(p, 3 * @PU@_N_AGENTS) && all_finite(v, 3 * @PU@_N_AGENTS) &&
                    all_finite(a, 3 * @PU@_N_AGENTS)
                ? @PU@_OK

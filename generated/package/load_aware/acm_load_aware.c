@@ -23,6 +23,20 @@ static int all_finite(const acm_real *v, int n)
     return 1;
 }
 
+/* Each agent's reference from the generated function's (3, agents) columns. */
+static void split_references(const acm_real *p, const acm_real *v, const acm_real *a,
+                             acm_load_aware_reference references[ACM_LOAD_AWARE_N_AGENTS])
+{
+    int i, k;
+    for (i = 0; i < ACM_LOAD_AWARE_N_AGENTS; ++i) {
+        for (k = 0; k < 3; ++k) {
+            references[i].p[k] = p[3 * i + k];
+            references[i].v[k] = v[3 * i + k];
+            references[i].a[k] = a[3 * i + k];
+        }
+    }
+}
+
 /* The yaw reading nearest the last one: measured + 2 pi k. Exactly the reading when k = 0,
  * so that a run without crossings is the same bits as one without unwrapping. */
 static acm_real unwrap(acm_real previous, acm_real measured)
@@ -111,7 +125,7 @@ int acm_load_aware_references(acm_load_aware_reference_state *state, const acm_r
     acm_real rate[ACM_LOAD_AWARE_N_FILTER];
     const acm_real *arg[6];
     acm_real *res[4];
-    int i, k;
+    int i;
     if (!(dt > 0)) {
         return ACM_LOAD_AWARE_BAD_DT;
     }
@@ -126,13 +140,7 @@ int acm_load_aware_references(acm_load_aware_reference_state *state, const acm_r
     res[2] = a;
     res[3] = rate;
     acm_load_aware_references_fn(arg, res, 0, 0, 0);
-    for (i = 0; i < ACM_LOAD_AWARE_N_AGENTS; ++i) {
-        for (k = 0; k < 3; ++k) {
-            references[i].p[k] = p[3 * i + k];
-            references[i].v[k] = v[3 * i + k];
-            references[i].a[k] = a[3 * i + k];
-        }
-    }
+    split_references(p, v, a, references);
     if (!all_finite(p, 3 * ACM_LOAD_AWARE_N_AGENTS) || !all_finite(v, 3 * ACM_LOAD_AWARE_N_AGENTS) ||
         !all_finite(a, 3 * ACM_LOAD_AWARE_N_AGENTS) || !all_finite(rate, ACM_LOAD_AWARE_N_FILTER)) {
         return ACM_LOAD_AWARE_NOT_FINITE;

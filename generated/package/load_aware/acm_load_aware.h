@@ -28,7 +28,7 @@ typedef double acm_real;
 #define ACM_LOAD_AWARE_N_ESTIMATES 17
 #define ACM_LOAD_AWARE_N_LOAD_REF 30
 #define ACM_LOAD_AWARE_N_FILTER 24
-#define ACM_LOAD_AWARE_SOURCE_HASH "dcf0424883f748961c8c4a60a9f314e18353fda4a55d649a064e0ae3fd66a026"
+#define ACM_LOAD_AWARE_SOURCE_HASH "f66f24b08deb7c2fc72897afa5796311e215328ed689c7766935041e1ca27d00"
 #define ACM_LOAD_AWARE_N_ARM_NOMINAL 21 /* 3-DOF arm (Table I); geometry documented in symbolic/arm.py. */
 #define ACM_LOAD_AWARE_ARM_NOMINAL_LINK_MASS_1 0 /* [kg] link mass (1) */
 #define ACM_LOAD_AWARE_ARM_NOMINAL_LINK_MASS_2 1 /* [kg] link mass (2) */

@@ -23,6 +23,20 @@ static int all_finite(const acm_real *v, int n)
     return 1;
 }
 
+/* Each agent's reference from the generated function's (3, agents) columns. */
+static void split_references(const acm_real *p, const acm_real *v, const acm_real *a,
+                             acm_paper_reference references[ACM_PAPER_N_AGENTS])
+{
+    int i, k;
+    for (i = 0; i < ACM_PAPER_N_AGENTS; ++i) {
+        for (k = 0; k < 3; ++k) {
+            references[i].p[k] = p[3 * i + k];
+            references[i].v[k] = v[3 * i + k];
+            references[i].a[k] = a[3 * i + k];
+        }
+    }
+}
+
 /* The yaw reading nearest the last one: measured + 2 pi k. Exactly the reading when k = 0,
  * so that a run without crossings is the same bits as one without unwrapping. */
 static acm_real unwrap(acm_real previous, acm_real measured)
@@ -96,20 +110,13 @@ int acm_paper_references(const acm_real load_ref[ACM_PAPER_N_LOAD_REF], const ac
     acm_real p[3 * ACM_PAPER_N_AGENTS], v[3 * ACM_PAPER_N_AGENTS], a[3 * ACM_PAPER_N_AGENTS];
     const acm_real *arg[2];
     acm_real *res[3];
-    int i, k;
     arg[0] = load_ref;
     arg[1] = load;
     res[0] = p;
     res[1] = v;
     res[2] = a;
     acm_paper_references_fn(arg, res, 0, 0, 0);
-    for (i = 0; i < ACM_PAPER_N_AGENTS; ++i) {
-        for (k = 0; k < 3; ++k) {
-            references[i].p[k] = p[3 * i + k];
-            references[i].v[k] = v[3 * i + k];
-            references[i].a[k] = a[3 * i + k];
-        }
-    }
+    split_references(p, v, a, references);
     return all_finite(p, 3 * ACM_PAPER_N_AGENTS) && all_finite(v, 3 * ACM_PAPER_N_AGENTS) &&
                    all_finite(a, 3 * ACM_PAPER_N_AGENTS)
                ? ACM_PAPER_OK
