@@ -97,7 +97,9 @@ MUTATIONS = (
         "codegen/package.py",
         "length = measurement_model(vec, g).cable_length",
         'length = LOAD_AWARE.get(vec, "cable_length", N_CABLES)',
-        (f"{PKGT}::test_load_from_cables_puts_each_point_a_stretched_cable_below_its_end_effector",),
+        (
+            f"{PKGT}::test_load_from_cables_puts_each_point_a_stretched_cable_below_its_end_effector",
+        ),
         "the load from the cables at their unstretched length",
     ),
     Mutation(
