@@ -82,7 +82,8 @@ int @P@_init(@P@_state *state, const @P@_measurement *measured,
 
 /* One control period of dt seconds: the commands to hold until the next call, from the
  * measurement now and the reference now; then the state is advanced by dt (forward Euler).
- * Call at a fixed rate (the paper scenario's zero-order-hold loop: dt = 5 ms). */
+ * Call at a fixed rate: the project's zero-order-hold loop runs dt = 5 ms; 2 ms and faster
+ * were measured more robust (docs/deploying.md, "Rates"). */
 int @P@_step(@P@_state *state, const @P@_params *params, const @P@_measurement *measured,
              const @P@_reference *reference, acm_real dt, @P@_command *command);
 

@@ -28,7 +28,7 @@ typedef double acm_real;
 #define ACM_LOAD_AWARE_N_ESTIMATES 17
 #define ACM_LOAD_AWARE_N_LOAD_REF 30
 #define ACM_LOAD_AWARE_N_FILTER 24
-#define ACM_LOAD_AWARE_SOURCE_HASH "f66f24b08deb7c2fc72897afa5796311e215328ed689c7766935041e1ca27d00"
+#define ACM_LOAD_AWARE_SOURCE_HASH "32f2448d6683edce4bef5b02b21df2c8649d276a4e475ae2dcfcdba0271cfaac"
 #define ACM_LOAD_AWARE_N_ARM_NOMINAL 21 /* 3-DOF arm (Table I); geometry documented in symbolic/arm.py. */
 #define ACM_LOAD_AWARE_ARM_NOMINAL_LINK_MASS_1 0 /* [kg] link mass (1) */
 #define ACM_LOAD_AWARE_ARM_NOMINAL_LINK_MASS_2 1 /* [kg] link mass (2) */
@@ -253,7 +253,8 @@ int acm_load_aware_init(acm_load_aware_state *state, const acm_load_aware_measur
 
 /* One control period of dt seconds: the commands to hold until the next call, from the
  * measurement now and the reference now; then the state is advanced by dt (forward Euler).
- * Call at a fixed rate (the paper scenario's zero-order-hold loop: dt = 5 ms). */
+ * Call at a fixed rate: the project's zero-order-hold loop runs dt = 5 ms; 2 ms and faster
+ * were measured more robust (docs/deploying.md, "Rates"). */
 int acm_load_aware_step(acm_load_aware_state *state, const acm_load_aware_params *params, const acm_load_aware_measurement *measured,
              const acm_load_aware_reference *reference, acm_real dt, acm_load_aware_command *command);
 
