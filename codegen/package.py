@@ -197,6 +197,9 @@ def write_package(kind: str, out_dir: Path, header: str, digest: str) -> dict:
     if kind == "load_aware":
         sizes["N_FILTER"] = _size_of(references, "filter")
     defines = [f"#define {upper}_{k} {v}" for k, v in sizes.items()]
+    # the yaw's index in q = [x, y, z, phi, theta, psi, eta1, eta2, eta3]
+    q_psi = am.CONTROLLED[REFERENCE_NAMES.index("psi_d")]
+    defines.append(f"#define {upper}_Q_PSI {q_psi} /* the yaw's index in q */")
     defines.append(f'#define {upper}_SOURCE_HASH "{digest}"')
     for vec, tag in ((ARM, "ARM_NOMINAL"), (CTRL, "CTRL"), (OBSTACLE, "OBSTACLE"),
                      (WORLD, "WORLD"), *vectors):  # fmt: skip

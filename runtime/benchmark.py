@@ -266,7 +266,8 @@ def bench_package(reps: int) -> dict:
     lib = Library()
     sil.build()
     sc = load_scenario(sil.DEFAULT_SCENARIO)
-    n_periods = int(round(sc.simulation.duration_s / sc.simulation.dt_s)) // 5
+    sub = int(lib.manifest["zoh_substeps"])
+    n_periods = int(round(sc.simulation.duration_s / sc.simulation.dt_s)) // sub
     times: dict[str, list[float]] = {"double": [], "float": []}
     for _ in range(reps):
         for precision in times:
@@ -274,7 +275,7 @@ def bench_package(reps: int) -> dict:
     return {
         p: {"step_us": [1e6 * t for t in ts], "median_step_us": 1e6 * _median(ts)}
         for p, ts in times.items()
-    } | {"agent_steps_per_repetition": 2 * n_periods}
+    } | {"agent_steps_per_repetition": len(sc.agents) * n_periods}
 
 
 def library_cflags() -> str:

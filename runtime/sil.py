@@ -65,7 +65,7 @@ def _check(sc: Scenario) -> None:
     if sc.plant != "paper" or sc.controller != "paper" or sc.simulation.controller != "zoh":
         raise ScenarioError(
             f"{sc.path}: simulation.controller: the software-in-the-loop run needs the paper "
-            'plant and controller with controller = "zoh"'
+            'plant and controller with simulation.controller = "zoh"'
         )
 
 

@@ -24,8 +24,6 @@ typedef double acm_real;
 /* ---- sizes, parameter and state indices ------------------------------------------- */
 @DEFINES@
 
-/* index of the yaw in q = [x, y, z, phi, theta, psi, eta1, eta2, eta3] */
-#define @PU@_Q_PSI 5
 
 /* return codes */
 #define @PU@_OK 0

@@ -27,7 +27,8 @@ typedef double acm_real;
 #define ACM_PAPER_N_STATE 28
 #define ACM_PAPER_N_ESTIMATES 17
 #define ACM_PAPER_N_LOAD_REF 20
-#define ACM_PAPER_SOURCE_HASH "32f2448d6683edce4bef5b02b21df2c8649d276a4e475ae2dcfcdba0271cfaac"
+#define ACM_PAPER_Q_PSI 5 /* the yaw's index in q */
+#define ACM_PAPER_SOURCE_HASH "0c4dc065031b2f3ac1ad3c74ec0a8c84b486fa4baf16f3961d5fd995efad5bba"
 #define ACM_PAPER_N_ARM_NOMINAL 21 /* 3-DOF arm (Table I); geometry documented in symbolic/arm.py. */
 #define ACM_PAPER_ARM_NOMINAL_LINK_MASS_1 0 /* [kg] link mass (1) */
 #define ACM_PAPER_ARM_NOMINAL_LINK_MASS_2 1 /* [kg] link mass (2) */
@@ -183,8 +184,6 @@ typedef double acm_real;
 #define ACM_PAPER_STATE_M3_HAT 26
 #define ACM_PAPER_STATE_F_TIP_HAT 27
 
-/* index of the yaw in q = [x, y, z, phi, theta, psi, eta1, eta2, eta3] */
-#define ACM_PAPER_Q_PSI 5
 
 /* return codes */
 #define ACM_PAPER_OK 0
