@@ -56,8 +56,8 @@ $(VENV)/.installed: pyproject.toml
 venv: $(VENV)/.installed
 
 codegen: $(VENV)/.installed
-	@echo "generating the C from symbolic/ (about 20 s) ..."
-	$(PY) -m codegen
+	@echo "generating the C from symbolic/ (about 20 s; nothing to do when it is up to date) ..."
+	$(PY) -m codegen --if-stale
 	@$(MAKE) --no-print-directory -j2 lib $(addprefix teamlib-,$(TEAMS))
 
 # The team libraries (N agents, any rigid payload), one folder per family and size: those the
@@ -80,7 +80,7 @@ teamlib-%:
 # (what the runtime calls, with PY set to its own interpreter)
 team-build:
 	@echo "generating $(KIND) for $(AGENTS) agents ..."
-	@$(PY) -m codegen --agents $(AGENTS) --kind $(KIND) --out $(GEN)/team/$(KIND)-n$(AGENTS)
+	@$(PY) -m codegen --if-stale --agents $(AGENTS) --kind $(KIND) --out $(GEN)/team/$(KIND)-n$(AGENTS)
 	@$(MAKE) --no-print-directory lib GEN=$(GEN)/team/$(KIND)-n$(AGENTS) OPT_COLD=$(OPT_TEAM_RECORDS)
 
 lib: check-cc $(GEN)/libacm.so
@@ -108,7 +108,7 @@ $(GEN)/libacm.so: $(RECORDS) $(filter-out $(RECORDS),$(OBJECTS))
 	@echo "compiled $@ from $(words $(OBJECTS)) C files"
 
 test: codegen
-	$(PY) -m pytest -q -n 2
+	$(PY) -m pytest -q -n 2 --dist worksteal
 
 run: codegen
 	$(PY) -m runtime.simulate --replay

@@ -210,6 +210,36 @@ def generate(out_dir: Path, team: int | None = None, kind: str = "team_load_awar
     return manifest
 
 
+def up_to_date(out_dir: Path, team: int | None, kind: str) -> bool:
+    """Whether ``out_dir`` already holds what ``generate`` would write.
+
+    That is: the manifest of the same family with the current sources' hash, and every file
+    it names. The generated text is a function of the sources alone (tested: a fresh run
+    equals the committed files), so the hash decides. A missing file does not pass; a
+    generated file edited by hand is not looked at (``python -m codegen`` rewrites it, and
+    the tests compare the committed files with a fresh run).
+    """
+    path = out_dir / "manifest.json"
+    if not path.exists():
+        return False
+    try:
+        manifest = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return False
+    files = hashed_files(ROOT)
+    want_team = None if team is None else {"agents": team, "kind": kind}
+    if (
+        manifest.get("source_hash") != source_hash(ROOT, files)
+        or manifest.get("hashed_files") != files
+        or manifest.get("team") != want_team
+    ):
+        return False
+    named = {f["file"] for f in manifest["functions"]} | {f"{PREFIX}_meta.c"}
+    for kind_name, pkg in (manifest.get("packages") or {}).items():
+        named |= {f"package/{kind_name}/{name}" for name in pkg["files"]}
+    return all((out_dir / name).exists() for name in named)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
     parser = argparse.ArgumentParser(prog="python -m codegen", description=__doc__)
@@ -232,9 +262,18 @@ def main(argv: list[str] | None = None) -> int:
         default="team_load_aware",
         help="the team library's family (default: team_load_aware)",
     )
+    parser.add_argument(
+        "--if-stale",
+        action="store_true",
+        help="do nothing when the folder's manifest already holds the sources' hash and "
+        "every file it names exists (what make codegen runs)",
+    )
     args = parser.parse_args(argv)
     if args.agents is not None and not 2 <= args.agents <= closed_loop.MAX_AGENTS:
         parser.error(f"--agents: expected 2 to {closed_loop.MAX_AGENTS}, got {args.agents}")
+    if args.if_stale and up_to_date(args.out, args.agents, args.kind):
+        print(f"codegen: {args.out} is up to date with symbolic/ and codegen/")
+        return 0
     start = time.perf_counter()
     manifest = generate(args.out, args.agents, args.kind)
     n = len(manifest["functions"])

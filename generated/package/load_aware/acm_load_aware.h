@@ -29,7 +29,7 @@ typedef double acm_real;
 #define ACM_LOAD_AWARE_N_LOAD_REF 30
 #define ACM_LOAD_AWARE_N_FILTER 24
 #define ACM_LOAD_AWARE_Q_PSI 5 /* the yaw's index in q */
-#define ACM_LOAD_AWARE_SOURCE_HASH "0c4dc065031b2f3ac1ad3c74ec0a8c84b486fa4baf16f3961d5fd995efad5bba"
+#define ACM_LOAD_AWARE_SOURCE_HASH "54a345e04dd476ead24ccb02a4756a1fafb28ebf8ad56b1de5ff856584ec62a6"
 #define ACM_LOAD_AWARE_N_ARM_NOMINAL 21 /* 3-DOF arm (Table I); geometry documented in symbolic/arm.py. */
 #define ACM_LOAD_AWARE_ARM_NOMINAL_LINK_MASS_1 0 /* [kg] link mass (1) */
 #define ACM_LOAD_AWARE_ARM_NOMINAL_LINK_MASS_2 1 /* [kg] link mass (2) */
