@@ -57,7 +57,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 from runtime.library import Library, LibraryError  # noqa: E402
 from runtime.mujoco_model import apply_inputs, mjcf, set_state  # noqa: E402
-from runtime.package import Package  # noqa: E402
+from runtime.package import Package, agent_vectors  # noqa: E402
 from runtime.scenario import Scenario, ScenarioError, load_scenario  # noqa: E402
 from runtime.simulate import initial_state  # noqa: E402
 
@@ -165,14 +165,7 @@ def fly(sc: Scenario, duration_s: float, rate_hz: float = DEFAULT_RATE_HZ) -> Fl
     # 3. parameters, per agent
     p = sc.param_arrays(lib.parameter_fields)
 
-    def column(name: str, i: int) -> np.ndarray:
-        a = np.asarray(p[name], dtype=float)
-        return a[:, i] if a.ndim == 2 else a
-
-    params = [
-        pkg.params(*(column(k, i) for k in ("arm_nominal", "ctrl", "obstacle", "world")))
-        for i in range(n)
-    ]
+    params = [pkg.params(*agent_vectors(p, i)) for i in range(n)]
     limits = [a.limits for a in sc.agents]
     load_aware = sc.controller == "load_aware"
     generator = pkg.reference_state() if load_aware else None

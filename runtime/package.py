@@ -34,6 +34,22 @@ def _array(values, n: int):
     return (_D * n)(*values)
 
 
+#: The vectors of one agent's parameter struct, in its order.
+AGENT_VECTORS = ("arm_nominal", "ctrl", "obstacle", "world")
+
+
+def agent_vectors(params: dict, i: int) -> list[np.ndarray]:
+    """Agent ``i``'s ``AGENT_VECTORS`` from packed scenario parameters.
+
+    Per-agent vectors are the columns; shared ones are plain vectors.
+    """
+    out = []
+    for name in AGENT_VECTORS:
+        a = np.asarray(params[name], dtype=float)
+        out.append(a[:, i] if a.ndim == 2 else a.reshape(-1))
+    return out
+
+
 class Package:
     """A controller package, compiled and loaded (double precision).
 
@@ -232,14 +248,10 @@ def c_parameters(sc, lib) -> str:
                 for f, v in zip(fields, values, strict=True)]  # fmt: skip
         return "{\n" + "\n".join(rows) + f"\n{indent[:-4]}}}"
 
-    def column(name: str, i: int):
-        a = np.asarray(p[name], dtype=float)
-        return a[:, i] if a.ndim == 2 else a
-
     agents = []
     for i in range(n):
-        parts = [vector(k if k != "arm_nominal" else "arm", column(k, i), " " * 12)
-                 for k in ("arm_nominal", "ctrl", "obstacle", "world")]  # fmt: skip
+        parts = [vector(k if k != "arm_nominal" else "arm", v, " " * 12)
+                 for k, v in zip(AGENT_VECTORS, agent_vectors(p, i), strict=True)]  # fmt: skip
         agents.append(
             f"    {{ /* agent {i + 1} */\n        " + ",\n        ".join(parts) + "\n    }"
         )

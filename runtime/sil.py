@@ -29,6 +29,7 @@ import numpy as np
 from runtime.cli import HelpFormatter, plain_help
 from runtime.engine import ClosedLoop
 from runtime.library import GENERATED, ROOT, Library, LibraryError
+from runtime.package import AGENT_VECTORS
 from runtime.records import unpack
 from runtime.scenario import Scenario, ScenarioError, load_scenario
 from runtime.simulate import initial_state, measurement_noise
@@ -40,8 +41,6 @@ MAGIC = 0x314D4341
 # how the input file gives each input of paper_plant_period (sil_main.c)
 FIXED, SET_HERE, HALF_STEPS, PER_PERIOD = range(4)
 SET_BY_PROGRAM = ("x", "t", "dt", "thrust", "torque", "joint_torque")
-#: The package's parameters per agent, in the order the program reads them.
-AGENT_VECTORS = ("arm_nominal", "ctrl", "obstacle", "world")
 
 
 @dataclass

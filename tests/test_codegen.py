@@ -96,27 +96,32 @@ CODEGEN = (".c", ".h", ".json")
 
 
 def test_codegen_is_deterministic_and_matches_committed(tmp_path):
-    """Regenerating gives byte-identical files, equal to what is committed.
+    """Regenerating twice gives byte-identical files, equal to what is committed.
 
-    The committed files come from another process's run (``make codegen``), so one fresh
-    run equal to them is the determinism check (set and dict orders, hashes, addresses).
+    The two runs are separate processes, started together (their wall time is one run's).
     """
-    subprocess.run(
-        [sys.executable, "-m", "codegen", "--out", str(tmp_path / "a")],
-        cwd=ROOT,
-        check=True,
-        capture_output=True,
-    )
+    runs = [
+        subprocess.Popen(
+            [sys.executable, "-m", "codegen", "--out", str(tmp_path / out)],
+            cwd=ROOT,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        for out in ("a", "b")
+    ]
+    assert [r.wait() for r in runs] == [0, 0]
 
     def files(folder: Path) -> list[str]:  # the library's and the packages' (not team/, build/)
         paths = [*folder.glob("*.*"), *folder.glob("package/*/*.*")]
         return sorted(p.relative_to(folder).as_posix() for p in paths if p.suffix in CODEGEN)
 
     names = files(tmp_path / "a")
+    assert names == files(tmp_path / "b")
     assert any(n.startswith("package/paper/") for n in names)
     assert names == files(GENERATED)
     for n in names:
         a = (tmp_path / "a" / n).read_bytes()
+        assert a == (tmp_path / "b" / n).read_bytes(), n
         assert a == (GENERATED / n).read_bytes(), f"{n} differs from generated/: run make codegen"
 
 
