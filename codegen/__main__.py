@@ -30,7 +30,11 @@ CODEGEN_OPTIONS: dict[str, dict] = {}
 
 def _exact(f: ca.Function) -> bool:
     """Functions of the exact-measurement loop (with the two-lane agent pair it calls)."""
-    return "noiseless" in f.name() or f.name() in ("paper_agent_pair", "paper_coupling")
+    return "noiseless" in f.name() or f.name() in (
+        "paper_agent_pair",
+        "load_aware_agent_pair",
+        "paper_coupling",
+    )
 
 
 def team_groups(kind: str, n: int) -> dict[str, list[ca.Function]]:

@@ -41,12 +41,14 @@ from codegen.unpack import (
     payload_model,
     team_measurement_model,
     team_nominal_payload,
+    tilt_model,
     uav_inertia,
 )
 from symbolic import aerial_manipulator as am
 from symbolic import closed_loop as cl
 from symbolic import load_aware as la
 from symbolic import load_measurement as lm
+from symbolic import nsb as nsb_mod
 from symbolic import payload as payload_mod
 from symbolic import team
 from symbolic.controller import ESTIMATE_SLICE
@@ -141,6 +143,7 @@ class Plant:
             wind_rate=SX.sym("wind_rate", 3, n),
             noise=SX.sym("noise", cl.N_NOISE, n),
         )
+        self.agent_noise = self.exo.noise  # each agent's measurement error (N_NOISE rows)
         self.cable_noise = None
         if self.n_lag:
             self.cable_noise = SX.sym("cable_noise", lm.NOISE_PER_CABLE, n)
@@ -191,25 +194,43 @@ class Plant:
             return None
         vec = self.inputs["load_aware"]
         model, g = self.reference_model(), gravity(self.inputs["world"])
+        layout = team_reference_vector(self.n) if self.plant == "team" else LOAD_AWARE
+        tilt = tilt_model(vec, self.inputs["arm_nominal"], self.inputs["ctrl"], layout)
         if not self.n_filter:
-            return la.feedforward_trajectory(self.load_ref, model, g)
+            return la.feedforward_trajectory(self.load_ref, model, g, tilt)
         n = self.n
         lag = self.x[cl.measurement_lag_slice(self.n_filter, self.n_lag, n)]
         measured, lag_rate = lm.delayed(self.measurement(), lag, self._measurement_model().delay)
         pos, vel = lm.unstack(measured, n)
         self.reading = (pos, vel)
         p_payload, v_payload = lm.payload_motion(pos, vel)
-        layout = LOAD_AWARE
         if self.plant == "team":  # the centroid measured, the centre of mass compared
-            layout = team_reference_vector(n)
             offset, offset_rate = team.centroid_offset(self.load_ref, model)
             p_payload, v_payload = p_payload - offset, v_payload - offset_rate
         refs, self.filter_rate = la.feedback_references(
             self.load_ref, model, g, p_payload, v_payload,
             self.x[cl.reference_filter_slice(self.n_filter, n)], feedback_gains(vec, layout), vel,
+            tilt, self.level_ee_velocity(),
         )  # fmt: skip
         self.filter_rate = ca.vertcat(self.filter_rate, lag_rate)
         return refs
+
+    def level_ee_velocity(self) -> SX:
+        """Each end-effector's velocity as the NSB (16) sees it (3, N).
+
+        From the measured coordinates (``q`` plus the agent's ``noise``) and rates, the
+        vehicle level (``nsb.nsb_coordinates``) and the nominal arm: the vehicles' and arms'
+        own motion without the attitude's (the swing feedback's measured cable top).
+        """
+        out = []
+        for i in range(self.n):
+            q, q_dot, _ = cl.split_agent(self.x[cl.agent_slice(i)])
+            q_c = (q + self.agent_noise[:, i])[am.CONTROLLED]
+            arm = arm_model(self.inputs["arm_nominal"][:, i])
+            qs = SX.sym("q_c", 7)  # differentiated on a symbol, then substituted
+            p = am.ee_position(nsb_mod.nsb_coordinates(qs), arm)
+            out.append(ca.substitute(ca.jtimes(p, qs, q_dot[am.CONTROLLED]), qs, q_c))
+        return ca.horzcat(*out)
 
     def measurement(self) -> SX:
         """What the swing feedback measures now (``load_measurement.stack``), before the lag.
@@ -251,6 +272,11 @@ class Plant:
         return payload_model(self.inputs["payload"], self.n)
 
     @property
+    def load_aware_agent(self) -> bool:
+        """Whether the agents are the load-aware agent (``controller.Extensions``)."""
+        return self.references == "load_aware"
+
+    @property
     def has_lyapunov(self) -> bool:
         """Whether the family's controller has the paper's Lyapunov function."""
         return self.references not in OWN_CONTROLLER
@@ -268,7 +294,8 @@ class Plant:
         controls = None
         if self.plant in MULTIBODY:
             cols = [{k: v[:, i] if v.shape[1] == n else v for k, v in p.items()} for i in range(n)]
-            plants, ctrls = zip(*[_agent_models(c) for c in cols], strict=True)
+            agents = [_agent_models(c, self.load_aware_agent) for c in cols]
+            plants, ctrls = zip(*agents, strict=True)
             if self.references == "geometric":
                 controls = cl.geometric_controls(
                     self.x, self.load_ref, list(plants), list(ctrls),
@@ -277,9 +304,12 @@ class Plant:
                 )  # fmt: skip
         if self.plant in SWINGING:
             payload = self.payload_model()
+            extra = self.filter_rate
+            if held and self.n_filter:  # the references' filter is the controller's: still
+                extra = ca.vertcat(SX.zeros(self.n_filter), extra[self.n_filter :])
             return cl.swing_closed_loop(
                 self.x, self.exo, list(plants), list(ctrls), load, payload, g, with_lyapunov,
-                self.held if held else None, refs, self.filter_rate, controls,
+                self.held if held else None, refs, extra, controls,
             )  # fmt: skip
         if self.plant == "paper":
             return cl.paper_closed_loop(
@@ -287,7 +317,13 @@ class Plant:
                 self.held if held else None, refs, controls,
             )  # fmt: skip
         ctrls = [
-            controller_params(p["ctrl"][:, i], p["obstacle"], p["arm_nominal"][:, i], p["world"])
+            controller_params(
+                p["ctrl"][:, i],
+                p["obstacle"],
+                p["arm_nominal"][:, i],
+                p["world"],
+                self.load_aware_agent,
+            )  # fmt: skip
             for i in range(N)
         ]
         arms = [arm_model(p["arm"][:, i]) for i in range(N)]
@@ -363,6 +399,7 @@ def record_layout(kind: str, n: int = N) -> list[tuple[str, tuple[int, ...]]]:
             ("payload_quat", (4,)),
             *quasi,
             ("swing", (3,)),
+            ("swing_residual", (3,)),
             ("cable_tension", (1, n)),
             ("cable_taut", (1, n)),
             ("cable_angle", (1, n)),
@@ -423,7 +460,7 @@ def _record(plant: Plant, ex: dict) -> dict[str, SX]:
         "uav_euler": cols(lambda i: agents[i][0][3:6]),
         "uav_euler_des": cols(lambda i: ctl[i]["att_d"]),
         "ee_pos": cols(lambda i: ex["p_ee"][i]),
-        "ee_pos_des": cols(lambda i: ex["refs"][i]["p"]),
+        "ee_pos_des": cols(lambda i: ex["refs"][i].get("ee_p", ex["refs"][i]["p"])),
         "eta": cols(lambda i: agents[i][0][6:9]),
         "eta_des": cols(lambda i: ctl[i]["q_cd"][4:7]),
         "thrust": cols(lambda i: ctl[i]["applied_thrust"]),
@@ -481,6 +518,13 @@ def _record(plant: Plant, ex: dict) -> dict[str, SX]:
             rec["swing"] = pose["centre"] - quasi["centre"]
         else:
             rec["swing"] = team.swing(x_payload, ca.horzcat(*ex["p_ee"]), plant.payload_model())
+        rec["swing_residual"] = rec["swing"]  # (6): the references mean vertical cables
+        if plant.references != "paper":  # the planned cable lead is not swing
+            model = plant.reference_model()
+            g = gravity(plant.inputs["world"])
+            intended = la.intended_attachments(load_ref, model, g, ca.horzcat(*ex["p_ee"]))
+            actual, _ = payload_mod.attachment_points(x_payload, plant.payload_model())
+            rec["swing_residual"] = ca.sum2(actual - intended) / n
         rec.update(
             {
                 "payload_quat": x_payload[6:10],
@@ -505,11 +549,21 @@ def _flatten(rec: dict[str, SX], layout) -> SX:
 
 def functions() -> list[ca.Function]:
     """RHS, record, RK4 step and chunk functions for every plant, and the ZOH loop."""
-    pairs = {noisy: {2: _agent_pair(noisy)} for noisy in (True, False)}
+    pairs = {
+        variant: {noisy: {2: _agent_pair(noisy, 2, variant)} for noisy in (True, False)}
+        for variant in AGENT_VARIANTS
+    }
     out = []
     for kind in KINDS:
         out += _family(Plant(kind), pairs)
     return out
+
+
+#: The agents' controllers: the paper's (the paper's families and the geometric baseline's
+#: arm loop), and the load-aware agent (``symbolic.controller.Extensions``).
+AGENT_VARIANTS = ("paper", "load_aware")
+#: The family that emits each variant's agent Functions (every family of a variant calls them).
+_EMITS_AGENTS = {"paper": "paper", "load_aware": "swing_load_aware"}
 
 
 def lane_groups(n: int) -> list[list[int]]:
@@ -534,8 +588,10 @@ def team_functions(kind: str, n: int) -> list[ca.Function]:
     widths = sorted({len(g) for g in lane_groups(n)})
     # the measured-state agents only: no exact-measurement loop (a team's library compiles
     # in about half the time; that loop would be about 9 % faster)
-    agents = {True: {w: _agent_pair(True, w) for w in widths}}
-    return [*agents[True].values(), *_family(Plant(kind, n), agents)]
+    plant = Plant(kind, n)
+    variant = "load_aware" if plant.load_aware_agent else "paper"
+    agents = {True: {w: _agent_pair(True, w, variant) for w in widths}}
+    return [*agents[True].values(), *_family(plant, {variant: agents})]
 
 
 def _family(plant: Plant, pairs: dict[bool, dict[int, ca.Function]]) -> list[ca.Function]:
@@ -544,16 +600,20 @@ def _family(plant: Plant, pairs: dict[bool, dict[int, ca.Function]]) -> list[ca.
     x, exo = plant.x, plant.exo
     # multibody plants flying the paper's controller: the agents in two SIMD lanes
     two_lanes = plant.plant in MULTIBODY and plant.has_lyapunov
-    ex_fast = plant.build(with_lyapunov=False) if not two_lanes or kind == "paper" else None
+    ex_fast = plant.build(with_lyapunov=False) if not two_lanes or kind in ZOH_KINDS else None
     base = {"x": x, "load_ref": exo.load_ref, "wind": exo.wind, "noise": exo.noise}
     if two_lanes:
         # two agents in one pass of two SIMD lanes (codegen/two_lane.py)
+        variant = "load_aware" if plant.load_aware_agent else "paper"
+        agents = pairs[variant]
         coupling = _coupling(plant)
-        rhs = _two_lane_rhs(plant, coupling, pairs[True], noisy=True)
+        rhs = _two_lane_rhs(plant, coupling, agents[True], noisy=True)
         rhs_exact = (
-            _two_lane_rhs(plant, coupling, pairs[False], noisy=False) if False in pairs else None
+            _two_lane_rhs(plant, coupling, agents[False], noisy=False) if False in agents else None
         )
-        pair_parts = [pairs[True][2], coupling, pairs[False][2]] if kind == "paper" else [coupling]
+        pair_parts = [coupling]
+        if _EMITS_AGENTS[variant] == kind:
+            pair_parts = [agents[True][2], coupling, agents[False][2]]
     else:
         rhs = make(f"{kind}_rhs", {**base, **plant.inputs}, {"x_dot": ex_fast["x_dot"]})
     ex = plant.build(with_lyapunov=True)
@@ -579,7 +639,7 @@ def _family(plant: Plant, pairs: dict[bool, dict[int, ca.Function]]) -> list[ca.
     if rhs_exact is not None:  # the exact-measurement loop (not for a team)
         step_exact = _step(rhs_exact, plant, f"{kind}_noiseless")
         out += [rhs_exact, step_exact, _chunk(step_exact, f"{kind}_noiseless", CHUNK_STEPS)]
-    if kind == "paper":
+    if kind in ZOH_KINDS:
         out += _zoh_functions(plant, ex_fast)
     if plant.n_lag:  # the swing feedback's reading (its lag starts at the exact one)
         used = {k: plant.inputs[k] for k in ("arm", "world", "load_aware")}
@@ -590,7 +650,7 @@ def _family(plant: Plant, pairs: dict[bool, dict[int, ca.Function]]) -> list[ca.
                 {"y": plant.measurement()},
             )  # fmt: skip
         )
-    if kind == "swing" or plant.plant == "team":  # the plant alone (tests against MuJoCo)
+    if kind not in ZOH_KINDS and (kind == "swing" or plant.plant == "team"):  # MuJoCo tests
         held = plant.build(with_lyapunov=False, held=True)
         out.append(
             make(
@@ -628,6 +688,10 @@ def _coupling(plant: Plant) -> ca.Function:
         tied = cl.load_coupling(plant.x, plant.load_ref, stub, load, g, refs)
     if refs is not None:
         ins["load_aware"] = p["load_aware"]
+    if plant.references == "load_aware":  # the tilt-aware references' vehicles
+        ins["arm_nominal"], ins["ctrl"] = p["arm_nominal"], p["ctrl"]
+    if plant.n_filter:  # the swing feedback's measured end-effectors
+        ins["agent_noise"] = plant.agent_noise
     if plant.cable_noise is not None:
         ins["cable_noise"] = plant.cable_noise
     if plant.filter_rate is not None:
@@ -639,20 +703,33 @@ def _coupling(plant: Plant) -> ca.Function:
         {
             "tension": ca.horzcat(*tied["tension"]),
             **{f"{k}_d": ca.horzcat(*[r[k] for r in tied["refs"]]) for k in ("p", "v", "a")},
+            **(_arm_references(tied["refs"]) if plant.load_aware_agent else {}),
             "trig": ca.horzcat(*[_trig(plant.x[cl.agent_slice(i)]) for i in range(n)]),
             **extra,
         },
     )
 
 
-def _agent_pair(noisy: bool, lanes: int = 2) -> ca.Function:
+def _arm_references(refs: list[dict[str, SX]]) -> dict[str, SX]:
+    """``arm_v_d``, ``arm_a_d`` (3, N): what the arm realises alone of each reference.
+
+    Zero where the references have no such part (no swing feedback).
+    """
+    return {f"arm_{k}_d": ca.horzcat(*[r.get(f"arm_{k}", SX.zeros(3)) for r in refs]) for k in "va"}
+
+
+def _agent_pair(noisy: bool, lanes: int = 2, variant: str = "paper") -> ca.Function:
     """One agent's closed loop (``agent_closed_loop``), run for both agents as two SIMD lanes.
 
     With ``noisy`` each agent's controller sees its state plus its column of ``noise``. The
-    same pair serves every multibody plant: only the coupling differs. Without ``noisy`` the
-    estimates are not projected (the paper's laws; 9 % fewer instructions in the pair,
-    measured): a run that projects uses the noisy pair with zero noise (``runtime.engine``).
+    same pair serves every multibody plant of its ``variant`` (``AGENT_VARIANTS``): only the
+    coupling differs. Without ``noisy`` the estimates are not projected (the paper's laws;
+    9 % fewer instructions in the pair, measured): a run that projects uses the noisy pair
+    with zero noise (``runtime.engine``). The load-aware agent also takes ``arm_v_d``,
+    ``arm_a_d`` (``_arm_references``).
     """
+    load_aware = variant == "load_aware"
+    arm_refs = {"arm_v_d": SX.sym("arm_v_d", 3), "arm_a_d": SX.sym("arm_a_d", 3)}
     xa = SX.sym("x", cl.N_AGENT)
     single = {
         "x": xa,
@@ -660,6 +737,7 @@ def _agent_pair(noisy: bool, lanes: int = 2) -> ca.Function:
         "p_d": SX.sym("p_d", 3),
         "v_d": SX.sym("v_d", 3),
         "a_d": SX.sym("a_d", 3),
+        **(arm_refs if load_aware else {}),
         "wind": SX.sym("wind", 3),
         **({"noise": SX.sym("noise", cl.N_NOISE)} if noisy else {}),
         "uav": UAV.symbol(),
@@ -670,24 +748,27 @@ def _agent_pair(noisy: bool, lanes: int = 2) -> ca.Function:
         "world": WORLD.symbol(),
         "obstacle": OBSTACLE.symbol(),
     }
-    plants, ctrls = _agent_models(single)
+    plants, ctrls = _agent_models(single, load_aware)
     if not noisy:
         ctrls = replace(ctrls, bounds=None)
+    refs = {"p": single["p_d"], "v": single["v_d"], "a": single["a_d"]}
+    if load_aware:
+        refs.update(arm_v=single["arm_v_d"], arm_a=single["arm_a_d"])
     agent = cl.agent_closed_loop(
         xa,
         single["tension"],
-        {"p": single["p_d"], "v": single["v_d"], "a": single["a_d"]},
+        refs,
         single["wind"],
         single["noise"] if noisy else SX.zeros(cl.N_NOISE),
         plants,
         ctrls,
         gravity(single["world"]),
     )
-    one = make("paper_agent", single, {"x_dot": agent["x_dot"]})
+    one = make(f"{variant}_agent", single, {"x_dot": agent["x_dot"]})
     # the coupling already takes sine and cosine of every attitude and joint angle
     one = trigonometry_as_input(one, "x", ANGLES, "trig")
     group = "pair" if lanes == 2 else "quad"
-    pair_name = f"paper_noisy_agent_{group}" if noisy else f"paper_agent_{group}"
+    pair_name = f"{variant}_noisy_agent_{group}" if noisy else f"{variant}_agent_{group}"
     return two_lane.pair_function(one, pair_name, {"world", "obstacle"}, lanes)
 
 
@@ -710,10 +791,11 @@ def _two_lane_rhs(plant: Plant, coupling: ca.Function, pair: dict[int, ca.Functi
     if plant.cable_noise is not None:  # the payload measurement's errors (exact: zero)
         rows = plant.noise_rows - cl.N_NOISE
         given["cable_noise"] = ins["noise"][cl.N_NOISE :, :] if noisy else ca.MX(rows, n)
+        given["agent_noise"] = ins["noise"][: cl.N_NOISE, :] if noisy else ca.MX(cl.N_NOISE, n)
     c = coupling(**{k: given[k] for k in coupling.name_in()})
     per_agent = {
         "x": ca.reshape(ins["x"][: cl.N_AGENT * n], cl.N_AGENT, n),
-        **{k: c[k] for k in ("tension", "p_d", "v_d", "a_d")},
+        **{k: c[k] for k in ("tension", "p_d", "v_d", "a_d", "arm_v_d", "arm_a_d") if k in c},
         **{k: ins[k] for k in ("wind", "uav", "limits", "arm", "arm_nominal", "ctrl")},
         **({"noise": ins["noise"][: cl.N_NOISE, :]} if noisy else {}),
         "trig": c["trig"],
@@ -744,10 +826,11 @@ def _trig(x_agent: SX) -> SX:
     return ca.vertcat(*[f(x_agent[k]) for k in ANGLES for f in (ca.sin, ca.cos)])
 
 
-def _agent_models(single: dict[str, SX]) -> tuple[cl.AgentPlant, object]:
+def _agent_models(single: dict[str, SX], load_aware: bool = False) -> tuple[cl.AgentPlant, object]:
     """One agent's plant and controller parameters from its single-column symbols.
 
-    Keys ``uav``, ``limits``, ``arm``, ``arm_nominal``, ``ctrl``, ``obstacle``, ``world``.
+    Keys ``uav``, ``limits``, ``arm``, ``arm_nominal``, ``ctrl``, ``obstacle``, ``world``;
+    ``load_aware``: the load-aware agent's controller (``controller.Extensions``).
     """
     lim = single["limits"]
     limits = cl.Limits(
@@ -758,7 +841,7 @@ def _agent_models(single: dict[str, SX]) -> tuple[cl.AgentPlant, object]:
     uav = single["uav"]
     plant = cl.AgentPlant(UAV.get(uav, "mass"), uav_inertia(uav), arm_model(single["arm"]), limits)
     ctrl = controller_params(
-        single["ctrl"], single["obstacle"], single["arm_nominal"], single["world"]
+        single["ctrl"], single["obstacle"], single["arm_nominal"], single["world"], load_aware
     )
     return plant, ctrl
 
@@ -863,14 +946,25 @@ def _chunk(step: ca.Function, kind: str, k: int, name: str | None = None) -> ca.
     return chunk
 
 
+#: Families with a zero-order-hold loop: the paper's controller on both of its plants, and
+#: the load-aware controller of the C package (its references' filter sampled with it).
+ZOH_KINDS = ("paper", "swing", "swing_load_aware")
+
+
 def _zoh_functions(plant: Plant, ex_fast: dict) -> list[ca.Function]:
     """The controllers sampled every ``ZOH_SUBSTEPS`` steps, their inputs held in between.
 
-    ``paper_zoh_period``: at the period's start each controller computes its inputs and
+    ``<kind>_zoh_period``: at the period's start each controller computes its inputs and
     its state rate from the (noisy) measurement; the plant runs ``ZOH_SUBSTEPS`` RK4 steps
     with those inputs held; the controller state advances by forward Euler over the period
-    (a discrete-time implementation, as on an embedded computer).
+    (a discrete-time implementation, as on an embedded computer). The controller state is
+    each agent's (references, command filter, estimates) and, for the load-aware
+    references, their correction filter; the payload measurement's lag is the sensor's and
+    runs with the plant. Also ``<kind>_controllers``, ``<kind>_plant_rhs`` (the plant with
+    held inputs), ``<kind>_plant_period`` (the plant alone over a period, for the
+    software-in-the-loop program) and ``<kind>_zoh_chunk``.
     """
+    kind, n = plant.kind, plant.n
     x, exo = plant.x, plant.exo
     ctl = ex_fast["ctl"]
     ctrl_out = {
@@ -879,61 +973,61 @@ def _zoh_functions(plant: Plant, ex_fast: dict) -> list[ca.Function]:
         "joint_torque": ca.horzcat(*[c["joint_torque"] for c in ctl]),
         "xc_dot": ca.vertcat(*[c["xc_dot"] for c in ctl]),
     }
+    if plant.n_filter:
+        ctrl_out["filter_rate"] = plant.filter_rate[: plant.n_filter]
     base = {"x": x, "load_ref": exo.load_ref, "wind": exo.wind, "noise": exo.noise}
-    controllers = make("paper_controllers", {**base, **plant.inputs}, ctrl_out)
+    controllers = make(f"{kind}_controllers", {**base, **plant.inputs}, ctrl_out)
     held_ex = plant.build(with_lyapunov=False, held=True)
     plant_rhs = make(
-        "paper_plant_rhs", {**base, **plant.held, **plant.inputs}, {"x_dot": held_ex["x_dot"]}
+        f"{kind}_plant_rhs", {**base, **plant.held, **plant.inputs}, {"x_dot": held_ex["x_dot"]}
     )
 
-    n = ZOH_SUBSTEPS
+    sub = ZOH_SUBSTEPS
     xs, t, h = ca.MX.sym("x", x.numel()), ca.MX.sym("t"), ca.MX.sym("dt")
-    exo_mx = _mx_exo(2 * n + 1)
+    exo_mx = _mx_exo(2 * sub + 1, plant.load_ref.shape[0], plant.noise_rows, n)
     events = ca.MX.sym("events", EVENTS.size)
     params = _mx_params(plant)
-    args = dict(params)
-    args["load"] = _event_load(params["load"], events, t)
-    fixed = list(args.values())
-    noise = ca.reshape(exo_mx["noise"], cl.N_NOISE, N)
-    wind0 = ca.reshape(exo_mx["wind_stages"][:, 0], 3, N)
+    fixed = list(_with_events(plant.plant, params, events, t).values())
+    noise = ca.reshape(exo_mx["noise"], plant.noise_rows, n)
+    wind0 = ca.reshape(exo_mx["wind_stages"][:, 0], 3, n)
     c = controllers(xs, exo_mx["load_ref_stages"][:, 0], wind0, noise, *fixed)
     u = c[:3]
 
     def f(xx, k):
-        wind = ca.reshape(exo_mx["wind_stages"][:, k], 3, N)
+        wind = ca.reshape(exo_mx["wind_stages"][:, k], 3, n)
         return plant_rhs(xx, exo_mx["load_ref_stages"][:, k], wind, noise, *u, *fixed)
 
-    x_end = _rk4(f, xs, h, n)
+    x_end = _rk4(f, xs, h, sub)
     # controller states: forward Euler over the period (the plant rhs leaves them still)
-    mask = ca.DM([0.0] * cl.N_PLANT + [1.0] * (cl.N_AGENT - cl.N_PLANT))
-    mask = ca.repmat(mask, N, 1)
+    n_xc = cl.N_AGENT - cl.N_PLANT
     xc_step = ca.MX.zeros(x.numel())
-    for i in range(N):
+    for i in range(n):
         lo = cl.N_AGENT * i + cl.N_PLANT
-        xc_step[lo : lo + cl.N_AGENT - cl.N_PLANT] = c[3][
-            (cl.N_AGENT - cl.N_PLANT) * i : (cl.N_AGENT - cl.N_PLANT) * (i + 1)
-        ]
-    x_next = x_end + n * h * xc_step
+        xc_step[lo : lo + n_xc] = c[3][n_xc * i : n_xc * (i + 1)]
+    if plant.n_filter:
+        block = cl.reference_filter_slice(plant.n_filter, n)
+        xc_step[block] = c[4]
+    x_next = x_end + sub * h * xc_step
     ins = {"x": xs, "t": t, "dt": h, **exo_mx, **params, "events": events}
-    period = ca.Function("paper_zoh_period", list(ins.values()), [x_next], list(ins), ["x_next"])
-    k_periods = CHUNK_STEPS // n
+    period = ca.Function(f"{kind}_zoh_period", list(ins.values()), [x_next], list(ins), ["x_next"])
+    k_periods = CHUNK_STEPS // sub
     # the plant alone over one period, driven by held inputs (the software-in-the-loop
     # program flies the packaged controller on it): the same RK4 as the period above
     held = {k: ca.MX.sym(k, v.sparsity()) for k, v in plant.held.items()}
     u_held = list(held.values())
 
     def f_held(xx, k):
-        wind = ca.reshape(exo_mx["wind_stages"][:, k], 3, N)
+        wind = ca.reshape(exo_mx["wind_stages"][:, k], 3, n)
         return plant_rhs(xx, exo_mx["load_ref_stages"][:, k], wind, noise, *u_held, *fixed)
 
     ins_plant = {"x": xs, "t": t, "dt": h, **exo_mx, **held, **params, "events": events}
     plant_period = ca.Function(
-        "paper_plant_period", list(ins_plant.values()), [_rk4(f_held, xs, h, n)],
+        f"{kind}_plant_period", list(ins_plant.values()), [_rk4(f_held, xs, h, sub)],
         list(ins_plant), ["x_next"],
     )  # fmt: skip
     return [
         controllers, plant_rhs, period, plant_period,
-        _chunk(period, "paper", k_periods, "paper_zoh_chunk"),
+        _chunk(period, kind, k_periods, f"{kind}_zoh_chunk"),
     ]  # fmt: skip
 
 

@@ -170,6 +170,25 @@ CTRL = ParamVector(
         Field("arm_gamma_tip", "1", "adaptation rate of the tip-load estimate"),
         Field("filter_omega", "rad/s", "natural frequency of the roll/pitch command filter"),
         Field("filter_damping", "1", "damping ratio of the roll/pitch command filter"),
+        Field(
+            "arm_path_threshold",
+            "m^3",
+            "load-aware agent: the collocated path's inverse is damped below this "
+            "sqrt(det(J_a J_a^T))",
+        ),
+        Field(
+            "joint_reaction",
+            "1",
+            "load-aware agent: 1 adds the reactions of joints 1 and 2 to the body torque; 0 the "
+            "paper's",
+        ),
+        Field("dead_zone_position", "m/s", "load-aware agent: dead zone of m_hat, F_hat on |e2|"),
+        Field(
+            "dead_zone_attitude",
+            "rad/s",
+            "load-aware agent: dead zone of each axis's I, Theta, tau estimates on |e_att_rate|",
+        ),
+        Field("dead_zone_arm", "rad/s", "load-aware agent: dead zone of the arm estimates on |s|"),
         Field("projection", "1", "0: the paper's adaptive laws; 1: estimates projected"),
         Field("projection_layer", "1", "projection layer width, fraction of upper - lower"),
         *[
@@ -252,6 +271,42 @@ def payload_vector(n_cables: int) -> ParamVector:
 
 PAYLOAD = payload_vector(N_CABLES)
 
+#: The swing feedback, its measurement and the references' options: the last fields of the
+#: bar's ``LOAD_AWARE`` and of a team's ``team_reference_vector``.
+_FEEDBACK_FIELDS = (
+    Field("feedback_position", "1/s^2", "swing feedback: payload position error gain"),
+    Field("feedback_velocity", "1/s", "swing feedback: payload velocity error gain"),
+    Field("feedback_swing_rate", "1/s", "swing feedback: acceleration per swing rate"),
+    Field("feedback_swing_washout", "rad/s", "swing feedback: washout of that correction"),
+    Field("filter_omega", "rad/s", "natural frequency of the correction's filter"),
+    Field("filter_damping", "-", "damping ratio of the correction's filter"),
+    Field(
+        "measurement_from_cables",
+        "-",
+        "swing feedback's source: 0 markers at the attachment points, 1 cable directions",
+    ),
+    Field("measurement_delay", "s", "swing feedback's measurement lag (0: none)"),
+    Field(
+        "tilt_feedforward",
+        "-",
+        "1: references for the vehicle at its feedforward tilt; 0: level, as (16)",
+    ),
+    Field(
+        "swing_arm_share", "-", "fraction of the swing-damping correction the joints realise alone"
+    ),
+    Field(
+        "correction_arm_share",
+        "-",
+        "fraction of the position/velocity correction the joints realise alone",
+    ),
+    Field(
+        "swing_rate_measured_top",
+        "-",
+        "swing rate against 1: each end-effector's measured velocity (vehicle level); 0: its "
+        "reference velocity",
+    ),
+)
+
 LOAD_AWARE = ParamVector(
     "load_aware",
     "The load-aware references' model of the payload (beyond the paper): a bar, a solid "
@@ -262,24 +317,9 @@ LOAD_AWARE = ParamVector(
         Field("radius", "m", "bar radius (axial inertia m r^2 / 2)"),
         *_series("cable_length", N_CABLES, "m", "unstretched cable length"),
         *_series("stiffness", N_CABLES, "N/m", "cable stiffness (the references add the stretch)"),
-        Field("feedback_position", "1/s^2", "swing feedback: payload position error gain"),
-        Field("feedback_velocity", "1/s", "swing feedback: payload velocity error gain"),
-        Field("feedback_swing_rate", "1/s", "swing feedback: acceleration per swing rate"),
-        Field("feedback_swing_washout", "rad/s", "swing feedback: washout of that correction"),
-        Field("filter_omega", "rad/s", "natural frequency of the correction's filter"),
-        Field("filter_damping", "-", "damping ratio of the correction's filter"),
-        Field(
-            "measurement_from_cables",
-            "-",
-            "swing feedback's source: 0 markers at the attachment points, 1 cable directions",
-        ),
-        Field("measurement_delay", "s", "swing feedback's measurement lag (0: none)"),
+        *_FEEDBACK_FIELDS,
     ),
 )
-
-#: Fields of the swing feedback and its measurement, shared by ``LOAD_AWARE`` and the team's.
-_FEEDBACK_FIELDS = LOAD_AWARE.fields[-8:]
-assert _FEEDBACK_FIELDS[0].name == "feedback_position"
 
 
 def team_reference_vector(n_agents: int) -> ParamVector:

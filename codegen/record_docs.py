@@ -63,6 +63,12 @@ RECORD_DOCS: dict[str, tuple[str, str]] = {
     "payload_quat": ("-", "payload attitude quaternion [w, x, y, z], world from body"),
     "load_pos_quasi_static": ("m", "(7)-(9) of the same end-effectors (vertical cables)"),
     "swing": ("m", "payload centre minus load_pos_quasi_static, world frame"),
+    "swing_residual": (
+        "m",
+        "attachment points' mean offset from where the references mean them to hang from the "
+        "actual end-effectors (cables along the planned forces), world frame; for the paper's "
+        "references (vertical cables) the same as swing",
+    ),
     "cable_tension": ("N", "cable tension (>= 0)"),
     "cable_taut": ("-", "1 while the cable is taut, 0 while slack"),
     "cable_angle": ("rad", "cable angle from the vertical"),

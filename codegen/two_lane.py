@@ -85,6 +85,8 @@ def _rules(lanes: int) -> list:
          lambda m: f"{m[1]}={n[m[2]]}({m[3]},{m[4]});"),
         (rf"{_A}=(sin|cos|tan|sqrt|asin|acos|atan|exp|log|fabs)\({_A}\);",
          lambda m: f"{m[1]}={n['f1']}({m[2]},{m[3]});"),
+        # CasADi's casadi_fabs is libm's fabs in C99 (the library's standard)
+        (rf"{_A}=casadi_fabs\({_A}\);", lambda m: f"{m[1]}={n['f1']}(fabs,{m[2]});"),
         (rf"{_A}=atan2\({_A},{_A}\);", lambda m: f"{m[1]}={n['f2']}(atan2,{m[2]},{m[3]});"),
         (rf"{_A}={_NUM};", splat),
     ]  # fmt: skip

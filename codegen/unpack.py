@@ -20,13 +20,14 @@ from codegen.params import (
     payload_vector,
     team_reference_vector,
 )
+from symbolic import arm as arm_mod
 from symbolic import closed_loop as cl
 from symbolic import geometric as geo
 from symbolic import load_aware as la
 from symbolic import load_measurement as lm
 from symbolic.arm import ArmModel
 from symbolic.backstepping import BacksteppingGains
-from symbolic.controller import ESTIMATE_NAMES, ControllerParams
+from symbolic.controller import ESTIMATE_NAMES, ControllerParams, Extensions
 from symbolic.nsb import NsbGains
 from symbolic.payload import PayloadModel
 from symbolic.projection import EstimateBounds
@@ -67,8 +68,13 @@ def load_params(vec: SX, mass: SX | None = None) -> cl.LoadParams:
     )
 
 
-def controller_params(ctrl: SX, obstacle: SX, arm_nominal: SX, world: SX) -> ControllerParams:
-    """One agent's ControllerParams from its ``ctrl`` vector and the shared inputs."""
+def controller_params(
+    ctrl: SX, obstacle: SX, arm_nominal: SX, world: SX, load_aware_agent: bool = False
+) -> ControllerParams:
+    """One agent's ControllerParams from its ``ctrl`` vector and the shared inputs.
+
+    ``load_aware_agent``: with the load-aware agent's ``Extensions`` (else the paper's).
+    """
     g = CTRL.get
     nsb = NsbGains(
         main_gain=CTRL.get_xyz(ctrl, "nsb_gain"),
@@ -113,6 +119,7 @@ def controller_params(ctrl: SX, obstacle: SX, arm_nominal: SX, world: SX) -> Con
             upper=ca.vertcat(*[g(ctrl, f"{n}_upper") for n in ESTIMATE_NAMES]),
             layer_fraction=g(ctrl, "projection_layer"),
         ),
+        extensions=extensions(ctrl) if load_aware_agent else None,
     )
 
 
@@ -209,6 +216,35 @@ def feedback_gains(vec: SX, layout: ParamVector = LOAD_AWARE) -> la.FeedbackGain
         layout.get(vec, "feedback_swing_washout"),
         layout.get(vec, "filter_omega"),
         layout.get(vec, "filter_damping"),
+        layout.get(vec, "swing_arm_share"),
+        layout.get(vec, "correction_arm_share"),
+        layout.get(vec, "swing_rate_measured_top"),
+    )
+
+
+def tilt_model(
+    vec: SX, arm_nominal: SX, ctrl: SX, layout: ParamVector = LOAD_AWARE
+) -> la.TiltModel:
+    """The tilt-aware references' model of the vehicles (``load_aware.TiltModel``).
+
+    ``vec`` the ``load_aware`` vector (of ``layout``: its ``tilt_feedforward`` weight);
+    ``arm_nominal``, ``ctrl`` one column per agent: each nominal arm at its rest posture.
+    """
+    n = ctrl.shape[1]
+    ee_body = []
+    for i in range(n):
+        rest = ca.vertcat(CTRL.get(ctrl[:, i], "rest_eta", 3))
+        ee_body.append(arm_mod.ee_position_body(rest, arm_model(arm_nominal[:, i])))
+    yaw = ca.vertcat(*[CTRL.get(ctrl[:, i], "rest_psi") for i in range(n)])
+    return la.TiltModel(layout.get(vec, "tilt_feedforward"), ca.horzcat(*ee_body), yaw)
+
+
+def extensions(ctrl: SX) -> Extensions:
+    """The load-aware agent's additions to the paper's controller, from its ``ctrl`` vector."""
+    return Extensions(
+        CTRL.get(ctrl, "arm_path_threshold"),
+        CTRL.get(ctrl, "joint_reaction"),
+        ca.vertcat(*[CTRL.get(ctrl, f"dead_zone_{k}") for k in ("position", "attitude", "arm")]),
     )
 
 

@@ -88,7 +88,7 @@ static const casadi_int casadi_s2[3] = {20, 1, 1};
 static const casadi_int casadi_s3[3] = {4, 1, 1};
 static const casadi_int casadi_s4[3] = {7, 1, 1};
 static const casadi_int casadi_s5[3] = {21, 1, 1};
-static const casadi_int casadi_s6[3] = {91, 1, 1};
+static const casadi_int casadi_s6[3] = {96, 1, 1};
 static const casadi_int casadi_s7[3] = {3, 7, 1};
 static const casadi_int casadi_s8[3] = {7, 7, 1};
 static const casadi_int casadi_s9[3] = {9, 1, 1};
@@ -472,7 +472,7 @@ CASADI_SYMBOL_EXPORT int ee_desired_trajectory_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* nsb_velocity:(q_c[7],p_d[3],v_d[3],arm_nominal[21],ctrl[91],obstacle[4])->(q_dot_cd[7],e_main[3],ee_level[3],Jc[3x7],N1[7x7],v_sub[7],obstacle_distance,obstacle_activation,joint_activation[3],damping) */
+/* nsb_velocity:(q_c[7],p_d[3],v_d[3],arm_nominal[21],ctrl[96],obstacle[4])->(q_dot_cd[7],e_main[3],ee_level[3],Jc[3x7],N1[7x7],v_sub[7],obstacle_distance,obstacle_activation,joint_activation[3],damping) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -1385,7 +1385,7 @@ CASADI_SYMBOL_EXPORT int nsb_velocity_work_bytes(casadi_int *sz_arg, casadi_int*
   return 0;
 }
 
-/* agent_controller:(q[9],q_dot[9],xc[28],p_d[3],v_d[3],a_d[3],arm_nominal[21],ctrl[91],obstacle[4],world)->(thrust,torque[3],joint_torque[3],xc_dot[28],u[3],q_dot_cd[7],q_ddot_cd[7],phi_raw,theta_raw) */
+/* agent_controller:(q[9],q_dot[9],xc[28],p_d[3],v_d[3],a_d[3],arm_nominal[21],ctrl[96],obstacle[4],world)->(thrust,torque[3],joint_torque[3],xc_dot[28],u[3],q_dot_cd[7],q_ddot_cd[7],phi_raw,theta_raw) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -3415,10 +3415,10 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a111=(a131*a111);
   a007=(a007+a111);
   a123=(a123*a007);
-  a007=arg[7]? arg[7][55] : 0;
-  a111=arg[7]? arg[7][57] : 0;
-  a071=arg[7]? arg[7][56] : 0;
-  a192=arg[7]? arg[7][58] : 0;
+  a007=arg[7]? arg[7][60] : 0;
+  a111=arg[7]? arg[7][62] : 0;
+  a071=arg[7]? arg[7][61] : 0;
+  a192=arg[7]? arg[7][63] : 0;
   a175=(a192-a111);
   a175=(a071*a175);
   a111=(a111+a175);
@@ -3444,8 +3444,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a123=arg[7]? arg[7][13] : 0;
   a123=(a118*a123);
   a117=(a117*a123);
-  a123=arg[7]? arg[7][59] : 0;
-  a111=arg[7]? arg[7][60] : 0;
+  a123=arg[7]? arg[7][64] : 0;
+  a111=arg[7]? arg[7][65] : 0;
   a000=(a111-a123);
   a000=(a071*a000);
   a123=(a123+a000);
@@ -3471,8 +3471,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a117=arg[7]? arg[7][14] : 0;
   a117=(a128*a117);
   a124=(a124*a117);
-  a117=arg[7]? arg[7][61] : 0;
-  a123=arg[7]? arg[7][62] : 0;
+  a117=arg[7]? arg[7][66] : 0;
+  a123=arg[7]? arg[7][67] : 0;
   a112=(a123-a117);
   a112=(a071*a112);
   a117=(a117+a112);
@@ -3498,8 +3498,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a124=arg[7]? arg[7][15] : 0;
   a124=(a133*a124);
   a008=(a008*a124);
-  a124=arg[7]? arg[7][63] : 0;
-  a117=arg[7]? arg[7][64] : 0;
+  a124=arg[7]? arg[7][68] : 0;
+  a117=arg[7]? arg[7][69] : 0;
   a083=(a117-a124);
   a083=(a071*a083);
   a124=(a124+a083);
@@ -3525,8 +3525,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a008=arg[7]? arg[7][16] : 0;
   a008=(a118*a008);
   a067=(a067*a008);
-  a008=arg[7]? arg[7][65] : 0;
-  a124=arg[7]? arg[7][66] : 0;
+  a008=arg[7]? arg[7][70] : 0;
+  a124=arg[7]? arg[7][71] : 0;
   a130=(a124-a008);
   a130=(a071*a130);
   a008=(a008+a130);
@@ -3550,8 +3550,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a067=arg[7]? arg[7][17] : 0;
   a067=(a128*a067);
   a060=(a060*a067);
-  a067=arg[7]? arg[7][67] : 0;
-  a008=arg[7]? arg[7][68] : 0;
+  a067=arg[7]? arg[7][72] : 0;
+  a008=arg[7]? arg[7][73] : 0;
   a198=(a008-a067);
   a198=(a071*a198);
   a067=(a067+a198);
@@ -3575,8 +3575,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a060=arg[7]? arg[7][18] : 0;
   a060=(a133*a060);
   a068=(a068*a060);
-  a060=arg[7]? arg[7][69] : 0;
-  a067=arg[7]? arg[7][70] : 0;
+  a060=arg[7]? arg[7][74] : 0;
+  a067=arg[7]? arg[7][75] : 0;
   a129=(a067-a060);
   a129=(a071*a129);
   a060=(a060+a129);
@@ -3599,8 +3599,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[3]!=0) res[3][17]=a068;
   a068=arg[7]? arg[7][19] : 0;
   a189=(a189*a068);
-  a068=arg[7]? arg[7][71] : 0;
-  a060=arg[7]? arg[7][72] : 0;
+  a068=arg[7]? arg[7][76] : 0;
+  a060=arg[7]? arg[7][77] : 0;
   a079=(a060-a068);
   a079=(a071*a079);
   a068=(a068+a079);
@@ -3623,8 +3623,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[3]!=0) res[3][18]=a189;
   a189=arg[7]? arg[7][20] : 0;
   a199=(a199*a189);
-  a189=arg[7]? arg[7][73] : 0;
-  a068=arg[7]? arg[7][74] : 0;
+  a189=arg[7]? arg[7][78] : 0;
+  a068=arg[7]? arg[7][79] : 0;
   a119=(a068-a189);
   a119=(a071*a119);
   a189=(a189+a119);
@@ -3647,8 +3647,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[3]!=0) res[3][19]=a199;
   a199=arg[7]? arg[7][21] : 0;
   a131=(a131*a199);
-  a199=arg[7]? arg[7][75] : 0;
-  a189=arg[7]? arg[7][76] : 0;
+  a199=arg[7]? arg[7][80] : 0;
+  a189=arg[7]? arg[7][81] : 0;
   a183=(a189-a199);
   a183=(a071*a183);
   a199=(a199+a183);
@@ -3671,8 +3671,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[3]!=0) res[3][20]=a131;
   a131=arg[7]? arg[7][22] : 0;
   a118=(a118*a131);
-  a131=arg[7]? arg[7][77] : 0;
-  a199=arg[7]? arg[7][78] : 0;
+  a131=arg[7]? arg[7][82] : 0;
+  a199=arg[7]? arg[7][83] : 0;
   a186=(a199-a131);
   a186=(a071*a186);
   a131=(a131+a186);
@@ -3695,8 +3695,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[3]!=0) res[3][21]=a118;
   a118=arg[7]? arg[7][23] : 0;
   a128=(a128*a118);
-  a118=arg[7]? arg[7][79] : 0;
-  a131=arg[7]? arg[7][80] : 0;
+  a118=arg[7]? arg[7][84] : 0;
+  a131=arg[7]? arg[7][85] : 0;
   a065=(a131-a118);
   a065=(a071*a065);
   a118=(a118+a065);
@@ -3719,8 +3719,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[3]!=0) res[3][22]=a128;
   a128=arg[7]? arg[7][24] : 0;
   a133=(a133*a128);
-  a128=arg[7]? arg[7][81] : 0;
-  a118=arg[7]? arg[7][82] : 0;
+  a128=arg[7]? arg[7][86] : 0;
+  a118=arg[7]? arg[7][87] : 0;
   a004=(a118-a128);
   a004=(a071*a004);
   a128=(a128+a004);
@@ -3755,8 +3755,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a134=(a082*a134);
   a010=(a010+a134);
   a133=(a133*a010);
-  a010=arg[7]? arg[7][85] : 0;
-  a134=arg[7]? arg[7][86] : 0;
+  a010=arg[7]? arg[7][90] : 0;
+  a134=arg[7]? arg[7][91] : 0;
   a114=(a134-a010);
   a114=(a071*a114);
   a010=(a010+a114);
@@ -3799,8 +3799,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a081=(a088*a081);
   a031=(a031+a081);
   a133=(a133*a031);
-  a031=arg[7]? arg[7][87] : 0;
-  a081=arg[7]? arg[7][88] : 0;
+  a031=arg[7]? arg[7][92] : 0;
+  a081=arg[7]? arg[7][93] : 0;
   a171=(a081-a031);
   a171=(a071*a171);
   a031=(a031+a171);
@@ -3843,8 +3843,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a088=(a088*a053);
   a082=(a082+a088);
   a133=(a133*a082);
-  a082=arg[7]? arg[7][89] : 0;
-  a088=arg[7]? arg[7][90] : 0;
+  a082=arg[7]? arg[7][94] : 0;
+  a088=arg[7]? arg[7][95] : 0;
   a053=(a088-a082);
   a071=(a071*a053);
   a082=(a082+a071);

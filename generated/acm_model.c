@@ -46,7 +46,6 @@
 #define casadi_s13 CASADI_PREFIX(s13)
 #define casadi_s14 CASADI_PREFIX(s14)
 #define casadi_s15 CASADI_PREFIX(s15)
-#define casadi_s16 CASADI_PREFIX(s16)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -107,8 +106,7 @@ static const casadi_int casadi_s11[3] = {2, 1, 1};
 static const casadi_int casadi_s12[3] = {13, 1, 1};
 static const casadi_int casadi_s13[3] = {19, 1, 1};
 static const casadi_int casadi_s14[3] = {30, 1, 1};
-static const casadi_int casadi_s15[3] = {15, 1, 1};
-static const casadi_int casadi_s16[3] = {24, 1, 1};
+static const casadi_int casadi_s15[3] = {24, 1, 1};
 
 /* rotation_matrix:(euler[3])->(R[3x3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -18979,7 +18977,7 @@ CASADI_SYMBOL_EXPORT int payload_rest_state_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* load_aware_references:(load_ref[30],load_aware[15],world)->(p_d[3x2],v_d[3x2],a_d[3x2],j_d[3x2],forces[3x2],rotation[3x3],omega[3],omega_dot[3]) */
+/* load_aware_references:(load_ref[30],load_aware[19],world)->(p_d[3x2],v_d[3x2],a_d[3x2],j_d[3x2],forces[3x2],rotation[3x3],omega[3],omega_dot[3]) */
 static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -21306,7 +21304,7 @@ CASADI_SYMBOL_EXPORT const char* load_aware_references_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* load_aware_references_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s14;
-    case 1: return casadi_s15;
+    case 1: return casadi_s13;
     case 2: return casadi_s3;
     default: return 0;
   }
@@ -21342,7 +21340,7 @@ CASADI_SYMBOL_EXPORT int load_aware_references_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* load_aware_feedback:(load_ref[30],x_payload[13],filter[24],load_aware[15],world)->(p_d[3x2],v_d[3x2],a_d[3x2],filter_rate[24]) */
+/* load_aware_feedback:(load_ref[30],x_payload[13],filter[24],load_aware[19],world)->(p_d[3x2],v_d[3x2],a_d[3x2],filter_rate[24]) */
 static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -22805,8 +22803,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* load_aware_feedback_sparsity_in(casadi_in
   switch (i) {
     case 0: return casadi_s14;
     case 1: return casadi_s12;
-    case 2: return casadi_s16;
-    case 3: return casadi_s15;
+    case 2: return casadi_s15;
+    case 3: return casadi_s13;
     case 4: return casadi_s3;
     default: return 0;
   }
@@ -22817,7 +22815,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* load_aware_feedback_sparsity_out(casadi_i
     case 0: return casadi_s7;
     case 1: return casadi_s7;
     case 2: return casadi_s7;
-    case 3: return casadi_s16;
+    case 3: return casadi_s15;
     default: return 0;
   }
 }

@@ -106,7 +106,7 @@ static const casadi_int casadi_s2[3] = {3, 2, 1};
 static const casadi_int casadi_s3[3] = {9, 2, 1};
 static const casadi_int casadi_s4[3] = {21, 2, 1};
 static const casadi_int casadi_s5[3] = {11, 2, 1};
-static const casadi_int casadi_s6[3] = {91, 2, 1};
+static const casadi_int casadi_s6[3] = {96, 2, 1};
 static const casadi_int casadi_s7[3] = {4, 1, 1};
 static const casadi_int casadi_s8[3] = {1, 1, 1};
 static const casadi_int casadi_s9[3] = {220, 1, 1};
@@ -121,7 +121,7 @@ static const casadi_int casadi_s16[3] = {220, 100, 1};
 static const casadi_real casadi_zeros[9200] = 
   {0.};
 
-/* design_record:(x[92],load_ref[20],wind[3x2],noise[9x2],wind_rate[3x2],arm[21x2],truth[11x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4])->(record[220]) */
+/* design_record:(x[92],load_ref[20],wind[3x2],noise[9x2],wind_rate[3x2],arm[21x2],truth[11x2],arm_nominal[21x2],ctrl[96x2],load[4],world,obstacle[4])->(record[220]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -1899,10 +1899,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a300=sqrt(a300);
   if (res[0]!=0) res[0][60]=a300;
   a307=arg[0]? arg[0][75] : 0;
-  a305=arg[8]? arg[8][122] : 0;
+  a305=arg[8]? arg[8][127] : 0;
   a153=(a086-a305);
   a101=(a101-a104);
-  a104=arg[8]? arg[8][116] : 0;
+  a104=arg[8]? arg[8][121] : 0;
   a164=arg[3]? arg[3][9] : 0;
   a027=(a027+a164);
   a164=arg[3]? arg[3][14] : 0;
@@ -1960,7 +1960,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a264=(a086+a264);
   a261=casadi_sq(a263);
   a264=(a264+a261);
-  a261=arg[8]? arg[8][136] : 0;
+  a261=arg[8]? arg[8][141] : 0;
   a261=casadi_sq(a261);
   a262=(a317*a283);
   a259=(a164*a270);
@@ -2042,7 +2042,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a329=(a329-a336);
   a336=casadi_fmax(a329,a167);
   a336=sqrt(a336);
-  a337=arg[8]? arg[8][137] : 0;
+  a337=arg[8]? arg[8][142] : 0;
   a338=(a336/a337);
   a338=(a086-a338);
   a339=casadi_fmax(a338,a167);
@@ -2332,7 +2332,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a336=(a338*a261);
   a336=(a337+a336);
   a212=(a212+a213);
-  a213=arg[8]? arg[8][117] : 0;
+  a213=arg[8]? arg[8][122] : 0;
   a326=arg[3]? arg[3][10] : 0;
   a088=(a088+a326);
   a326=(a262+a088);
@@ -2355,7 +2355,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a375=(a326+a375);
   a336=(a336-a375);
   a106=(a106+a137);
-  a137=arg[8]? arg[8][118] : 0;
+  a137=arg[8]? arg[8][123] : 0;
   a375=arg[3]? arg[3][11] : 0;
   a029=(a029+a375);
   a375=arg[7]? arg[7][41] : 0;
@@ -2397,7 +2397,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a285=(a334*a282);
   a285=(a375+a285);
   a336=(a336-a285);
-  a285=arg[8]? arg[8][119] : 0;
+  a285=arg[8]? arg[8][124] : 0;
   a118=(a027-a118);
   a287=casadi_sq(a118);
   a190=(a088-a190);
@@ -2409,8 +2409,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a287=(a287+a353);
   a287=sqrt(a287);
   a285=(a285-a287);
-  a353=arg[8]? arg[8][121] : 0;
-  a347=arg[8]? arg[8][120] : 0;
+  a353=arg[8]? arg[8][126] : 0;
+  a347=arg[8]? arg[8][125] : 0;
   a358=(a285/a347);
   a356=casadi_fmax(a358,a167);
   a377=casadi_fmin(a356,a086);
@@ -2502,15 +2502,15 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a377=(a118*a380);
   a379=(a379-a377);
   a380=(a285*a380);
-  a377=arg[8]? arg[8][135] : 0;
-  a392=arg[8]? arg[8][131] : 0;
+  a377=arg[8]? arg[8][140] : 0;
+  a392=arg[8]? arg[8][136] : 0;
   a392=(a392-a040);
   a392=(a377*a392);
   a390=(a262*a392);
   a378=(a380-a390);
-  a356=arg[8]? arg[8][130] : 0;
-  a347=arg[8]? arg[8][126] : 0;
-  a358=arg[8]? arg[8][129] : 0;
+  a356=arg[8]? arg[8][135] : 0;
+  a347=arg[8]? arg[8][131] : 0;
+  a358=arg[8]? arg[8][134] : 0;
   a347=(a347-a358);
   a157=(a046-a347);
   a103=(a000*a358);
@@ -2526,7 +2526,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a400=(a397*a399);
   a347=(a347-a046);
   a401=(a400*a347);
-  a402=arg[8]? arg[8][123] : 0;
+  a402=arg[8]? arg[8][128] : 0;
   a402=(a358+a402);
   a402=(a402-a046);
   a403=(a402/a103);
@@ -2544,14 +2544,14 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a401=(a356*a401);
   a411=(a400+a410);
   a412=(a086-a411);
-  a413=arg[8]? arg[8][132] : 0;
+  a413=arg[8]? arg[8][137] : 0;
   a413=(a413-a046);
   a413=(a377*a413);
   a414=(a412*a413);
   a401=(a401+a414);
   a414=(a254*a401);
   a378=(a378+a414);
-  a415=arg[8]? arg[8][127] : 0;
+  a415=arg[8]? arg[8][132] : 0;
   a415=(a415-a358);
   a416=(a048-a415);
   a416=(a416/a103);
@@ -2566,7 +2566,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a423=(a420*a422);
   a415=(a415-a048);
   a424=(a423*a415);
-  a425=arg[8]? arg[8][124] : 0;
+  a425=arg[8]? arg[8][129] : 0;
   a425=(a358+a425);
   a425=(a425-a048);
   a426=(a425/a103);
@@ -2584,14 +2584,14 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a424=(a356*a424);
   a434=(a423+a433);
   a435=(a086-a434);
-  a436=arg[8]? arg[8][133] : 0;
+  a436=arg[8]? arg[8][138] : 0;
   a436=(a436-a048);
   a436=(a377*a436);
   a437=(a435*a436);
   a424=(a424+a437);
   a437=(a249*a424);
   a378=(a378+a437);
-  a438=arg[8]? arg[8][128] : 0;
+  a438=arg[8]? arg[8][133] : 0;
   a438=(a438-a358);
   a439=(a055-a438);
   a439=(a439/a103);
@@ -2606,7 +2606,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a446=(a443*a445);
   a438=(a438-a055);
   a447=(a446*a438);
-  a448=arg[8]? arg[8][125] : 0;
+  a448=arg[8]? arg[8][130] : 0;
   a358=(a358+a448);
   a358=(a358-a055);
   a448=(a358/a103);
@@ -2624,7 +2624,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a447=(a356*a447);
   a454=(a446+a232);
   a455=(a086-a454);
-  a456=arg[8]? arg[8][134] : 0;
+  a456=arg[8]? arg[8][139] : 0;
   a456=(a456-a055);
   a456=(a377*a456);
   a457=(a455*a456);
@@ -3077,7 +3077,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a422=(a305*a422);
   a381=(a381+a422);
   a027=(a027-a080);
-  a080=arg[8]? arg[8][94] : 0;
+  a080=arg[8]? arg[8][99] : 0;
   a422=(a338*a378);
   a118=(a332*a438);
   a422=(a422-a118);
@@ -3092,7 +3092,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a380=(a305*a380);
   a118=(a118+a380);
   a087=(a087-a118);
-  a118=arg[8]? arg[8][91] : 0;
+  a118=arg[8]? arg[8][96] : 0;
   a380=(a027*a118);
   a451=(a087+a380);
   a080=(a080*a451);
@@ -3126,7 +3126,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a373=(a305*a373);
   a282=(a282+a373);
   a088=(a088-a065);
-  a065=arg[8]? arg[8][95] : 0;
+  a065=arg[8]? arg[8][100] : 0;
   a373=(a438*a377);
   a364=(a332*a378);
   a373=(a373-a364);
@@ -3141,7 +3141,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a445=(a305*a445);
   a364=(a364+a445);
   a089=(a089-a364);
-  a364=arg[8]? arg[8][92] : 0;
+  a364=arg[8]? arg[8][97] : 0;
   a445=(a088*a364);
   a462=(a089+a445);
   a065=(a065*a462);
@@ -3155,7 +3155,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a330=casadi_sq(a328);
   a443=(a443+a330);
   a029=(a029-a030);
-  a030=arg[8]? arg[8][96] : 0;
+  a030=arg[8]? arg[8][101] : 0;
   a330=(a438*a358);
   a342=(a334*a378);
   a330=(a330-a342);
@@ -3170,7 +3170,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a448=(a305*a448);
   a342=(a342+a448);
   a079=(a079-a342);
-  a342=arg[8]? arg[8][93] : 0;
+  a342=arg[8]? arg[8][98] : 0;
   a448=(a029*a342);
   a390=(a079+a448);
   a030=(a030*a390);
@@ -3344,7 +3344,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a408=(a408-a405);
   if (res[0]!=0) res[0][64]=a408;
   a397=arg[0]? arg[0][76] : 0;
-  a400=arg[8]? arg[8][144] : 0;
+  a400=arg[8]? arg[8][149] : 0;
   a406=casadi_sq(a400);
   a157=sin(a094);
   a404=(a457*a157);
@@ -3355,7 +3355,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a404=asin(a404);
   a404=(a404-a092);
   a404=(a406*a404);
-  a398=arg[8]? arg[8][145] : 0;
+  a398=arg[8]? arg[8][150] : 0;
   a398=(a045*a398);
   a400=(a400*a398);
   a398=arg[0]? arg[0][72] : 0;
@@ -3364,10 +3364,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a395=arg[3]? arg[3][12] : 0;
   a063=(a063+a395);
   a092=(a063-a092);
-  a395=arg[8]? arg[8][98] : 0;
+  a395=arg[8]? arg[8][103] : 0;
   a464=arg[0]? arg[0][58] : 0;
   a398=(a464-a398);
-  a463=arg[8]? arg[8][97] : 0;
+  a463=arg[8]? arg[8][102] : 0;
   a396=(a092*a463);
   a386=(a398+a396);
   a395=(a395*a386);
@@ -3397,9 +3397,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a400=arg[3]? arg[3][13] : 0;
   a042=(a042+a400);
   a093=(a042-a093);
-  a400=arg[8]? arg[8][100] : 0;
+  a400=arg[8]? arg[8][105] : 0;
   a403=(a467-a403);
-  a157=arg[8]? arg[8][99] : 0;
+  a157=arg[8]? arg[8][104] : 0;
   a472=(a093*a157);
   a473=(a403+a472);
   a400=(a400*a473);
@@ -3445,7 +3445,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a480=(a305*a480);
   a484=(a484+a480);
   a040=(a040-a094);
-  a094=arg[8]? arg[8][102] : 0;
+  a094=arg[8]? arg[8][107] : 0;
   a480=(a277*a232);
   a485=(a262*a353);
   a480=(a480-a485);
@@ -3463,7 +3463,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a480=(a305*a480);
   a485=(a485+a480);
   a485=(a343-a485);
-  a480=arg[8]? arg[8][101] : 0;
+  a480=arg[8]? arg[8][106] : 0;
   a392=(a040*a480);
   a317=(a485+a392);
   a094=(a094*a317);
@@ -4040,7 +4040,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a122=(a122+a347);
   a122=(a305*a122);
   a126=(a126+a122);
-  a122=arg[8]? arg[8][138] : 0;
+  a122=arg[8]? arg[8][143] : 0;
   a357=(a254*a353);
   a345=(a323*a232);
   a357=(a357+a345);
@@ -4419,7 +4419,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a116=(a116-a522);
   a351=(a351+a116);
   a129=(a129+a351);
-  a351=arg[8]? arg[8][139] : 0;
+  a351=arg[8]? arg[8][144] : 0;
   a345=(a349-a345);
   a116=(a351*a345);
   a116=(a129-a116);
@@ -5099,73 +5099,73 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a319=(a319+a636);
   a636=(a376-a307);
   a638=casadi_sq(a636);
-  a639=arg[8]? arg[8][103] : 0;
+  a639=arg[8]? arg[8][108] : 0;
   a640=(a376*a639);
   a638=(a638/a640);
   a319=(a319+a638);
   a638=(a284-a397);
   a641=casadi_sq(a638);
-  a642=arg[8]? arg[8][104] : 0;
+  a642=arg[8]? arg[8][109] : 0;
   a643=(a284*a642);
   a641=(a641/a643);
   a644=(a095-a471);
   a645=casadi_sq(a644);
-  a646=arg[8]? arg[8][105] : 0;
+  a646=arg[8]? arg[8][110] : 0;
   a647=(a095*a646);
   a645=(a645/a647);
   a641=(a641+a645);
   a645=(a363-a479);
   a648=casadi_sq(a645);
-  a649=arg[8]? arg[8][106] : 0;
+  a649=arg[8]? arg[8][111] : 0;
   a650=(a363*a649);
   a648=(a648/a650);
   a641=(a641+a648);
   a319=(a319+a641);
   a258=(a258-a466);
   a641=casadi_sq(a258);
-  a648=arg[8]? arg[8][107] : 0;
+  a648=arg[8]? arg[8][112] : 0;
   a641=(a641/a648);
   a355=(a355-a475);
   a651=casadi_sq(a355);
-  a652=arg[8]? arg[8][108] : 0;
+  a652=arg[8]? arg[8][113] : 0;
   a651=(a651/a652);
   a641=(a641+a651);
   a350=(a350-a366);
   a651=casadi_sq(a350);
-  a653=arg[8]? arg[8][109] : 0;
+  a653=arg[8]? arg[8][114] : 0;
   a651=(a651/a653);
   a641=(a641+a651);
   a319=(a319+a641);
   a641=(a362-a436);
   a651=casadi_sq(a641);
-  a654=arg[8]? arg[8][110] : 0;
+  a654=arg[8]? arg[8][115] : 0;
   a651=(a651/a654);
   a655=(a253-a270);
   a656=casadi_sq(a655);
-  a657=arg[8]? arg[8][111] : 0;
+  a657=arg[8]? arg[8][116] : 0;
   a656=(a656/a657);
   a651=(a651+a656);
   a656=(a524-a444);
   a658=casadi_sq(a656);
-  a659=arg[8]? arg[8][112] : 0;
+  a659=arg[8]? arg[8][117] : 0;
   a658=(a658/a659);
   a651=(a651+a658);
   a651=(a651/a376);
   a319=(a319+a651);
   a651=(a124-a470);
   a658=casadi_sq(a651);
-  a660=arg[8]? arg[8][113] : 0;
+  a660=arg[8]? arg[8][118] : 0;
   a661=(a284*a660);
   a658=(a658/a661);
   a662=(a283-a478);
   a663=casadi_sq(a662);
-  a664=arg[8]? arg[8][114] : 0;
+  a664=arg[8]? arg[8][119] : 0;
   a665=(a095*a664);
   a663=(a663/a665);
   a658=(a658+a663);
   a663=(a096-a488);
   a666=casadi_sq(a663);
-  a667=arg[8]? arg[8][115] : 0;
+  a667=arg[8]? arg[8][120] : 0;
   a668=(a363*a667);
   a666=(a666/a668);
   a658=(a658+a666);
@@ -5410,21 +5410,21 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a713=(a000*a713);
   a279=(a279-a172);
   a279=casadi_sq(a279);
-  a172=arg[8]? arg[8][140] : 0;
+  a172=arg[8]? arg[8][145] : 0;
   a279=(a279/a172);
   a172=(a514-a195);
   a779=casadi_sq(a172);
-  a780=arg[8]? arg[8][141] : 0;
+  a780=arg[8]? arg[8][146] : 0;
   a779=(a779/a780);
   a279=(a279+a779);
   a779=(a112-a266);
   a781=casadi_sq(a779);
-  a782=arg[8]? arg[8][142] : 0;
+  a782=arg[8]? arg[8][147] : 0;
   a781=(a781/a782);
   a279=(a279+a781);
   a781=(a300-a401);
   a783=casadi_sq(a781);
-  a784=arg[8]? arg[8][143] : 0;
+  a784=arg[8]? arg[8][148] : 0;
   a783=(a783/a784);
   a279=(a279+a783);
   a279=(a000*a279);
@@ -5586,10 +5586,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a160=(a244*a160);
   a233=(a233+a160);
   a511=(a511*a233);
-  a233=arg[8]? arg[8][55] : 0;
-  a160=arg[8]? arg[8][57] : 0;
-  a121=arg[8]? arg[8][56] : 0;
-  a412=arg[8]? arg[8][58] : 0;
+  a233=arg[8]? arg[8][60] : 0;
+  a160=arg[8]? arg[8][62] : 0;
+  a121=arg[8]? arg[8][61] : 0;
+  a412=arg[8]? arg[8][63] : 0;
   a281=(a412-a160);
   a281=(a121*a281);
   a160=(a160+a281);
@@ -5616,8 +5616,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a230=(a045*a529);
   a530=(a439*a530);
   a432=(a432*a530);
-  a530=arg[8]? arg[8][59] : 0;
-  a511=arg[8]? arg[8][60] : 0;
+  a530=arg[8]? arg[8][64] : 0;
+  a511=arg[8]? arg[8][65] : 0;
   a098=(a511-a530);
   a098=(a121*a098);
   a530=(a530+a098);
@@ -5643,8 +5643,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a432=(a045*a526);
   a280=(a429*a280);
   a416=(a416*a280);
-  a280=arg[8]? arg[8][61] : 0;
-  a453=arg[8]? arg[8][62] : 0;
+  a280=arg[8]? arg[8][66] : 0;
+  a453=arg[8]? arg[8][67] : 0;
   a409=(a453-a280);
   a409=(a121*a409);
   a280=(a280+a409);
@@ -5671,8 +5671,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a432=(a045*a512);
   a048=(a110*a048);
   a402=(a402*a048);
-  a048=arg[8]? arg[8][63] : 0;
-  a416=arg[8]? arg[8][64] : 0;
+  a048=arg[8]? arg[8][68] : 0;
+  a416=arg[8]? arg[8][69] : 0;
   a420=(a416-a048);
   a420=(a121*a420);
   a048=(a048+a420);
@@ -5700,8 +5700,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a230=(a045*a265);
   a432=(a439*a117);
   a430=(a430*a432);
-  a432=arg[8]? arg[8][65] : 0;
-  a402=arg[8]? arg[8][66] : 0;
+  a432=arg[8]? arg[8][70] : 0;
+  a402=arg[8]? arg[8][71] : 0;
   a399=(a402-a432);
   a399=(a121*a399);
   a432=(a432+a399);
@@ -5726,8 +5726,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a425=(a045*a235);
   a399=(a429*a447);
   a426=(a426*a399);
-  a399=arg[8]? arg[8][67] : 0;
-  a402=arg[8]? arg[8][68] : 0;
+  a399=arg[8]? arg[8][72] : 0;
+  a402=arg[8]? arg[8][73] : 0;
   a098=(a402-a399);
   a098=(a121*a098);
   a399=(a399+a098);
@@ -5753,8 +5753,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a425=(a045*a179);
   a427=(a110*a452);
   a407=(a407*a427);
-  a427=arg[8]? arg[8][69] : 0;
-  a098=arg[8]? arg[8][70] : 0;
+  a427=arg[8]? arg[8][74] : 0;
+  a098=arg[8]? arg[8][75] : 0;
   a402=(a098-a427);
   a402=(a121*a402);
   a427=(a427+a402);
@@ -5780,8 +5780,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a166=(a166-a230);
   a230=(a045*a010);
   a425=(a240*a414);
-  a198=arg[8]? arg[8][71] : 0;
-  a402=arg[8]? arg[8][72] : 0;
+  a198=arg[8]? arg[8][76] : 0;
+  a402=arg[8]? arg[8][77] : 0;
   a098=(a402-a198);
   a098=(a121*a098);
   a198=(a198+a098);
@@ -5805,8 +5805,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a290=(a290/a414);
   a098=(a045*a413);
   a402=(a318*a373);
-  a420=arg[8]? arg[8][73] : 0;
-  a416=arg[8]? arg[8][74] : 0;
+  a420=arg[8]? arg[8][78] : 0;
+  a416=arg[8]? arg[8][79] : 0;
   a409=(a416-a420);
   a409=(a121*a409);
   a420=(a420+a409);
@@ -5831,8 +5831,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a290=(a290+a125);
   a125=(a045*a330);
   a409=(a244*a232);
-  a416=arg[8]? arg[8][75] : 0;
-  a453=arg[8]? arg[8][76] : 0;
+  a416=arg[8]? arg[8][80] : 0;
+  a453=arg[8]? arg[8][81] : 0;
   a511=(a453-a416);
   a511=(a121*a511);
   a416=(a416+a511);
@@ -5859,8 +5859,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a166=(a166-a290);
   a290=(a045*a354);
   a336=(a439*a336);
-  a295=arg[8]? arg[8][77] : 0;
-  a511=arg[8]? arg[8][78] : 0;
+  a295=arg[8]? arg[8][82] : 0;
+  a511=arg[8]? arg[8][83] : 0;
   a453=(a511-a295);
   a453=(a121*a453);
   a295=(a295+a453);
@@ -5884,8 +5884,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a290=(a290/a344);
   a428=(a045*a348);
   a341=(a429*a341);
-  a453=arg[8]? arg[8][79] : 0;
-  a511=arg[8]? arg[8][80] : 0;
+  a453=arg[8]? arg[8][84] : 0;
+  a511=arg[8]? arg[8][85] : 0;
   a281=(a511-a453);
   a281=(a121*a281);
   a453=(a453+a281);
@@ -5910,8 +5910,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a290=(a290+a428);
   a428=(a045*a438);
   a306=(a110*a306);
-  a418=arg[8]? arg[8][81] : 0;
-  a281=arg[8]? arg[8][82] : 0;
+  a418=arg[8]? arg[8][86] : 0;
+  a281=arg[8]? arg[8][87] : 0;
   a511=(a281-a418);
   a511=(a121*a511);
   a418=(a418+a511);
@@ -7240,8 +7240,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a503=(a197*a491);
   a024=(a024+a503);
   a024=(a633*a024);
-  a503=arg[8]? arg[8][85] : 0;
-  a201=arg[8]? arg[8][86] : 0;
+  a503=arg[8]? arg[8][90] : 0;
+  a201=arg[8]? arg[8][91] : 0;
   a203=(a201-a503);
   a203=(a121*a203);
   a503=(a503+a203);
@@ -7284,8 +7284,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a528=(a289*a191);
   a115=(a115+a528);
   a115=(a635*a115);
-  a528=arg[8]? arg[8][87] : 0;
-  a202=arg[8]? arg[8][88] : 0;
+  a528=arg[8]? arg[8][92] : 0;
+  a202=arg[8]? arg[8][93] : 0;
   a278=(a202-a528);
   a278=(a121*a278);
   a528=(a528+a278);
@@ -7329,8 +7329,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a004=(a289*a150);
   a146=(a146+a004);
   a146=(a637*a146);
-  a004=arg[8]? arg[8][89] : 0;
-  a145=arg[8]? arg[8][90] : 0;
+  a004=arg[8]? arg[8][94] : 0;
+  a145=arg[8]? arg[8][95] : 0;
   a498=(a145-a004);
   a121=(a121*a498);
   a004=(a004+a121);
@@ -7559,10 +7559,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a259=(a390*a259);
   a381=(a381+a259);
   a639=(a639*a381);
-  a381=arg[8]? arg[8][146] : 0;
-  a259=arg[8]? arg[8][148] : 0;
-  a282=arg[8]? arg[8][147] : 0;
-  a480=arg[8]? arg[8][149] : 0;
+  a381=arg[8]? arg[8][156] : 0;
+  a259=arg[8]? arg[8][158] : 0;
+  a282=arg[8]? arg[8][157] : 0;
+  a480=arg[8]? arg[8][159] : 0;
   a096=(a480-a259);
   a096=(a282*a096);
   a259=(a259+a096);
@@ -7589,8 +7589,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a398=(a045*a638);
   a642=(a386*a642);
   a465=(a465*a642);
-  a642=arg[8]? arg[8][150] : 0;
-  a639=arg[8]? arg[8][151] : 0;
+  a642=arg[8]? arg[8][160] : 0;
+  a639=arg[8]? arg[8][161] : 0;
   a307=(a639-a642);
   a307=(a282*a307);
   a642=(a642+a307);
@@ -7616,8 +7616,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a465=(a045*a644);
   a646=(a473*a646);
   a474=(a474*a646);
-  a646=arg[8]? arg[8][152] : 0;
-  a397=arg[8]? arg[8][153] : 0;
+  a646=arg[8]? arg[8][162] : 0;
+  a397=arg[8]? arg[8][163] : 0;
   a483=(a397-a646);
   a483=(a282*a483);
   a646=(a646+a483);
@@ -7644,8 +7644,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a465=(a045*a645);
   a649=(a317*a649);
   a484=(a484*a649);
-  a649=arg[8]? arg[8][154] : 0;
-  a474=arg[8]? arg[8][155] : 0;
+  a649=arg[8]? arg[8][164] : 0;
+  a474=arg[8]? arg[8][165] : 0;
   a471=(a474-a649);
   a471=(a282*a471);
   a649=(a649+a471);
@@ -7673,8 +7673,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a398=(a045*a258);
   a465=(a386*a648);
   a468=(a468*a465);
-  a465=arg[8]? arg[8][156] : 0;
-  a484=arg[8]? arg[8][157] : 0;
+  a465=arg[8]? arg[8][166] : 0;
+  a484=arg[8]? arg[8][167] : 0;
   a479=(a484-a465);
   a479=(a282*a479);
   a465=(a465+a479);
@@ -7699,8 +7699,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a466=(a045*a355);
   a479=(a473*a652);
   a476=(a476*a479);
-  a479=arg[8]? arg[8][158] : 0;
-  a484=arg[8]? arg[8][159] : 0;
+  a479=arg[8]? arg[8][168] : 0;
+  a484=arg[8]? arg[8][169] : 0;
   a307=(a484-a479);
   a307=(a282*a307);
   a479=(a479+a307);
@@ -7726,8 +7726,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a466=(a045*a350);
   a475=(a317*a653);
   a486=(a486*a475);
-  a475=arg[8]? arg[8][160] : 0;
-  a307=arg[8]? arg[8][161] : 0;
+  a475=arg[8]? arg[8][170] : 0;
+  a307=arg[8]? arg[8][171] : 0;
   a484=(a307-a475);
   a484=(a282*a484);
   a475=(a475+a484);
@@ -7753,8 +7753,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a087=(a087-a398);
   a398=(a045*a641);
   a466=(a451*a654);
-  a366=arg[8]? arg[8][162] : 0;
-  a484=arg[8]? arg[8][163] : 0;
+  a366=arg[8]? arg[8][172] : 0;
+  a484=arg[8]? arg[8][173] : 0;
   a307=(a484-a366);
   a307=(a282*a307);
   a366=(a366+a307);
@@ -7778,8 +7778,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a436=(a436/a654);
   a307=(a045*a655);
   a484=(a462*a657);
-  a471=arg[8]? arg[8][164] : 0;
-  a474=arg[8]? arg[8][165] : 0;
+  a471=arg[8]? arg[8][174] : 0;
+  a474=arg[8]? arg[8][175] : 0;
   a483=(a474-a471);
   a483=(a282*a483);
   a471=(a471+a483);
@@ -7804,8 +7804,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a436=(a436+a270);
   a270=(a045*a656);
   a483=(a390*a659);
-  a474=arg[8]? arg[8][166] : 0;
-  a397=arg[8]? arg[8][167] : 0;
+  a474=arg[8]? arg[8][176] : 0;
+  a397=arg[8]? arg[8][177] : 0;
   a639=(a397-a474);
   a639=(a282*a639);
   a474=(a474+a639);
@@ -7832,8 +7832,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a087=(a087-a436);
   a436=(a045*a651);
   a660=(a386*a660);
-  a444=arg[8]? arg[8][168] : 0;
-  a639=arg[8]? arg[8][169] : 0;
+  a444=arg[8]? arg[8][178] : 0;
+  a639=arg[8]? arg[8][179] : 0;
   a397=(a639-a444);
   a397=(a282*a397);
   a444=(a444+a397);
@@ -7857,8 +7857,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a436=(a436/a661);
   a470=(a045*a662);
   a664=(a473*a664);
-  a397=arg[8]? arg[8][170] : 0;
-  a639=arg[8]? arg[8][171] : 0;
+  a397=arg[8]? arg[8][180] : 0;
+  a639=arg[8]? arg[8][181] : 0;
   a096=(a639-a397);
   a096=(a282*a096);
   a397=(a397+a096);
@@ -7883,8 +7883,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a436=(a436+a470);
   a470=(a045*a663);
   a667=(a317*a667);
-  a478=arg[8]? arg[8][172] : 0;
-  a096=arg[8]? arg[8][173] : 0;
+  a478=arg[8]? arg[8][182] : 0;
+  a096=arg[8]? arg[8][183] : 0;
   a639=(a096-a478);
   a639=(a282*a639);
   a478=(a478+a639);
@@ -9213,8 +9213,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a144=(a365*a122);
   a044=(a044+a144);
   a044=(a780*a044);
-  a144=arg[8]? arg[8][176] : 0;
-  a369=arg[8]? arg[8][177] : 0;
+  a144=arg[8]? arg[8][186] : 0;
+  a369=arg[8]? arg[8][187] : 0;
   a371=(a369-a144);
   a371=(a282*a371);
   a144=(a144+a371);
@@ -9257,8 +9257,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a518=(a422*a359);
   a293=(a293+a518);
   a293=(a782*a293);
-  a518=arg[8]? arg[8][178] : 0;
-  a370=arg[8]? arg[8][179] : 0;
+  a518=arg[8]? arg[8][188] : 0;
+  a370=arg[8]? arg[8][189] : 0;
   a424=(a370-a518);
   a424=(a282*a424);
   a518=(a518+a424);
@@ -9302,8 +9302,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a042=(a422*a250);
   a252=(a252+a042);
   a252=(a784*a252);
-  a042=arg[8]? arg[8][180] : 0;
-  a257=arg[8]? arg[8][181] : 0;
+  a042=arg[8]? arg[8][190] : 0;
+  a257=arg[8]? arg[8][191] : 0;
   a220=(a257-a042);
   a282=(a282*a220);
   a042=(a042+a282);
@@ -10814,7 +10814,7 @@ CASADI_SYMBOL_EXPORT int design_record_work_bytes(casadi_int *sz_arg, casadi_int
   return 0;
 }
 
-/* map100_design_record:(x[92x100],load_ref[20x100],wind[3x200],noise[9x200],wind_rate[3x200],arm[21x200],truth[11x200],arm_nominal[21x200],ctrl[91x200],load[4x100],world[1x100],obstacle[4x100])->(record[220x100]) */
+/* map100_design_record:(x[92x100],load_ref[20x100],wind[3x200],noise[9x200],wind_rate[3x200],arm[21x200],truth[11x200],arm_nominal[21x200],ctrl[96x200],load[4x100],world[1x100],obstacle[4x100])->(record[220x100]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i;
@@ -10834,7 +10834,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
     if (arg1[5]) arg1[5]+=42;
     if (arg1[6]) arg1[6]+=22;
     if (arg1[7]) arg1[7]+=42;
-    if (arg1[8]) arg1[8]+=182;
+    if (arg1[8]) arg1[8]+=192;
     if (arg1[9]) arg1[9]+=4;
     if (arg1[10]) arg1[10]+=1;
     if (arg1[11]) arg1[11]+=4;
@@ -10843,11 +10843,11 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-/* design_record_chunk:(x[92x100],load_ref[20x100],t[1x100],wind[6x100],wind_rate[6x100],noise[18x100],arm[21x2],truth[11x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4],events[2])->(record[220x100]) */
+/* design_record_chunk:(x[92x100],load_ref[20x100],t[1x100],wind[6x100],wind_rate[6x100],noise[18x100],arm[21x2],truth[11x2],arm_nominal[21x2],ctrl[96x2],load[4],world,obstacle[4],events[2])->(record[220x100]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i;
-  casadi_real **res1=res+1, *w06=w+785, *w08=w+4985, *w09=w+7185, *w11=w+11385, *w12=w+29585, *w13=w+29589, w14, *w15=w+29989, *w16=w+30089, *w17=w+30489;
+  casadi_real **res1=res+1, *w06=w+785, *w08=w+4985, *w09=w+7185, *w11=w+11385, *w12=w+30585, *w13=w+30589, w14, *w15=w+30989, *w16=w+31089, *w17=w+31489;
   const casadi_real **arg1=arg+14, *wr00, *wr01, *wr02, *wr03, *wr04, *wr05, *wr07, *wr10;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
   wr01 = arg[1] ? arg[1] : casadi_zeros;
@@ -10868,7 +10868,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   }
   wr10 = arg[9] ? arg[9] : casadi_zeros;
   for (i=0;i<100;++i) {
-    casadi_copy(wr10, 182, w11+ i*182);
+    casadi_copy(wr10, 192, w11+ i*192);
   }
   casadi_copy(arg[10], 4, w12);
   for (i=0;i<100;++i) {
@@ -10986,7 +10986,7 @@ CASADI_SYMBOL_EXPORT int design_record_chunk_work(casadi_int *sz_arg, casadi_int
   if (sz_arg) *sz_arg = 38;
   if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 52489;
+  if (sz_w) *sz_w = 53489;
   return 0;
 }
 
@@ -10994,7 +10994,7 @@ CASADI_SYMBOL_EXPORT int design_record_chunk_work_bytes(casadi_int *sz_arg, casa
   if (sz_arg) *sz_arg = 38*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 52489*sizeof(casadi_real);
+  if (sz_w) *sz_w = 53489*sizeof(casadi_real);
   return 0;
 }
 

@@ -108,7 +108,7 @@ static const casadi_int casadi_s3[3] = {9, 2, 1};
 static const casadi_int casadi_s4[3] = {4, 2, 1};
 static const casadi_int casadi_s5[3] = {7, 2, 1};
 static const casadi_int casadi_s6[3] = {21, 2, 1};
-static const casadi_int casadi_s7[3] = {91, 2, 1};
+static const casadi_int casadi_s7[3] = {96, 2, 1};
 static const casadi_int casadi_s8[3] = {4, 1, 1};
 static const casadi_int casadi_s9[3] = {1, 1, 1};
 static const casadi_int casadi_s10[3] = {220, 1, 1};
@@ -123,7 +123,7 @@ static const casadi_int casadi_s17[3] = {220, 100, 1};
 static const casadi_real casadi_zeros[9200] = 
   {0.};
 
-/* paper_record:(x[92],load_ref[20],wind[3x2],noise[9x2],wind_rate[3x2],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4])->(record[220]) */
+/* paper_record:(x[92],load_ref[20],wind[3x2],noise[9x2],wind_rate[3x2],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[96x2],load[4],world,obstacle[4])->(record[220]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0000, a0001, a0002, a0003, a0004, a0005, a0006, a0007, a0008, a0009, a0010, a0011;
@@ -2031,10 +2031,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0683=casadi_fmin(a0681,a0682);
   if (res[0]!=0) res[0][60]=a0683;
   a0684=arg[0]? arg[0][75] : 0;
-  a0685=arg[9]? arg[9][122] : 0;
+  a0685=arg[9]? arg[9][127] : 0;
   a0686=(a0108-a0685);
   a0181=(a0181-a0184);
-  a0184=arg[9]? arg[9][116] : 0;
+  a0184=arg[9]? arg[9][121] : 0;
   a0687=arg[3]? arg[3][9] : 0;
   a0050=(a0050+a0687);
   a0687=arg[3]? arg[3][14] : 0;
@@ -2092,7 +2092,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0714=(a0108+a0714);
   a0715=casadi_sq(a0712);
   a0714=(a0714+a0715);
-  a0715=arg[9]? arg[9][136] : 0;
+  a0715=arg[9]? arg[9][141] : 0;
   a0715=casadi_sq(a0715);
   a0716=(a0688*a0702);
   a0717=(a0687*a0703);
@@ -2174,7 +2174,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0738=(a0738-a0745);
   a0745=casadi_fmax(a0738,a0247);
   a0745=sqrt(a0745);
-  a0746=arg[9]? arg[9][137] : 0;
+  a0746=arg[9]? arg[9][142] : 0;
   a0747=(a0745/a0746);
   a0747=(a0108-a0747);
   a0748=casadi_fmax(a0747,a0247);
@@ -2464,7 +2464,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0834=(a0827*a0833);
   a0834=(a0831+a0834);
   a0348=(a0348+a0349);
-  a0349=arg[9]? arg[9][117] : 0;
+  a0349=arg[9]? arg[9][122] : 0;
   a0835=arg[3]? arg[3][10] : 0;
   a0110=(a0110+a0835);
   a0835=(a0716+a0110);
@@ -2487,7 +2487,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0842=(a0839+a0842);
   a0834=(a0834-a0842);
   a0364=(a0364+a0365);
-  a0365=arg[9]? arg[9][118] : 0;
+  a0365=arg[9]? arg[9][123] : 0;
   a0842=arg[3]? arg[3][11] : 0;
   a0127=(a0127+a0842);
   a0842=arg[8]? arg[8][41] : 0;
@@ -2529,7 +2529,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0851=(a0844*a0850);
   a0851=(a0847+a0851);
   a0834=(a0834-a0851);
-  a0851=arg[9]? arg[9][119] : 0;
+  a0851=arg[9]? arg[9][124] : 0;
   a0383=(a0050-a0383);
   a0852=casadi_sq(a0383);
   a0386=(a0110-a0386);
@@ -2541,8 +2541,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0852=(a0852+a0853);
   a0852=sqrt(a0852);
   a0851=(a0851-a0852);
-  a0853=arg[9]? arg[9][121] : 0;
-  a0854=arg[9]? arg[9][120] : 0;
+  a0853=arg[9]? arg[9][126] : 0;
+  a0854=arg[9]? arg[9][125] : 0;
   a0855=(a0851/a0854);
   a0856=casadi_fmax(a0855,a0247);
   a0857=casadi_fmin(a0856,a0108);
@@ -2634,15 +2634,15 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0901=(a0866*a0900);
   a0898=(a0898-a0901);
   a0901=(a0851*a0900);
-  a0902=arg[9]? arg[9][135] : 0;
-  a0903=arg[9]? arg[9][131] : 0;
+  a0902=arg[9]? arg[9][140] : 0;
+  a0903=arg[9]? arg[9][136] : 0;
   a0903=(a0903-a0051);
   a0903=(a0902*a0903);
   a0904=(a0716*a0903);
   a0905=(a0901-a0904);
-  a0906=arg[9]? arg[9][130] : 0;
-  a0907=arg[9]? arg[9][126] : 0;
-  a0908=arg[9]? arg[9][129] : 0;
+  a0906=arg[9]? arg[9][135] : 0;
+  a0907=arg[9]? arg[9][131] : 0;
+  a0908=arg[9]? arg[9][134] : 0;
   a0907=(a0907-a0908);
   a0909=(a0057-a0907);
   a0910=(a0000*a0908);
@@ -2658,7 +2658,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0917=(a0914*a0916);
   a0907=(a0907-a0057);
   a0918=(a0917*a0907);
-  a0919=arg[9]? arg[9][123] : 0;
+  a0919=arg[9]? arg[9][128] : 0;
   a0919=(a0908+a0919);
   a0919=(a0919-a0057);
   a0920=(a0919/a0910);
@@ -2676,14 +2676,14 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0918=(a0906*a0918);
   a0928=(a0917+a0927);
   a0929=(a0108-a0928);
-  a0930=arg[9]? arg[9][132] : 0;
+  a0930=arg[9]? arg[9][137] : 0;
   a0931=(a0930-a0057);
   a0931=(a0902*a0931);
   a0932=(a0929*a0931);
   a0918=(a0918+a0932);
   a0932=(a0719*a0918);
   a0905=(a0905+a0932);
-  a0933=arg[9]? arg[9][127] : 0;
+  a0933=arg[9]? arg[9][132] : 0;
   a0933=(a0933-a0908);
   a0934=(a0059-a0933);
   a0934=(a0934/a0910);
@@ -2698,7 +2698,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0941=(a0938*a0940);
   a0933=(a0933-a0059);
   a0942=(a0941*a0933);
-  a0943=arg[9]? arg[9][124] : 0;
+  a0943=arg[9]? arg[9][129] : 0;
   a0943=(a0908+a0943);
   a0943=(a0943-a0059);
   a0944=(a0943/a0910);
@@ -2716,14 +2716,14 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0942=(a0906*a0942);
   a0952=(a0941+a0951);
   a0953=(a0108-a0952);
-  a0954=arg[9]? arg[9][133] : 0;
+  a0954=arg[9]? arg[9][138] : 0;
   a0955=(a0954-a0059);
   a0955=(a0902*a0955);
   a0956=(a0953*a0955);
   a0942=(a0942+a0956);
   a0956=(a0725*a0942);
   a0905=(a0905+a0956);
-  a0957=arg[9]? arg[9][128] : 0;
+  a0957=arg[9]? arg[9][133] : 0;
   a0957=(a0957-a0908);
   a0958=(a0067-a0957);
   a0958=(a0958/a0910);
@@ -2738,7 +2738,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0965=(a0962*a0964);
   a0957=(a0957-a0067);
   a0966=(a0965*a0957);
-  a0967=arg[9]? arg[9][125] : 0;
+  a0967=arg[9]? arg[9][130] : 0;
   a0908=(a0908+a0967);
   a0908=(a0908-a0067);
   a0967=(a0908/a0910);
@@ -2756,7 +2756,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0966=(a0906*a0966);
   a0973=(a0965+a0400);
   a0974=(a0108-a0973);
-  a0975=arg[9]? arg[9][134] : 0;
+  a0975=arg[9]? arg[9][139] : 0;
   a0976=(a0975-a0067);
   a0976=(a0902*a0976);
   a0977=(a0974*a0976);
@@ -3209,7 +3209,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1103=(a0685*a1103);
   a1073=(a1073+a1103);
   a0050=(a0050-a0158);
-  a0158=arg[9]? arg[9][94] : 0;
+  a0158=arg[9]? arg[9][99] : 0;
   a1103=(a0827*a0905);
   a1104=(a0836*a1041);
   a1103=(a1103-a1104);
@@ -3224,7 +3224,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0901=(a0685*a0901);
   a1104=(a1104+a0901);
   a1104=(a0339-a1104);
-  a0901=arg[9]? arg[9][91] : 0;
+  a0901=arg[9]? arg[9][96] : 0;
   a1105=(a0050*a0901);
   a1106=(a1104+a1105);
   a1107=(a0158*a1106);
@@ -3258,7 +3258,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1116=(a0685*a1116);
   a1114=(a1114+a1116);
   a0110=(a0110-a0159);
-  a0159=arg[9]? arg[9][95] : 0;
+  a0159=arg[9]? arg[9][100] : 0;
   a1116=(a1041*a1052);
   a1117=(a0836*a0905);
   a1116=(a1116-a1117);
@@ -3273,7 +3273,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1039=(a0685*a1039);
   a1117=(a1117+a1039);
   a1117=(a0359-a1117);
-  a1039=arg[9]? arg[9][92] : 0;
+  a1039=arg[9]? arg[9][97] : 0;
   a1118=(a0110*a1039);
   a1119=(a1117+a1118);
   a1120=(a0159*a1119);
@@ -3287,7 +3287,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1124=casadi_sq(a1122);
   a1111=(a1111+a1124);
   a0127=(a0127-a0160);
-  a0160=arg[9]? arg[9][96] : 0;
+  a0160=arg[9]? arg[9][101] : 0;
   a1124=(a1041*a1042);
   a1125=(a0844*a0905);
   a1124=(a1124-a1125);
@@ -3302,7 +3302,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1059=(a0685*a1059);
   a1125=(a1125+a1059);
   a1125=(a0376-a1125);
-  a1059=arg[9]? arg[9][93] : 0;
+  a1059=arg[9]? arg[9][98] : 0;
   a1126=(a0127*a1059);
   a1127=(a1125+a1126);
   a1128=(a0160*a1127);
@@ -3491,7 +3491,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1206=casadi_fmin(a1205,a1203);
   if (res[0]!=0) res[0][64]=a1206;
   a1207=arg[0]? arg[0][76] : 0;
-  a1208=arg[9]? arg[9][144] : 0;
+  a1208=arg[9]? arg[9][149] : 0;
   a1209=casadi_sq(a1208);
   a1210=sin(a0166);
   a1211=(a1109*a1210);
@@ -3502,7 +3502,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1213=asin(a1211);
   a1213=(a1213-a0164);
   a1213=(a1209*a1213);
-  a1214=arg[9]? arg[9][145] : 0;
+  a1214=arg[9]? arg[9][150] : 0;
   a1214=(a0135*a1214);
   a1208=(a1208*a1214);
   a1214=arg[0]? arg[0][72] : 0;
@@ -3511,10 +3511,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1215=arg[3]? arg[3][12] : 0;
   a0077=(a0077+a1215);
   a0164=(a0077-a0164);
-  a1215=arg[9]? arg[9][98] : 0;
+  a1215=arg[9]? arg[9][103] : 0;
   a1216=arg[0]? arg[0][58] : 0;
   a1217=(a1216-a1214);
-  a1218=arg[9]? arg[9][97] : 0;
+  a1218=arg[9]? arg[9][102] : 0;
   a1219=(a0164*a1218);
   a1220=(a1217+a1219);
   a1221=(a1215*a1220);
@@ -3548,9 +3548,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1237=arg[3]? arg[3][13] : 0;
   a0053=(a0053+a1237);
   a0165=(a0053-a0165);
-  a1237=arg[9]? arg[9][100] : 0;
+  a1237=arg[9]? arg[9][105] : 0;
   a1238=(a1225-a1236);
-  a1239=arg[9]? arg[9][99] : 0;
+  a1239=arg[9]? arg[9][104] : 0;
   a1240=(a0165*a1239);
   a1241=(a1238+a1240);
   a1242=(a1237*a1241);
@@ -3600,7 +3600,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1254=(a0685*a1254);
   a1258=(a1258+a1254);
   a0051=(a0051-a0166);
-  a0166=arg[9]? arg[9][102] : 0;
+  a0166=arg[9]? arg[9][107] : 0;
   a1254=(a0701*a1043);
   a1260=(a0716*a1072);
   a1254=(a1254-a1260);
@@ -3618,7 +3618,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1254=(a0685*a1254);
   a1260=(a1260+a1254);
   a1254=(a0752-a1260);
-  a1261=arg[9]? arg[9][101] : 0;
+  a1261=arg[9]? arg[9][106] : 0;
   a1262=(a0051*a1261);
   a1263=(a1254+a1262);
   a1264=(a0166*a1263);
@@ -4211,7 +4211,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1397=(a1397+a1401);
   a1397=(a0685*a1397);
   a1400=(a1400+a1397);
-  a1397=arg[9]? arg[9][138] : 0;
+  a1397=arg[9]? arg[9][143] : 0;
   a1402=(a0719*a1072);
   a1403=(a0732*a1043);
   a1402=(a1402+a1403);
@@ -4590,7 +4590,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1466=(a1466-a1477);
   a0766=(a0766+a1466);
   a1404=(a1404+a0766);
-  a0766=arg[9]? arg[9][139] : 0;
+  a0766=arg[9]? arg[9][144] : 0;
   a1466=(a0758-a1403);
   a1477=(a0766*a1466);
   a1477=(a1404-a1477);
@@ -9715,73 +9715,73 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0749=(a0749+a2217);
   a2217=(a1857-a0684);
   a2219=casadi_sq(a2217);
-  a2220=arg[9]? arg[9][103] : 0;
+  a2220=arg[9]? arg[9][108] : 0;
   a2221=(a1857*a2220);
   a2219=(a2219/a2221);
   a0749=(a0749+a2219);
   a2219=(a1869-a1207);
   a2222=casadi_sq(a2219);
-  a2223=arg[9]? arg[9][104] : 0;
+  a2223=arg[9]? arg[9][109] : 0;
   a2224=(a1869*a2223);
   a2222=(a2222/a2224);
   a2225=(a1872-a1233);
   a2226=casadi_sq(a2225);
-  a2227=arg[9]? arg[9][105] : 0;
+  a2227=arg[9]? arg[9][110] : 0;
   a2228=(a1872*a2227);
   a2226=(a2226/a2228);
   a2222=(a2222+a2226);
   a2226=(a1886-a1253);
   a2229=casadi_sq(a2226);
-  a2230=arg[9]? arg[9][106] : 0;
+  a2230=arg[9]? arg[9][111] : 0;
   a2231=(a1886*a2230);
   a2229=(a2229/a2231);
   a2222=(a2222+a2229);
   a0749=(a0749+a2222);
   a0975=(a0975-a1224);
   a2222=casadi_sq(a0975);
-  a2229=arg[9]? arg[9][107] : 0;
+  a2229=arg[9]? arg[9][112] : 0;
   a2222=(a2222/a2229);
   a1871=(a1871-a1245);
   a2232=casadi_sq(a1871);
-  a2233=arg[9]? arg[9][108] : 0;
+  a2233=arg[9]? arg[9][113] : 0;
   a2232=(a2232/a2233);
   a2222=(a2222+a2232);
   a1867=(a1867-a1266);
   a2232=casadi_sq(a1867);
-  a2234=arg[9]? arg[9][109] : 0;
+  a2234=arg[9]? arg[9][114] : 0;
   a2232=(a2232/a2234);
   a2222=(a2222+a2232);
   a0749=(a0749+a2222);
   a2167=(a2167-a1110);
   a2222=casadi_sq(a2167);
-  a2232=arg[9]? arg[9][110] : 0;
+  a2232=arg[9]? arg[9][115] : 0;
   a2222=(a2222/a2232);
   a2172=(a2172-a1123);
   a2235=casadi_sq(a2172);
-  a2236=arg[9]? arg[9][111] : 0;
+  a2236=arg[9]? arg[9][116] : 0;
   a2235=(a2235/a2236);
   a2222=(a2222+a2235);
   a2175=(a2175-a1135);
   a2235=casadi_sq(a2175);
-  a2237=arg[9]? arg[9][112] : 0;
+  a2237=arg[9]? arg[9][117] : 0;
   a2235=(a2235/a2237);
   a2222=(a2222+a2235);
   a2222=(a2222/a1857);
   a0749=(a0749+a2222);
   a2194=(a2194-a1228);
   a2222=casadi_sq(a2194);
-  a2235=arg[9]? arg[9][113] : 0;
+  a2235=arg[9]? arg[9][118] : 0;
   a2238=(a1869*a2235);
   a2222=(a2222/a2238);
   a2196=(a2196-a1248);
   a2239=casadi_sq(a2196);
-  a2240=arg[9]? arg[9][114] : 0;
+  a2240=arg[9]? arg[9][119] : 0;
   a2241=(a1872*a2240);
   a2239=(a2239/a2241);
   a2222=(a2222+a2239);
   a2200=(a2200-a1269);
   a2239=casadi_sq(a2200);
-  a2242=arg[9]? arg[9][115] : 0;
+  a2242=arg[9]? arg[9][120] : 0;
   a2243=(a1886*a2242);
   a2239=(a2239/a2243);
   a2222=(a2222+a2239);
@@ -9853,21 +9853,21 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2245=(a0000*a2245);
   a0252=(a1855-a0252);
   a0252=casadi_sq(a0252);
-  a2250=arg[9]? arg[9][140] : 0;
+  a2250=arg[9]? arg[9][145] : 0;
   a0252=(a0252/a2250);
   a2250=(a1856-a1413);
   a2129=casadi_sq(a2250);
-  a2252=arg[9]? arg[9][141] : 0;
+  a2252=arg[9]? arg[9][146] : 0;
   a2129=(a2129/a2252);
   a0252=(a0252+a2129);
   a2129=(a1858-a0709);
   a2253=casadi_sq(a2129);
-  a2254=arg[9]? arg[9][142] : 0;
+  a2254=arg[9]? arg[9][147] : 0;
   a2253=(a2253/a2254);
   a0252=(a0252+a2253);
   a2253=(a0129-a1405);
   a2255=casadi_sq(a2253);
-  a2256=arg[9]? arg[9][143] : 0;
+  a2256=arg[9]? arg[9][148] : 0;
   a2255=(a2255/a2256);
   a0252=(a0252+a2255);
   a0252=(a0000*a0252);
@@ -10004,10 +10004,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1192=(a0671*a0673);
   a0635=(a0635+a1192);
   a2041=(a2041*a0635);
-  a0635=arg[9]? arg[9][55] : 0;
-  a1192=arg[9]? arg[9][57] : 0;
-  a1189=arg[9]? arg[9][56] : 0;
-  a1188=arg[9]? arg[9][58] : 0;
+  a0635=arg[9]? arg[9][60] : 0;
+  a1192=arg[9]? arg[9][62] : 0;
+  a1189=arg[9]? arg[9][61] : 0;
+  a1188=arg[9]? arg[9][63] : 0;
   a0638=(a1188-a1192);
   a0638=(a1189*a0638);
   a1192=(a1192+a0638);
@@ -10034,8 +10034,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0439=(a0135*a0115);
   a1874=(a1153*a1874);
   a1874=(a1155*a1874);
-  a1188=arg[9]? arg[9][59] : 0;
-  a0621=arg[9]? arg[9][60] : 0;
+  a1188=arg[9]? arg[9][64] : 0;
+  a0621=arg[9]? arg[9][65] : 0;
   a0638=(a0621-a1188);
   a0638=(a1189*a0638);
   a1188=(a1188+a0638);
@@ -10061,8 +10061,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0621=(a0135*a2057);
   a1868=(a1174*a1868);
   a1868=(a1176*a1868);
-  a0628=arg[9]? arg[9][61] : 0;
-  a0638=arg[9]? arg[9][62] : 0;
+  a0628=arg[9]? arg[9][66] : 0;
+  a0638=arg[9]? arg[9][67] : 0;
   a0356=(a0638-a0628);
   a0356=(a1189*a0356);
   a0628=(a0628+a0356);
@@ -10089,8 +10089,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0621=(a0135*a1875);
   a1750=(a1196*a1750);
   a1750=(a1191*a1750);
-  a0638=arg[9]? arg[9][63] : 0;
-  a0749=arg[9]? arg[9][64] : 0;
+  a0638=arg[9]? arg[9][68] : 0;
+  a0749=arg[9]? arg[9][69] : 0;
   a0356=(a0749-a0638);
   a0356=(a1189*a0356);
   a0638=(a0638+a0356);
@@ -10118,8 +10118,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0439=(a0135*a0518);
   a0621=(a1153*a1678);
   a0621=(a1159*a0621);
-  a0749=arg[9]? arg[9][65] : 0;
-  a0079=arg[9]? arg[9][66] : 0;
+  a0749=arg[9]? arg[9][70] : 0;
+  a0079=arg[9]? arg[9][71] : 0;
   a0356=(a0079-a0749);
   a0356=(a1189*a0356);
   a0749=(a0749+a0356);
@@ -10144,8 +10144,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0079=(a0135*a1524);
   a0356=(a1174*a0124);
   a0356=(a1179*a0356);
-  a0252=arg[9]? arg[9][67] : 0;
-  a2255=arg[9]? arg[9][68] : 0;
+  a0252=arg[9]? arg[9][72] : 0;
+  a2255=arg[9]? arg[9][73] : 0;
   a2257=(a2255-a0252);
   a2257=(a1189*a2257);
   a0252=(a0252+a2257);
@@ -10171,8 +10171,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0079=(a0135*a1520);
   a2255=(a1196*a1527);
   a2255=(a1200*a2255);
-  a2257=arg[9]? arg[9][69] : 0;
-  a2258=arg[9]? arg[9][70] : 0;
+  a2257=arg[9]? arg[9][74] : 0;
+  a2258=arg[9]? arg[9][75] : 0;
   a2259=(a2258-a2257);
   a2259=(a1189*a2259);
   a2257=(a2257+a2259);
@@ -11978,8 +11978,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0616=(a0616*a2041);
   a0438=(a0438-a0616);
   a0616=(a0649*a1694);
-  a0606=arg[9]? arg[9][71] : 0;
-  a0647=arg[9]? arg[9][72] : 0;
+  a0606=arg[9]? arg[9][76] : 0;
+  a0647=arg[9]? arg[9][77] : 0;
   a0651=(a0647-a0606);
   a0651=(a1189*a0651);
   a0606=(a0606+a0651);
@@ -12047,8 +12047,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0657=(a0657*a2041);
   a0647=(a0647-a0657);
   a0657=(a0662*a1710);
-  a0656=arg[9]? arg[9][73] : 0;
-  a0660=arg[9]? arg[9][74] : 0;
+  a0656=arg[9]? arg[9][78] : 0;
+  a0660=arg[9]? arg[9][79] : 0;
   a0664=(a0660-a0656);
   a0664=(a1189*a0664);
   a0656=(a0656+a0664);
@@ -12119,8 +12119,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0673=(a0673*a2041);
   a0604=(a0604-a0673);
   a0673=(a0671*a1528);
-  a2041=arg[9]? arg[9][75] : 0;
-  a0675=arg[9]? arg[9][76] : 0;
+  a2041=arg[9]? arg[9][80] : 0;
+  a0675=arg[9]? arg[9][81] : 0;
   a0669=(a0675-a2041);
   a0669=(a1189*a0669);
   a2041=(a2041+a0669);
@@ -12163,8 +12163,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1176=(a1176*a1868);
   a0653=(a0653-a1176);
   a2205=(a1174*a2205);
-  a1176=arg[9]? arg[9][79] : 0;
-  a1868=arg[9]? arg[9][80] : 0;
+  a1176=arg[9]? arg[9][84] : 0;
+  a1868=arg[9]? arg[9][85] : 0;
   a1179=(a1868-a1176);
   a1179=(a1189*a1179);
   a1176=(a1176+a1179);
@@ -12797,8 +12797,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1155=(a1155*a1874);
   a0438=(a0438-a1155);
   a1877=(a1153*a1877);
-  a1155=arg[9]? arg[9][77] : 0;
-  a1874=arg[9]? arg[9][78] : 0;
+  a1155=arg[9]? arg[9][82] : 0;
+  a1874=arg[9]? arg[9][83] : 0;
   a1159=(a1874-a1155);
   a1159=(a1189*a1159);
   a1155=(a1155+a1159);
@@ -13269,8 +13269,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1191=(a1191*a1750);
   a1204=(a1204-a1191);
   a2203=(a1196*a2203);
-  a1191=arg[9]? arg[9][81] : 0;
-  a1750=arg[9]? arg[9][82] : 0;
+  a1191=arg[9]? arg[9][86] : 0;
+  a1750=arg[9]? arg[9][87] : 0;
   a1200=(a1750-a1191);
   a1200=(a1189*a1200);
   a1191=(a1191+a1200);
@@ -13640,8 +13640,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1727=(a1381*a1667);
   a0448=(a0448+a1727);
   a0448=(a2218*a0448);
-  a1727=arg[9]? arg[9][89] : 0;
-  a1361=arg[9]? arg[9][90] : 0;
+  a1727=arg[9]? arg[9][94] : 0;
+  a1361=arg[9]? arg[9][95] : 0;
   a1656=(a1361-a1727);
   a1656=(a1189*a1656);
   a1727=(a1727+a1656);
@@ -13800,8 +13800,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1295=(a1378*a1301);
   a1296=(a1296+a1295);
   a1296=(a2214*a1296);
-  a1295=arg[9]? arg[9][85] : 0;
-  a1298=arg[9]? arg[9][86] : 0;
+  a1295=arg[9]? arg[9][90] : 0;
+  a1298=arg[9]? arg[9][91] : 0;
   a1297=(a1298-a1295);
   a1297=(a1189*a1297);
   a1295=(a1295+a1297);
@@ -14107,8 +14107,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2287=(a1381*a2286);
   a1339=(a1339+a2287);
   a1339=(a2216*a1339);
-  a2287=arg[9]? arg[9][87] : 0;
-  a2296=arg[9]? arg[9][88] : 0;
+  a2287=arg[9]? arg[9][92] : 0;
+  a2296=arg[9]? arg[9][93] : 0;
   a2294=(a2296-a2287);
   a1189=(a1189*a2294);
   a2287=(a2287+a1189);
@@ -16819,10 +16819,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1259=(a1127*a1129);
   a1092=(a1092+a1259);
   a2220=(a2220*a1092);
-  a1092=arg[9]? arg[9][146] : 0;
-  a1259=arg[9]? arg[9][148] : 0;
-  a1256=arg[9]? arg[9][147] : 0;
-  a1255=arg[9]? arg[9][149] : 0;
+  a1092=arg[9]? arg[9][156] : 0;
+  a1259=arg[9]? arg[9][158] : 0;
+  a1256=arg[9]? arg[9][157] : 0;
+  a1255=arg[9]? arg[9][159] : 0;
   a1095=(a1255-a1259);
   a1095=(a1256*a1095);
   a1259=(a1259+a1095);
@@ -16849,8 +16849,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0898=(a0135*a2219);
   a2223=(a1220*a2223);
   a2223=(a1222*a2223);
-  a1255=arg[9]? arg[9][150] : 0;
-  a1078=arg[9]? arg[9][151] : 0;
+  a1255=arg[9]? arg[9][160] : 0;
+  a1078=arg[9]? arg[9][161] : 0;
   a1095=(a1078-a1255);
   a1095=(a1256*a1095);
   a1255=(a1255+a1095);
@@ -16876,8 +16876,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1078=(a0135*a2225);
   a2227=(a1241*a2227);
   a2227=(a1243*a2227);
-  a1085=arg[9]? arg[9][152] : 0;
-  a1095=arg[9]? arg[9][153] : 0;
+  a1085=arg[9]? arg[9][162] : 0;
+  a1095=arg[9]? arg[9][163] : 0;
   a0839=(a1095-a1085);
   a0839=(a1256*a0839);
   a1085=(a1085+a0839);
@@ -16904,8 +16904,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1078=(a0135*a2226);
   a2230=(a1263*a2230);
   a2230=(a1258*a2230);
-  a1095=arg[9]? arg[9][154] : 0;
-  a1808=arg[9]? arg[9][155] : 0;
+  a1095=arg[9]? arg[9][164] : 0;
+  a1808=arg[9]? arg[9][165] : 0;
   a0839=(a1808-a1095);
   a0839=(a1256*a0839);
   a1095=(a1095+a0839);
@@ -16933,8 +16933,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0898=(a0135*a0975);
   a1078=(a1220*a2229);
   a1078=(a1226*a1078);
-  a1808=arg[9]? arg[9][156] : 0;
-  a0180=arg[9]? arg[9][157] : 0;
+  a1808=arg[9]? arg[9][166] : 0;
+  a0180=arg[9]? arg[9][167] : 0;
   a0839=(a0180-a1808);
   a0839=(a1256*a0839);
   a1808=(a1808+a0839);
@@ -16959,8 +16959,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0180=(a0135*a1871);
   a0839=(a1241*a2233);
   a0839=(a1246*a0839);
-  a1788=arg[9]? arg[9][158] : 0;
-  a0215=arg[9]? arg[9][159] : 0;
+  a1788=arg[9]? arg[9][168] : 0;
+  a0215=arg[9]? arg[9][169] : 0;
   a0234=(a0215-a1788);
   a0234=(a1256*a0234);
   a1788=(a1788+a0234);
@@ -16986,8 +16986,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0180=(a0135*a1867);
   a0215=(a1263*a2234);
   a0215=(a1267*a0215);
-  a0234=arg[9]? arg[9][160] : 0;
-  a1766=arg[9]? arg[9][161] : 0;
+  a0234=arg[9]? arg[9][170] : 0;
+  a1766=arg[9]? arg[9][171] : 0;
   a1765=(a1766-a0234);
   a1765=(a1256*a1765);
   a0234=(a0234+a1765);
@@ -18560,8 +18560,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1073=(a1073*a2220);
   a0897=(a0897-a1073);
   a1073=(a1106*a2232);
-  a1063=arg[9]? arg[9][162] : 0;
-  a1104=arg[9]? arg[9][163] : 0;
+  a1063=arg[9]? arg[9][172] : 0;
+  a1104=arg[9]? arg[9][173] : 0;
   a1108=(a1104-a1063);
   a1108=(a1256*a1108);
   a1063=(a1063+a1108);
@@ -18629,8 +18629,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1114=(a1114*a2220);
   a1104=(a1104-a1114);
   a1114=(a1119*a2236);
-  a1113=arg[9]? arg[9][164] : 0;
-  a1117=arg[9]? arg[9][165] : 0;
+  a1113=arg[9]? arg[9][174] : 0;
+  a1117=arg[9]? arg[9][175] : 0;
   a1121=(a1117-a1113);
   a1121=(a1256*a1121);
   a1113=(a1113+a1121);
@@ -18701,8 +18701,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1129=(a1129*a2220);
   a1061=(a1061-a1129);
   a1129=(a1127*a2237);
-  a2220=arg[9]? arg[9][166] : 0;
-  a1131=arg[9]? arg[9][167] : 0;
+  a2220=arg[9]? arg[9][176] : 0;
+  a1131=arg[9]? arg[9][177] : 0;
   a1125=(a1131-a2220);
   a1125=(a1256*a1125);
   a2220=(a2220+a1125);
@@ -18745,8 +18745,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1243=(a1243*a2227);
   a1110=(a1110-a1243);
   a2240=(a1241*a2240);
-  a1243=arg[9]? arg[9][170] : 0;
-  a2227=arg[9]? arg[9][171] : 0;
+  a1243=arg[9]? arg[9][180] : 0;
+  a2227=arg[9]? arg[9][181] : 0;
   a1246=(a2227-a1243);
   a1246=(a1256*a1246);
   a1243=(a1243+a1246);
@@ -19379,8 +19379,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1222=(a1222*a2223);
   a0897=(a0897-a1222);
   a2235=(a1220*a2235);
-  a1222=arg[9]? arg[9][168] : 0;
-  a2223=arg[9]? arg[9][169] : 0;
+  a1222=arg[9]? arg[9][178] : 0;
+  a2223=arg[9]? arg[9][179] : 0;
   a1226=(a2223-a1222);
   a1226=(a1256*a1226);
   a1222=(a1222+a1226);
@@ -19851,8 +19851,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1258=(a1258*a2230);
   a1271=(a1271-a1258);
   a2242=(a1263*a2242);
-  a1258=arg[9]? arg[9][172] : 0;
-  a2230=arg[9]? arg[9][173] : 0;
+  a1258=arg[9]? arg[9][182] : 0;
+  a2230=arg[9]? arg[9][183] : 0;
   a1267=(a2230-a1258);
   a1267=(a1256*a1267);
   a1258=(a1258+a1267);
@@ -20222,8 +20222,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2074=(a1502*a2014);
   a0907=(a0907+a2074);
   a0907=(a2256*a0907);
-  a2074=arg[9]? arg[9][180] : 0;
-  a1482=arg[9]? arg[9][181] : 0;
+  a2074=arg[9]? arg[9][190] : 0;
+  a1482=arg[9]? arg[9][191] : 0;
   a2003=(a1482-a2074);
   a2003=(a1256*a2003);
   a2074=(a2074+a2003);
@@ -20382,8 +20382,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1416=(a1499*a1422);
   a1417=(a1417+a1416);
   a1417=(a2252*a1417);
-  a1416=arg[9]? arg[9][176] : 0;
-  a1419=arg[9]? arg[9][177] : 0;
+  a1416=arg[9]? arg[9][186] : 0;
+  a1419=arg[9]? arg[9][187] : 0;
   a1418=(a1419-a1416);
   a1418=(a1256*a1418);
   a1416=(a1416+a1418);
@@ -20689,8 +20689,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1687=(a1502*a1703);
   a1460=(a1460+a1687);
   a1460=(a2254*a1460);
-  a1687=arg[9]? arg[9][178] : 0;
-  a2210=arg[9]? arg[9][179] : 0;
+  a1687=arg[9]? arg[9][188] : 0;
+  a2210=arg[9]? arg[9][189] : 0;
   a1602=(a2210-a1687);
   a1256=(a1256*a1602);
   a1687=(a1687+a1256);
@@ -24668,7 +24668,7 @@ CASADI_SYMBOL_EXPORT int paper_record_work_bytes(casadi_int *sz_arg, casadi_int*
   return 0;
 }
 
-/* map100_paper_record:(x[92x100],load_ref[20x100],wind[3x200],noise[9x200],wind_rate[3x200],uav[4x200],limits[7x200],arm[21x200],arm_nominal[21x200],ctrl[91x200],load[4x100],world[1x100],obstacle[4x100])->(record[220x100]) */
+/* map100_paper_record:(x[92x100],load_ref[20x100],wind[3x200],noise[9x200],wind_rate[3x200],uav[4x200],limits[7x200],arm[21x200],arm_nominal[21x200],ctrl[96x200],load[4x100],world[1x100],obstacle[4x100])->(record[220x100]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i;
@@ -24689,7 +24689,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
     if (arg1[6]) arg1[6]+=14;
     if (arg1[7]) arg1[7]+=42;
     if (arg1[8]) arg1[8]+=42;
-    if (arg1[9]) arg1[9]+=182;
+    if (arg1[9]) arg1[9]+=192;
     if (arg1[10]) arg1[10]+=4;
     if (arg1[11]) arg1[11]+=1;
     if (arg1[12]) arg1[12]+=4;
@@ -24698,12 +24698,12 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-/* paper_record_chunk:(x[92x100],load_ref[20x100],t[1x100],wind[6x100],wind_rate[6x100],noise[18x100],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4],events[2])->(record[220x100]) */
+/* paper_record_chunk:(x[92x100],load_ref[20x100],t[1x100],wind[6x100],wind_rate[6x100],noise[18x100],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[96x2],load[4],world,obstacle[4],events[2])->(record[220x100]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i, j;
-  casadi_real **res1=res+1, *rr, *w06=w+2310, *w08=w+3110, *w10=w+4510, *w11=w+8710, *w13=w+12910, *w14=w+31110, w15, *w16=w+31112, *w17=w+31212, *w18=w+31312;
-  casadi_real *w19=w+31316, *w20=w+31416, *w21=w+31419, *w22=w+31719, *w23=w+32019, *w24=w+32419, *w25=w+32819;
+  casadi_real **res1=res+1, *rr, *w06=w+2310, *w08=w+3110, *w10=w+4510, *w11=w+8710, *w13=w+12910, *w14=w+32110, w15, *w16=w+32112, *w17=w+32212, *w18=w+32312;
+  casadi_real *w19=w+32316, *w20=w+32416, *w21=w+32419, *w22=w+32719, *w23=w+33019, *w24=w+33419, *w25=w+33819;
   const casadi_real **arg1=arg+15, *cr, *cs, *wr00, *wr01, *wr02, *wr03, *wr04, *wr05, *wr07, *wr09, *wr12;
   const casadi_real *wr16;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
@@ -24729,7 +24729,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   }
   wr12 = arg[10] ? arg[10] : casadi_zeros;
   for (i=0;i<100;++i) {
-    casadi_copy(wr12, 182, w13+ i*182);
+    casadi_copy(wr12, 192, w13+ i*192);
   }
   casadi_copy(arg[14], 2, w14);
   for (rr=(&w15), cs=w14+1; cs!=w14+2; cs+=1) *rr++ = *cs;
@@ -24872,7 +24872,7 @@ CASADI_SYMBOL_EXPORT int paper_record_chunk_work(casadi_int *sz_arg, casadi_int*
   if (sz_arg) *sz_arg = 41;
   if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 54819;
+  if (sz_w) *sz_w = 55819;
   return 0;
 }
 
@@ -24880,7 +24880,7 @@ CASADI_SYMBOL_EXPORT int paper_record_chunk_work_bytes(casadi_int *sz_arg, casad
   if (sz_arg) *sz_arg = 41*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 54819*sizeof(casadi_real);
+  if (sz_w) *sz_w = 55819*sizeof(casadi_real);
   return 0;
 }
 

@@ -110,10 +110,10 @@ static const casadi_int casadi_s3[3] = {9, 2, 1};
 static const casadi_int casadi_s4[3] = {4, 2, 1};
 static const casadi_int casadi_s5[3] = {7, 2, 1};
 static const casadi_int casadi_s6[3] = {21, 2, 1};
-static const casadi_int casadi_s7[3] = {91, 2, 1};
+static const casadi_int casadi_s7[3] = {96, 2, 1};
 static const casadi_int casadi_s8[3] = {4, 1, 1};
 static const casadi_int casadi_s9[3] = {1, 1, 1};
-static const casadi_int casadi_s10[3] = {15, 1, 1};
+static const casadi_int casadi_s10[3] = {19, 1, 1};
 static const casadi_int casadi_s11[3] = {9, 1, 1};
 static const casadi_int casadi_s12[3] = {192, 1, 1};
 static const casadi_int casadi_s13[3] = {92, 100, 1};
@@ -127,7 +127,7 @@ static const casadi_int casadi_s19[3] = {192, 100, 1};
 static const casadi_real casadi_zeros[9200] = 
   {0.};
 
-/* paper_geometric_record:(x[92],load_ref[20],wind[3x2],noise[9x2],wind_rate[3x2],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4],load_aware[15],geometric[9])->(record[192]) */
+/* paper_geometric_record:(x[92],load_ref[20],wind[3x2],noise[9x2],wind_rate[3x2],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[96x2],load[4],world,obstacle[4],load_aware[19],geometric[9])->(record[192]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -1412,7 +1412,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][20]=a248;
   a248=arg[3]? arg[3][9] : 0;
   a248=(a050+a248);
-  a292=arg[9]? arg[9][131] : 0;
+  a292=arg[9]? arg[9][136] : 0;
   a286=cos(a292);
   a170=(a170-a179);
   a170=(a322*a170);
@@ -1435,9 +1435,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a156=cos(a304);
   a140=(a286*a156);
   a296=arg[8]? arg[8][39] : 0;
-  a136=arg[9]? arg[9][132] : 0;
+  a136=arg[9]? arg[9][137] : 0;
   a154=cos(a136);
-  a348=arg[9]? arg[9][133] : 0;
+  a348=arg[9]? arg[9][138] : 0;
   a137=sin(a348);
   a297=(a154*a137);
   a144=arg[8]? arg[8][25] : 0;
@@ -1445,7 +1445,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a150=(a296-a150);
   a146=cos(a348);
   a126=(a154*a146);
-  a143=arg[9]? arg[9][134] : 0;
+  a143=arg[9]? arg[9][139] : 0;
   a307=sin(a143);
   a365=(a126*a307);
   a152=cos(a143);
@@ -3679,7 +3679,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a367=arg[0]? arg[0][89] : 0;
   a279=(a144*a167);
   a376=(a271*a279);
-  a319=arg[9]? arg[9][138] : 0;
+  a319=arg[9]? arg[9][143] : 0;
   a183=(a341*a319);
   a327=(a376*a183);
   a237=(a337*a319);
@@ -3951,7 +3951,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a179=(a179-a108);
   a188=(a188+a179);
   a274=(a274+a188);
-  a188=arg[9]? arg[9][139] : 0;
+  a188=arg[9]? arg[9][144] : 0;
   a057=(a337+a057);
   a057=(a188*a057);
   a274=(a274-a057);
@@ -8899,7 +8899,7 @@ CASADI_SYMBOL_EXPORT int paper_geometric_record_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* map100_paper_geometric_record:(x[92x100],load_ref[20x100],wind[3x200],noise[9x200],wind_rate[3x200],uav[4x200],limits[7x200],arm[21x200],arm_nominal[21x200],ctrl[91x200],load[4x100],world[1x100],obstacle[4x100],load_aware[15x100],geometric[9x100])->(record[192x100]) */
+/* map100_paper_geometric_record:(x[92x100],load_ref[20x100],wind[3x200],noise[9x200],wind_rate[3x200],uav[4x200],limits[7x200],arm[21x200],arm_nominal[21x200],ctrl[96x200],load[4x100],world[1x100],obstacle[4x100],load_aware[19x100],geometric[9x100])->(record[192x100]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i;
@@ -8920,23 +8920,23 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
     if (arg1[6]) arg1[6]+=14;
     if (arg1[7]) arg1[7]+=42;
     if (arg1[8]) arg1[8]+=42;
-    if (arg1[9]) arg1[9]+=182;
+    if (arg1[9]) arg1[9]+=192;
     if (arg1[10]) arg1[10]+=4;
     if (arg1[11]) arg1[11]+=1;
     if (arg1[12]) arg1[12]+=4;
-    if (arg1[13]) arg1[13]+=15;
+    if (arg1[13]) arg1[13]+=19;
     if (arg1[14]) arg1[14]+=9;
     if (res1[0]) res1[0]+=192;
   }
   return 0;
 }
 
-/* paper_geometric_record_chunk:(x[92x100],load_ref[20x100],t[1x100],wind[6x100],wind_rate[6x100],noise[18x100],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4],load_aware[15],geometric[9],events[2])->(record[192x100]) */
+/* paper_geometric_record_chunk:(x[92x100],load_ref[20x100],t[1x100],wind[6x100],wind_rate[6x100],noise[18x100],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[96x2],load[4],world,obstacle[4],load_aware[19],geometric[9],events[2])->(record[192x100]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i, j;
-  casadi_real **res1=res+1, *rr, *w06=w+397, *w08=w+1197, *w10=w+2597, *w11=w+6797, *w13=w+10997, *w14=w+29197, w15, *w16=w+29199, *w17=w+29299, *w18=w+29399;
-  casadi_real *w19=w+29403, *w20=w+29503, *w21=w+29506, *w22=w+29806, *w23=w+30106, *w24=w+30506, *w26=w+30906, *w28=w+32406, *w29=w+33306;
+  casadi_real **res1=res+1, *rr, *w06=w+397, *w08=w+1197, *w10=w+2597, *w11=w+6797, *w13=w+10997, *w14=w+30197, w15, *w16=w+30199, *w17=w+30299, *w18=w+30399;
+  casadi_real *w19=w+30403, *w20=w+30503, *w21=w+30506, *w22=w+30806, *w23=w+31106, *w24=w+31506, *w26=w+31906, *w28=w+33806, *w29=w+34706;
   const casadi_real **arg1=arg+17, *cr, *cs, *wr00, *wr01, *wr02, *wr03, *wr04, *wr05, *wr07, *wr09, *wr12;
   const casadi_real *wr16, *wr25, *wr27;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
@@ -8962,7 +8962,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   }
   wr12 = arg[10] ? arg[10] : casadi_zeros;
   for (i=0;i<100;++i) {
-    casadi_copy(wr12, 182, w13+ i*182);
+    casadi_copy(wr12, 192, w13+ i*192);
   }
   casadi_copy(arg[16], 2, w14);
   for (rr=(&w15), cs=w14+1; cs!=w14+2; cs+=1) *rr++ = *cs;
@@ -9000,7 +9000,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   }
   wr25 = arg[14] ? arg[14] : casadi_zeros;
   for (i=0;i<100;++i) {
-    casadi_copy(wr25, 15, w26+ i*15);
+    casadi_copy(wr25, 19, w26+ i*19);
   }
   wr27 = arg[15] ? arg[15] : casadi_zeros;
   for (i=0;i<100;++i) {
@@ -9119,7 +9119,7 @@ CASADI_SYMBOL_EXPORT int paper_geometric_record_chunk_work(casadi_int *sz_arg, c
   if (sz_arg) *sz_arg = 47;
   if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 52506;
+  if (sz_w) *sz_w = 53906;
   return 0;
 }
 
@@ -9127,7 +9127,7 @@ CASADI_SYMBOL_EXPORT int paper_geometric_record_chunk_work_bytes(casadi_int *sz_
   if (sz_arg) *sz_arg = 47*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 52506*sizeof(casadi_real);
+  if (sz_w) *sz_w = 53906*sizeof(casadi_real);
   return 0;
 }
 

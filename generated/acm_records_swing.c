@@ -117,23 +117,23 @@ static const casadi_int casadi_s3[3] = {9, 2, 1};
 static const casadi_int casadi_s4[3] = {4, 2, 1};
 static const casadi_int casadi_s5[3] = {7, 2, 1};
 static const casadi_int casadi_s6[3] = {21, 2, 1};
-static const casadi_int casadi_s7[3] = {91, 2, 1};
+static const casadi_int casadi_s7[3] = {96, 2, 1};
 static const casadi_int casadi_s8[3] = {4, 1, 1};
 static const casadi_int casadi_s9[3] = {1, 1, 1};
 static const casadi_int casadi_s10[3] = {19, 1, 1};
-static const casadi_int casadi_s11[3] = {238, 1, 1};
+static const casadi_int casadi_s11[3] = {241, 1, 1};
 static const casadi_int casadi_s12[3] = {105, 100, 1};
 static const casadi_int casadi_s13[3] = {20, 100, 1};
 static const casadi_int casadi_s14[3] = {1, 100, 1};
 static const casadi_int casadi_s15[3] = {6, 100, 1};
 static const casadi_int casadi_s16[3] = {18, 100, 1};
 static const casadi_int casadi_s17[3] = {2, 1, 1};
-static const casadi_int casadi_s18[3] = {238, 100, 1};
+static const casadi_int casadi_s18[3] = {241, 100, 1};
 
 static const casadi_real casadi_zeros[10500] = 
   {0.};
 
-/* swing_record:(x[105],load_ref[20],wind[3x2],noise[9x2],wind_rate[3x2],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4],payload[19])->(record[238]) */
+/* swing_record:(x[105],load_ref[20],wind[3x2],noise[9x2],wind_rate[3x2],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[96x2],load[4],world,obstacle[4],payload[19])->(record[241]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0000, a0001, a0002, a0003, a0004, a0005, a0006, a0007, a0008, a0009, a0010, a0011;
@@ -2041,10 +2041,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0689=casadi_fmin(a0687,a0688);
   if (res[0]!=0) res[0][60]=a0689;
   a0690=arg[0]? arg[0][75] : 0;
-  a0691=arg[9]? arg[9][122] : 0;
+  a0691=arg[9]? arg[9][127] : 0;
   a0692=(a0017-a0691);
   a0187=(a0187-a0190);
-  a0190=arg[9]? arg[9][116] : 0;
+  a0190=arg[9]? arg[9][121] : 0;
   a0693=arg[3]? arg[3][9] : 0;
   a0029=(a0029+a0693);
   a0693=arg[3]? arg[3][14] : 0;
@@ -2102,7 +2102,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0720=(a0017+a0720);
   a0721=casadi_sq(a0718);
   a0720=(a0720+a0721);
-  a0721=arg[9]? arg[9][136] : 0;
+  a0721=arg[9]? arg[9][141] : 0;
   a0721=casadi_sq(a0721);
   a0722=(a0694*a0708);
   a0723=(a0693*a0709);
@@ -2184,7 +2184,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0744=(a0744-a0751);
   a0751=casadi_fmax(a0744,a0253);
   a0751=sqrt(a0751);
-  a0752=arg[9]? arg[9][137] : 0;
+  a0752=arg[9]? arg[9][142] : 0;
   a0753=(a0751/a0752);
   a0753=(a0017-a0753);
   a0754=casadi_fmax(a0753,a0253);
@@ -2474,7 +2474,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0840=(a0833*a0839);
   a0840=(a0837+a0840);
   a0354=(a0354+a0355);
-  a0355=arg[9]? arg[9][117] : 0;
+  a0355=arg[9]? arg[9][122] : 0;
   a0841=arg[3]? arg[3][10] : 0;
   a0129=(a0129+a0841);
   a0841=(a0722+a0129);
@@ -2497,7 +2497,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0848=(a0845+a0848);
   a0840=(a0840-a0848);
   a0370=(a0370+a0371);
-  a0371=arg[9]? arg[9][118] : 0;
+  a0371=arg[9]? arg[9][123] : 0;
   a0848=arg[3]? arg[3][11] : 0;
   a0146=(a0146+a0848);
   a0848=arg[8]? arg[8][41] : 0;
@@ -2539,7 +2539,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0857=(a0850*a0856);
   a0857=(a0853+a0857);
   a0840=(a0840-a0857);
-  a0857=arg[9]? arg[9][119] : 0;
+  a0857=arg[9]? arg[9][124] : 0;
   a0389=(a0029-a0389);
   a0858=casadi_sq(a0389);
   a0392=(a0129-a0392);
@@ -2551,8 +2551,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0858=(a0858+a0859);
   a0858=sqrt(a0858);
   a0857=(a0857-a0858);
-  a0859=arg[9]? arg[9][121] : 0;
-  a0860=arg[9]? arg[9][120] : 0;
+  a0859=arg[9]? arg[9][126] : 0;
+  a0860=arg[9]? arg[9][125] : 0;
   a0861=(a0857/a0860);
   a0862=casadi_fmax(a0861,a0253);
   a0863=casadi_fmin(a0862,a0017);
@@ -2644,15 +2644,15 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0907=(a0872*a0906);
   a0904=(a0904-a0907);
   a0907=(a0857*a0906);
-  a0908=arg[9]? arg[9][135] : 0;
-  a0909=arg[9]? arg[9][131] : 0;
+  a0908=arg[9]? arg[9][140] : 0;
+  a0909=arg[9]? arg[9][136] : 0;
   a0909=(a0909-a0030);
   a0909=(a0908*a0909);
   a0910=(a0722*a0909);
   a0911=(a0907-a0910);
-  a0912=arg[9]? arg[9][130] : 0;
-  a0913=arg[9]? arg[9][126] : 0;
-  a0914=arg[9]? arg[9][129] : 0;
+  a0912=arg[9]? arg[9][135] : 0;
+  a0913=arg[9]? arg[9][131] : 0;
+  a0914=arg[9]? arg[9][134] : 0;
   a0913=(a0913-a0914);
   a0915=(a0036-a0913);
   a0916=(a0171*a0914);
@@ -2668,7 +2668,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0923=(a0920*a0922);
   a0913=(a0913-a0036);
   a0924=(a0923*a0913);
-  a0925=arg[9]? arg[9][123] : 0;
+  a0925=arg[9]? arg[9][128] : 0;
   a0925=(a0914+a0925);
   a0925=(a0925-a0036);
   a0926=(a0925/a0916);
@@ -2686,14 +2686,14 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0924=(a0912*a0924);
   a0934=(a0923+a0933);
   a0935=(a0017-a0934);
-  a0936=arg[9]? arg[9][132] : 0;
+  a0936=arg[9]? arg[9][137] : 0;
   a0937=(a0936-a0036);
   a0937=(a0908*a0937);
   a0938=(a0935*a0937);
   a0924=(a0924+a0938);
   a0938=(a0725*a0924);
   a0911=(a0911+a0938);
-  a0939=arg[9]? arg[9][127] : 0;
+  a0939=arg[9]? arg[9][132] : 0;
   a0939=(a0939-a0914);
   a0940=(a0038-a0939);
   a0940=(a0940/a0916);
@@ -2708,7 +2708,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0947=(a0944*a0946);
   a0939=(a0939-a0038);
   a0948=(a0947*a0939);
-  a0949=arg[9]? arg[9][124] : 0;
+  a0949=arg[9]? arg[9][129] : 0;
   a0949=(a0914+a0949);
   a0949=(a0949-a0038);
   a0950=(a0949/a0916);
@@ -2726,14 +2726,14 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0948=(a0912*a0948);
   a0958=(a0947+a0957);
   a0959=(a0017-a0958);
-  a0960=arg[9]? arg[9][133] : 0;
+  a0960=arg[9]? arg[9][138] : 0;
   a0961=(a0960-a0038);
   a0961=(a0908*a0961);
   a0962=(a0959*a0961);
   a0948=(a0948+a0962);
   a0962=(a0731*a0948);
   a0911=(a0911+a0962);
-  a0963=arg[9]? arg[9][128] : 0;
+  a0963=arg[9]? arg[9][133] : 0;
   a0963=(a0963-a0914);
   a0964=(a0046-a0963);
   a0964=(a0964/a0916);
@@ -2748,7 +2748,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0971=(a0968*a0970);
   a0963=(a0963-a0046);
   a0972=(a0971*a0963);
-  a0973=arg[9]? arg[9][125] : 0;
+  a0973=arg[9]? arg[9][130] : 0;
   a0914=(a0914+a0973);
   a0914=(a0914-a0046);
   a0973=(a0914/a0916);
@@ -2766,7 +2766,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0972=(a0912*a0972);
   a0979=(a0971+a0406);
   a0980=(a0017-a0979);
-  a0981=arg[9]? arg[9][134] : 0;
+  a0981=arg[9]? arg[9][139] : 0;
   a0982=(a0981-a0046);
   a0982=(a0908*a0982);
   a0983=(a0980*a0982);
@@ -3219,7 +3219,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1109=(a0691*a1109);
   a1079=(a1079+a1109);
   a0029=(a0029-a0162);
-  a0162=arg[9]? arg[9][94] : 0;
+  a0162=arg[9]? arg[9][99] : 0;
   a1109=(a0833*a0911);
   a1110=(a0842*a1047);
   a1109=(a1109-a1110);
@@ -3234,7 +3234,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0907=(a0691*a0907);
   a1110=(a1110+a0907);
   a1110=(a0345-a1110);
-  a0907=arg[9]? arg[9][91] : 0;
+  a0907=arg[9]? arg[9][96] : 0;
   a1111=(a0029*a0907);
   a1112=(a1110+a1111);
   a1113=(a0162*a1112);
@@ -3268,7 +3268,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1122=(a0691*a1122);
   a1120=(a1120+a1122);
   a0129=(a0129-a0163);
-  a0163=arg[9]? arg[9][95] : 0;
+  a0163=arg[9]? arg[9][100] : 0;
   a1122=(a1047*a1058);
   a1123=(a0842*a0911);
   a1122=(a1122-a1123);
@@ -3283,7 +3283,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1045=(a0691*a1045);
   a1123=(a1123+a1045);
   a1123=(a0365-a1123);
-  a1045=arg[9]? arg[9][92] : 0;
+  a1045=arg[9]? arg[9][97] : 0;
   a1124=(a0129*a1045);
   a1125=(a1123+a1124);
   a1126=(a0163*a1125);
@@ -3297,7 +3297,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1130=casadi_sq(a1128);
   a1117=(a1117+a1130);
   a0146=(a0146-a0164);
-  a0164=arg[9]? arg[9][96] : 0;
+  a0164=arg[9]? arg[9][101] : 0;
   a1130=(a1047*a1048);
   a1131=(a0850*a0911);
   a1130=(a1130-a1131);
@@ -3312,7 +3312,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1065=(a0691*a1065);
   a1131=(a1131+a1065);
   a1131=(a0382-a1131);
-  a1065=arg[9]? arg[9][93] : 0;
+  a1065=arg[9]? arg[9][98] : 0;
   a1132=(a0146*a1065);
   a1133=(a1131+a1132);
   a1134=(a0164*a1133);
@@ -3501,7 +3501,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1212=casadi_fmin(a1211,a1209);
   if (res[0]!=0) res[0][64]=a1212;
   a1213=arg[0]? arg[0][76] : 0;
-  a1214=arg[9]? arg[9][144] : 0;
+  a1214=arg[9]? arg[9][149] : 0;
   a1215=casadi_sq(a1214);
   a1216=sin(a0170);
   a1217=(a1115*a1216);
@@ -3512,7 +3512,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1219=asin(a1217);
   a1219=(a1219-a0168);
   a1219=(a1215*a1219);
-  a1220=arg[9]? arg[9][145] : 0;
+  a1220=arg[9]? arg[9][150] : 0;
   a1220=(a0003*a1220);
   a1214=(a1214*a1220);
   a1220=arg[0]? arg[0][72] : 0;
@@ -3521,10 +3521,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1221=arg[3]? arg[3][12] : 0;
   a0056=(a0056+a1221);
   a0168=(a0056-a0168);
-  a1221=arg[9]? arg[9][98] : 0;
+  a1221=arg[9]? arg[9][103] : 0;
   a1222=arg[0]? arg[0][58] : 0;
   a1223=(a1222-a1220);
-  a1224=arg[9]? arg[9][97] : 0;
+  a1224=arg[9]? arg[9][102] : 0;
   a1225=(a0168*a1224);
   a1226=(a1223+a1225);
   a1227=(a1221*a1226);
@@ -3558,9 +3558,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1243=arg[3]? arg[3][13] : 0;
   a0032=(a0032+a1243);
   a0169=(a0032-a0169);
-  a1243=arg[9]? arg[9][100] : 0;
+  a1243=arg[9]? arg[9][105] : 0;
   a1244=(a1231-a1242);
-  a1245=arg[9]? arg[9][99] : 0;
+  a1245=arg[9]? arg[9][104] : 0;
   a1246=(a0169*a1245);
   a1247=(a1244+a1246);
   a1248=(a1243*a1247);
@@ -3610,7 +3610,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1260=(a0691*a1260);
   a1264=(a1264+a1260);
   a0030=(a0030-a0170);
-  a0170=arg[9]? arg[9][102] : 0;
+  a0170=arg[9]? arg[9][107] : 0;
   a1260=(a0707*a1049);
   a1266=(a0722*a1078);
   a1260=(a1260-a1266);
@@ -3628,7 +3628,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1260=(a0691*a1260);
   a1266=(a1266+a1260);
   a1260=(a0758-a1266);
-  a1267=arg[9]? arg[9][101] : 0;
+  a1267=arg[9]? arg[9][106] : 0;
   a1268=(a0030*a1267);
   a1269=(a1260+a1268);
   a1270=(a0170*a1269);
@@ -4221,7 +4221,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1403=(a1403+a1407);
   a1403=(a0691*a1403);
   a1406=(a1406+a1403);
-  a1403=arg[9]? arg[9][138] : 0;
+  a1403=arg[9]? arg[9][143] : 0;
   a1408=(a0725*a1078);
   a1409=(a0738*a1049);
   a1408=(a1408+a1409);
@@ -4600,7 +4600,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1472=(a1472-a1483);
   a0772=(a0772+a1472);
   a1410=(a1410+a0772);
-  a0772=arg[9]? arg[9][139] : 0;
+  a0772=arg[9]? arg[9][144] : 0;
   a1472=(a0764-a1409);
   a1483=(a0772*a1472);
   a1483=(a1410-a1483);
@@ -10097,73 +10097,73 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0755=(a0755+a2323);
   a2323=(a1989-a0690);
   a2325=casadi_sq(a2323);
-  a2326=arg[9]? arg[9][103] : 0;
+  a2326=arg[9]? arg[9][108] : 0;
   a2327=(a1989*a2326);
   a2325=(a2325/a2327);
   a0755=(a0755+a2325);
   a2325=(a2001-a1213);
   a2328=casadi_sq(a2325);
-  a2329=arg[9]? arg[9][104] : 0;
+  a2329=arg[9]? arg[9][109] : 0;
   a2330=(a2001*a2329);
   a2328=(a2328/a2330);
   a2331=(a2004-a1239);
   a2332=casadi_sq(a2331);
-  a2333=arg[9]? arg[9][105] : 0;
+  a2333=arg[9]? arg[9][110] : 0;
   a2334=(a2004*a2333);
   a2332=(a2332/a2334);
   a2328=(a2328+a2332);
   a2332=(a2018-a1259);
   a2335=casadi_sq(a2332);
-  a2336=arg[9]? arg[9][106] : 0;
+  a2336=arg[9]? arg[9][111] : 0;
   a2337=(a2018*a2336);
   a2335=(a2335/a2337);
   a2328=(a2328+a2335);
   a0755=(a0755+a2328);
   a0981=(a0981-a1230);
   a2328=casadi_sq(a0981);
-  a2335=arg[9]? arg[9][107] : 0;
+  a2335=arg[9]? arg[9][112] : 0;
   a2328=(a2328/a2335);
   a2003=(a2003-a1251);
   a2338=casadi_sq(a2003);
-  a2339=arg[9]? arg[9][108] : 0;
+  a2339=arg[9]? arg[9][113] : 0;
   a2338=(a2338/a2339);
   a2328=(a2328+a2338);
   a1999=(a1999-a1272);
   a2338=casadi_sq(a1999);
-  a2340=arg[9]? arg[9][109] : 0;
+  a2340=arg[9]? arg[9][114] : 0;
   a2338=(a2338/a2340);
   a2328=(a2328+a2338);
   a0755=(a0755+a2328);
   a2279=(a2279-a1116);
   a2328=casadi_sq(a2279);
-  a2338=arg[9]? arg[9][110] : 0;
+  a2338=arg[9]? arg[9][115] : 0;
   a2328=(a2328/a2338);
   a2284=(a2284-a1129);
   a2341=casadi_sq(a2284);
-  a2342=arg[9]? arg[9][111] : 0;
+  a2342=arg[9]? arg[9][116] : 0;
   a2341=(a2341/a2342);
   a2328=(a2328+a2341);
   a2287=(a2287-a1141);
   a2341=casadi_sq(a2287);
-  a2343=arg[9]? arg[9][112] : 0;
+  a2343=arg[9]? arg[9][117] : 0;
   a2341=(a2341/a2343);
   a2328=(a2328+a2341);
   a2328=(a2328/a1989);
   a0755=(a0755+a2328);
   a2300=(a2300-a1234);
   a2328=casadi_sq(a2300);
-  a2341=arg[9]? arg[9][113] : 0;
+  a2341=arg[9]? arg[9][118] : 0;
   a2344=(a2001*a2341);
   a2328=(a2328/a2344);
   a2302=(a2302-a1254);
   a2345=casadi_sq(a2302);
-  a2346=arg[9]? arg[9][114] : 0;
+  a2346=arg[9]? arg[9][119] : 0;
   a2347=(a2004*a2346);
   a2345=(a2345/a2347);
   a2328=(a2328+a2345);
   a2306=(a2306-a1275);
   a2345=casadi_sq(a2306);
-  a2348=arg[9]? arg[9][115] : 0;
+  a2348=arg[9]? arg[9][120] : 0;
   a2349=(a2018*a2348);
   a2345=(a2345/a2349);
   a2328=(a2328+a2345);
@@ -10235,21 +10235,21 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2351=(a0171*a2351);
   a0258=(a1987-a0258);
   a0258=casadi_sq(a0258);
-  a2356=arg[9]? arg[9][140] : 0;
+  a2356=arg[9]? arg[9][145] : 0;
   a0258=(a0258/a2356);
   a2356=(a1988-a1419);
   a2241=casadi_sq(a2356);
-  a2358=arg[9]? arg[9][141] : 0;
+  a2358=arg[9]? arg[9][146] : 0;
   a2241=(a2241/a2358);
   a0258=(a0258+a2241);
   a2241=(a1990-a0715);
   a2359=casadi_sq(a2241);
-  a2360=arg[9]? arg[9][142] : 0;
+  a2360=arg[9]? arg[9][147] : 0;
   a2359=(a2359/a2360);
   a0258=(a0258+a2359);
   a2359=(a1670-a1411);
   a2361=casadi_sq(a2359);
-  a2362=arg[9]? arg[9][143] : 0;
+  a2362=arg[9]? arg[9][148] : 0;
   a2361=(a2361/a2362);
   a0258=(a0258+a2361);
   a0258=(a0171*a0258);
@@ -10386,10 +10386,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1198=(a0677*a0679);
   a0641=(a0641+a1198);
   a2158=(a2158*a0641);
-  a0641=arg[9]? arg[9][55] : 0;
-  a1198=arg[9]? arg[9][57] : 0;
-  a1195=arg[9]? arg[9][56] : 0;
-  a1194=arg[9]? arg[9][58] : 0;
+  a0641=arg[9]? arg[9][60] : 0;
+  a1198=arg[9]? arg[9][62] : 0;
+  a1195=arg[9]? arg[9][61] : 0;
+  a1194=arg[9]? arg[9][63] : 0;
   a0644=(a1194-a1198);
   a0644=(a1195*a0644);
   a1198=(a1198+a0644);
@@ -10416,8 +10416,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0445=(a0003*a0134);
   a2006=(a1159*a2006);
   a2006=(a1161*a2006);
-  a1194=arg[9]? arg[9][59] : 0;
-  a0627=arg[9]? arg[9][60] : 0;
+  a1194=arg[9]? arg[9][64] : 0;
+  a0627=arg[9]? arg[9][65] : 0;
   a0644=(a0627-a1194);
   a0644=(a1195*a0644);
   a1194=(a1194+a0644);
@@ -10443,8 +10443,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0627=(a0003*a2174);
   a2000=(a1180*a2000);
   a2000=(a1182*a2000);
-  a0634=arg[9]? arg[9][61] : 0;
-  a0644=arg[9]? arg[9][62] : 0;
+  a0634=arg[9]? arg[9][66] : 0;
+  a0644=arg[9]? arg[9][67] : 0;
   a0362=(a0644-a0634);
   a0362=(a1195*a0362);
   a0634=(a0634+a0362);
@@ -10471,8 +10471,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0627=(a0003*a2007);
   a1888=(a1202*a1888);
   a1888=(a1197*a1888);
-  a0644=arg[9]? arg[9][63] : 0;
-  a0755=arg[9]? arg[9][64] : 0;
+  a0644=arg[9]? arg[9][68] : 0;
+  a0755=arg[9]? arg[9][69] : 0;
   a0362=(a0755-a0644);
   a0362=(a1195*a0362);
   a0644=(a0644+a0362);
@@ -10500,8 +10500,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0445=(a0003*a0524);
   a0627=(a1159*a1821);
   a0627=(a1165*a0627);
-  a0755=arg[9]? arg[9][65] : 0;
-  a0058=arg[9]? arg[9][66] : 0;
+  a0755=arg[9]? arg[9][70] : 0;
+  a0058=arg[9]? arg[9][71] : 0;
   a0362=(a0058-a0755);
   a0362=(a1195*a0362);
   a0755=(a0755+a0362);
@@ -10526,8 +10526,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0058=(a0003*a1682);
   a0362=(a1180*a0143);
   a0362=(a1185*a0362);
-  a0258=arg[9]? arg[9][67] : 0;
-  a2361=arg[9]? arg[9][68] : 0;
+  a0258=arg[9]? arg[9][72] : 0;
+  a2361=arg[9]? arg[9][73] : 0;
   a2363=(a2361-a0258);
   a2363=(a1195*a2363);
   a0258=(a0258+a2363);
@@ -10553,8 +10553,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0058=(a0003*a1678);
   a2361=(a1202*a1685);
   a2361=(a1206*a2361);
-  a2363=arg[9]? arg[9][69] : 0;
-  a2364=arg[9]? arg[9][70] : 0;
+  a2363=arg[9]? arg[9][74] : 0;
+  a2364=arg[9]? arg[9][75] : 0;
   a2365=(a2364-a2363);
   a2365=(a1195*a2365);
   a2363=(a2363+a2365);
@@ -12667,8 +12667,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0622=(a0622*a2158);
   a0444=(a0444-a0622);
   a0622=(a0655*a1837);
-  a0612=arg[9]? arg[9][71] : 0;
-  a0653=arg[9]? arg[9][72] : 0;
+  a0612=arg[9]? arg[9][76] : 0;
+  a0653=arg[9]? arg[9][77] : 0;
   a0657=(a0653-a0612);
   a0657=(a1195*a0657);
   a0612=(a0612+a0657);
@@ -12736,8 +12736,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0663=(a0663*a2158);
   a0653=(a0653-a0663);
   a0663=(a0668*a1853);
-  a0662=arg[9]? arg[9][73] : 0;
-  a0666=arg[9]? arg[9][74] : 0;
+  a0662=arg[9]? arg[9][78] : 0;
+  a0666=arg[9]? arg[9][79] : 0;
   a0670=(a0666-a0662);
   a0670=(a1195*a0670);
   a0662=(a0662+a0670);
@@ -12808,8 +12808,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0679=(a0679*a2158);
   a0610=(a0610-a0679);
   a0679=(a0677*a1686);
-  a2158=arg[9]? arg[9][75] : 0;
-  a0681=arg[9]? arg[9][76] : 0;
+  a2158=arg[9]? arg[9][80] : 0;
+  a0681=arg[9]? arg[9][81] : 0;
   a0675=(a0681-a2158);
   a0675=(a1195*a0675);
   a2158=(a2158+a0675);
@@ -12852,8 +12852,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1182=(a1182*a2000);
   a0659=(a0659-a1182);
   a2311=(a1180*a2311);
-  a1182=arg[9]? arg[9][79] : 0;
-  a2000=arg[9]? arg[9][80] : 0;
+  a1182=arg[9]? arg[9][84] : 0;
+  a2000=arg[9]? arg[9][85] : 0;
   a1185=(a2000-a1182);
   a1185=(a1195*a1185);
   a1182=(a1182+a1185);
@@ -13490,8 +13490,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1161=(a1161*a2006);
   a0444=(a0444-a1161);
   a2009=(a1159*a2009);
-  a1161=arg[9]? arg[9][77] : 0;
-  a2006=arg[9]? arg[9][78] : 0;
+  a1161=arg[9]? arg[9][82] : 0;
+  a2006=arg[9]? arg[9][83] : 0;
   a1165=(a2006-a1161);
   a1165=(a1195*a1165);
   a1161=(a1161+a1165);
@@ -13949,8 +13949,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1197=(a1197*a1888);
   a1210=(a1210-a1197);
   a2309=(a1202*a2309);
-  a1197=arg[9]? arg[9][81] : 0;
-  a1888=arg[9]? arg[9][82] : 0;
+  a1197=arg[9]? arg[9][86] : 0;
+  a1888=arg[9]? arg[9][87] : 0;
   a1206=(a1888-a1197);
   a1206=(a1195*a1206);
   a1197=(a1197+a1206);
@@ -14322,8 +14322,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1865=(a1387*a1810);
   a0454=(a0454+a1865);
   a0454=(a2324*a0454);
-  a1865=arg[9]? arg[9][89] : 0;
-  a1367=arg[9]? arg[9][90] : 0;
+  a1865=arg[9]? arg[9][94] : 0;
+  a1367=arg[9]? arg[9][95] : 0;
   a1799=(a1367-a1865);
   a1799=(a1195*a1799);
   a1865=(a1865+a1799);
@@ -14482,8 +14482,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1301=(a1384*a1307);
   a1302=(a1302+a1301);
   a1302=(a2320*a1302);
-  a1301=arg[9]? arg[9][85] : 0;
-  a1304=arg[9]? arg[9][86] : 0;
+  a1301=arg[9]? arg[9][90] : 0;
+  a1304=arg[9]? arg[9][91] : 0;
   a1303=(a1304-a1301);
   a1303=(a1195*a1303);
   a1301=(a1301+a1303);
@@ -14789,8 +14789,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2386=(a1387*a0011);
   a1345=(a1345+a2386);
   a1345=(a2322*a1345);
-  a2386=arg[9]? arg[9][87] : 0;
-  a1533=arg[9]? arg[9][88] : 0;
+  a2386=arg[9]? arg[9][92] : 0;
+  a1533=arg[9]? arg[9][93] : 0;
   a0005=(a1533-a2386);
   a1195=(a1195*a0005);
   a2386=(a2386+a1195);
@@ -17488,10 +17488,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1265=(a1133*a1135);
   a1098=(a1098+a1265);
   a2326=(a2326*a1098);
-  a1098=arg[9]? arg[9][146] : 0;
-  a1265=arg[9]? arg[9][148] : 0;
-  a1262=arg[9]? arg[9][147] : 0;
-  a1261=arg[9]? arg[9][149] : 0;
+  a1098=arg[9]? arg[9][156] : 0;
+  a1265=arg[9]? arg[9][158] : 0;
+  a1262=arg[9]? arg[9][157] : 0;
+  a1261=arg[9]? arg[9][159] : 0;
   a1101=(a1261-a1265);
   a1101=(a1262*a1101);
   a1265=(a1265+a1101);
@@ -17518,8 +17518,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0904=(a0003*a2325);
   a2329=(a1226*a2329);
   a2329=(a1228*a2329);
-  a1261=arg[9]? arg[9][150] : 0;
-  a1084=arg[9]? arg[9][151] : 0;
+  a1261=arg[9]? arg[9][160] : 0;
+  a1084=arg[9]? arg[9][161] : 0;
   a1101=(a1084-a1261);
   a1101=(a1262*a1101);
   a1261=(a1261+a1101);
@@ -17545,8 +17545,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1084=(a0003*a2331);
   a2333=(a1247*a2333);
   a2333=(a1249*a2333);
-  a1091=arg[9]? arg[9][152] : 0;
-  a1101=arg[9]? arg[9][153] : 0;
+  a1091=arg[9]? arg[9][162] : 0;
+  a1101=arg[9]? arg[9][163] : 0;
   a0845=(a1101-a1091);
   a0845=(a1262*a0845);
   a1091=(a1091+a0845);
@@ -17573,8 +17573,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1084=(a0003*a2332);
   a2336=(a1269*a2336);
   a2336=(a1264*a2336);
-  a1101=arg[9]? arg[9][154] : 0;
-  a1946=arg[9]? arg[9][155] : 0;
+  a1101=arg[9]? arg[9][164] : 0;
+  a1946=arg[9]? arg[9][165] : 0;
   a0845=(a1946-a1101);
   a0845=(a1262*a0845);
   a1101=(a1101+a0845);
@@ -17602,8 +17602,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0904=(a0003*a0981);
   a1084=(a1226*a2335);
   a1084=(a1232*a1084);
-  a1946=arg[9]? arg[9][156] : 0;
-  a0186=arg[9]? arg[9][157] : 0;
+  a1946=arg[9]? arg[9][166] : 0;
+  a0186=arg[9]? arg[9][167] : 0;
   a0845=(a0186-a1946);
   a0845=(a1262*a0845);
   a1946=(a1946+a0845);
@@ -17628,8 +17628,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0186=(a0003*a2003);
   a0845=(a1247*a2339);
   a0845=(a1252*a0845);
-  a1926=arg[9]? arg[9][158] : 0;
-  a0221=arg[9]? arg[9][159] : 0;
+  a1926=arg[9]? arg[9][168] : 0;
+  a0221=arg[9]? arg[9][169] : 0;
   a0240=(a0221-a1926);
   a0240=(a1262*a0240);
   a1926=(a1926+a0240);
@@ -17655,8 +17655,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0186=(a0003*a1999);
   a0221=(a1269*a2340);
   a0221=(a1273*a0221);
-  a0240=arg[9]? arg[9][160] : 0;
-  a1904=arg[9]? arg[9][161] : 0;
+  a0240=arg[9]? arg[9][170] : 0;
+  a1904=arg[9]? arg[9][171] : 0;
   a1903=(a1904-a0240);
   a1903=(a1262*a1903);
   a0240=(a0240+a1903);
@@ -19530,8 +19530,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1079=(a1079*a2326);
   a0903=(a0903-a1079);
   a1079=(a1112*a2338);
-  a1069=arg[9]? arg[9][162] : 0;
-  a1110=arg[9]? arg[9][163] : 0;
+  a1069=arg[9]? arg[9][172] : 0;
+  a1110=arg[9]? arg[9][173] : 0;
   a1114=(a1110-a1069);
   a1114=(a1262*a1114);
   a1069=(a1069+a1114);
@@ -19599,8 +19599,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1120=(a1120*a2326);
   a1110=(a1110-a1120);
   a1120=(a1125*a2342);
-  a1119=arg[9]? arg[9][164] : 0;
-  a1123=arg[9]? arg[9][165] : 0;
+  a1119=arg[9]? arg[9][174] : 0;
+  a1123=arg[9]? arg[9][175] : 0;
   a1127=(a1123-a1119);
   a1127=(a1262*a1127);
   a1119=(a1119+a1127);
@@ -19671,8 +19671,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1135=(a1135*a2326);
   a1067=(a1067-a1135);
   a1135=(a1133*a2343);
-  a2326=arg[9]? arg[9][166] : 0;
-  a1137=arg[9]? arg[9][167] : 0;
+  a2326=arg[9]? arg[9][176] : 0;
+  a1137=arg[9]? arg[9][177] : 0;
   a1131=(a1137-a2326);
   a1131=(a1262*a1131);
   a2326=(a2326+a1131);
@@ -19715,8 +19715,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1249=(a1249*a2333);
   a1116=(a1116-a1249);
   a2346=(a1247*a2346);
-  a1249=arg[9]? arg[9][170] : 0;
-  a2333=arg[9]? arg[9][171] : 0;
+  a1249=arg[9]? arg[9][180] : 0;
+  a2333=arg[9]? arg[9][181] : 0;
   a1252=(a2333-a1249);
   a1252=(a1262*a1252);
   a1249=(a1249+a1252);
@@ -20353,8 +20353,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1228=(a1228*a2329);
   a0903=(a0903-a1228);
   a2341=(a1226*a2341);
-  a1228=arg[9]? arg[9][168] : 0;
-  a2329=arg[9]? arg[9][169] : 0;
+  a1228=arg[9]? arg[9][178] : 0;
+  a2329=arg[9]? arg[9][179] : 0;
   a1232=(a2329-a1228);
   a1232=(a1262*a1232);
   a1228=(a1228+a1232);
@@ -20812,8 +20812,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1264=(a1264*a2336);
   a1277=(a1277-a1264);
   a2348=(a1269*a2348);
-  a1264=arg[9]? arg[9][172] : 0;
-  a2336=arg[9]? arg[9][173] : 0;
+  a1264=arg[9]? arg[9][182] : 0;
+  a2336=arg[9]? arg[9][183] : 0;
   a1273=(a2336-a1264);
   a1273=(a1262*a1273);
   a1264=(a1264+a1273);
@@ -21185,8 +21185,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2186=(a1508*a2131);
   a0913=(a0913+a2186);
   a0913=(a2362*a0913);
-  a2186=arg[9]? arg[9][180] : 0;
-  a1488=arg[9]? arg[9][181] : 0;
+  a2186=arg[9]? arg[9][190] : 0;
+  a1488=arg[9]? arg[9][191] : 0;
   a2120=(a1488-a2186);
   a2120=(a1262*a2120);
   a2186=(a2186+a2120);
@@ -21345,8 +21345,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1422=(a1505*a1428);
   a1423=(a1423+a1422);
   a1423=(a2358*a1423);
-  a1422=arg[9]? arg[9][176] : 0;
-  a1425=arg[9]? arg[9][177] : 0;
+  a1422=arg[9]? arg[9][186] : 0;
+  a1425=arg[9]? arg[9][187] : 0;
   a1424=(a1425-a1422);
   a1424=(a1262*a1424);
   a1422=(a1422+a1424);
@@ -21652,8 +21652,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0388=(a1508*a1567);
   a1466=(a1466+a0388);
   a1466=(a2360*a1466);
-  a0388=arg[9]? arg[9][178] : 0;
-  a1659=arg[9]? arg[9][179] : 0;
+  a0388=arg[9]? arg[9][188] : 0;
+  a1659=arg[9]? arg[9][189] : 0;
   a2380=(a1659-a0388);
   a1262=(a1262*a2380);
   a0388=(a0388+a1262);
@@ -25577,18 +25577,21 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][228]=a0001;
   a0002=(a0002-a0171);
   if (res[0]!=0) res[0][229]=a0002;
+  if (res[0]!=0) res[0][230]=a0000;
+  if (res[0]!=0) res[0][231]=a0001;
+  if (res[0]!=0) res[0][232]=a0002;
   a1581=(a1535?a1581:0);
-  if (res[0]!=0) res[0][230]=a1581;
+  if (res[0]!=0) res[0][233]=a1581;
   a1652=(a1610?a1652:0);
-  if (res[0]!=0) res[0][231]=a1652;
-  if (res[0]!=0) res[0][232]=a1535;
-  if (res[0]!=0) res[0][233]=a1610;
+  if (res[0]!=0) res[0][234]=a1652;
+  if (res[0]!=0) res[0][235]=a1535;
+  if (res[0]!=0) res[0][236]=a1610;
   a1590=acos(a1590);
-  if (res[0]!=0) res[0][234]=a1590;
+  if (res[0]!=0) res[0][237]=a1590;
   a1660=acos(a1660);
-  if (res[0]!=0) res[0][235]=a1660;
-  if (res[0]!=0) res[0][236]=a1534;
-  if (res[0]!=0) res[0][237]=a1609;
+  if (res[0]!=0) res[0][238]=a1660;
+  if (res[0]!=0) res[0][239]=a1534;
+  if (res[0]!=0) res[0][240]=a1609;
   return 0;
 }
 
@@ -25690,7 +25693,7 @@ CASADI_SYMBOL_EXPORT int swing_record_work_bytes(casadi_int *sz_arg, casadi_int*
   return 0;
 }
 
-/* map100_swing_record:(x[105x100],load_ref[20x100],wind[3x200],noise[9x200],wind_rate[3x200],uav[4x200],limits[7x200],arm[21x200],arm_nominal[21x200],ctrl[91x200],load[4x100],world[1x100],obstacle[4x100],payload[19x100])->(record[238x100]) */
+/* map100_swing_record:(x[105x100],load_ref[20x100],wind[3x200],noise[9x200],wind_rate[3x200],uav[4x200],limits[7x200],arm[21x200],arm_nominal[21x200],ctrl[96x200],load[4x100],world[1x100],obstacle[4x100],payload[19x100])->(record[241x100]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i;
@@ -25711,23 +25714,23 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
     if (arg1[6]) arg1[6]+=14;
     if (arg1[7]) arg1[7]+=42;
     if (arg1[8]) arg1[8]+=42;
-    if (arg1[9]) arg1[9]+=182;
+    if (arg1[9]) arg1[9]+=192;
     if (arg1[10]) arg1[10]+=4;
     if (arg1[11]) arg1[11]+=1;
     if (arg1[12]) arg1[12]+=4;
     if (arg1[13]) arg1[13]+=19;
-    if (res1[0]) res1[0]+=238;
+    if (res1[0]) res1[0]+=241;
   }
   return 0;
 }
 
-/* swing_record_chunk:(x[105x100],load_ref[20x100],t[1x100],wind[6x100],wind_rate[6x100],noise[18x100],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[91x2],load[4],world,obstacle[4],payload[19],events[2])->(record[238x100]) */
+/* swing_record_chunk:(x[105x100],load_ref[20x100],t[1x100],wind[6x100],wind_rate[6x100],noise[18x100],uav[4x2],limits[7x2],arm[21x2],arm_nominal[21x2],ctrl[96x2],load[4],world,obstacle[4],payload[19],events[2])->(record[241x100]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i, j;
-  casadi_real **res1=res+1, *rr, *w06=w+2406, *w08=w+3206, *w10=w+4606, *w11=w+8806, *w13=w+13006, *w14=w+31206, *w15=w+31210, w16, *w17=w+31610, *w18=w+31710;
-  casadi_real *w20=w+32110, w21, *w22=w+32112, *w23=w+32212, *w24=w+32312, *w26=w+32412, *w27=w+33012, *w28=w+33112, *w29=w+33212, *w30=w+33312, *w31=w+33412, *w32=w+34012;
-  casadi_real *w34=w+34612, *w35=w+35812, *w36=w+37012, *w37=w+38912, *w38=w+40812;
+  casadi_real **res1=res+1, *rr, *w06=w+2406, *w08=w+3206, *w10=w+4606, *w11=w+8806, *w13=w+13006, *w14=w+32206, *w15=w+32210, w16, *w17=w+32610, *w18=w+32710;
+  casadi_real *w20=w+33110, w21, *w22=w+33112, *w23=w+33212, *w24=w+33312, *w26=w+33412, *w27=w+34012, *w28=w+34112, *w29=w+34212, *w30=w+34312, *w31=w+34412, *w32=w+35012;
+  casadi_real *w34=w+35612, *w35=w+36812, *w36=w+38012, *w37=w+39912, *w38=w+41812;
   const casadi_real **arg1=arg+16, *cr, *cs, *wr00, *wr01, *wr02, *wr03, *wr04, *wr05, *wr07, *wr09, *wr12;
   const casadi_real *wr19, *wr22, *wr25, *wr33;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
@@ -25753,7 +25756,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   }
   wr12 = arg[10] ? arg[10] : casadi_zeros;
   for (i=0;i<100;++i) {
-    casadi_copy(wr12, 182, w13+ i*182);
+    casadi_copy(wr12, 192, w13+ i*192);
   }
   casadi_copy(arg[11], 4, w14);
   for (i=0;i<100;++i) {
@@ -25829,7 +25832,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[13]=w37;
   res1[0]=w38;
   if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w38, 23800, res[0]);
+  casadi_copy(w38, 24100, res[0]);
   return 0;
 }
 
@@ -25923,7 +25926,7 @@ CASADI_SYMBOL_EXPORT int swing_record_chunk_work(casadi_int *sz_arg, casadi_int*
   if (sz_arg) *sz_arg = 44;
   if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 64612;
+  if (sz_w) *sz_w = 65912;
   return 0;
 }
 
@@ -25931,7 +25934,7 @@ CASADI_SYMBOL_EXPORT int swing_record_chunk_work_bytes(casadi_int *sz_arg, casad
   if (sz_arg) *sz_arg = 44*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 64612*sizeof(casadi_real);
+  if (sz_w) *sz_w = 65912*sizeof(casadi_real);
   return 0;
 }
 

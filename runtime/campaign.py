@@ -38,11 +38,15 @@ from runtime.scenario import (
 
 DISTRIBUTIONS = {
     "uniform": ("low", "high"),
+    "log_uniform": ("low", "high"),
     "normal": ("mean", "std"),
     "scale_uniform": ("low", "high"),
     "scale_normal": ("mean", "std"),
     "choice": ("values",),
 }
+#: Optional key of every distribution: ``tie = true`` draws one value for every element of
+#: a vector key (the same gain on every axis).
+OPTIONAL = ("tie",)
 CAMPAIGN_KEYS = ("name", "scenario", "runs", "seed", "duration_s", "record_every", "parameters")
 #: Metrics kept per run, and whether larger is worse (for the worst-run ranking).
 METRICS = {
@@ -55,6 +59,10 @@ METRICS = {
     "thrust_max_n": True,
     "tension_z_min_n": False,
     "estimates_max_abs": True,
+    "swing_rms_m": True,
+    "swing_residual_rms_m": True,
+    "slack_events": True,
+    "min_cable_tension_n": False,
 }
 
 
@@ -125,9 +133,10 @@ def load_campaign(path: Path) -> Campaign:
         for arg in DISTRIBUTIONS[kind]:
             if arg not in spec:
                 _fail(path, f"{where}.{arg}", f"missing for dist = {kind!r}")
-        extra = set(spec) - {"dist", *DISTRIBUTIONS[kind]}
+        extra = set(spec) - {"dist", *DISTRIBUTIONS[kind], *OPTIONAL}
         if extra:
             _fail(path, f"{where}.{sorted(extra)[0]}", "unknown key")
+        check_distribution(path, where, spec)
         if effective_value(base, key) is None:
             _fail(path, where, "not a key of the scenario (see runtime/params.py)")
     return Campaign(
@@ -142,17 +151,51 @@ def load_campaign(path: Path) -> Campaign:
     )
 
 
-def draw(campaign: Campaign, base: dict, index: int) -> dict:
-    """The parameter values of run ``index``: ``{dotted key: value}``, reproducible."""
-    rng = np.random.default_rng(np.random.SeedSequence([campaign.seed, index]))
+def check_distribution(path, where: str, spec: dict) -> None:
+    """The numbers of one distribution: ``low < high`` (both positive for ``log_uniform``)."""
+    kind = spec["dist"]
+    if "tie" in spec and not isinstance(spec["tie"], bool):
+        _fail(path, f"{where}.tie", f"expected true or false, got {spec['tie']!r}")
+    if kind == "choice":
+        if not isinstance(spec["values"], list) or not spec["values"]:
+            _fail(path, f"{where}.values", "expected a non-empty list")
+        return
+    a, b = (spec[k] for k in DISTRIBUTIONS[kind])
+    for name, v in zip(DISTRIBUTIONS[kind], (a, b), strict=True):
+        items = v if isinstance(v, list) else [v]  # one number, or one per element
+        ok = bool(items) and all(
+            not isinstance(x, bool) and isinstance(x, int | float) and math.isfinite(x)
+            for x in items
+        )
+        if not ok:
+            _fail(path, f"{where}.{name}", f"expected a finite number or a list, got {v!r}")
+    lo, hi = np.asarray(a, float), np.asarray(b, float)
+    if kind in ("uniform", "log_uniform", "scale_uniform") and not np.all(lo < hi):
+        _fail(path, f"{where}.high", f"must be > low ({a}), got {b}")
+    if kind == "log_uniform" and not np.all(lo > 0):
+        _fail(path, f"{where}.low", f"must be > 0 for a log-uniform draw, got {a}")
+    if kind in ("normal", "scale_normal") and not np.all(hi >= 0):
+        _fail(path, f"{where}.std", f"must be >= 0, got {b}")
+
+
+def draw_values(parameters: dict, base: dict, seed: list[int]) -> dict:
+    """Values of ``parameters`` (``{dotted key: distribution}``) drawn from ``seed``.
+
+    Keys in sorted order, each from the same generator; ``tie``: one draw for every element
+    of a vector key. Returns ``{dotted key: value}`` shaped as the scenario's value.
+    """
+    rng = np.random.default_rng(np.random.SeedSequence(seed))
     out = {}
-    for key in sorted(campaign.parameters):
-        spec = campaign.parameters[key]
+    for key in sorted(parameters):
+        spec = parameters[key]
         kind = spec["dist"]
         current = effective_value(base, key)
-        shape = np.shape(current)
+        full = np.shape(current)
+        shape = () if spec.get("tie", False) else full
         if kind == "uniform":
             v = rng.uniform(spec["low"], spec["high"], shape)
+        elif kind == "log_uniform":
+            v = np.exp(rng.uniform(np.log(spec["low"]), np.log(spec["high"]), shape))
         elif kind == "normal":
             v = rng.normal(spec["mean"], spec["std"], shape)
         elif kind == "scale_uniform":
@@ -161,8 +204,15 @@ def draw(campaign: Campaign, base: dict, index: int) -> dict:
             v = np.asarray(current, float) * rng.normal(spec["mean"], spec["std"])
         else:
             v = np.asarray(spec["values"])[rng.integers(len(spec["values"]))]
+        if kind not in ("scale_uniform", "scale_normal"):
+            v = np.broadcast_to(v, full)
         out[key] = np.asarray(v).tolist()
     return out
+
+
+def draw(campaign: Campaign, base: dict, index: int) -> dict:
+    """The parameter values of run ``index``: ``{dotted key: value}``, reproducible."""
+    return draw_values(campaign.parameters, base, [campaign.seed, index])
 
 
 _WORKER: dict = {}
@@ -170,33 +220,50 @@ _WORKER: dict = {}
 
 def run_one(campaign: Campaign, index: int) -> dict:
     """Run ``index`` of the campaign; never raises for a bad draw or a diverged run."""
+    values = draw(campaign, scenario_data(campaign.scenario), index)
+    record = {"index": index, "seed": [campaign.seed, index], "values": values}
+    return record | run_values(
+        campaign.scenario, values, campaign.duration_s, campaign.record_every
+    )
+
+
+def scenario_data(path: str) -> dict:
+    """A scenario file's data with its bases merged, parsed once per worker process."""
+    if "base" not in _WORKER:
+        _WORKER["base"] = {}
+    if path not in _WORKER["base"]:
+        _WORKER["base"][path] = read_scenario_data(Path(path))
+    return _WORKER["base"][path]
+
+
+def run_values(
+    scenario: str, values: dict, duration_s: float | None, record_every: int | None
+) -> dict:
+    """Fly ``scenario`` with ``values`` (dotted key -> value); status and flat metrics.
+
+    Never raises for bad values (status ``invalid``) or a diverged run.
+    """
     from runtime.simulate import apply_stop_conditions, compute_metrics, run_scenario
 
     if "lib" not in _WORKER:
         _WORKER["lib"] = Library()
-        _WORKER["base"] = {}
         _WORKER["teams"] = {}
-    if campaign.scenario not in _WORKER["base"]:  # parsed once per worker
-        _WORKER["base"][campaign.scenario] = read_scenario_data(Path(campaign.scenario))
-    base = _WORKER["base"][campaign.scenario]
-    values = draw(campaign, base, index)
-    data = copy.deepcopy(base)
+    data = copy.deepcopy(scenario_data(scenario))
     for key, v in values.items():
         set_value(data, key, v)
-    if campaign.record_every is not None:
-        set_value(data, "simulation.record_every", campaign.record_every)
-    record = {"index": index, "seed": [campaign.seed, index], "values": values}
+    if record_every is not None:
+        set_value(data, "simulation.record_every", record_every)
     try:
-        sc = scenario_from_data(data, Path(campaign.scenario))
+        sc = scenario_from_data(data, Path(scenario))
         lib = _WORKER["lib"]
         if sc.team_size is not None:  # a team's own library, loaded once per worker
             key = (sc.kind, sc.team_size)
             if key not in _WORKER["teams"]:
                 _WORKER["teams"][key] = team_library(*key)
             lib = _WORKER["teams"][key]
-        res, wall = run_scenario(sc, lib, campaign.duration_s)
+        res, wall = run_scenario(sc, lib, duration_s)
     except ScenarioError as exc:
-        return record | {"status": "invalid", "error": str(exc), "metrics": {}}
+        return {"status": "invalid", "error": str(exc), "metrics": {}}
     res, stop, flags = apply_stop_conditions(sc, res)
     m = compute_metrics(sc, res, wall, stop, flags)
     lp = m["load_position_error"]
@@ -211,8 +278,17 @@ def run_one(campaign: Campaign, index: int) -> dict:
         "tension_z_min_n": m["tension_z_min_n"],
         "estimates_max_abs": m["estimates"]["max_abs"],
     }
+    swing = m.get("swing")
+    flat.update(
+        {
+            "swing_rms_m": swing and swing["rms_after_settle_m"],
+            "swing_residual_rms_m": swing and swing["residual_rms_after_settle_m"],
+            "slack_events": swing and sum(swing["slack_events"]),
+            "min_cable_tension_n": swing and min(swing["min_tension_n"]),
+        }
+    )
     flat = {k: (None if v is None or not np.isfinite(v) else float(v)) for k, v in flat.items()}
-    return record | {
+    return {
         "status": m["status"],
         "criterion_passed": m["criterion"]["passed"],
         "metrics": flat,

@@ -179,6 +179,24 @@ class ControllerGains:
     """Roll/pitch command-filter natural frequency [rad/s]."""
     filter_damping: float = 1.0
     """Roll/pitch command-filter damping ratio [-]."""
+    arm_path_threshold_m3: float = 1e-2
+    """Load-aware agent (beyond the paper): the collocated path's inverse ``J_a^+`` (the
+    joints and the vehicle's height, ``symbolic/nsb.py``) is damped below this
+    ``sqrt(det(J_a J_a^T))`` [m^3]."""
+    joint_reaction: bool = False
+    """Load-aware agent: add the reactions of the motors of joints 1 and 2 to the commanded
+    body torque (joint 1 turns about body z, joint 2 about ``Rz(eta1) e_y``; the vehicle's
+    yaw and pitch inertias, 0.005 and 0.0032 kg m^2, are small against the arm's, so the
+    relative vehicle-joint modes are fast; ``symbolic/controller.py: Extensions``). The
+    paper's controller leaves the reactions to its torque estimates."""
+    dead_zone_position_m_s: float = 0.0
+    """Load-aware agent: ``m_hat`` and ``F_hat`` adapt only while ``|e2|`` is above this
+    [m/s] (fully from twice it; ``symbolic/controller.py: dead_zone_rates``; 0: always)."""
+    dead_zone_attitude_rad_s: float = 0.0
+    """Load-aware agent: each axis's inertia, Theta and torque estimates adapt only while its
+    ``e_att_rate`` is above this [rad/s]."""
+    dead_zone_arm_rad_s: float = 0.0
+    """Load-aware agent: the arm's estimates adapt only while ``|s|`` is above this [rad/s]."""
 
     def fields(self, projection: ProjectionParams | None = None) -> dict[str, float]:
         """Values by manifest field name of the ``ctrl`` vector.
@@ -219,6 +237,11 @@ class ControllerGains:
             arm_gamma_tip=float(self.arm_gamma_tip),
             filter_omega=float(self.filter_omega_rad_s),
             filter_damping=float(self.filter_damping),
+            arm_path_threshold=float(self.arm_path_threshold_m3),
+            joint_reaction=1.0 if self.joint_reaction else 0.0,
+            dead_zone_position=float(self.dead_zone_position_m_s),
+            dead_zone_attitude=float(self.dead_zone_attitude_rad_s),
+            dead_zone_arm=float(self.dead_zone_arm_rad_s),
         )
         out.update(_series("joint_lower", self.joint_lower_rad))
         out.update(_series("joint_upper", self.joint_upper_rad))

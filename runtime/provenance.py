@@ -31,19 +31,26 @@ class OutputError(ValueError):
 
 
 def scenario_files(path: Path) -> list[Path]:
-    """The scenario file and the files it is based on (``base``), the file first."""
+    """The scenario file and the files it is based on (``base``: one or a list), the file first.
+
+    Depth first, each base's own bases after it.
+    """
     files, seen = [], set()
-    path = Path(path)
-    while path.resolve() not in seen:
-        seen.add(path.resolve())
-        files.append(path)
+
+    def visit(p: Path) -> None:
+        if p.resolve() in seen:
+            return
+        seen.add(p.resolve())
+        files.append(p)
         try:
-            base = tomllib.loads(path.read_text()).get("base")
+            base = tomllib.loads(p.read_text()).get("base")
         except (OSError, tomllib.TOMLDecodeError):
-            break
-        if not isinstance(base, str):
-            break
-        path = path.parent / base
+            return
+        for b in [base] if isinstance(base, str) else base if isinstance(base, list) else []:
+            if isinstance(b, str):
+                visit(p.parent / b)
+
+    visit(Path(path))
     return files
 
 

@@ -190,6 +190,19 @@ class LoadAwareTable:
     """Natural frequency of the feedback correction's second-order filter."""
     filter_damping: float = 0.8
     """Damping ratio of that filter."""
+    tilt_feedforward: bool = False
+    """References for each vehicle at the tilt its feedforward thrust gives it (beyond
+    (16), which sees the vehicle level): the end-effector, 0.79 m below the rotors, then
+    lands on its target when the vehicle tilts to accelerate (``load_aware.tilt_offsets``)."""
+    swing_arm_share: float = 0.0
+    """Fraction of the swing-damping correction the arm joints realise alone [-] (0: the
+    NSB's minimum-norm split of (16), through the vehicle's translation too)."""
+    correction_arm_share: float = 0.0
+    """Fraction of the position/velocity correction the arm joints realise alone [-]."""
+    swing_rate_measured_top: bool = False
+    """Take each cable's swing rate against its end-effector's measured velocity (vehicle
+    and arm, the vehicle level as (16) sees it, plus the feedforward tilt's rate) instead
+    of its reference velocity (which lets tracking errors into the swing feedback)."""
 
     def fields(
         self, load: LoadParams, payload: PayloadTable, measurement: LoadMeasurementTable
@@ -218,6 +231,10 @@ class LoadAwareTable:
             "filter_damping": self.filter_damping,
             "measurement_from_cables": float(measurement.source == "cables"),
             "measurement_delay": measurement.delay_s,
+            "tilt_feedforward": 1.0 if self.tilt_feedforward else 0.0,
+            "swing_arm_share": self.swing_arm_share,
+            "correction_arm_share": self.correction_arm_share,
+            "swing_rate_measured_top": 1.0 if self.swing_rate_measured_top else 0.0,
         }
 
 
@@ -435,6 +452,9 @@ _NON_NEGATIVE = (
 )
 MONITORED = ("tilt", "singular", "slack_cable", "safety_distance", "saturation")
 CONTROLLERS = ("continuous", "zoh")
+#: Function families with a zero-order-hold loop (``<kind>_zoh_chunk`` in the manifest;
+#: ``codegen/closed_loop.py: ZOH_KINDS``, tested against it).
+ZOH_KINDS = ("paper", "swing", "swing_load_aware")
 #: The controllers a scenario can fly (top-level ``controller``).
 REFERENCE_CONTROLLERS = ("paper", "load_aware", "geometric")
 
@@ -810,12 +830,18 @@ def read_scenario_data(path: Path) -> dict:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
-    if "base" in data:  # a scenario may be a set of changes to another one
+    if "base" in data:  # a scenario may be a set of changes to others
         base = data.pop("base")
-        if not isinstance(base, str):
-            raise ScenarioError(f"{path}: base: expected the path of a scenario file")
-        base_data = read_scenario_data(path.parent / base)
-        base_data.pop("criterion", None)  # a derived scenario states its own pass criterion
+        bases = [base] if isinstance(base, str) else base
+        if not isinstance(bases, list) or not bases or not all(isinstance(b, str) for b in bases):
+            raise ScenarioError(
+                f"{path}: base: expected the path of a scenario file, or a list of them"
+            )
+        base_data: dict = {}
+        for b in bases:  # merged in order, each later one over the earlier ones
+            part = read_scenario_data(path.parent / b)
+            part.pop("criterion", None)  # a derived scenario states its own pass criterion
+            base_data = _merge(base_data, part)
         if data.get("plant") == "team" and base_data.get("plant") != "team":
             for key in BAR_TABLES:  # the paper's bar and its mass step are not a team's
                 base_data.pop(key, None)
@@ -1041,8 +1067,13 @@ def check_consistency(sc: Scenario, data: dict) -> None:
             "controller",
             f"expected one of {', '.join(REFERENCE_CONTROLLERS)}, got {sc.controller!r}",
         )
-    if sc.controller != "paper" and sim.controller == "zoh":
-        _fail(f, "simulation.controller", "the zero-order-hold loop runs the paper's controller")
+    if sim.controller == "zoh" and sc.kind not in ZOH_KINDS:
+        _fail(
+            f,
+            "simulation.controller",
+            "the zero-order-hold loop runs the paper's controller (plant paper or swing) and "
+            "the load-aware one on the swinging plant",
+        )
     if sc.plant == "team":
         _check_team(sc, data)
     if sc.controller == "geometric":
@@ -1066,10 +1097,6 @@ def check_consistency(sc: Scenario, data: dict) -> None:
             f"expected one of {', '.join(CONTROLLERS)}, got {sim.controller!r}",
         )
     if sim.controller == "zoh":
-        if sc.plant != "paper":
-            _fail(
-                f, "simulation.controller", 'the zero-order-hold controller needs plant = "paper"'
-            )
         if sim.record_every % 5:
             _fail(
                 f,

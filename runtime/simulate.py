@@ -499,19 +499,27 @@ def swing_metrics(s: dict, t: np.ndarray, settle_s: float) -> dict:
     """The swinging payload's figures: swing, slack, tension, cable angles.
 
     The swing is the payload's position minus the quasi-static position (7)-(9) of the same
-    end-effectors (a team's: ``symbolic.team.swing``); a slack event is a cable going from
-    taut to slack between two records.
+    end-effectors (a team's: ``symbolic.team.swing``); the residual swing its attachment
+    points' offset from where the controller's references mean them to hang from the same
+    end-effectors (the record ``swing_residual``: the same for the paper's references, the
+    planned cable lead taken away for the load-aware ones); a slack event is a cable going
+    from taut to slack between two records.
     """
     swing = np.linalg.norm(s["swing"], axis=1)
+    residual = np.linalg.norm(s["swing_residual"], axis=1)
     settled = t >= settle_s
+
+    def rms(v):
+        return float(np.sqrt(np.mean(v[settled] ** 2))) if settled.any() else None
+
     taut = s["cable_taut"] > 0
     events = [int(v) for v in (taut[:-1] & ~taut[1:]).sum(axis=0)]
     return {
         "rms_m": float(np.sqrt(np.mean(swing**2))),
         "max_m": float(swing.max()),
-        "rms_after_settle_m": float(np.sqrt(np.mean(swing[settled] ** 2)))
-        if settled.any()
-        else None,
+        "rms_after_settle_m": rms(swing),
+        "residual_rms_after_settle_m": rms(residual),
+        "residual_max_after_settle_m": float(residual[settled].max()) if settled.any() else None,
         "slack_events": events,
         "slack_samples": [int(v) for v in (~taut).sum(axis=0)],
         "min_tension_n": [float(v) for v in s["cable_tension"].min(axis=0)],

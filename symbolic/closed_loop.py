@@ -289,7 +289,10 @@ def agent_closed_loop(
     """
     q, q_dot, xc = split_agent(x_agent)
     if control is None:
-        ctl = agent_controller(q + noise, q_dot, xc, refs["p"], refs["v"], refs["a"], controller)
+        arm_ref = (refs["arm_v"], refs["arm_a"]) if "arm_v" in refs else None
+        ctl = agent_controller(
+            q + noise, q_dot, xc, refs["p"], refs["v"], refs["a"], controller, arm_ref
+        )
     else:
         ctl = control(q + noise, q_dot, xc)
     if held is None:

@@ -28,7 +28,7 @@ from symbolic import aerial_manipulator as am
 from symbolic import arm_control as armc
 from symbolic import backstepping as bs
 from symbolic.arm import ArmModel
-from symbolic.nsb import NsbGains, nsb_velocity
+from symbolic.nsb import NsbGains, nsb_velocity, smoothstep
 from symbolic.projection import EstimateBounds, project_rate
 from symbolic.rotations import rotation_matrix
 
@@ -41,6 +41,27 @@ STATE_NAMES = REFERENCE_NAMES + FILTER_NAMES + bs.ESTIMATE_NAMES + armc.ESTIMATE
 N_STATE = len(STATE_NAMES)
 ESTIMATE_NAMES = bs.ESTIMATE_NAMES + armc.ESTIMATE_NAMES
 ESTIMATE_SLICE = slice(len(REFERENCE_NAMES) + len(FILTER_NAMES), N_STATE)
+
+
+@dataclass(frozen=True)
+class Extensions:
+    """What the load-aware agent adds to the paper's controller (beyond the paper).
+
+    ``arm_threshold`` [m^3]: the damping of the collocated path's inverse starts below
+    this ``sqrt(det(J_a J_a^T))`` (``nsb.arm_path_velocity``); ``joint_reaction`` [-]: 1
+    adds to the commanded body torque the reactions of the two motors mounted on the body
+    side, cancelling them: joint 1 turns about body z and joint 2 about ``Rz(eta1) e_y``
+    (link 1 turns about z only, so it passes every other torque to the body), their
+    reactions on the vehicle are ``-tau_eta1 e_z - tau_eta2 Rz(eta1) e_y``; joint 3's acts
+    on link 2 (0: the paper's torque, the reactions left to its torque estimates);
+    ``dead_zone`` (3,): the adaptive laws' dead zones ``[position [m/s], attitude [rad/s],
+    arm [rad/s]]`` on ``|e2|``, each ``|e_att_rate|`` and ``|s|`` (``dead_zone_rates``;
+    0: none).
+    """
+
+    arm_threshold: SX
+    joint_reaction: SX
+    dead_zone: SX
 
 
 @dataclass(frozen=True)
@@ -64,6 +85,34 @@ class ControllerParams:
     arm: ArmModel
     gravity: SX
     bounds: EstimateBounds | None = None
+    extensions: Extensions | None = None
+
+
+def dead_zone_rates(rate: SX, e2: SX, e_att_rate: SX, s: SX, zone: SX) -> SX:
+    """The 17 estimate rates switched off while their loop's error is inside a dead zone.
+
+    Beyond the paper. Each law (19)-(20) and the arm's is driven by its loop's error; a
+    measurement error of the same size drives it too, and with no excitation the estimates
+    drift on it (noise alone moved ``Iz_hat`` from 0.005 to 0.26 in 60 s at 200 Hz). Each
+    group's rate is scaled by ``nsb.smoothstep((|e| - d) / d)``: zero while ``|e| <= d``,
+    whole from ``|e| >= 2 d``, C2 between. The groups: ``m_hat``, ``F_hat`` on ``|e2|``
+    (``zone[0]``); each axis's ``I_hat``, ``Theta_hat``, ``tau_hat`` on its ``e_att_rate``
+    (``zone[1]``); the arm's on ``|s|`` (``zone[2]``). With ``d = 0`` the laws as they are
+    (the scale is 1 wherever the error, hence the rate, is not zero). Inside a zone ``V_dot``
+    keeps the cross terms the laws cancel outside it, bounded by the zone's width times the
+    estimation error: ultimate boundedness instead of convergence (the record
+    ``residual_projection`` holds their share, with the projection's).
+    """
+
+    def scale(error_norm, width):
+        return smoothstep((error_norm - width) / ca.fmax(width, 1e-12))
+
+    w_pos = scale(ca.norm_2(e2), zone[0])
+    w_att = [scale(ca.fabs(e_att_rate[k]), zone[1]) for k in range(3)]
+    w_arm = scale(ca.norm_2(s), zone[2])
+    # estimate order: m, I (3), Theta (3), F (3), tau (3), arm (4)
+    weights = ca.vertcat(w_pos, *w_att, *w_att, w_pos, w_pos, w_pos, *w_att, *([w_arm] * 4))
+    return weights * rate
 
 
 def split_state(xc: SX) -> dict[str, SX]:
@@ -77,29 +126,50 @@ def split_state(xc: SX) -> dict[str, SX]:
 
 
 def nsb_with_rate(
-    q_c: SX, q_c_dot: SX, p_d: SX, v_d: SX, a_d: SX, params: ControllerParams
+    q_c: SX,
+    q_c_dot: SX,
+    p_d: SX,
+    v_d: SX,
+    a_d: SX,
+    params: ControllerParams,
+    arm_ref: tuple[SX, SX] | None = None,
 ) -> tuple[dict[str, SX], SX]:
     """NSB outputs (16) and the exact time derivative of ``q_dot_cd``.
 
     Differentiates along the measured motion ``q_c_dot`` and the trajectory
-    (``p_d' = v_d``, ``v_d' = a_d``). The inputs may be any expressions: the derivative
-    is taken with respect to fresh symbols, then substituted.
+    (``p_d' = v_d``, ``v_d' = a_d``; with ``arm_ref = (v_arm, a_arm)``, the part of
+    ``v_d`` the arm realises alone and its rate, ``nsb.nsb_velocity``). The inputs may be
+    any expressions: the derivative is taken with respect to fresh symbols, then
+    substituted.
     """
     sq, sp, sv = SX.sym("q_c", 7), SX.sym("p_d", 3), SX.sym("v_d", 3)
     sqd, sa = SX.sym("q_c_dot", 7), SX.sym("a_d", 3)
-    nsb = nsb_velocity(sq, sp, sv, params.arm, params.nsb)
-    rate = ca.jtimes(nsb["q_dot_cd"], ca.vertcat(sq, sp, sv), ca.vertcat(sqd, sv, sa))
+    syms, rates, given = [sq, sp, sv], [sqd, sv, sa], [q_c, p_d, v_d, q_c_dot, a_d]
+    if arm_ref is None:
+        nsb = nsb_velocity(sq, sp, sv, params.arm, params.nsb)
+    else:
+        s_va, s_aa = SX.sym("v_arm", 3), SX.sym("a_arm", 3)
+        threshold = params.extensions.arm_threshold
+        nsb = nsb_velocity(sq, sp, sv, params.arm, params.nsb, s_va, threshold)
+        syms.append(s_va)
+        rates.append(s_aa)
+        given += [arm_ref[0], arm_ref[1]]
+    rate = ca.jtimes(nsb["q_dot_cd"], ca.vertcat(*syms), ca.vertcat(*rates))
     keys = list(nsb)
-    values = ca.substitute(
-        [nsb[k] for k in keys] + [rate],
-        [sq, sp, sv, sqd, sa],
-        [q_c, p_d, v_d, q_c_dot, a_d],
-    )
+    free = [sq, sp, sv, sqd, sa] + syms[3:] + rates[3:]
+    values = ca.substitute([nsb[k] for k in keys] + [rate], free, given)
     return dict(zip(keys, values[:-1], strict=True)), values[-1]
 
 
 def agent_controller(
-    q: SX, q_dot: SX, xc: SX, p_d: SX, v_d: SX, a_d: SX, params: ControllerParams
+    q: SX,
+    q_dot: SX,
+    xc: SX,
+    p_d: SX,
+    v_d: SX,
+    a_d: SX,
+    params: ControllerParams,
+    arm_ref: tuple[SX, SX] | None = None,
 ) -> dict[str, SX]:
     """Inputs and controller-state rate of one aerial manipulator (see ``_agent_controller``).
 
@@ -107,7 +177,7 @@ def agent_controller(
     built on a fresh symbol, whose Jacobians CasADi can take, then substituted.
     """
     qs = SX.sym("q_measured", 9)
-    out = _agent_controller(qs, q_dot, xc, p_d, v_d, a_d, params)
+    out = _agent_controller(qs, q_dot, xc, p_d, v_d, a_d, params, arm_ref)
     flat = [(k, None) for k, v in out.items() if isinstance(v, SX)]
     flat += [(k, j) for k, v in out.items() if isinstance(v, dict) for j in v]
     values = [out[k] if j is None else out[k][j] for k, j in flat]
@@ -121,7 +191,14 @@ def agent_controller(
 
 
 def _agent_controller(
-    q: SX, q_dot: SX, xc: SX, p_d: SX, v_d: SX, a_d: SX, params: ControllerParams
+    q: SX,
+    q_dot: SX,
+    xc: SX,
+    p_d: SX,
+    v_d: SX,
+    a_d: SX,
+    params: ControllerParams,
+    arm_ref: tuple[SX, SX] | None = None,
 ) -> dict[str, SX]:
     """Inputs and controller-state rate of one aerial manipulator.
 
@@ -134,7 +211,11 @@ def _agent_controller(
     p_d, v_d, a_d : SX (3,)
         Desired end-effector position, velocity, acceleration from (6).
     params : ControllerParams
-        Gains and the nominal model.
+        Gains and the nominal model; ``params.extensions`` (None: the paper's controller)
+        adds the load-aware agent's terms (``Extensions``).
+    arm_ref : tuple of SX (3,), optional
+        The part of ``v_d`` realised by the arm joints alone and its rate
+        (``nsb.nsb_velocity``; needs ``params.extensions``).
 
     Returns
     -------
@@ -144,7 +225,7 @@ def _agent_controller(
     """
     blocks = split_state(xc)
     q_c, q_c_dot = q[am.CONTROLLED], q_dot[am.CONTROLLED]
-    nsb, q_ddot_cd = nsb_with_rate(q_c, q_c_dot, p_d, v_d, a_d, params)
+    nsb, q_ddot_cd = nsb_with_rate(q_c, q_c_dot, p_d, v_d, a_d, params, arm_ref)
     q_dot_cd = nsb["q_dot_cd"]
     q_cd = blocks["q_cd"]
 
@@ -179,14 +260,22 @@ def _agent_controller(
         params.arm_kd,
         params.arm_gamma,
     )
+    torque = att["torque"]
+    if params.extensions is not None:  # the body-side motors' reactions, cancelled
+        tau, eta1 = arm["tau"], q[6]
+        reaction = ca.vertcat(-ca.sin(eta1) * tau[1], ca.cos(eta1) * tau[1], tau[0])
+        torque = torque + params.extensions.joint_reaction * reaction
     estimate_rate = ca.vertcat(bs.estimate_rates(pos, att), arm["a_hat_dot"])
     projected = estimate_rate
+    if params.extensions is not None:
+        zone = params.extensions.dead_zone
+        projected = dead_zone_rates(estimate_rate, pos["e2"], att["e_att_rate"], arm["s"], zone)
     if params.bounds is not None:
-        projected = project_rate(xc[ESTIMATE_SLICE], estimate_rate, params.bounds)
+        projected = project_rate(xc[ESTIMATE_SLICE], projected, params.bounds)
     xc_dot = ca.vertcat(q_dot_cd, phi_f_dot, phi_f_ddot, theta_f_dot, theta_f_ddot, projected)
     return {
         "thrust": thrust,
-        "torque": att["torque"],
+        "torque": torque,
         "joint_torque": arm["tau"],
         "xc_dot": xc_dot,
         "estimate_rate": estimate_rate,

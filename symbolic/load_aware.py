@@ -33,8 +33,10 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from symbolic.backstepping import thrust_and_attitude
 from symbolic.linalg import symmetric_inverse_3x3
 from symbolic.payload import PayloadModel
+from symbolic.rotations import rot_z, rotation_matrix
 
 SX = ca.SX
 E3 = ca.DM([0.0, 0.0, 1.0])
@@ -133,15 +135,24 @@ def distribute_wrench(force: SX, moment: SX, arms: SX) -> SX:
     return ca.horzcat(*[force / n + ca.cross(mu, p) for p in spread])
 
 
-def ee_targets(model: PayloadModel, centre: SX, rot: SX, cable_forces: SX) -> list[SX]:
-    """End-effector positions that point each cable along its force: ``e_i`` (module doc)."""
+def cable_reach(model: PayloadModel, cable_forces: SX) -> list[SX]:
+    """Each cable's stretched length times its unit direction, ``(L_i + |T_i| / k_i) T_i / |T_i|``.
+
+    From its attachment point to its end-effector, for the cable forces ``T_i`` (3, N).
+    """
     out = []
     for i in range(model.attach.shape[1]):
         t = cable_forces[:, i]
         pull = ca.norm_2(t)
         reach = model.cable_length[i] + pull / model.stiffness[i]
-        out.append(centre + rot @ model.attach[:, i] + reach * t / pull)
+        out.append(reach * t / pull)
     return out
+
+
+def ee_targets(model: PayloadModel, centre: SX, rot: SX, cable_forces: SX) -> list[SX]:
+    """End-effector positions that point each cable along its force: ``e_i`` (module doc)."""
+    reach = cable_reach(model, cable_forces)
+    return [centre + rot @ model.attach[:, i] + r for i, r in enumerate(reach)]
 
 
 def bar_ee_references(levels: list[SX], model: PayloadModel, gravity: SX) -> dict[str, SX]:
@@ -165,22 +176,101 @@ def bar_ee_references(levels: list[SX], model: PayloadModel, gravity: SX) -> dic
     }
 
 
-def feedforward_trajectory(load_ref: SX, model: PayloadModel, gravity: SX) -> list[dict[str, SX]]:
+@dataclass(frozen=True)
+class TiltModel:
+    """What the tilt-aware references need to know of each vehicle (beyond the paper).
+
+    ``weight`` [-]: 1 tilt-aware, 0 the level vehicle of (16) (then ``tilt_offsets`` is
+    zero); ``ee_body`` (3, N): each nominal end-effector in its vehicle's body frame at
+    the rest posture [m]; ``rest_yaw`` (N,): each vehicle's rest yaw [rad].
+    """
+
+    weight: SX
+    ee_body: SX
+    rest_yaw: SX
+
+
+def attachment_accelerations(levels: list[SX], model: PayloadModel) -> list[SX]:
+    """Desired acceleration of each attachment point, ``d^2/dt^2 (p + R_d a_i)`` (exact).
+
+    ``levels`` holds at least the pose, its rate and acceleration (5 entries each).
+    """
+    pose = levels[0]
+    rot = bar_rotation(pose[3], pose[4])
+    state, rate = ca.vertcat(*levels[:2]), ca.vertcat(*levels[1:3])
+    out = []
+    for i in range(model.attach.shape[1]):
+        point = pose[0:3] + rot @ model.attach[:, i]
+        velocity = ca.jtimes(point, levels[0], levels[1])
+        out.append(ca.jtimes(velocity, state, rate))
+    return out
+
+
+def tilt_offsets(levels: list[SX], model: PayloadModel, tilt: TiltModel, gravity: SX) -> list[SX]:
+    """How far each end-effector moves when its vehicle takes the feedforward tilt [m].
+
+    The vehicle's thrust must point along ``a_i + g e3``, with ``a_i`` its attachment
+    point's desired acceleration (``attachment_accelerations``: in steady motion the
+    vehicle, its cable and the attachment point accelerate together; the references' lead
+    and the tilt's own offset change the vehicle's acceleration by terms of the payload's
+    snap, left out). Its roll and pitch at the rest yaw ``psi_r`` follow from that direction
+    as the backstepping's (``backstepping.thrust_and_attitude``), and the end-effector at
+    the rest posture moves by ``(R(phi_ff, theta_ff, psi_r) - Rz(psi_r)) r_b`` from where
+    (16) places it with the vehicle level. A function of the load reference alone, so no
+    loop closes through the fast attitude dynamics; its rates come from the reference's
+    derivatives. Times ``tilt.weight``.
+    """
+    out = []
+    for i, accel in enumerate(attachment_accelerations(levels, model)):
+        yaw = tilt.rest_yaw[i]
+        _, phi, theta = thrust_and_attitude(accel + gravity * E3, yaw)
+        tilted = rotation_matrix(ca.vertcat(phi, theta, yaw)) - rot_z(yaw)
+        out.append(tilt.weight * (tilted @ tilt.ee_body[:, i]))
+    return out
+
+
+def feedforward_trajectory(
+    load_ref: SX, model: PayloadModel, gravity: SX, tilt: TiltModel | None = None
+) -> list[dict[str, SX]]:
     """Desired end-effector position and its first three derivatives, per agent.
 
     ``load_ref`` (30,) stacks the payload pose ``[x, y, z, alpha, beta]`` and its first
-    five derivatives. Differentiation is exact (chain rule along ``load_ref``). Returns one
-    dict per cable with ``p``, ``v``, ``a``, ``j`` (3,).
+    five derivatives. Differentiation is exact (chain rule along ``load_ref``). With
+    ``tilt``, each target less its ``tilt_offsets`` (the vehicle's position that puts the
+    tilted vehicle's end-effector on the target, as the NSB (16) computes it level).
+    Returns one dict per cable with ``p``, ``v``, ``a``, ``j`` (3,).
     """
     levels = [load_ref[5 * k : 5 * k + 5] for k in range(N_LEVELS)]
     targets = bar_ee_references(levels, model, gravity)["targets"]
+    offsets = [None] * len(targets)
+    if tilt is not None:
+        offsets = tilt_offsets(levels, model, tilt, gravity)
     out = []
-    for p in targets:
+    for target, offset in zip(targets, offsets, strict=True):
+        p = target if offset is None else target - offset
         v = ca.jtimes(p, ca.vertcat(*levels[:3]), ca.vertcat(*levels[1:4]))
         a = ca.jtimes(v, ca.vertcat(*levels[:4]), ca.vertcat(*levels[1:5]))
         j = ca.jtimes(a, ca.vertcat(*levels[:5]), ca.vertcat(*levels[1:6]))
-        out.append({"p": p, "v": v, "a": a, "j": j})
+        ref = {"p": p, "v": v, "a": a, "j": j}
+        if offset is not None:  # the end-effector's own target (records, swing rate)
+            ref["ee_p"] = target
+            ref["ee_v"] = ca.jtimes(target, ca.vertcat(*levels[:3]), ca.vertcat(*levels[1:4]))
+        out.append(ref)
     return out
+
+
+def intended_attachments(load_ref: SX, model: PayloadModel, gravity: SX, ee_pos: SX) -> SX:
+    """Where the references mean each attachment point to hang from the end-effectors (3, N).
+
+    ``e_i - (L_i + |T_i| / k_i) T_i / |T_i|`` for the actual end-effector ``e_i`` and the
+    feedforward cable force ``T_i`` (``bar_ee_references``): the cable along the force the
+    references planned. The residual swing is the attachment points' mean offset from
+    these (the planned lead of the cables is not swing).
+    """
+    levels = [load_ref[5 * k : 5 * k + 5] for k in range(3)]
+    forces = bar_ee_references(levels, model, gravity)["forces"]
+    reach = cable_reach(model, forces)
+    return ca.horzcat(*[ee_pos[:, i] - r for i, r in enumerate(reach)])
 
 
 #: States of the correction per cable: the filtered correction ``c`` and its rate, the
@@ -199,7 +289,13 @@ class FeedbackGains:
     to the end-effector), washed out at ``swing_washout`` [rad/s] (critically damped) so
     that the end-effector returns to its path; ``filter_omega`` [rad/s],
     ``filter_damping`` [-]: the second-order filter of the correction, whose states give
-    its first two derivatives exactly.
+    its first two derivatives exactly; ``swing_arm_share``, ``correction_arm_share`` [-]
+    (beyond the NSB's minimum-norm split; None or 0: the split): the fractions of the
+    swing-damping and the position/velocity corrections that the arm joints realise alone
+    (``nsb.nsb_velocity``'s ``v_arm``), where moving the vehicle would first swing its
+    end-effector the other way; ``measured_top`` [-] (None or 0: the reference's): 1 takes
+    each cable's swing rate against its end-effector's measured velocity
+    (``feedback_references``' ``top_velocity``) instead of its reference velocity.
     """
 
     position: SX
@@ -208,6 +304,9 @@ class FeedbackGains:
     swing_washout: SX
     filter_omega: SX
     filter_damping: SX
+    swing_arm_share: SX | None = None
+    correction_arm_share: SX | None = None
+    measured_top: SX | None = None
 
 
 def feedback_references(
@@ -219,6 +318,8 @@ def feedback_references(
     filter_state: SX,
     gains: FeedbackGains,
     attach_velocity: SX,
+    tilt: TiltModel | None = None,
+    top_velocity: SX | None = None,
 ) -> tuple[list[dict[str, SX]], SX]:
     """The feedforward references corrected by the payload's measured motion.
 
@@ -236,8 +337,15 @@ def feedback_references(
     end-effector, 0.79 m below the rotors, and that loop went unstable at 12 rad/s with
     ``swing_rate = 2/s``, measured). Returns the references and the filter's rate.
     With zero gains the correction stays zero: the references are the feedforward ones.
+    ``tilt``: the feedforward references are tilt-aware (``feedforward_trajectory``); the
+    swing rate is then taken against the end-effector's own target velocity. With the arm
+    shares, each reference also carries ``arm_v``, ``arm_a``: the part of its velocity the
+    joints realise alone, and its rate. ``top_velocity`` (3, N): each end-effector's
+    velocity as the NSB (16) sees it, the vehicle level (``gains.measured_top``); with the
+    tilt, the feedforward tilt's rate is added (the vehicle is meant to tilt so). None:
+    ideal tracking, the end-effectors on their references (what ``measured_top`` reads).
     """
-    refs = feedforward_trajectory(load_ref, model, gravity)
+    refs = feedforward_trajectory(load_ref, model, gravity, tilt)
     levels = [load_ref[5 * k : 5 * k + 5] for k in range(3)]
     # horizontal only: the stiff cables tie the payload's height to the end-effectors'
     horizontal = ca.DM([1.0, 1.0, 0.0])
@@ -261,12 +369,22 @@ def feedback_references(
         # (damping ratio k / (2 sqrt(g/L))); d is washed out to keep the top on its path
         d, d_dot = block[6:9], block[9:12]
         ws = gains.swing_washout
-        v_top = ref["v"] + c_dot + d_dot
+        v_top = ref.get("ee_v", ref["v"]) + c_dot + d_dot
+        if gains.measured_top is not None and top_velocity is not None:  # measured motion
+            measured = top_velocity[:, i] + ref.get("ee_v", ref["v"]) - ref["v"]
+            v_top = v_top + gains.measured_top * (measured - v_top)
         swing_rate = horizontal * (attach_velocity[:, i] - v_top)
         d_ddot = gains.swing_rate * swing_rate - ws**2 * d - 2 * ws * d_dot
         ref["p"] = ref["p"] + c + d
-        ref["v"] = v_top
+        ref["v"] = ref["v"] + c_dot + d_dot
         ref["a"] = ref["a"] + c_ddot + d_ddot
+        if "ee_p" in ref:
+            ref["ee_p"] = ref["ee_p"] + c + d
+        if gains.swing_arm_share is not None:
+            k_d, k_c = gains.swing_arm_share, gains.correction_arm_share
+            ref["arm_v"] = k_d * d_dot + k_c * c_dot
+            ref["arm_a"] = k_d * d_ddot + k_c * c_ddot
         del ref["j"]  # not defined: the raw correction's rate is not known
+        ref.pop("ee_v", None)
         rates.append(ca.vertcat(c_dot, c_ddot, d_dot, d_ddot))
     return refs, ca.vertcat(*rates)

@@ -118,6 +118,34 @@ def damped_pseudo_inverse(jac: SX, damping_max: SX, threshold: SX) -> tuple[Call
     return apply, lam2
 
 
+#: Entries of ``q_c`` that move the end-effector without a tilt first: the vehicle's height
+#: (its thrust's magnitude) and the three joints.
+COLLOCATED = [2, 4, 5, 6]
+
+
+def arm_path_velocity(jc: SX, v_arm: SX, damping_max: SX, threshold: SX) -> tuple[SX, SX]:
+    """Rates of the joints and of the vehicle's height that move the end-effector by ``v_arm``.
+
+    ``S J_a^+ v_arm`` (7,) in ``q_c``'s order, with ``J_a = Jc[:, COLLOCATED]`` (the
+    vehicle's z and the joints; the vehicle's horizontal translation and yaw stay still) and
+    the damped inverse of ``damped_pseudo_inverse``, and the end-effector velocity it gives,
+    ``J_a J_a^+ v_arm`` (``v_arm`` itself away from a singular ``J_a``). Why: moving the
+    vehicle sideways to move its end-effector needs a tilt first, which swings the
+    end-effector the other way (a right-half-plane zero near ``sqrt(g / h)``, ``h`` the
+    end-effector's depth below the rotors); the joints and the thrust move it directly. The
+    height is in the set because the joints alone are ill-conditioned at the rest posture
+    (links 2 and 3 nearly in line: ``|det J_eta| = 3.2e-3 m^3``, and 1 cm along x would take
+    0.13 rad and 0.22 rad of joints 2 and 3 to keep the height), with it they are not.
+    """
+    j_a = jc[:, COLLOCATED]
+    pinv, _ = damped_pseudo_inverse(j_a, damping_max, threshold)
+    rates = pinv(v_arm)
+    full = ca.SX.zeros(7)
+    for k, entry in enumerate(COLLOCATED):
+        full[entry] = rates[k]
+    return full, j_a @ rates
+
+
 def row_pseudo_inverse(row: SX) -> SX:
     """Pseudo-inverse of a nonzero 1xn Jacobian."""
     return row.T / ca.dot(row, row)
@@ -129,7 +157,15 @@ def obstacle_distance(p_uav: SX, obstacle: SX, vertical_weight: SX) -> SX:
     return ca.sqrt(d[0] ** 2 + d[1] ** 2 + vertical_weight * d[2] ** 2)
 
 
-def nsb_velocity(q_c: SX, p_d: SX, v_d: SX, arm: ArmModel, gains: NsbGains) -> dict[str, SX]:
+def nsb_velocity(
+    q_c: SX,
+    p_d: SX,
+    v_d: SX,
+    arm: ArmModel,
+    gains: NsbGains,
+    v_arm: SX | None = None,
+    arm_threshold: SX | None = None,
+) -> dict[str, SX]:
     """Desired velocity of the controlled coordinates ``q_dot_cd`` (16) with the subtasks.
 
     Parameters
@@ -142,6 +178,14 @@ def nsb_velocity(q_c: SX, p_d: SX, v_d: SX, arm: ArmModel, gains: NsbGains) -> d
         The controller's (nominal) arm geometry.
     gains : NsbGains
         Task parameters.
+    v_arm : SX (3,), optional
+        The part of ``v_d`` the arm joints and the vehicle's height realise alone (beyond the
+        paper; None: (16) as written). The main task becomes ``Jc^+ (v_d - J_a J_a^+ v_arm +
+        Lambda e) + S J_a^+ v_arm``, with ``J_a`` the columns ``COLLOCATED`` of ``Jc`` and
+        ``S`` placing their rates in ``q_c``: still ``Jc q_dot = v_d + Lambda e`` exactly, but
+        the vehicle's horizontal share of ``v_arm`` is zero (``arm_path_velocity``).
+    arm_threshold : SX, optional
+        The damping of ``J_a^+`` starts below this ``sqrt(det(J_a J_a^T))`` [m^3].
 
     Returns
     -------
@@ -155,7 +199,11 @@ def nsb_velocity(q_c: SX, p_d: SX, v_d: SX, arm: ArmModel, gains: NsbGains) -> d
     jc = ca.jacobian(p, q_c)
     jc_pinv, lam2 = damped_pseudo_inverse(jc, gains.damping_max, gains.damping_threshold)
     e_main = p_d - p
-    v_main = jc_pinv(v_d + gains.main_gain * e_main)
+    if v_arm is None:
+        v_main = jc_pinv(v_d + gains.main_gain * e_main)
+    else:
+        by_arm, realised = arm_path_velocity(jc, v_arm, gains.damping_max, arm_threshold)
+        v_main = jc_pinv(v_d - realised + gains.main_gain * e_main) + by_arm
 
     # Projectors applied as v - J^+ (J v): matrix-vector products only (cheaper C than 7x7).
     def n_main(v: SX) -> SX:

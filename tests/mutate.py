@@ -595,8 +595,8 @@ MUTATIONS = (
     Mutation(
         "swing_feedback_filter_rate_unused",
         "symbolic/load_aware.py",
-        'v_top = ref["v"] + c_dot + d_dot',
-        'v_top = ref["v"] + d_dot',
+        'ref["v"] = ref["v"] + c_dot + d_dot',
+        'ref["v"] = ref["v"] + d_dot',
         (LA,),
         "the correction added to the references' position but not to their rates",
     ),

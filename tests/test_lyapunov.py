@@ -253,6 +253,9 @@ def matched_loop(lib, vectors, rng, dt=1e-3, table=False, kind="design", ctrl=No
         model.update(feedback_swing_rate=0.0, feedback_swing_washout=0.5)
         model["filter_damping"] = 0.8
         model.update(measurement_from_cables=0.0, measurement_delay=0.0)
+        # tilt-aware references (the certificate must hold for them too), no swing feedback
+        model.update(tilt_feedforward=1.0, swing_arm_share=0.0, correction_arm_share=0.0)
+        model["swing_rate_measured_top"] = 0.0
         for i in (1, 2):
             model[f"cable_length_{i}"] = rng.uniform(0.4, 0.8)
             model[f"stiffness_{i}"] = rng.uniform(5e3, 3e4)

@@ -28,7 +28,7 @@ typedef double acm_real;
 #define ACM_PAPER_N_ESTIMATES 17
 #define ACM_PAPER_N_LOAD_REF 20
 #define ACM_PAPER_Q_PSI 5 /* the yaw's index in q */
-#define ACM_PAPER_SOURCE_HASH "54a345e04dd476ead24ccb02a4756a1fafb28ebf8ad56b1de5ff856584ec62a6"
+#define ACM_PAPER_SOURCE_HASH "1a7498ad4cf26f33a76740a3a27788c71a7576c3a96583c08f5d79ac5813787b"
 #define ACM_PAPER_N_ARM_NOMINAL 21 /* 3-DOF arm (Table I); geometry documented in symbolic/arm.py. */
 #define ACM_PAPER_ARM_NOMINAL_LINK_MASS_1 0 /* [kg] link mass (1) */
 #define ACM_PAPER_ARM_NOMINAL_LINK_MASS_2 1 /* [kg] link mass (2) */
@@ -51,7 +51,7 @@ typedef double acm_real;
 #define ACM_PAPER_ARM_NOMINAL_MOUNT_X 18 /* [m] position of joint 1 in the quadrotor body frame, x */
 #define ACM_PAPER_ARM_NOMINAL_MOUNT_Y 19 /* [m] position of joint 1 in the quadrotor body frame, y */
 #define ACM_PAPER_ARM_NOMINAL_MOUNT_Z 20 /* [m] position of joint 1 in the quadrotor body frame, z */
-#define ACM_PAPER_N_CTRL 91 /* One agent's controller: backstepping (17)-(20), NSB (16) with subtasks, arm, filter. */
+#define ACM_PAPER_N_CTRL 96 /* One agent's controller: backstepping (17)-(20), NSB (16) with subtasks, arm, filter. */
 #define ACM_PAPER_CTRL_C1_X 0 /* [1/s] backstepping gain c1, x */
 #define ACM_PAPER_CTRL_C1_Y 1 /* [1/s] backstepping gain c1, y */
 #define ACM_PAPER_CTRL_C1_Z 2 /* [1/s] backstepping gain c1, z */
@@ -107,42 +107,47 @@ typedef double acm_real;
 #define ACM_PAPER_CTRL_ARM_GAMMA_TIP 52 /* [1] adaptation rate of the tip-load estimate */
 #define ACM_PAPER_CTRL_FILTER_OMEGA 53 /* [rad/s] natural frequency of the roll/pitch command filter */
 #define ACM_PAPER_CTRL_FILTER_DAMPING 54 /* [1] damping ratio of the roll/pitch command filter */
-#define ACM_PAPER_CTRL_PROJECTION 55 /* [1] 0: the paper's adaptive laws; 1: estimates projected */
-#define ACM_PAPER_CTRL_PROJECTION_LAYER 56 /* [1] projection layer width, fraction of upper - lower */
-#define ACM_PAPER_CTRL_M_HAT_LOWER 57 /* [kg] lower bound of the estimate m_hat */
-#define ACM_PAPER_CTRL_M_HAT_UPPER 58 /* [kg] upper bound of the estimate m_hat */
-#define ACM_PAPER_CTRL_IX_HAT_LOWER 59 /* [kg m^2] lower bound of the estimate Ix_hat */
-#define ACM_PAPER_CTRL_IX_HAT_UPPER 60 /* [kg m^2] upper bound of the estimate Ix_hat */
-#define ACM_PAPER_CTRL_IY_HAT_LOWER 61 /* [kg m^2] lower bound of the estimate Iy_hat */
-#define ACM_PAPER_CTRL_IY_HAT_UPPER 62 /* [kg m^2] upper bound of the estimate Iy_hat */
-#define ACM_PAPER_CTRL_IZ_HAT_LOWER 63 /* [kg m^2] lower bound of the estimate Iz_hat */
-#define ACM_PAPER_CTRL_IZ_HAT_UPPER 64 /* [kg m^2] upper bound of the estimate Iz_hat */
-#define ACM_PAPER_CTRL_THETA_PHI_HAT_LOWER 65 /* [1] lower bound of the estimate Theta_phi_hat */
-#define ACM_PAPER_CTRL_THETA_PHI_HAT_UPPER 66 /* [1] upper bound of the estimate Theta_phi_hat */
-#define ACM_PAPER_CTRL_THETA_THETA_HAT_LOWER 67 /* [1] lower bound of the estimate Theta_theta_hat */
-#define ACM_PAPER_CTRL_THETA_THETA_HAT_UPPER 68 /* [1] upper bound of the estimate Theta_theta_hat */
-#define ACM_PAPER_CTRL_THETA_PSI_HAT_LOWER 69 /* [1] lower bound of the estimate Theta_psi_hat */
-#define ACM_PAPER_CTRL_THETA_PSI_HAT_UPPER 70 /* [1] upper bound of the estimate Theta_psi_hat */
-#define ACM_PAPER_CTRL_FX_HAT_LOWER 71 /* [N] lower bound of the estimate Fx_hat */
-#define ACM_PAPER_CTRL_FX_HAT_UPPER 72 /* [N] upper bound of the estimate Fx_hat */
-#define ACM_PAPER_CTRL_FY_HAT_LOWER 73 /* [N] lower bound of the estimate Fy_hat */
-#define ACM_PAPER_CTRL_FY_HAT_UPPER 74 /* [N] upper bound of the estimate Fy_hat */
-#define ACM_PAPER_CTRL_FZ_HAT_LOWER 75 /* [N] lower bound of the estimate Fz_hat */
-#define ACM_PAPER_CTRL_FZ_HAT_UPPER 76 /* [N] upper bound of the estimate Fz_hat */
-#define ACM_PAPER_CTRL_TAU_X_HAT_LOWER 77 /* [N m] lower bound of the estimate tau_x_hat */
-#define ACM_PAPER_CTRL_TAU_X_HAT_UPPER 78 /* [N m] upper bound of the estimate tau_x_hat */
-#define ACM_PAPER_CTRL_TAU_Y_HAT_LOWER 79 /* [N m] lower bound of the estimate tau_y_hat */
-#define ACM_PAPER_CTRL_TAU_Y_HAT_UPPER 80 /* [N m] upper bound of the estimate tau_y_hat */
-#define ACM_PAPER_CTRL_TAU_Z_HAT_LOWER 81 /* [N m] lower bound of the estimate tau_z_hat */
-#define ACM_PAPER_CTRL_TAU_Z_HAT_UPPER 82 /* [N m] upper bound of the estimate tau_z_hat */
-#define ACM_PAPER_CTRL_M1_HAT_LOWER 83 /* [kg] lower bound of the estimate m1_hat */
-#define ACM_PAPER_CTRL_M1_HAT_UPPER 84 /* [kg] upper bound of the estimate m1_hat */
-#define ACM_PAPER_CTRL_M2_HAT_LOWER 85 /* [kg] lower bound of the estimate m2_hat */
-#define ACM_PAPER_CTRL_M2_HAT_UPPER 86 /* [kg] upper bound of the estimate m2_hat */
-#define ACM_PAPER_CTRL_M3_HAT_LOWER 87 /* [kg] lower bound of the estimate m3_hat */
-#define ACM_PAPER_CTRL_M3_HAT_UPPER 88 /* [kg] upper bound of the estimate m3_hat */
-#define ACM_PAPER_CTRL_F_TIP_HAT_LOWER 89 /* [N] lower bound of the estimate f_tip_hat */
-#define ACM_PAPER_CTRL_F_TIP_HAT_UPPER 90 /* [N] upper bound of the estimate f_tip_hat */
+#define ACM_PAPER_CTRL_ARM_PATH_THRESHOLD 55 /* [m^3] load-aware agent: the collocated path's inverse is damped below this sqrt(det(J_a J_a^T)) */
+#define ACM_PAPER_CTRL_JOINT_REACTION 56 /* [1] load-aware agent: 1 adds the reactions of joints 1 and 2 to the body torque; 0 the paper's */
+#define ACM_PAPER_CTRL_DEAD_ZONE_POSITION 57 /* [m/s] load-aware agent: dead zone of m_hat, F_hat on |e2| */
+#define ACM_PAPER_CTRL_DEAD_ZONE_ATTITUDE 58 /* [rad/s] load-aware agent: dead zone of each axis's I, Theta, tau estimates on |e_att_rate| */
+#define ACM_PAPER_CTRL_DEAD_ZONE_ARM 59 /* [rad/s] load-aware agent: dead zone of the arm estimates on |s| */
+#define ACM_PAPER_CTRL_PROJECTION 60 /* [1] 0: the paper's adaptive laws; 1: estimates projected */
+#define ACM_PAPER_CTRL_PROJECTION_LAYER 61 /* [1] projection layer width, fraction of upper - lower */
+#define ACM_PAPER_CTRL_M_HAT_LOWER 62 /* [kg] lower bound of the estimate m_hat */
+#define ACM_PAPER_CTRL_M_HAT_UPPER 63 /* [kg] upper bound of the estimate m_hat */
+#define ACM_PAPER_CTRL_IX_HAT_LOWER 64 /* [kg m^2] lower bound of the estimate Ix_hat */
+#define ACM_PAPER_CTRL_IX_HAT_UPPER 65 /* [kg m^2] upper bound of the estimate Ix_hat */
+#define ACM_PAPER_CTRL_IY_HAT_LOWER 66 /* [kg m^2] lower bound of the estimate Iy_hat */
+#define ACM_PAPER_CTRL_IY_HAT_UPPER 67 /* [kg m^2] upper bound of the estimate Iy_hat */
+#define ACM_PAPER_CTRL_IZ_HAT_LOWER 68 /* [kg m^2] lower bound of the estimate Iz_hat */
+#define ACM_PAPER_CTRL_IZ_HAT_UPPER 69 /* [kg m^2] upper bound of the estimate Iz_hat */
+#define ACM_PAPER_CTRL_THETA_PHI_HAT_LOWER 70 /* [1] lower bound of the estimate Theta_phi_hat */
+#define ACM_PAPER_CTRL_THETA_PHI_HAT_UPPER 71 /* [1] upper bound of the estimate Theta_phi_hat */
+#define ACM_PAPER_CTRL_THETA_THETA_HAT_LOWER 72 /* [1] lower bound of the estimate Theta_theta_hat */
+#define ACM_PAPER_CTRL_THETA_THETA_HAT_UPPER 73 /* [1] upper bound of the estimate Theta_theta_hat */
+#define ACM_PAPER_CTRL_THETA_PSI_HAT_LOWER 74 /* [1] lower bound of the estimate Theta_psi_hat */
+#define ACM_PAPER_CTRL_THETA_PSI_HAT_UPPER 75 /* [1] upper bound of the estimate Theta_psi_hat */
+#define ACM_PAPER_CTRL_FX_HAT_LOWER 76 /* [N] lower bound of the estimate Fx_hat */
+#define ACM_PAPER_CTRL_FX_HAT_UPPER 77 /* [N] upper bound of the estimate Fx_hat */
+#define ACM_PAPER_CTRL_FY_HAT_LOWER 78 /* [N] lower bound of the estimate Fy_hat */
+#define ACM_PAPER_CTRL_FY_HAT_UPPER 79 /* [N] upper bound of the estimate Fy_hat */
+#define ACM_PAPER_CTRL_FZ_HAT_LOWER 80 /* [N] lower bound of the estimate Fz_hat */
+#define ACM_PAPER_CTRL_FZ_HAT_UPPER 81 /* [N] upper bound of the estimate Fz_hat */
+#define ACM_PAPER_CTRL_TAU_X_HAT_LOWER 82 /* [N m] lower bound of the estimate tau_x_hat */
+#define ACM_PAPER_CTRL_TAU_X_HAT_UPPER 83 /* [N m] upper bound of the estimate tau_x_hat */
+#define ACM_PAPER_CTRL_TAU_Y_HAT_LOWER 84 /* [N m] lower bound of the estimate tau_y_hat */
+#define ACM_PAPER_CTRL_TAU_Y_HAT_UPPER 85 /* [N m] upper bound of the estimate tau_y_hat */
+#define ACM_PAPER_CTRL_TAU_Z_HAT_LOWER 86 /* [N m] lower bound of the estimate tau_z_hat */
+#define ACM_PAPER_CTRL_TAU_Z_HAT_UPPER 87 /* [N m] upper bound of the estimate tau_z_hat */
+#define ACM_PAPER_CTRL_M1_HAT_LOWER 88 /* [kg] lower bound of the estimate m1_hat */
+#define ACM_PAPER_CTRL_M1_HAT_UPPER 89 /* [kg] upper bound of the estimate m1_hat */
+#define ACM_PAPER_CTRL_M2_HAT_LOWER 90 /* [kg] lower bound of the estimate m2_hat */
+#define ACM_PAPER_CTRL_M2_HAT_UPPER 91 /* [kg] upper bound of the estimate m2_hat */
+#define ACM_PAPER_CTRL_M3_HAT_LOWER 92 /* [kg] lower bound of the estimate m3_hat */
+#define ACM_PAPER_CTRL_M3_HAT_UPPER 93 /* [kg] upper bound of the estimate m3_hat */
+#define ACM_PAPER_CTRL_F_TIP_HAT_LOWER 94 /* [N] lower bound of the estimate f_tip_hat */
+#define ACM_PAPER_CTRL_F_TIP_HAT_UPPER 95 /* [N] upper bound of the estimate f_tip_hat */
 #define ACM_PAPER_N_OBSTACLE 4 /* The obstacle the quadrotors avoid. */
 #define ACM_PAPER_OBSTACLE_POSITION_X 0 /* [m] obstacle position (a point on the pole's axis for a pole), x */
 #define ACM_PAPER_OBSTACLE_POSITION_Y 1 /* [m] obstacle position (a point on the pole's axis for a pole), y */

@@ -89,14 +89,14 @@ static const casadi_int casadi_s0[3] = {9, 1, 1};
 static const casadi_int casadi_s1[3] = {28, 1, 1};
 static const casadi_int casadi_s2[3] = {3, 1, 1};
 static const casadi_int casadi_s3[3] = {21, 1, 1};
-static const casadi_int casadi_s4[3] = {91, 1, 1};
+static const casadi_int casadi_s4[3] = {96, 1, 1};
 static const casadi_int casadi_s5[3] = {4, 1, 1};
 static const casadi_int casadi_s6[3] = {1, 1, 1};
 static const casadi_int casadi_s7[3] = {17, 1, 1};
 static const casadi_int casadi_s8[3] = {20, 1, 1};
 static const casadi_int casadi_s9[3] = {3, 2, 1};
 
-/* acm_paper_agent_fn:(q[9],q_dot[9],xc[28],p_d[3],v_d[3],a_d[3],arm_nominal[21],ctrl[91],obstacle[4],world)->(thrust,torque[3],joint_torque[3],xc_dot[28]) */
+/* acm_paper_agent_fn:(q[9],q_dot[9],xc[28],p_d[3],v_d[3],a_d[3],arm_nominal[21],ctrl[96],obstacle[4],world)->(thrust,torque[3],joint_torque[3],xc_dot[28]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -2126,10 +2126,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a111=(a131*a111);
   a173=(a173+a111);
   a182=(a182*a173);
-  a173=arg[7]? arg[7][55] : 0;
-  a111=arg[7]? arg[7][57] : 0;
-  a110=arg[7]? arg[7][56] : 0;
-  a040=arg[7]? arg[7][58] : 0;
+  a173=arg[7]? arg[7][60] : 0;
+  a111=arg[7]? arg[7][62] : 0;
+  a110=arg[7]? arg[7][61] : 0;
+  a040=arg[7]? arg[7][63] : 0;
   a124=(a040-a111);
   a124=(a110*a124);
   a111=(a111+a124);
@@ -2155,8 +2155,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a182=arg[7]? arg[7][13] : 0;
   a182=(a198*a182);
   a007=(a007*a182);
-  a182=arg[7]? arg[7][59] : 0;
-  a111=arg[7]? arg[7][60] : 0;
+  a182=arg[7]? arg[7][64] : 0;
+  a111=arg[7]? arg[7][65] : 0;
   a000=(a111-a182);
   a000=(a110*a000);
   a182=(a182+a000);
@@ -2182,8 +2182,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a007=arg[7]? arg[7][14] : 0;
   a007=(a083*a007);
   a115=(a115*a007);
-  a007=arg[7]? arg[7][61] : 0;
-  a182=arg[7]? arg[7][62] : 0;
+  a007=arg[7]? arg[7][66] : 0;
+  a182=arg[7]? arg[7][67] : 0;
   a179=(a182-a007);
   a179=(a110*a179);
   a007=(a007+a179);
@@ -2209,8 +2209,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a115=arg[7]? arg[7][15] : 0;
   a115=(a133*a115);
   a188=(a188*a115);
-  a115=arg[7]? arg[7][63] : 0;
-  a007=arg[7]? arg[7][64] : 0;
+  a115=arg[7]? arg[7][68] : 0;
+  a007=arg[7]? arg[7][69] : 0;
   a116=(a007-a115);
   a116=(a110*a116);
   a115=(a115+a116);
@@ -2236,8 +2236,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a188=arg[7]? arg[7][16] : 0;
   a188=(a198*a188);
   a175=(a175*a188);
-  a188=arg[7]? arg[7][65] : 0;
-  a115=arg[7]? arg[7][66] : 0;
+  a188=arg[7]? arg[7][70] : 0;
+  a115=arg[7]? arg[7][71] : 0;
   a039=(a115-a188);
   a039=(a110*a039);
   a188=(a188+a039);
@@ -2261,8 +2261,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a175=arg[7]? arg[7][17] : 0;
   a175=(a083*a175);
   a184=(a184*a175);
-  a175=arg[7]? arg[7][67] : 0;
-  a188=arg[7]? arg[7][68] : 0;
+  a175=arg[7]? arg[7][72] : 0;
+  a188=arg[7]? arg[7][73] : 0;
   a067=(a188-a175);
   a067=(a110*a067);
   a175=(a175+a067);
@@ -2286,8 +2286,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a184=arg[7]? arg[7][18] : 0;
   a184=(a133*a184);
   a056=(a056*a184);
-  a184=arg[7]? arg[7][69] : 0;
-  a175=arg[7]? arg[7][70] : 0;
+  a184=arg[7]? arg[7][74] : 0;
+  a175=arg[7]? arg[7][75] : 0;
   a024=(a175-a184);
   a024=(a110*a024);
   a184=(a184+a024);
@@ -2310,8 +2310,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[3]!=0) res[3][17]=a056;
   a056=arg[7]? arg[7][19] : 0;
   a189=(a189*a056);
-  a056=arg[7]? arg[7][71] : 0;
-  a184=arg[7]? arg[7][72] : 0;
+  a056=arg[7]? arg[7][76] : 0;
+  a184=arg[7]? arg[7][77] : 0;
   a079=(a184-a056);
   a079=(a110*a079);
   a056=(a056+a079);
@@ -2334,8 +2334,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[3]!=0) res[3][18]=a189;
   a189=arg[7]? arg[7][20] : 0;
   a199=(a199*a189);
-  a189=arg[7]? arg[7][73] : 0;
-  a056=arg[7]? arg[7][74] : 0;
+  a189=arg[7]? arg[7][78] : 0;
+  a056=arg[7]? arg[7][79] : 0;
   a119=(a056-a189);
   a119=(a110*a119);
   a189=(a189+a119);
@@ -2358,8 +2358,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[3]!=0) res[3][19]=a199;
   a199=arg[7]? arg[7][21] : 0;
   a131=(a131*a199);
-  a199=arg[7]? arg[7][75] : 0;
-  a189=arg[7]? arg[7][76] : 0;
+  a199=arg[7]? arg[7][80] : 0;
+  a189=arg[7]? arg[7][81] : 0;
   a183=(a189-a199);
   a183=(a110*a183);
   a199=(a199+a183);
@@ -2382,8 +2382,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[3]!=0) res[3][20]=a131;
   a131=arg[7]? arg[7][22] : 0;
   a198=(a198*a131);
-  a131=arg[7]? arg[7][77] : 0;
-  a199=arg[7]? arg[7][78] : 0;
+  a131=arg[7]? arg[7][82] : 0;
+  a199=arg[7]? arg[7][83] : 0;
   a186=(a199-a131);
   a186=(a110*a186);
   a131=(a131+a186);
@@ -2406,8 +2406,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[3]!=0) res[3][21]=a198;
   a198=arg[7]? arg[7][23] : 0;
   a083=(a083*a198);
-  a198=arg[7]? arg[7][79] : 0;
-  a131=arg[7]? arg[7][80] : 0;
+  a198=arg[7]? arg[7][84] : 0;
+  a131=arg[7]? arg[7][85] : 0;
   a118=(a131-a198);
   a118=(a110*a118);
   a198=(a198+a118);
@@ -2430,8 +2430,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[3]!=0) res[3][22]=a083;
   a083=arg[7]? arg[7][24] : 0;
   a133=(a133*a083);
-  a083=arg[7]? arg[7][81] : 0;
-  a198=arg[7]? arg[7][82] : 0;
+  a083=arg[7]? arg[7][86] : 0;
+  a198=arg[7]? arg[7][87] : 0;
   a065=(a198-a083);
   a065=(a110*a065);
   a083=(a083+a065);
@@ -2466,8 +2466,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a114=(a082*a114);
   a041=(a041+a114);
   a133=(a133*a041);
-  a041=arg[7]? arg[7][85] : 0;
-  a114=arg[7]? arg[7][86] : 0;
+  a041=arg[7]? arg[7][90] : 0;
+  a114=arg[7]? arg[7][91] : 0;
   a102=(a114-a041);
   a102=(a110*a102);
   a041=(a041+a102);
@@ -2510,8 +2510,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a057=(a088*a057);
   a031=(a031+a057);
   a133=(a133*a031);
-  a031=arg[7]? arg[7][87] : 0;
-  a057=arg[7]? arg[7][88] : 0;
+  a031=arg[7]? arg[7][92] : 0;
+  a057=arg[7]? arg[7][93] : 0;
   a134=(a057-a031);
   a134=(a110*a134);
   a031=(a031+a134);
@@ -2554,8 +2554,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a088=(a088*a053);
   a082=(a082+a088);
   a133=(a133*a082);
-  a082=arg[7]? arg[7][89] : 0;
-  a088=arg[7]? arg[7][90] : 0;
+  a082=arg[7]? arg[7][94] : 0;
+  a088=arg[7]? arg[7][95] : 0;
   a053=(a088-a082);
   a110=(a110*a053);
   a082=(a082+a110);

@@ -1,0 +1,408 @@
+"""``python -m runtime.search SEARCH.toml``: a random search of gains over several scenarios.
+
+A search file names the scenarios every candidate flies (with a weight each, and values
+of their own under ``set``: the same file at another rate, say), the keys it
+varies and their distributions (a campaign's: ``uniform``, ``log_uniform``, ``choice``,
+...; ``tie = true`` draws one value for every element of a vector key), a budget of
+``runs`` candidates and a ``seed``. Candidate 0 is the scenarios as written; candidate i
+draws its values from ``SeedSequence([seed, i])``, so a search reproduces whatever the
+workers or the order. Every candidate flies every scenario with the same values; its cost
+is ``sum_s weight_s sum_k objective_k metric_k(s)`` over the ``[objective]`` table's
+metrics (the campaign's flat metrics: ``load_rms_m``, ``swing_residual_rms_m``, ...);
+a candidate that breaks a ``[constraints]`` bound in any scenario, or does not complete
+one, is infeasible. Each candidate is appended to ``runs.jsonl`` as it finishes
+(``--resume`` continues); ``summary.json`` ranks the feasible ones, and ``best.toml``
+holds the best candidate's values as TOML tables to put in a scenario file that extends
+the first scenario (the search file and its hash are recorded in both).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing
+import os
+import sys
+import time
+import tomllib
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+from runtime.campaign import (
+    DISTRIBUTIONS,
+    METRICS,
+    OPTIONAL,
+    check_distribution,
+    draw_values,
+    read_runs,
+    run_values,
+    scenario_data,
+)
+from runtime.cli import HelpFormatter, plain_help
+from runtime.library import ROOT, Library, LibraryError
+from runtime.scenario import (
+    ScenarioError,
+    effective_value,
+    read_scenario_data,
+    scenario_from_data,
+    set_value,
+)
+
+SEARCH_KEYS = ("name", "description", "runs", "seed", "scenarios", "fixed", "parameters",
+               "objective", "constraints", "record_every")  # fmt: skip
+#: Constraints a candidate must meet in every scenario: the bound and how it applies.
+CONSTRAINTS = {
+    "slack_events_max": ("slack_events", "max"),
+    "min_obstacle_distance_m": ("min_obstacle_distance_m", "min"),
+    "max_roll_pitch_rad": ("max_roll_pitch_rad", "max"),
+    "min_cable_tension_n": ("min_cable_tension_n", "min"),
+}
+
+
+class SearchError(ScenarioError):
+    """A search file that cannot be used; the message names the file and the key."""
+
+
+@dataclass(frozen=True)
+class Search:
+    """A checked search file."""
+
+    name: str
+    path: str
+    runs: int
+    seed: int
+    scenarios: list[tuple[str, float, dict]]
+    fixed: dict
+    parameters: dict
+    objective: dict[str, float]
+    constraints: dict[str, float]
+    record_every: int | None
+
+
+def _fail(path, key, msg):
+    raise SearchError(f"{path}: {key}: {msg}")
+
+
+def _positive_int(path, key, value) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        _fail(path, key, f"expected a non-negative integer, got {value!r}")
+    return value
+
+
+def load_search(path: Path) -> Search:
+    """Read and check a search file (its scenarios are checked too)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise SearchError(f"{path}: no such search file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SearchError(f"{path}: malformed TOML: {exc}") from None
+    for key in data:
+        if key not in SEARCH_KEYS:
+            _fail(path, key, f"unknown key (expected one of {', '.join(SEARCH_KEYS)})")
+    for key in ("name", "runs", "seed", "scenarios", "parameters", "objective"):
+        if key not in data:
+            _fail(path, key, "missing required key")
+    runs = _positive_int(path, "runs", data["runs"])
+    if runs < 1:
+        _fail(path, "runs", "expected at least 1")
+    seed = _positive_int(path, "seed", data["seed"])
+    record_every = data.get("record_every")
+    if record_every is not None and _positive_int(path, "record_every", record_every) < 1:
+        _fail(path, "record_every", "expected a positive integer")
+    scenarios = []
+    if not isinstance(data["scenarios"], list) or not data["scenarios"]:
+        _fail(path, "scenarios", "expected a non-empty array of tables ([[scenarios]])")
+    for i, entry in enumerate(data["scenarios"]):
+        where = f"scenarios[{i}]"
+        if not isinstance(entry, dict) or "file" not in entry:
+            _fail(path, where, "expected a table with 'file' (and 'weight', 'set')")
+        extra = set(entry) - {"file", "weight", "set"}
+        if extra:
+            _fail(path, f"{where}.{sorted(extra)[0]}", "unknown key (expected file, weight, set)")
+        weight = entry.get("weight", 1.0)
+        if isinstance(weight, bool) or not isinstance(weight, int | float) or weight < 0:
+            _fail(path, f"{where}.weight", f"expected a number >= 0, got {weight!r}")
+        file = (path.parent / entry["file"]).resolve()
+        if not file.is_file():
+            _fail(path, f"{where}.file", f"no such scenario file: {entry['file']}")
+        own = _flatten(entry.get("set", {}))
+        data = read_scenario_data(file)
+        for key, value in own.items():
+            if effective_value(data, key) is None:
+                _fail(path, f"{where}.set.{key}", f"not a key of {file.name}")
+            set_value(data, key, value)
+        scenario_from_data(data, file)  # each scenario must be valid, with its own values
+        scenarios.append((str(file), float(weight), own))
+    fixed = _flatten(data.get("fixed", {}))
+    for key in fixed:
+        for file, _, _ in scenarios:
+            if effective_value(read_scenario_data(Path(file)), key) is None:
+                _fail(path, f"fixed.{key}", f"not a key of {Path(file).name}")
+    params = data["parameters"]
+    if not isinstance(params, dict) or not params:
+        _fail(path, "parameters", "expected a non-empty table of distributions")
+    for key, spec in params.items():
+        where = f"parameters.{key}"
+        if not isinstance(spec, dict) or spec.get("dist") not in DISTRIBUTIONS:
+            _fail(path, where, f"expected a table with dist = one of {', '.join(DISTRIBUTIONS)}")
+        missing = [a for a in DISTRIBUTIONS[spec["dist"]] if a not in spec]
+        if missing:
+            _fail(path, f"{where}.{missing[0]}", f"missing for dist = {spec['dist']!r}")
+        extra = set(spec) - {"dist", *DISTRIBUTIONS[spec["dist"]], *OPTIONAL}
+        if extra:
+            _fail(path, f"{where}.{sorted(extra)[0]}", "unknown key")
+        check_distribution(path, where, spec)
+        for file, _, _ in scenarios:
+            if effective_value(read_scenario_data(Path(file)), key) is None:
+                _fail(path, where, f"not a key of {Path(file).name} (see runtime/params.py)")
+    objective = data["objective"]
+    if not isinstance(objective, dict) or not objective:
+        _fail(path, "objective", "expected a table of metric weights")
+    for key, w in objective.items():
+        if key not in METRICS:
+            _fail(
+                path, f"objective.{key}", f"unknown metric (expected one of {', '.join(METRICS)})"
+            )
+        if isinstance(w, bool) or not isinstance(w, int | float) or not math.isfinite(w):
+            _fail(path, f"objective.{key}", f"expected a number, got {w!r}")
+    constraints = data.get("constraints", {})
+    for key, bound in constraints.items():
+        if key not in CONSTRAINTS:
+            _fail(path, f"constraints.{key}", f"expected one of {', '.join(CONSTRAINTS)}")
+        if isinstance(bound, bool) or not isinstance(bound, int | float):
+            _fail(path, f"constraints.{key}", f"expected a number, got {bound!r}")
+    overlap = sorted(set(fixed) & set(params))
+    if overlap:
+        _fail(path, f"fixed.{overlap[0]}", "also in [parameters]: a key is fixed or drawn")
+    return Search(
+        str(data["name"]), str(path), runs, seed, scenarios, fixed, dict(params),
+        {k: float(v) for k, v in objective.items()},
+        {k: float(v) for k, v in constraints.items()}, record_every,
+    )  # fmt: skip
+
+
+def _flatten(table: dict, prefix: str = "") -> dict:
+    """``{"a": {"b": 1}}`` and ``{"a.b": 1}`` alike as ``{"a.b": 1}`` (TOML's dotted keys)."""
+    out = {}
+    for key, value in table.items():
+        dotted = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(_flatten(value, f"{dotted}."))
+        else:
+            out[dotted] = value
+    return out
+
+
+def candidate_values(search: Search, index: int) -> dict:
+    """Candidate ``index``'s values (dotted key -> value), ``[fixed]`` included.
+
+    Candidate 0 takes the drawn keys' values from the first scenario as written.
+    """
+    base = scenario_data(search.scenarios[0][0])
+    if index == 0:
+        drawn = {key: effective_value(base, key) for key in sorted(search.parameters)}
+    else:
+        drawn = draw_values(search.parameters, base, [search.seed, index])
+    return {**search.fixed, **drawn}
+
+
+def evaluate(search: Search, index: int) -> dict:
+    """Fly every scenario with candidate ``index``'s values; its cost and feasibility."""
+    values = candidate_values(search, index)
+    per, cost, feasible, why = [], 0.0, True, []
+    for file, weight, own in search.scenarios:
+        rec = run_values(file, {**own, **values}, None, search.record_every)
+        m = rec["metrics"]
+        per.append({"scenario": file, "set": own, "status": rec["status"], "metrics": m})
+        if rec["status"] != "completed":
+            feasible = False
+            why.append(f"{Path(file).name}: {rec['status']}")
+            continue
+        for key, w in search.objective.items():
+            v = m.get(key)
+            if v is None:
+                feasible = False
+                why.append(f"{Path(file).name}: no {key}")
+            else:
+                cost += weight * w * v
+        for key, bound in search.constraints.items():
+            metric, side = CONSTRAINTS[key]
+            v = m.get(metric)
+            bad = v is not None and (v > bound if side == "max" else v < bound)
+            if bad:
+                feasible = False
+                why.append(f"{Path(file).name}: {metric} {v:.4g} ({side} {bound:g})")
+    return {
+        "index": index,
+        "seed": [search.seed, index],
+        "values": values,
+        "cost": cost if feasible else None,
+        "feasible": feasible,
+        "infeasible_because": why,
+        "scenarios": per,
+    }
+
+
+def _execute(search: Search, indices: list[int], workers: int):
+    if workers <= 1:
+        for i in indices:
+            yield evaluate(search, i)
+        return
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        futures = [pool.submit(evaluate, search, i) for i in indices]
+        for fut in as_completed(futures):
+            yield fut.result()
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, float):
+        return repr(float(f"{v:.4g}")) if v != 0 else "0.0"
+    return json.dumps(v)
+
+
+def overlay(values: dict) -> str:
+    """The values as TOML tables (``[agents.common.controller]`` ``c1 = [...]``), 4 digits."""
+    tables: dict[str, list[str]] = {}
+    for key in sorted(values):
+        table, _, leaf = key.rpartition(".")
+        tables.setdefault(table, []).append(f"{leaf} = {_toml_value(values[key])}")
+    parts = []
+    for table, lines in tables.items():
+        parts.append((f"[{table}]\n" if table else "") + "\n".join(lines))
+    return "\n\n".join(parts) + "\n"
+
+
+def summarize(search: Search, runs: dict[int, dict], elapsed: float) -> dict:
+    """The feasible candidates ranked by cost, the best one's metrics per scenario."""
+    feasible = sorted((r for r in runs.values() if r["feasible"]), key=lambda r: r["cost"])
+    return {
+        "search": search.name,
+        "file": search.path,
+        "candidates": len(runs),
+        "feasible": len(feasible),
+        "elapsed_s": elapsed,
+        "objective": search.objective,
+        "constraints": search.constraints,
+        "scenarios": [{"file": f, "weight": w, "set": own} for f, w, own in search.scenarios],
+        "baseline": runs.get(0),
+        "ranking": [
+            {"index": r["index"], "cost": r["cost"], "values": r["values"]} for r in feasible[:10]
+        ],
+        "best": feasible[0] if feasible else None,
+    }
+
+
+def run_search(search: Search, out: Path, workers: int, resume: bool, progress: bool) -> dict:
+    """Every missing candidate into ``out``; returns the summary."""
+    from tqdm import tqdm
+
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "runs.jsonl"
+    done = read_runs(path) if resume else {}
+    if resume and path.exists():
+        path.write_text("".join(json.dumps(done[i]) + "\n" for i in sorted(done)))
+    todo = [i for i in range(search.runs) if i not in done]
+    start = time.perf_counter()
+    bar = tqdm(total=search.runs, initial=len(done), unit="candidate", disable=not progress,
+               desc=search.name, dynamic_ncols=True)  # fmt: skip
+    with open(path, "a") as f:
+        for rec in _execute(search, todo, workers):
+            f.write(json.dumps(rec) + "\n")
+            f.flush()
+            done[rec["index"]] = rec
+            best = min((r["cost"] for r in done.values() if r["feasible"]), default=None)
+            bar.update(1)
+            bar.set_postfix(best=f"{best:.4g}" if best is not None else "none")
+    bar.close()
+    return summarize(search, done, time.perf_counter() - start)
+
+
+def _short(v) -> str:
+    return "n/a" if v is None else f"{v:.4g}"
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point."""
+    import hashlib
+
+    parser = _Parser(
+        prog="python -m runtime.search", description=plain_help(__doc__),
+        formatter_class=HelpFormatter,
+        epilog="exit codes: 0 done; 1 no feasible candidate; 2 bad input",
+    )  # fmt: skip
+    parser.add_argument("search", type=Path, help="search TOML file")
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                        help="local worker processes (the machine's cores)")  # fmt: skip
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output folder (default: out/search/<name>/)")  # fmt: skip
+    parser.add_argument("--resume", action="store_true", help="continue a stopped search")
+    parser.add_argument("--runs", type=int, default=None, help="candidates instead of the file's")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    try:
+        search = load_search(args.search)
+        if args.runs is not None:
+            if args.runs < 1:
+                raise SearchError(f"--runs: expected a positive integer, got {args.runs}")
+            search = Search(**{**search.__dict__, "runs": args.runs})
+        if args.workers < 1:
+            raise SearchError(f"--workers: expected a positive integer, got {args.workers}")
+        Library()
+    except (ScenarioError, LibraryError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    out = args.out or ROOT / "out" / "search" / search.name
+    if (out / "runs.jsonl").exists() and not args.resume:
+        print(f"error: {out / 'runs.jsonl'} exists: pass --resume to continue it, or another "
+              "--out", file=sys.stderr)  # fmt: skip
+        return 2
+    summary = run_search(search, out, args.workers, args.resume, not args.quiet)
+    digest = hashlib.sha256(Path(search.path).read_bytes()).hexdigest()
+    summary["search_sha256"] = digest
+    (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    best = summary["best"]
+    print(f"search {search.name}: {summary['candidates']} candidates, {summary['feasible']} "
+          f"feasible, {summary['elapsed_s']:.0f} s")  # fmt: skip
+    base = summary["baseline"]
+    if base is not None:
+        shown = (
+            f"{base['cost']:.5g}"
+            if base["feasible"]
+            else "infeasible: " + "; ".join(base["infeasible_because"][:2])
+        )
+        print(f"  candidate 0 (the scenarios as written): {shown}")
+    if best is None:
+        print("no feasible candidate")
+        return 1
+    print(f"  best: candidate {best['index']}, cost {best['cost']:.5g}")
+    for s in best["scenarios"]:
+        shown = ", ".join(f"{k} {_short(s['metrics'].get(k))}" for k in search.objective)
+        extra = f" ({len(s['set'])} values of its own)" if s["set"] else ""
+        print(f"    {Path(s['scenario']).name}{extra}: {shown}")
+    header = (
+        f"# The best of {summary['candidates']} candidates of the search {search.name!r}\n"
+        f"# ({search.path}, sha256 {digest[:16]}), candidate {best['index']}, cost "
+        f"{best['cost']:.5g}.\n"
+    )
+    (out / "best.toml").write_text(header + overlay(best["values"]))
+    print(f"results in {out}/ (best.toml: the best values)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
