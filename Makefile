@@ -126,26 +126,35 @@ bench: codegen
 compare: codegen
 	$(PY) -m runtime.compare
 
-# The controller package (generated/package/paper, docs/deploying.md) in a C program that
-# flies the plant of the zero-order-hold loop from libacm.so (runtime/c/sil_main.c), in
-# double and in single precision. The package's own flags: strict C99, no FMA contraction
-# (the same bits as the library's), nothing else.
+# The controller packages (generated/package/, docs/deploying.md) in a C program that flies
+# the plant of the zero-order-hold loop from libacm.so (runtime/c/sil_main.c), in double
+# and in single precision: the paper's (sil, sil_float) and the load-aware one
+# (sil_load_aware, sil_load_aware_float). The packages' own flags: strict C99, no FMA
+# contraction (the same bits as the library's), nothing else.
 PKG       := $(GEN)/package/paper
 PKG_SRC   := $(PKG)/acm_paper.c $(PKG)/acm_paper_functions.c
+PKG_LA    := $(GEN)/package/load_aware
+PKG_LA_SRC := $(PKG_LA)/acm_load_aware.c $(PKG_LA)/acm_load_aware_functions.c
 PKG_FLAGS := -std=c99 -Wall -Wextra -Werror -pedantic -O2 -ffp-contract=off
 SIL_SRC   := runtime/c/sil_main.c
+SIL_LINK  := -L$(GEN) -lacm -Wl,-rpath,$(abspath $(GEN)) -lm
 # (libacm.so is linked at run time through the rpath, and not a prerequisite: the runtime
 # checks it is current, and its own flags, e.g. make mutate's OPT=-O1, stay as built)
 $(BUILD)/sil: $(SIL_SRC) $(PKG_SRC) $(PKG)/acm_paper.h
-	$(CC) $(PKG_FLAGS) $(NATIVE) -I$(PKG) $(SIL_SRC) $(PKG_SRC) -L$(GEN) -lacm \
-		-Wl,-rpath,$(abspath $(GEN)) -lm -o $@
+	$(CC) $(PKG_FLAGS) $(NATIVE) -I$(PKG) $(SIL_SRC) $(PKG_SRC) $(SIL_LINK) -o $@
 $(BUILD)/sil_float: $(SIL_SRC) $(PKG_SRC) $(PKG)/acm_paper.h
-	$(CC) $(PKG_FLAGS) $(NATIVE) -DACM_FLOAT -I$(PKG) $(SIL_SRC) $(PKG_SRC) -L$(GEN) -lacm \
-		-Wl,-rpath,$(abspath $(GEN)) -lm -o $@
-sil-build: $(BUILD)/sil $(BUILD)/sil_float
+	$(CC) $(PKG_FLAGS) $(NATIVE) -DACM_FLOAT -I$(PKG) $(SIL_SRC) $(PKG_SRC) $(SIL_LINK) -o $@
+$(BUILD)/sil_load_aware: $(SIL_SRC) $(PKG_LA_SRC) $(PKG_LA)/acm_load_aware.h
+	$(CC) $(PKG_FLAGS) $(NATIVE) -DSIL_LOAD_AWARE -I$(PKG_LA) $(SIL_SRC) $(PKG_LA_SRC) \
+		$(SIL_LINK) -o $@
+$(BUILD)/sil_load_aware_float: $(SIL_SRC) $(PKG_LA_SRC) $(PKG_LA)/acm_load_aware.h
+	$(CC) $(PKG_FLAGS) $(NATIVE) -DSIL_LOAD_AWARE -DACM_FLOAT -I$(PKG_LA) $(SIL_SRC) \
+		$(PKG_LA_SRC) $(SIL_LINK) -o $@
+sil-build: $(BUILD)/sil $(BUILD)/sil_float $(BUILD)/sil_load_aware $(BUILD)/sil_load_aware_float
 
 sil: codegen
 	$(PY) -m runtime.sil
+	$(PY) -m runtime.sil scenarios/load_aware/zoh_200hz_noise.toml --duration 20
 
 # The package cross-compiled for a Cortex-M7 (runtime/mcu.py): sizes, worst stack, heap.
 # Installs the cross compiler from the system packages when it is missing and apt-get can.

@@ -135,7 +135,9 @@ class Plant:
             self.n_lag = lm.STATES_PER_CABLE * n
             self.noise_rows += lm.NOISE_PER_CABLE
         n_extra += self.n_filter + self.n_lag
-        n_ref = la.N_REF if self.references == "load_aware" else cl.N_REF
+        # the load-aware references and the baseline's feedforward read the payload's pose
+        # and five derivatives; (6) its pose and three
+        n_ref = la.N_REF if self.references in ("load_aware", "geometric") else cl.N_REF
         self.x = SX.sym("x", cl.N_AGENT * n + n_extra)
         self.exo = cl.Exogenous(
             load_ref=SX.sym("load_ref", n_ref),
@@ -196,8 +198,9 @@ class Plant:
         model, g = self.reference_model(), gravity(self.inputs["world"])
         layout = team_reference_vector(self.n) if self.plant == "team" else LOAD_AWARE
         tilt = tilt_model(vec, self.inputs["arm_nominal"], self.inputs["ctrl"], layout)
+        lead = layout.get(vec, "cable_lead")
         if not self.n_filter:
-            return la.feedforward_trajectory(self.load_ref, model, g, tilt)
+            return la.feedforward_trajectory(self.load_ref, model, g, tilt, lead)
         n = self.n
         lag = self.x[cl.measurement_lag_slice(self.n_filter, self.n_lag, n)]
         measured, lag_rate = lm.delayed(self.measurement(), lag, self._measurement_model().delay)
@@ -210,7 +213,7 @@ class Plant:
         refs, self.filter_rate = la.feedback_references(
             self.load_ref, model, g, p_payload, v_payload,
             self.x[cl.reference_filter_slice(self.n_filter, n)], feedback_gains(vec, layout), vel,
-            tilt, self.level_ee_velocity(),
+            tilt, self.level_ee_velocity(), lead,
         )  # fmt: skip
         self.filter_rate = ca.vertcat(self.filter_rate, lag_rate)
         return refs
@@ -227,9 +230,7 @@ class Plant:
             q, q_dot, _ = cl.split_agent(self.x[cl.agent_slice(i)])
             q_c = (q + self.agent_noise[:, i])[am.CONTROLLED]
             arm = arm_model(self.inputs["arm_nominal"][:, i])
-            qs = SX.sym("q_c", 7)  # differentiated on a symbol, then substituted
-            p = am.ee_position(nsb_mod.nsb_coordinates(qs), arm)
-            out.append(ca.substitute(ca.jtimes(p, qs, q_dot[am.CONTROLLED]), qs, q_c))
+            out.append(nsb_mod.level_ee_velocity(q_c, q_dot[am.CONTROLLED], arm))
         return ca.horzcat(*out)
 
     def measurement(self) -> SX:
@@ -522,7 +523,9 @@ def _record(plant: Plant, ex: dict) -> dict[str, SX]:
         if plant.references != "paper":  # the planned cable lead is not swing
             model = plant.reference_model()
             g = gravity(plant.inputs["world"])
-            intended = la.intended_attachments(load_ref, model, g, ca.horzcat(*ex["p_ee"]))
+            layout = team_reference_vector(n) if plant.plant == "team" else LOAD_AWARE
+            lead = layout.get(plant.inputs["load_aware"], "cable_lead")
+            intended = la.intended_attachments(load_ref, model, g, ca.horzcat(*ex["p_ee"]), lead)
             actual, _ = payload_mod.attachment_points(x_payload, plant.payload_model())
             rec["swing_residual"] = ca.sum2(actual - intended) / n
         rec.update(
@@ -946,9 +949,10 @@ def _chunk(step: ca.Function, kind: str, k: int, name: str | None = None) -> ca.
     return chunk
 
 
-#: Families with a zero-order-hold loop: the paper's controller on both of its plants, and
-#: the load-aware controller of the C package (its references' filter sampled with it).
-ZOH_KINDS = ("paper", "swing", "swing_load_aware")
+#: Families with a zero-order-hold loop: the paper's controller on both of its plants, the
+#: load-aware controller of the C package (its references' filter sampled with it) and the
+#: geometric baseline, on the swinging plant.
+ZOH_KINDS = ("paper", "swing", "swing_load_aware", "swing_geometric")
 
 
 def _zoh_functions(plant: Plant, ex_fast: dict) -> list[ca.Function]:

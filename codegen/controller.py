@@ -88,12 +88,14 @@ COMMANDS = ("thrust", "torque", "joint_torque", "xc_dot")
 AGENT_OUTPUTS = (*COMMANDS, "u", "q_dot_cd", "q_ddot_cd", "phi_raw", "theta_raw")
 
 
-def agent_function(name: str, outputs: tuple[str, ...]) -> ca.Function:
+def agent_function(name: str, outputs: tuple[str, ...], load_aware: bool = False) -> ca.Function:
     """One agent's controller (``symbolic/controller.py``) as a Function with ``outputs``.
 
     Inputs: the measured ``q``, ``q_dot`` (9), the controller state ``xc``, the desired
     end-effector ``p_d``, ``v_d``, ``a_d`` and the parameter vectors ``arm_nominal``,
-    ``ctrl``, ``obstacle``, ``world``.
+    ``ctrl``, ``obstacle``, ``world``. ``load_aware``: the load-aware agent
+    (``controller.Extensions``), which also takes ``arm_v_d``, ``arm_a_d``: the part of
+    ``v_d`` the joints and the vehicle's height realise alone, and its rate.
     """
     p_arm, p_ctrl, p_obs, p_world = (
         ARM.symbol("arm_nominal"),
@@ -101,12 +103,14 @@ def agent_function(name: str, outputs: tuple[str, ...]) -> ca.Function:
         OBSTACLE.symbol(),
         WORLD.symbol(),
     )
-    cp = controller_params(p_ctrl, p_obs, p_arm, p_world)
+    cp = controller_params(p_ctrl, p_obs, p_arm, p_world, load_aware)
     q, q_dot, xc = SX.sym("q", 9), SX.sym("q_dot", 9), SX.sym("xc", N_STATE)
     p_d, v_d, a_d = SX.sym("p_d", 3), SX.sym("v_d", 3), SX.sym("a_d", 3)
-    ctl = agent_controller(q, q_dot, xc, p_d, v_d, a_d, cp)
-    inputs = {
-        "q": q, "q_dot": q_dot, "xc": xc, "p_d": p_d, "v_d": v_d, "a_d": a_d,
-        "arm_nominal": p_arm, "ctrl": p_ctrl, "obstacle": p_obs, "world": p_world,
-    }  # fmt: skip
+    inputs = {"q": q, "q_dot": q_dot, "xc": xc, "p_d": p_d, "v_d": v_d, "a_d": a_d}
+    arm_ref = None
+    if load_aware:
+        arm_ref = SX.sym("arm_v_d", 3), SX.sym("arm_a_d", 3)
+        inputs.update(arm_v_d=arm_ref[0], arm_a_d=arm_ref[1])
+    ctl = agent_controller(q, q_dot, xc, p_d, v_d, a_d, cp, arm_ref)
+    inputs.update(arm_nominal=p_arm, ctrl=p_ctrl, obstacle=p_obs, world=p_world)
     return make(name, inputs, {k: ctl[k] for k in outputs})

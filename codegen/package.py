@@ -31,12 +31,13 @@ from codegen.unpack import (
     load_params,
     measurement_model,
     nominal_payload,
+    tilt_model,
 )
 from symbolic import aerial_manipulator as am
 from symbolic import closed_loop as cl
 from symbolic import load_aware as la
 from symbolic import load_measurement as lm
-from symbolic import measurement
+from symbolic import measurement, nsb
 from symbolic.controller import (
     ESTIMATE_NAMES,
     FILTER_NAMES,
@@ -54,9 +55,13 @@ _REAL_SWITCH = (
 )
 
 
-def agent_functions(prefix: str) -> list[ca.Function]:
-    """One agent's controller, its initial state and the quaternion helper (every package)."""
-    agent = controller.agent_function(f"{prefix}_agent_fn", controller.COMMANDS)
+def agent_functions(prefix: str, load_aware: bool = False) -> list[ca.Function]:
+    """One agent's controller, its initial state and the quaternion helper (every package).
+
+    ``load_aware``: the load-aware agent (``controller.Extensions``; its references carry
+    the part the joints and the vehicle's height realise alone).
+    """
+    agent = controller.agent_function(f"{prefix}_agent_fn", controller.COMMANDS, load_aware)
     q = SX.sym("q", 9)
 
     # the controller state at rest: NSB references at the measured coordinates, the command
@@ -95,15 +100,27 @@ def load_aware_reference_functions(prefix: str) -> list[ca.Function]:
     load_ref = SX.sym("load_ref", la.N_REF)
     pos, vel = SX.sym("attach_position", 3, n), SX.sym("attach_velocity", 3, n)
     filt = SX.sym("filter", la.FILTER_STATES_PER_CABLE * n)
+    # each agent's measurement and parameters: the tilt-aware references' vehicles and the
+    # swing feedback's measured end-effectors (the closed loop's Plant.refs)
+    q, q_dot = SX.sym("q", 9, n), SX.sym("q_dot", 9, n)
+    p_arm, p_ctrl = SX.sym("arm_nominal", ARM.size, n), SX.sym("ctrl", CTRL.size, n)
+    tilt = tilt_model(vec, p_arm, p_ctrl)
+    top = ca.horzcat(*[
+        nsb.level_ee_velocity(q[am.CONTROLLED, i], q_dot[am.CONTROLLED, i],
+                              arm_model(p_arm[:, i]))
+        for i in range(n)
+    ])  # fmt: skip
     p_payload, v_payload = lm.payload_motion(pos, vel)
+    lead = LOAD_AWARE.get(vec, "cable_lead")
     refs, rate = la.feedback_references(
-        load_ref, model, g, p_payload, v_payload, filt, feedback_gains(vec), vel
+        load_ref, model, g, p_payload, v_payload, filt, feedback_gains(vec), vel, tilt, top, lead
     )
     references = make(
         f"{prefix}_references_fn",
         {"load_ref": load_ref, "attach_position": pos, "attach_velocity": vel, "filter": filt,
-         "load_aware": vec, "world": p_world},
-        {**{k: ca.horzcat(*[r[k] for r in refs]) for k in ("p", "v", "a")},
+         "load_aware": vec, "world": p_world, "q": q, "q_dot": q_dot, "arm_nominal": p_arm,
+         "ctrl": p_ctrl},
+        {**{k: ca.horzcat(*[r[k] for r in refs]) for k in ("p", "v", "a", "arm_v", "arm_a")},
          "filter_rate": rate},
     )  # fmt: skip
     ee, ee_dot = SX.sym("ee_position", 3, n), SX.sym("ee_velocity", 3, n)
@@ -157,6 +174,12 @@ def _size_of(f: ca.Function, name: str, out: bool = False) -> int:
     return int(sp.numel())
 
 
+#: The load-aware references' part for the collocated path (the reference struct's).
+REFERENCE_MORE = (
+    "    acm_real arm_v[3]; /* the part of v the joints and the vehicle's height realise */\n"
+    "    acm_real arm_a[3]; /* its rate */\n"
+)
+
 #: The packages: title, reference generator, the parameter vectors of their #defines.
 KINDS = {
     "paper": (
@@ -166,7 +189,8 @@ KINDS = {
         ((LOAD, "LOAD"),),
     ),
     "load_aware": (
-        "the paper's controller on the load-aware references with swing feedback",
+        "the load-aware controller: tilt-aware references with swing feedback, the load-aware "
+        "agent",
         load_aware_reference_functions,
         "references_load_aware",
         ((LOAD_AWARE, "LOAD_AWARE"),),
@@ -179,7 +203,7 @@ def write_package(kind: str, out_dir: Path, header: str, digest: str) -> dict:
     title, reference_functions, fragment, vectors = KINDS[kind]
     prefix = f"acm_{kind}"
     upper = prefix.upper()
-    funcs = agent_functions(prefix) + reference_functions(prefix)
+    funcs = agent_functions(prefix, kind == "load_aware") + reference_functions(prefix)
     agent, references = funcs[0], funcs[3]
     cg = ca.CodeGenerator(f"{prefix}_functions.c", {"with_header": False, "verbose": False})
     for f in funcs:
@@ -206,9 +230,22 @@ def write_package(kind: str, out_dir: Path, header: str, digest: str) -> dict:
         defines += _index_defines(upper, vec, tag)
     for i, name in enumerate(STATE_NAMES):
         defines.append(f"#define {upper}_STATE_{name.upper()} {i}")
+    # the agent's inputs after q, q_dot, xc: the reference, then the parameters
+    ref_fields = ["p", "v", "a"] + (["arm_v", "arm_a"] if kind == "load_aware" else [])
+    args = [f"reference->{f}" for f in ref_fields]
+    args += [f"params->{k}" for k in ("arm_nominal", "ctrl", "obstacle", "world")]
+    assert [agent.name_in(i) for i in range(3, agent.n_in())] == [f"{f}_d" for f in ref_fields] + [
+        "arm_nominal",
+        "ctrl",
+        "obstacle",
+        "world",
+    ]
     subs = {
         "@HEADER@": header.strip(),
         "@TITLE@": title,
+        "@AGENT_N_IN@": str(agent.n_in()),
+        "@AGENT_ARGS@": "\n".join(f"    arg[{3 + i}] = {a};" for i, a in enumerate(args)),
+        "@REFERENCE_MORE@": REFERENCE_MORE if kind == "load_aware" else "",
         "@DEFINES@": "\n".join(defines),
         "@REFERENCES_H@": (TEMPLATES / f"{fragment}.h").read_text().strip(),
         "@REFERENCES_C@": (TEMPLATES / f"{fragment}.c").read_text().strip(),

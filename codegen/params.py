@@ -292,6 +292,11 @@ _FEEDBACK_FIELDS = (
         "1: references for the vehicle at its feedforward tilt; 0: level, as (16)",
     ),
     Field(
+        "cable_lead",
+        "-",
+        "1: each cable along the force that moves the payload on its path; 0: vertical, as (6)",
+    ),
+    Field(
         "swing_arm_share", "-", "fraction of the swing-damping correction the joints realise alone"
     ),
     Field(

@@ -79,8 +79,10 @@ def load_aware_references() -> ca.Function:
     load_ref = SX.sym("load_ref", la.N_REF)
     vec, p_world = LOAD_AWARE.symbol(), WORLD.symbol()
     model, g = nominal_payload(vec), gravity(p_world)
-    refs = la.feedforward_trajectory(load_ref, model, g)
-    built = la.bar_ee_references([load_ref[5 * k : 5 * k + 5] for k in range(3)], model, g)
+    lead = LOAD_AWARE.get(vec, "cable_lead")
+    refs = la.feedforward_trajectory(load_ref, model, g, lead=lead)
+    levels = [load_ref[5 * k : 5 * k + 5] for k in range(3)]
+    built = la.bar_ee_references(levels, model, g, lead)
     return make(
         "load_aware_references",
         {"load_ref": load_ref, "load_aware": vec, "world": p_world},
@@ -105,8 +107,9 @@ def load_aware_feedback() -> ca.Function:
     model = nominal_payload(vec)
     _, attach_vel = pl.attachment_points(x, model)
     refs, rate = la.feedback_references(
-        load_ref, model, gravity(p_world), x[0:3], x[3:6], filt, feedback_gains(vec), attach_vel
-    )
+        load_ref, model, gravity(p_world), x[0:3], x[3:6], filt, feedback_gains(vec), attach_vel,
+        lead=LOAD_AWARE.get(vec, "cable_lead"),
+    )  # fmt: skip
     return make(
         "load_aware_feedback",
         {"load_ref": load_ref, "x_payload": x, "filter": filt, "load_aware": vec, "world": p_world},

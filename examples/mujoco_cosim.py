@@ -1,6 +1,7 @@
 """Use the controller in your own simulator: the packaged C controller flying MuJoCo.
 
     python examples/mujoco_cosim.py [SCENARIO] [--duration S] [--rate-hz HZ]
+                                    [--against-project]
 
 The default scenario is the paper's on the swinging plant (``scenarios/paper_swing.toml``):
 two aerial manipulators carry the bar on two cables, which MuJoCo simulates as a free body
@@ -28,7 +29,9 @@ Step by step:
       each agent's reference from the load's (``acm_paper_references``), step each
       controller with ``dt = 2 ms`` and write the commands, clipped at the vehicle's
       limits, into ``ctrl`` (held until the next controller step);
-   c. ``mj_step2``: actuation, accelerations, integration; stop if MuJoCo reports an
+   c. at the scenario's load-mass step, the bar's mass and inertia scaled to the new mass
+      (``[events]``, as the project's plant does);
+   d. ``mj_step2``: actuation, accelerations, integration; stop if MuJoCo reports an
       unstable simulation (it would reset the state and carry on).
 
    At 200 Hz (the project's zero-order-hold rate) this run diverges at 42.7 s: the yaw and
@@ -180,6 +183,8 @@ def fly(sc: Scenario, duration_s: float, rate_hz: float = DEFAULT_RATE_HZ) -> Fl
     rows: dict[str, list] = {k: [] for k in ("t", "load", "load_desired", "ee", "ee_desired")}
     n_steps = int(round(duration_s / PHYSICS_DT_S))
     thrust, torque, joint_torque = np.zeros(n), np.zeros((3, n)), np.zeros((3, n))
+    mass_step = sc.events.load_mass_after_kg / model.body_mass[bar]
+    stepped = False
     for step in range(n_steps + 1):
         if step:
             mujoco.mj_step1(model, data)  # 5a. sensors of the current state
@@ -193,7 +198,7 @@ def fly(sc: Scenario, duration_s: float, rate_hz: float = DEFAULT_RATE_HZ) -> Fl
                 load = pkg.load_from_cables(p["load_aware"], p["world"], ee[:, 0].T,
                                             ee[:, 1].T, direction, rate)  # fmt: skip
                 code, refs = pkg.load_aware_references(
-                    generator, p["load_aware"], p["world"], load_ref, load, dt
+                    generator, params, p["load_aware"], p["world"], load_ref, load, measured, dt
                 )
                 if code:
                     raise RuntimeError(f"acm_load_aware_references returned {code} at {t} s")
@@ -215,8 +220,12 @@ def fly(sc: Scenario, duration_s: float, rate_hz: float = DEFAULT_RATE_HZ) -> Fl
             rows["load_desired"].append(load_ref[:3])
             rows["ee"].append(np.array([data.site_xpos[s] for s in ee_sites]))
             rows["ee_desired"].append(np.array([np.array(r.p) for r in refs]))
+        if not stepped and step * PHYSICS_DT_S >= sc.events.load_mass_step_time_s:
+            model.body_mass[bar] *= mass_step  # 5c. the load-mass step (principal axes kept)
+            model.body_inertia[bar] *= mass_step
+            stepped = True
         if step < n_steps:
-            mujoco.mj_step2(model, data)  # 5c. actuation and integration
+            mujoco.mj_step2(model, data)  # 5d. actuation and integration
             if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
                 # (MuJoCo has reset the state: report the step's time, not data.time)
                 t_bad = (step + 1) * PHYSICS_DT_S
@@ -231,6 +240,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=5.0, metavar="S")
     parser.add_argument("--rate-hz", type=float, default=DEFAULT_RATE_HZ, metavar="HZ")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    parser.add_argument(
+        "--against-project",
+        action="store_true",
+        help="also fly the scenario on the project's own plant and compare",
+    )
     args = parser.parse_args(argv)
     try:  # bad input: exit 2, one line
         sc = load_scenario(args.scenario, args.set)
@@ -245,6 +259,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     err = flight.load_error
     ee_err = np.linalg.norm(flight.ee - flight.ee_desired, axis=2)
+    settle = sc.simulation.settle_time_s
     print(
         f"MuJoCo, {flight.t[-1]:g} s of {sc.path.name} with the packaged controller at "
         f"{args.rate_hz:g} Hz:\n"
@@ -252,7 +267,28 @@ def main(argv: list[str] | None = None) -> int:
         f"max {100 * err.max():.2f} cm\n"
         f"  end-effector error: max {100 * ee_err.max():.2f} cm"
     )
+    if args.against_project and flight.t[-1] > settle:
+        mine = settled_rms(flight.t, err, settle)
+        theirs = settled_rms(*project_load_error(sc, args.duration), settle)
+        print(
+            f"  load RMS for t >= {settle:g} s: MuJoCo {100 * mine:.3f} cm, the project's "
+            f"plant {100 * theirs:.3f} cm (continuous controller): "
+            f"{100 * (mine / theirs - 1):+.1f} %"
+        )
     return 0
+
+
+def settled_rms(t: np.ndarray, err: np.ndarray, settle_s: float) -> float:
+    """RMS of ``err`` over ``t >= settle_s``."""
+    return float(np.sqrt(np.mean(err[t >= settle_s] ** 2)))
+
+
+def project_load_error(sc: Scenario, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The scenario on the project's plant: the record times and load position error [m]."""
+    from runtime.simulate import run_scenario
+
+    res, _ = run_scenario(sc, Library(), duration_s)
+    return res.t, np.linalg.norm(res.signals["load_pos"] - res.signals["load_pos_des"], axis=1)
 
 
 if __name__ == "__main__":

@@ -94,8 +94,11 @@ class Package:
         class Measurement(ctypes.Structure):
             _fields_ = [("q", _D * n_q), ("q_dot", _D * n_q)]
 
+        # the load-aware agent's references also carry the collocated path's part
+        more = ["arm_v", "arm_a"] if "arm_v_d" in sizes else []
+
         class Reference(ctypes.Structure):
-            _fields_ = [("p", _D * 3), ("v", _D * 3), ("a", _D * 3)]
+            _fields_ = [(k, _D * 3) for k in ("p", "v", "a", *more)]
 
         class Command(ctypes.Structure):
             _fields_ = [("thrust", _D), ("torque", _D * 3), ("joint_torque", _D * 3)]
@@ -127,7 +130,7 @@ class Package:
                 _fields_ = [("position", _D * (3 * n)), ("velocity", _D * (3 * n))]
 
             self.ReferenceState, self.LoadMeasurement = ReferenceState, LoadMeasurement
-            self._fn["references"].argtypes = [ptr] * 5 + [_D, ptr]
+            self._fn["references"].argtypes = [ptr] * 7 + [_D, ptr]
             for name, n_args in (("reference_init", 1), ("load_from_cables", 7),
                                  ("end_effector", 4)):  # fmt: skip
                 self._fn[name] = getattr(self.dll, f"{pre}_{name}")
@@ -185,13 +188,21 @@ class Package:
         self._fn["reference_init"](ctypes.byref(state))
         return state
 
-    def load_aware_references(self, state, load_aware, world, load_ref, measured, dt: float):
-        """``(code, references)``; ``state`` advanced by ``dt`` when code is 0."""
+    def load_aware_references(
+        self, state, params, load_aware, world, load_ref, measured, agents, dt: float
+    ):
+        """``(code, references)``; ``state`` advanced by ``dt`` when code is 0.
+
+        ``params``, ``agents``: each agent's parameter and measurement structs, in order.
+        """
         refs = (self.Reference * self.n_agents)()
+        params_arr = (self.Params * self.n_agents)(*params)
+        agents_arr = (self.Measurement * self.n_agents)(*agents)
         code = self._fn["references"](
-            ctypes.byref(state), _array(load_aware, self.reference_inputs["load_aware"]),
+            ctypes.byref(state), params_arr,
+            _array(load_aware, self.reference_inputs["load_aware"]),
             _array(world, self.reference_inputs["world"]), _array(load_ref, self.n_load_ref),
-            ctypes.byref(measured), float(dt), refs,
+            ctypes.byref(measured), agents_arr, float(dt), refs,
         )  # fmt: skip
         return code, refs
 

@@ -281,6 +281,12 @@ class ProjectionParams:
     """Bounds of ``m_hat`` [kg]."""
     inertia_kg_m2: tuple[float, float] = (1e-4, 1.0)
     """Bounds of ``Ix_hat, Iy_hat, Iz_hat`` [kg m^2]."""
+    inertia_axes_kg_m2: (
+        tuple[tuple[float, float], tuple[float, float], tuple[float, float]] | None
+    ) = None
+    """Bounds of ``Ix_hat``, ``Iy_hat``, ``Iz_hat`` each, ``[[lower, upper], ...]`` [kg m^2]
+    (None: ``inertia_kg_m2`` for all three): the axes' inertias differ by twenty times
+    when the joints' reactions are cancelled (``ControllerGains.joint_reaction``)."""
     theta: tuple[float, float] = (-1.0, 1.0)
     """Bounds of the ``Theta`` estimates [-]: ``|I_y - I_z| <= I_x`` for a rigid body."""
     force_n: tuple[float, float] = (-50.0, 50.0)
@@ -294,9 +300,10 @@ class ProjectionParams:
 
     def boxes(self) -> list[tuple[float, float]]:
         """The 17 ``(lower, upper)`` pairs in estimate order."""
+        axes = self.inertia_axes_kg_m2
         return (
             [self.mass_kg]
-            + [self.inertia_kg_m2] * 3
+            + (list(axes) if axes else [self.inertia_kg_m2] * 3)
             + [self.theta] * 3
             + [self.force_n] * 3
             + [self.torque_n_m] * 3

@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import functools
+import json
 import math
 import re
 import tomllib
@@ -194,6 +195,10 @@ class LoadAwareTable:
     """References for each vehicle at the tilt its feedforward thrust gives it (beyond
     (16), which sees the vehicle level): the end-effector, 0.79 m below the rotors, then
     lands on its target when the vehicle tilts to accelerate (``load_aware.tilt_offsets``)."""
+    cable_lead: float = 1.0
+    """Each cable along the force that moves the payload on its path (1), or vertical as
+    the paper's (6) (0; in between, a blend) [-]: 0 with ``tilt_feedforward`` is the
+    paper's references made tilt-aware (``load_aware.bar_ee_references``)."""
     swing_arm_share: float = 0.0
     """Fraction of the swing-damping correction the arm joints realise alone [-] (0: the
     NSB's minimum-norm split of (16), through the vehicle's translation too)."""
@@ -232,6 +237,7 @@ class LoadAwareTable:
             "measurement_from_cables": float(measurement.source == "cables"),
             "measurement_delay": measurement.delay_s,
             "tilt_feedforward": 1.0 if self.tilt_feedforward else 0.0,
+            "cable_lead": self.cable_lead,
             "swing_arm_share": self.swing_arm_share,
             "correction_arm_share": self.correction_arm_share,
             "swing_rate_measured_top": 1.0 if self.swing_rate_measured_top else 0.0,
@@ -454,7 +460,7 @@ MONITORED = ("tilt", "singular", "slack_cable", "safety_distance", "saturation")
 CONTROLLERS = ("continuous", "zoh")
 #: Function families with a zero-order-hold loop (``<kind>_zoh_chunk`` in the manifest;
 #: ``codegen/closed_loop.py: ZOH_KINDS``, tested against it).
-ZOH_KINDS = ("paper", "swing", "swing_load_aware")
+ZOH_KINDS = ("paper", "swing", "swing_load_aware", "swing_geometric")
 #: The controllers a scenario can fly (top-level ``controller``).
 REFERENCE_CONTROLLERS = ("paper", "load_aware", "geometric")
 
@@ -591,7 +597,7 @@ def _trajectory(file: Path, table) -> tuple[Waypoints, float]:
     if not isinstance(table, dict):
         _fail(file, "trajectory", "expected a table with times_s and poses")
     for key in table:
-        if key not in ("times_s", "poses", "pace", "profile"):
+        if key not in TRAJECTORY_KEYS:
             _fail(file, f"trajectory.{key}", "unknown key (expected times_s, poses, pace, profile)")
     for key in ("times_s", "poses"):
         if key not in table:
@@ -618,6 +624,9 @@ def _trajectory(file: Path, table) -> tuple[Waypoints, float]:
         _fail(file, "trajectory.profile", f"expected one of {', '.join(PROFILES)}, got {profile!r}")
     return Waypoints(np.array(times) / pace, np.array(poses), profile), pace
 
+
+#: The keys of ``[trajectory]``.
+TRAJECTORY_KEYS = ("times_s", "poses", "pace", "profile")
 
 TOP_KEYS = (
     "payload",
@@ -732,6 +741,50 @@ def effective_value(data: dict, dotted: str):
         return None
     default = getattr(cls(), parts[-1])
     return list(default) if isinstance(default, tuple) else default
+
+
+def flatten_keys(table: dict, prefix: str = "") -> dict:
+    """``{"a": {"b": 1}}`` and ``{"a.b": 1}`` alike as ``{"a.b": 1}`` (TOML's dotted keys)."""
+    out = {}
+    for key, value in table.items():
+        dotted = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(flatten_keys(value, f"{dotted}."))
+        else:
+            out[dotted] = value
+    return out
+
+
+def overrides_from_file(path: Path) -> list[str]:
+    """A partial scenario file (a set of gains, say) as ``--set`` overrides, one per value."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
+    return [f"{k}={json.dumps(v)}" for k, v in flatten_keys(data).items()]
+
+
+def is_key(data: dict, dotted: str) -> bool:
+    """Whether ``dotted`` names a value of the scenario.
+
+    Set in ``data``, or a table's field (one whose default is None, unset, included).
+    """
+    if effective_value(data, dotted) is not None:
+        return True
+    parts = dotted.split(".")
+    if len(parts) == 1:  # a top-level value (controller, plant, ...), not a table
+        return parts[0] in TOP_KEYS and parts[0] not in _TABLES and parts[0] != "agents"
+    if parts[0] == "trajectory":
+        return len(parts) == 2 and parts[1] in TRAJECTORY_KEYS
+    cls = None
+    if len(parts) == 2:
+        cls = _TABLES.get(parts[0])
+    elif len(parts) == 4 and parts[0] == "agents":
+        cls = _AGENT_TABLES.get(parts[2])
+    return cls is not None and parts[-1] in {f.name for f in dataclasses.fields(cls)}
 
 
 _BARE_WORD = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
@@ -941,6 +994,14 @@ def scenario_from_data(data: dict, path: Path, duration_s: float | None = None) 
     return sc
 
 
+def _check_load_aware_fractions(sc: Scenario) -> None:
+    """The ``[load_aware]`` fractions lie in [0, 1]."""
+    for key in ("cable_lead", "swing_arm_share", "correction_arm_share"):
+        value = getattr(sc.load_aware, key)
+        if not 0.0 <= value <= 1.0:
+            _fail(sc.path, f"load_aware.{key}", f"must be within [0, 1], got {value}")
+
+
 def _check_load_measurement(sc: Scenario, data: dict) -> None:
     """``[load_measurement]``: only where the swing feedback reads it, each key its source's."""
     f, m = sc.path, sc.load_measurement
@@ -1012,16 +1073,22 @@ def _check_projection(f: Path, data: dict, i: int, a: AgentConfig) -> None:
             f"must be within (0, 0.5), got {p.layer_fraction}",
         )
     estimates = a.initial.estimates()
+    boxes = p.boxes()  # one (lower, upper) per estimate
     k = 0
     for group, initial_key, n in _PROJECTED_INITIAL:
-        lo, hi = getattr(p, group)
-        if not lo < hi:
-            _fail(
-                f,
-                _agent_key(data, i, f"projection.{group}"),
-                f"needs lower < upper, got {lo}, {hi}",
-            )
         for j in range(n):
+            lo, hi = boxes[k + j]
+            if not lo < hi:
+                key = group if n == 1 or group != "inertia_kg_m2" else "inertia_axes_kg_m2"
+                if key == "inertia_axes_kg_m2" and p.inertia_axes_kg_m2 is None:
+                    key = group
+                elif key == "inertia_axes_kg_m2":
+                    key = f"{key}[{j}]"
+                _fail(
+                    f,
+                    _agent_key(data, i, f"projection.{key}"),
+                    f"needs lower < upper, got {lo}, {hi}",
+                )
             if p.enabled and not lo <= estimates[k + j] <= hi:
                 key = initial_key if n == 1 else f"{initial_key}[{j}]"
                 _fail(
@@ -1071,8 +1138,8 @@ def check_consistency(sc: Scenario, data: dict) -> None:
         _fail(
             f,
             "simulation.controller",
-            "the zero-order-hold loop runs the paper's controller (plant paper or swing) and "
-            "the load-aware one on the swinging plant",
+            "the zero-order-hold loop runs the paper's controller (plant paper or swing), and "
+            "the load-aware one and the geometric baseline on the swinging plant",
         )
     if sc.plant == "team":
         _check_team(sc, data)
@@ -1090,6 +1157,7 @@ def check_consistency(sc: Scenario, data: dict) -> None:
                 "the geometric baseline has no Lyapunov function",
             )
     _check_load_measurement(sc, data)
+    _check_load_aware_fractions(sc)
     if sim.controller not in CONTROLLERS:
         _fail(
             f,

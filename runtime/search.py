@@ -6,7 +6,11 @@ varies and their distributions (a campaign's: ``uniform``, ``log_uniform``, ``ch
 ...; ``tie = true`` draws one value for every element of a vector key), a budget of
 ``runs`` candidates and a ``seed``. Candidate 0 is the scenarios as written; candidate i
 draws its values from ``SeedSequence([seed, i])``, so a search reproduces whatever the
-workers or the order. Every candidate flies every scenario with the same values; its cost
+workers or the order. An optional second stage, ``refine = { runs = N, spread = s }``,
+then draws N candidates around the best feasible one of the first ``runs`` (a log-uniform
+key times ``exp(s z)``, a uniform one plus ``s (high - low) z``, ``z`` standard normal, both
+kept inside their bounds; a choice re-drawn with probability ``s``), from the same seeds.
+Every candidate flies every scenario with the same values; its cost
 is ``sum_s weight_s sum_k objective_k metric_k(s)`` over the ``[objective]`` table's
 metrics (the campaign's flat metrics: ``load_rms_m``, ``swing_residual_rms_m``, ...);
 a candidate that breaks a ``[constraints]`` bound in any scenario, or does not complete
@@ -30,6 +34,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from runtime.campaign import (
     DISTRIBUTIONS,
     METRICS,
@@ -45,13 +51,15 @@ from runtime.library import ROOT, Library, LibraryError
 from runtime.scenario import (
     ScenarioError,
     effective_value,
+    flatten_keys,
+    is_key,
     read_scenario_data,
     scenario_from_data,
     set_value,
 )
 
 SEARCH_KEYS = ("name", "description", "runs", "seed", "scenarios", "fixed", "parameters",
-               "objective", "constraints", "record_every")  # fmt: skip
+               "objective", "constraints", "record_every", "refine")  # fmt: skip
 #: Constraints a candidate must meet in every scenario: the bound and how it applies.
 CONSTRAINTS = {
     "slack_events_max": ("slack_events", "max"),
@@ -79,6 +87,13 @@ class Search:
     objective: dict[str, float]
     constraints: dict[str, float]
     record_every: int | None
+    refine_runs: int = 0
+    refine_spread: float = 0.0
+
+    @property
+    def total(self) -> int:
+        """Candidates of both stages."""
+        return self.runs + self.refine_runs
 
 
 def _fail(path, key, msg):
@@ -129,18 +144,18 @@ def load_search(path: Path) -> Search:
         file = (path.parent / entry["file"]).resolve()
         if not file.is_file():
             _fail(path, f"{where}.file", f"no such scenario file: {entry['file']}")
-        own = _flatten(entry.get("set", {}))
-        data = read_scenario_data(file)
+        own = flatten_keys(entry.get("set", {}))
+        scenario = read_scenario_data(file)
         for key, value in own.items():
-            if effective_value(data, key) is None:
+            if not is_key(scenario, key):
                 _fail(path, f"{where}.set.{key}", f"not a key of {file.name}")
-            set_value(data, key, value)
-        scenario_from_data(data, file)  # each scenario must be valid, with its own values
+            set_value(scenario, key, value)
+        scenario_from_data(scenario, file)  # each scenario must be valid, with its own values
         scenarios.append((str(file), float(weight), own))
-    fixed = _flatten(data.get("fixed", {}))
+    fixed = flatten_keys(data.get("fixed", {}))
     for key in fixed:
         for file, _, _ in scenarios:
-            if effective_value(read_scenario_data(Path(file)), key) is None:
+            if not is_key(read_scenario_data(Path(file)), key):
                 _fail(path, f"fixed.{key}", f"not a key of {Path(file).name}")
     params = data["parameters"]
     if not isinstance(params, dict) or not params:
@@ -157,7 +172,7 @@ def load_search(path: Path) -> Search:
             _fail(path, f"{where}.{sorted(extra)[0]}", "unknown key")
         check_distribution(path, where, spec)
         for file, _, _ in scenarios:
-            if effective_value(read_scenario_data(Path(file)), key) is None:
+            if not is_key(read_scenario_data(Path(file)), key):
                 _fail(path, where, f"not a key of {Path(file).name} (see runtime/params.py)")
     objective = data["objective"]
     if not isinstance(objective, dict) or not objective:
@@ -175,44 +190,66 @@ def load_search(path: Path) -> Search:
             _fail(path, f"constraints.{key}", f"expected one of {', '.join(CONSTRAINTS)}")
         if isinstance(bound, bool) or not isinstance(bound, int | float):
             _fail(path, f"constraints.{key}", f"expected a number, got {bound!r}")
+    refine = data.get("refine", {"runs": 0, "spread": 0.0})
+    if not isinstance(refine, dict) or set(refine) != {"runs", "spread"}:
+        _fail(path, "refine", "expected a table with runs and spread")
+    refine_runs = _positive_int(path, "refine.runs", refine["runs"])
+    spread = refine["spread"]
+    if isinstance(spread, bool) or not isinstance(spread, int | float) or not 0 <= spread <= 1:
+        _fail(path, "refine.spread", f"expected a number in [0, 1], got {spread!r}")
     overlap = sorted(set(fixed) & set(params))
     if overlap:
         _fail(path, f"fixed.{overlap[0]}", "also in [parameters]: a key is fixed or drawn")
     return Search(
         str(data["name"]), str(path), runs, seed, scenarios, fixed, dict(params),
         {k: float(v) for k, v in objective.items()},
-        {k: float(v) for k, v in constraints.items()}, record_every,
+        {k: float(v) for k, v in constraints.items()}, record_every, refine_runs, float(spread),
     )  # fmt: skip
 
 
-def _flatten(table: dict, prefix: str = "") -> dict:
-    """``{"a": {"b": 1}}`` and ``{"a.b": 1}`` alike as ``{"a.b": 1}`` (TOML's dotted keys)."""
-    out = {}
-    for key, value in table.items():
-        dotted = f"{prefix}{key}"
-        if isinstance(value, dict):
-            out.update(_flatten(value, f"{dotted}."))
-        else:
-            out[dotted] = value
-    return out
-
-
-def candidate_values(search: Search, index: int) -> dict:
+def candidate_values(search: Search, index: int, around: dict | None = None) -> dict:
     """Candidate ``index``'s values (dotted key -> value), ``[fixed]`` included.
 
-    Candidate 0 takes the drawn keys' values from the first scenario as written.
+    Candidate 0 takes the drawn keys' values from the first scenario as written; a
+    candidate of the second stage (``index >= runs``) perturbs ``around`` (``perturb``).
     """
     base = scenario_data(search.scenarios[0][0])
     if index == 0:
         drawn = {key: effective_value(base, key) for key in sorted(search.parameters)}
+    elif index >= search.runs:
+        drawn = perturb(search, around, [search.seed, index])
     else:
         drawn = draw_values(search.parameters, base, [search.seed, index])
     return {**search.fixed, **drawn}
 
 
-def evaluate(search: Search, index: int) -> dict:
+def perturb(search: Search, values: dict, seed: list[int]) -> dict:
+    """``values`` of the drawn keys moved at random by ``search.refine_spread`` (module doc)."""
+    rng = np.random.default_rng(np.random.SeedSequence(seed))
+    s = search.refine_spread
+    out = {}
+    for key in sorted(search.parameters):
+        spec, v = search.parameters[key], np.asarray(values[key], dtype=object)
+        kind = spec["dist"]
+        if kind == "choice":
+            pick = rng.random() < s
+            choice = spec["values"][rng.integers(len(spec["values"]))]
+            out[key] = choice if pick else values[key]
+            continue
+        x = np.asarray(values[key], float)
+        shape = () if spec.get("tie", False) else x.shape
+        lo, hi = (np.broadcast_to(np.asarray(spec[k], float), x.shape) for k in ("low", "high"))
+        if kind == "log_uniform":
+            x = x * np.exp(s * rng.standard_normal(shape))
+        else:
+            x = x + s * (hi - lo) * rng.standard_normal(shape)
+        out[key] = np.clip(x, lo, hi).tolist() if v.shape else float(np.clip(x, lo, hi))
+    return out
+
+
+def evaluate(search: Search, index: int, around: dict | None = None) -> dict:
     """Fly every scenario with candidate ``index``'s values; its cost and feasibility."""
-    values = candidate_values(search, index)
+    values = candidate_values(search, index, around)
     per, cost, feasible, why = [], 0.0, True, []
     for file, weight, own in search.scenarios:
         rec = run_values(file, {**own, **values}, None, search.record_every)
@@ -247,16 +284,22 @@ def evaluate(search: Search, index: int) -> dict:
     }
 
 
-def _execute(search: Search, indices: list[int], workers: int):
+def _execute(search: Search, indices: list[int], workers: int, around: dict | None = None):
     if workers <= 1:
         for i in indices:
-            yield evaluate(search, i)
+            yield evaluate(search, i, around)
         return
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futures = [pool.submit(evaluate, search, i) for i in indices]
+        futures = [pool.submit(evaluate, search, i, around) for i in indices]
         for fut in as_completed(futures):
             yield fut.result()
+
+
+def stage_one_best(search: Search, runs: dict[int, dict]) -> dict | None:
+    """The best feasible candidate of the first stage (lowest cost, then lowest index)."""
+    first = [r for i, r in runs.items() if i < search.runs and r["feasible"]]
+    return min(first, key=lambda r: (r["cost"], r["index"]), default=None)
 
 
 def _toml_value(v) -> str:
@@ -265,18 +308,24 @@ def _toml_value(v) -> str:
     if isinstance(v, list):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     if isinstance(v, float):
-        return repr(float(f"{v:.4g}")) if v != 0 else "0.0"
+        return repr(v)  # the shortest text that reads back as the same double
     return json.dumps(v)
 
 
 def overlay(values: dict) -> str:
-    """The values as TOML tables (``[agents.common.controller]`` ``c1 = [...]``), 4 digits."""
-    tables: dict[str, list[str]] = {}
+    """The values as TOML tables (``[agents.common.controller]`` ``c1 = [...]``), exactly.
+
+    The file flies the candidate to the bit. Top-level keys come first (after a table
+    header a key would belong to that table).
+    """
+    tables: dict[str, list[str]] = {"": []}
     for key in sorted(values):
         table, _, leaf = key.rpartition(".")
         tables.setdefault(table, []).append(f"{leaf} = {_toml_value(values[key])}")
     parts = []
     for table, lines in tables.items():
+        if not lines:
+            continue
         parts.append((f"[{table}]\n" if table else "") + "\n".join(lines))
     return "\n\n".join(parts) + "\n"
 
@@ -310,18 +359,25 @@ def run_search(search: Search, out: Path, workers: int, resume: bool, progress: 
     done = read_runs(path) if resume else {}
     if resume and path.exists():
         path.write_text("".join(json.dumps(done[i]) + "\n" for i in sorted(done)))
-    todo = [i for i in range(search.runs) if i not in done]
     start = time.perf_counter()
-    bar = tqdm(total=search.runs, initial=len(done), unit="candidate", disable=not progress,
+    bar = tqdm(total=search.total, initial=len(done), unit="candidate", disable=not progress,
                desc=search.name, dynamic_ncols=True)  # fmt: skip
     with open(path, "a") as f:
-        for rec in _execute(search, todo, workers):
-            f.write(json.dumps(rec) + "\n")
-            f.flush()
-            done[rec["index"]] = rec
-            best = min((r["cost"] for r in done.values() if r["feasible"]), default=None)
-            bar.update(1)
-            bar.set_postfix(best=f"{best:.4g}" if best is not None else "none")
+        for stage in (range(search.runs), range(search.runs, search.total)):
+            todo = [i for i in stage if i not in done]
+            around = None
+            if stage.start == search.runs:  # the second stage: around the first one's best
+                best_one = stage_one_best(search, done)
+                if best_one is None:
+                    break
+                around = best_one["values"]
+            for rec in _execute(search, todo, workers, around):
+                f.write(json.dumps(rec) + "\n")
+                f.flush()
+                done[rec["index"]] = rec
+                best = min((r["cost"] for r in done.values() if r["feasible"]), default=None)
+                bar.update(1)
+                bar.set_postfix(best=f"{best:.4g}" if best is not None else "none")
     bar.close()
     return summarize(search, done, time.perf_counter() - start)
 
@@ -394,14 +450,31 @@ def main(argv: list[str] | None = None) -> int:
         shown = ", ".join(f"{k} {_short(s['metrics'].get(k))}" for k in search.objective)
         extra = f" ({len(s['set'])} values of its own)" if s["set"] else ""
         print(f"    {Path(s['scenario']).name}{extra}: {shown}")
-    header = (
-        f"# The best of {summary['candidates']} candidates of the search {search.name!r}\n"
-        f"# ({search.path}, sha256 {digest[:16]}), candidate {best['index']}, cost "
-        f"{best['cost']:.5g}.\n"
-    )
-    (out / "best.toml").write_text(header + overlay(best["values"]))
+    (out / "best.toml").write_text(best_header(search, summary, digest) + overlay(best["values"]))
     print(f"results in {out}/ (best.toml: the best values)")
     return 0
+
+
+def _shown_path(path) -> str:
+    path = Path(path)
+    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
+
+
+def best_header(search: Search, summary: dict, digest: str) -> str:
+    """best.toml's comment: the search, the candidate, its cost and each scenario's figures."""
+    best = summary["best"]
+    lines = [
+        f"The best of {summary['candidates']} candidates of the search {search.name!r}",
+        f"(python -m runtime.search {_shown_path(search.path)}, sha256 {digest[:16]}):",
+        f"candidate {best['index']}, cost {best['cost']:.5g}.",
+    ]
+    for s in best["scenarios"]:
+        own = f" with {len(s['set'])} values of its own" if s["set"] else ""
+        shown = ", ".join(f"{k} {_short(s['metrics'].get(k))}" for k in search.objective)
+        lines.append(f"  {_shown_path(s['scenario'])}{own}: {shown}")
+    lines.append("A partial scenario file: list it in a scenario's base after the scenario it")
+    lines.append("extends. The values are exact: they fly the candidate to the bit.")
+    return "".join(f"# {line}\n" for line in lines)
 
 
 if __name__ == "__main__":

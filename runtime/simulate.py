@@ -34,6 +34,8 @@ from runtime.provenance import (
     provenance,
     run_key,
 )
+from runtime.sampling import describe as describe_sampling
+from runtime.sampling import spectral_radius
 from runtime.scenario import Scenario, ScenarioError, load_scenario
 
 DEFAULT_SCENARIO = ROOT / "scenarios" / "paper.toml"
@@ -173,7 +175,7 @@ def _paper_start(sc: Scenario, lib: Library, params: dict[str, np.ndarray]) -> n
         for i, t in enumerate((load["tension_1"], load["tension_2"]), start=1):
             if not (np.isfinite(t).all() and t[2] > 0):
                 raise ScenarioError(f"{f}: agents.{i}.initial.offset_m: cable {i} starts slack")
-    if sc.plant == "swing":  # the payload hangs at rest below the start pose (issue: swing)
+    if sc.plant == "swing":  # the payload hangs at rest below the start pose
         rest = lib.function("payload_rest_state")(
             load_pose=sc.trajectory.evaluate([0.0])[0, :5],
             payload=params["payload"],
@@ -489,10 +491,18 @@ def _lyapunov_metrics(s: dict, res: RunResult) -> dict:
             "steps": st["steps"],
         }
     lyap["residual_share_rms"] = {
-        k: float(np.sqrt(np.mean(s[f"residual_{k}"] ** 2)))
+        k: _rms(s[f"residual_{k}"])
         for k in ("lag", "disturbance_rate", "arm_coupling", "projection")
     }
     return lyap
+
+
+def _rms(v: np.ndarray) -> float:
+    """Root mean square, scaled first: a diverged run's 1e200 gives its size, not inf."""
+    peak = float(np.max(np.abs(v))) if v.size else 0.0
+    if not np.isfinite(peak) or peak == 0.0:
+        return peak
+    return peak * float(np.sqrt(np.mean((v / peak) ** 2)))
 
 
 def swing_metrics(s: dict, t: np.ndarray, settle_s: float) -> dict:
@@ -735,6 +745,8 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     res, stop, flags = apply_stop_conditions(sc, res)
     metrics = compute_metrics(sc, res, wall, stop, flags, lib.manifest["state"]["agent"])
+    if sc.simulation.controller == "zoh":  # the gains against the sample period
+        metrics["sampling"] = spectral_radius(sc, lib)
     metrics["provenance"] = provenance(sc.path, args.set, args.duration, lib)
     try:
         write_outputs(
@@ -744,6 +756,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {out_dir}: cannot write output: {exc.strerror or exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     print(summary(metrics))
+    if "sampling" in metrics:
+        print(f"  {describe_sampling(metrics['sampling'])}")
     crit = metrics["criterion"]
     print(f"  criterion: {criterion_line(crit)}", flush=True)  # before the warnings (stderr)
     for line in warnings(metrics):

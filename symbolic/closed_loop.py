@@ -690,35 +690,18 @@ def geometric_controls(
         *[plants[i].uav_mass + ca.sum1(controllers[i].arm.link_mass) for i in range(2)]
     )
     wrench = geo.cable_forces(measured, load_ref, model, gains, gravity, integral, vehicle_mass)
-    # each vehicle's cable point (symbolic/geometric.py): the end-effector at the attitude
-    # of the feedforward thrust, from the desired motion alone
-    levels = [load_ref[5 * k : 5 * k + 5] for k in range(3)]
-    desired_forces = la.bar_ee_references(levels, model, gravity)["forces"]
-    points = [
-        geo.cable_point(
-            agents[i][0][0:3],
-            agents[i][1][0:3],
-            load_ref[0:20],
-            desired_forces[:, i],
-            wrench["attach_accel"][:, i],
-            vehicle_mass[i],
-            controllers[i].nsb.rest_posture,
-            controllers[i].arm,
-            gravity,
-        )  # fmt: skip
-        for i in range(2)
-    ]
+    # each vehicle's desired cable direction, its rates and attitude, from the desired motion
+    rest_yaw = ca.vertcat(*[controllers[i].nsb.rest_posture[0] for i in range(2)])
+    desired = geo.feedforward(load_ref, model, vehicle_mass, rest_yaw, gravity)
     controls = []
     for i in range(2):
         cp = controllers[i]
 
         def control(q_m, q_dot, xc, i=i, cp=cp):
             out = geo.agent_controller(
-                q_m, q_dot, xc,
-                points[i][0] - attach[:, i], points[i][1] - attach_vel[:, i], points[i][2],
-                wrench["forces"][:, i], wrench["attach_accel"][:, i],
-                plants[i].uav_mass, plants[i].uav_inertia, cp.arm, cp.nsb.rest_posture,
-                (cp.arm_lambda, cp.arm_kd, cp.arm_gamma), gains, gravity,
+                q_m, q_dot, xc, attach[:, i], attach_vel[:, i], wrench["forces"][:, i],
+                desired[i], plants[i].uav_mass, plants[i].uav_inertia, cp.arm,
+                cp.nsb.rest_posture, (cp.arm_lambda, cp.arm_kd, cp.arm_gamma), gains, gravity,
                 wrench["position_error"],
             )  # fmt: skip
             # what the records read of the NSB: the distance; no subtask acts

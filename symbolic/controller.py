@@ -98,14 +98,16 @@ def dead_zone_rates(rate: SX, e2: SX, e_att_rate: SX, s: SX, zone: SX) -> SX:
     whole from ``|e| >= 2 d``, C2 between. The groups: ``m_hat``, ``F_hat`` on ``|e2|``
     (``zone[0]``); each axis's ``I_hat``, ``Theta_hat``, ``tau_hat`` on its ``e_att_rate``
     (``zone[1]``); the arm's on ``|s|`` (``zone[2]``). With ``d = 0`` the laws as they are
-    (the scale is 1 wherever the error, hence the rate, is not zero). Inside a zone ``V_dot``
-    keeps the cross terms the laws cancel outside it, bounded by the zone's width times the
+    (the scale is 1, its derivative 0, also at a zero error). Inside a zone ``V_dot`` keeps
+    the cross terms the laws cancel outside it, bounded by the zone's width times the
     estimation error: ultimate boundedness instead of convergence (the record
     ``residual_projection`` holds their share, with the projection's).
     """
 
     def scale(error_norm, width):
-        return smoothstep((error_norm - width) / ca.fmax(width, 1e-12))
+        # no zone: exactly 1, whatever the error (its derivative too, at a zero error)
+        off = width <= 0
+        return off + (1 - off) * smoothstep((error_norm - width) / ca.fmax(width, 1e-12))
 
     w_pos = scale(ca.norm_2(e2), zone[0])
     w_att = [scale(ca.fabs(e_att_rate[k]), zone[1]) for k in range(3)]

@@ -1,7 +1,7 @@
 """A baseline from the cable-suspended-payload literature (beyond the paper).
 
-The geometric cascade of Lee and Sreenath for quadrotors carrying a rigid body on cables,
-written for this toolkit's aerial manipulators with their arms held at the rest posture:
+The geometric controller of Lee, Sreenath and Kumar for quadrotors carrying a rigid body
+on cables, written for this toolkit's aerial manipulators:
 
 1. **Payload wrench** (PID on the measured payload pose, with the desired motion's
    feedforward): ``F = m (a_d + g e3) - M (k_x e_x + k_v e_v + k_i int e_x)`` and, in the
@@ -18,44 +18,46 @@ written for this toolkit's aerial manipulators with their arms held at the rest 
    and the paper's load-mass step sank the payload 7 m; scaled by 2.5 kg on every axis,
    the horizontal loop asked the payload for 5 rad/s and the hover went unstable within
    3 s on the swinging plant (both measured).
-2. **Split** into cable forces ``T_i`` by ``load_aware.distribute_wrench`` (the
-   pseudo-inverse: minimum norm; for the bar the moment about its axis is dropped).
-3. **Cable-direction loop** per vehicle: with ``n`` the measured unit vector from the
-   attachment point to the vehicle's cable point (below) and ``l`` their distance, the
-   cable point of a vehicle of mass ``m`` obeys ``m x_ee'' = u - m g e3 - t n``; with
-   ``x_ee = x_att + l n`` the thrust vector
-   ``u = m (g e3 + a_att) + n n^T T_i - m l |n'|^2 n + m l (I - n n^T) n''_c`` makes the
-   tension ``t = n^T T_i`` and ``(I - n n^T) n'' = (I - n n^T) n''_c``, with
-   ``n''_c = -k_q (n - n_d) - k_w n'`` towards ``n_d = T_i / |T_i|``.
-4. **Attitude loop** on SO(3): the desired attitude has body z along ``u`` and the rest
-   yaw; thrust ``u . R e3``; body torque ``J (-k_R e_R - k_W W) + W x J W`` plus the
-   known torques of the arm's weight and the desired cable pull about the quadrotor's
-   centre (``J`` the locked aerial manipulator's inertia at the measured joints).
+2. **Split** into cable forces ``T_i`` by ``load_aware.distribute_wrench``: the minimum-norm
+   solution of the grasp matrix (for the bar the moment about its axis cannot be applied;
+   the axial force is shared equally, which is the minimum norm for its centred points).
+3. **Cable-direction loop** per vehicle, on the sphere (their S^2 controller): with ``q``
+   the measured unit vector from the cable's top to its attachment point (down), ``l`` the
+   cable's length, ``w = q x q'``, the desired direction ``q_d = -T_i / |T_i|`` with its
+   rate and acceleration (``feedforward``), ``w_d = q_d x q_d'``, ``e_q = q_d x q``,
+   ``e_w = w + q^2 w_d`` (``q^`` the cross-product matrix), and ``a = a_att + g e3``
+   (the attachment point's desired acceleration less gravity's):
+   ``u = q q^T (m a + T_i) + m l |w|^2 q + m l q^ (-k_q e_q - k_w e_w - (q . w_d) q_d' -
+   q^2 w_d') - m q^2 a``. The first two terms set the tension to ``-q . T_i``, the rest
+   the cable's angular acceleration (tested by solving the constrained dynamics).
+4. **Attitude loop** on SO(3): the desired attitude ``R_c`` has body z along ``u`` and the
+   rest yaw (the backstepping's ZYX reading of a thrust direction); thrust ``u . R e3``;
+   torque ``J (-k_R e_R - k_W e_W) + W x J W - J (W^ R^T R_c W_c)`` with
+   ``e_W = W - R^T R_c W_c`` and ``W_c`` the desired body rate of the feedforward thrust
+   (``feedforward``; its rate, one derivative of the load reference more than it carries,
+   is left out), plus the known torques of the arm's weight and the cable's pull about the
+   quadrotor's centre (``J`` the aerial manipulator's inertia at the measured joints).
 
-The cable point. Lee and Sreenath attach each cable at its vehicle's centre; here it
-hangs from the end-effector, 0.79 m below and 0.27 m ahead of the rotors (the rest
-posture). Measured from the real end-effector, every tilt of the quadrotor swings the
-cable's top the wrong way and feeds straight back into the thrust direction: the hover
-went unstable within 0.5 s (measured). Measured from where the end-effector would be
-with the quadrotor level, the tilt that accelerates the vehicle pushes the real cable the
-other way (by 0.79 m per radian against the cable's 0.5 m): the payload lagged 31 cm over
-the paper's first 2 m leg without feedback (measured). ``cable_point`` therefore places
-it where the end-effector is at the attitude of the *feedforward* thrust, a function of
-the desired motion only: statically right, and no fast feedback (the same leg: 5 cm).
-The remaining non-collocation limits the cable loop to about 2 rad/s (at 4 rad/s the
-paper run's load error grew to 1.5 m RMS, measured), below the 4.4 rad/s of the swing,
-and the payload's horizontal loop to 0.5 rad/s (at 0.7 rad/s: 0.9 m RMS).
+The cable's top. Lee, Sreenath and Kumar attach each cable at its vehicle's centre of
+mass, so the cable's top moves with what the thrust moves. Here it hangs from the
+end-effector, 0.79 m below and 0.27 m ahead of the rotors (the rest posture): held fixed
+in the body frame, every tilt of the quadrotor swings it the other way (the hover went
+unstable within 0.5 s, measured), a non-collocated output their design does not cover.
+The arm therefore holds the end-effector at a fixed offset from the vehicle in the *world*
+frame: the joints track ``arm_inverse_kinematics(R^T r_w)``, ``r_w`` the rest posture's
+offset at level attitude (``world_offset``), from the measured attitude and its rate. The
+cable's top then moves as the vehicle translates, which is their model with the offset
+``r_w`` in the translational kinematics (top = vehicle + ``r_w``); the cable is measured
+from the real end-effector.
 
-Simplifications of this baseline, stated because they cost it accuracy: the desired cable
-direction's rates and the desired body rates are taken as zero (the inner loops are made
-faster instead); ``a_att`` is the attachment point's *desired* acceleration; the
-end-effector's offset from the quadrotor's centre is ignored in the translational loop
-(the thrust accelerates the vehicle as if the cable were attached at its centre); the
-vehicle's mass and inertia are known (the quadrotor's true ones with the nominal arm).
-Added to the cascade: the integral term ``k_i`` (without it the paper's load-mass step,
-0.1 to 0.2 kg against a 0.1 kg model, leaves a steady error ``g dm / (M k_x)``).
-The arms are held at the rest posture by the paper's Slotine-Li arm loop. There is no
-obstacle avoidance: the baseline flies the payload's path regardless.
+Simplifications, stated because they cost the baseline accuracy: the desired cable
+direction's rates are the feedforward's (the payload feedback's rate would need the
+payload's acceleration); ``a_att`` is the attachment point's *desired* acceleration; the
+desired body rates' rate is left out; the joint references' acceleration is zero (the
+attitude's acceleration is not measured); the vehicle's mass and inertia are known (the
+quadrotor's true ones with the nominal arm). Added to the cascade: the integral term
+``k_i`` (without it the paper's load-mass step, 0.1 to 0.2 kg against a 0.1 kg model,
+leaves a steady error ``g dm / (M k_x)``). There is no obstacle avoidance.
 """
 
 from __future__ import annotations
@@ -71,7 +73,7 @@ from symbolic import load_aware as la
 from symbolic.arm import ArmModel
 from symbolic.backstepping import thrust_and_attitude
 from symbolic.payload import PayloadModel
-from symbolic.rotations import body_rate_matrix, rotation_matrix
+from symbolic.rotations import body_rate_matrix, rot_z, rotation_matrix
 
 SX = ca.SX
 E3 = ca.DM([0.0, 0.0, 1.0])
@@ -172,44 +174,145 @@ def cable_forces(
     return {"forces": forces, "attach_accel": ca.horzcat(*attach_accel), "position_error": e_x}
 
 
-def cable_point(
-    uav_position: SX,
-    uav_velocity: SX,
-    load_ref: SX,
-    feedforward_force: SX,
-    attach_accel: SX,
-    vehicle_mass: SX,
-    rest: SX,
-    arm: ArmModel,
-    gravity: SX,
-) -> tuple[SX, SX, SX]:
-    """The vehicle's cable point, its velocity and its offset from the quadrotor's centre.
+def skew(v: SX) -> SX:
+    """The cross-product matrix ``v^`` (``v^ w = v x w``)."""
+    return ca.vertcat(
+        ca.horzcat(0, -v[2], v[1]), ca.horzcat(v[2], 0, -v[0]), ca.horzcat(-v[1], v[0], 0)
+    )
 
-    The end-effector at the rest posture with the quadrotor at the attitude of the
-    feedforward thrust ``m (g e3 + a_att) + T_ff`` (module docstring); ``feedforward_force``
-    the cable's desired force from the desired motion alone, ``attach_accel`` the
-    attachment point's desired acceleration, both functions of ``load_ref`` only (pose and
-    three derivatives, 20 entries), whose rate gives the offset's.
+
+def world_offset(rest: SX, arm: ArmModel) -> SX:
+    """The end-effector's offset from the vehicle at the rest posture, level: ``r_w``.
+
+    ``Rz(rest_yaw) ee_body(rest_eta)`` [m], world frame; ``rest`` ``[psi, eta]`` (4,).
     """
-    thrust_ff = vehicle_mass * (gravity * E3 + attach_accel) + feedforward_force
-    _, phi_ff, theta_ff = thrust_and_attitude(thrust_ff, rest[0])
-    rot_ff = rotation_matrix(ca.vertcat(phi_ff, theta_ff, rest[0]))
-    offset = rot_ff @ arm_mod.ee_position_body(rest[1:4], arm)
-    ref = SX.sym("load_ref", load_ref.shape[0])
-    rate = ca.jtimes(ca.substitute(offset, load_ref, ref), ref, ca.vertcat(ref[5:], SX.zeros(5)))
-    rate = ca.substitute(rate, ref, load_ref)
-    return uav_position + offset, uav_velocity + rate, offset
+    return rot_z(rest[0]) @ arm_mod.ee_position_body(rest[1:4], arm)
 
 
-def agent_controller(
+def arm_inverse_kinematics(target_body: SX, arm: ArmModel) -> SX:
+    """Joint angles that put the end-effector at ``target_body`` (body frame) [rad].
+
+    The arm of ``symbolic/arm.py``: joint 1 turns the plane of links 2 and 3 about body z,
+    link 1 hangs along it, so ``eta1`` is the heading of the target's offset from joint 2
+    and ``eta2``, ``eta3`` the planar two-link solution, elbow as at the rest posture
+    (``eta3 < 0``; link 2 and 3 angles from straight down, positive towards -x).
+    """
+    length = arm.link_length
+    t = target_body - arm.mount + length[0] * E3  # from joint 2
+    eta1 = ca.atan2(t[1], t[0])
+    reach, down = ca.sqrt(t[0] ** 2 + t[1] ** 2), -t[2]
+    cos3 = (reach**2 + down**2 - length[1] ** 2 - length[2] ** 2) / (2 * length[1] * length[2])
+    # a target out of reach gets the arm 1 mrad short of straight (or folded): acos' is
+    # finite there, so the joints' reference rates stay finite too
+    edge = ca.cos(1e-3)
+    eta3 = -ca.acos(ca.fmin(ca.fmax(cos3, -edge), edge))
+    # w = Ry(eta2) [(0, 0, -l2) + Ry(eta3)(0, 0, -l3)] = (reach, 0, -down) in joint 1's frame
+    total = ca.atan2(-reach, down)
+    eta2 = total - ca.atan2(length[2] * ca.sin(eta3), length[1] + length[2] * ca.cos(eta3))
+    return ca.vertcat(eta1, eta2, eta3)
+
+
+def feedforward(
+    load_ref: SX,
+    model: PayloadModel,
+    vehicle_mass: SX,
+    rest_yaw: SX,
+    gravity: SX,
+) -> list[dict[str, SX]]:
+    """Each vehicle's desired motion from the load reference alone (``load_ref``, 30).
+
+    Per cable: ``force`` (3,) the cable's desired force on the payload (``la.bar_ee_references``),
+    ``q``, ``q_dot``, ``q_ddot`` the desired direction (down, ``-T / |T|``) and its first
+    two rates, ``length`` (its stretched length), ``a_att`` the attachment point's desired
+    acceleration, ``rotation`` the desired attitude of the feedforward thrust (the
+    direction loop's ``u`` on the desired motion) and ``omega`` its body rate; exact
+    rates along the reference (the payload's pose and five derivatives).
+    """
+    levels = [load_ref[5 * k : 5 * k + 5] for k in range(la.N_LEVELS)]
+
+    def rate(expr, k):  # d/dt of an expression of the first k levels
+        return ca.jtimes(expr, ca.vertcat(*levels[:k]), ca.vertcat(*levels[1 : k + 1]))
+
+    built = la.bar_ee_references(levels[:3], model, gravity)
+    accels = la.attachment_accelerations(levels, model)
+    reach = la.cable_reach(model, built["forces"])
+    out = []
+    for i in range(model.n_cables):
+        force = built["forces"][:, i]
+        q = -force / ca.norm_2(force)
+        q_dot = rate(q, 3)
+        q_ddot = rate(q_dot, 4)
+        length = ca.norm_2(reach[i])
+        u = direction_thrust(
+            q, q_dot, q, q_dot, q_ddot, force, accels[i], vehicle_mass[i], length,
+            SX(0), SX(0), gravity,
+        )  # fmt: skip
+        _, phi, theta = thrust_and_attitude(u, rest_yaw[i])
+        euler = ca.vertcat(phi, theta, rest_yaw[i])
+        euler_rate = rate(euler, 5)
+        out.append(
+            {
+                "force": force, "q": q, "q_dot": q_dot, "q_ddot": q_ddot, "length": length,
+                "a_att": accels[i], "rotation": rotation_matrix(euler),
+                "omega": body_rate_matrix(euler) @ euler_rate,
+            }
+        )  # fmt: skip
+    return out
+
+
+def direction_thrust(
+    q: SX,
+    q_dot: SX,
+    q_d: SX,
+    q_d_dot: SX,
+    q_d_ddot: SX,
+    force: SX,
+    a_att: SX,
+    mass: SX,
+    length: SX,
+    k_q: SX,
+    k_w: SX,
+    gravity: SX,
+) -> SX:
+    """The thrust vector of the cable-direction loop on the sphere (module docstring, 3).
+
+    ``q``, ``q_dot``: the measured direction (top to attachment point) and its rate;
+    ``q_d`` and its rates the desired one; ``force`` the desired cable force on the payload;
+    ``a_att`` the attachment point's desired acceleration; ``mass`` the vehicle's, with its
+    arm; ``length`` the cable's; ``k_q`` [1/s^2], ``k_w`` [1/s] the loop's gains.
+    """
+    w = ca.cross(q, q_dot)
+    w_d = ca.cross(q_d, q_d_dot)
+    w_d_dot = ca.cross(q_d, q_d_ddot)
+    qh = skew(q)
+    e_q = ca.cross(q_d, q)
+    e_w = w + qh @ (qh @ w_d)
+    a = a_att + gravity * E3
+    parallel = q * ca.dot(q, mass * a + force) + mass * length * ca.sumsqr(w) * q
+    angular = -k_q * e_q - k_w * e_w - ca.dot(q, w_d) * q_d_dot - qh @ (qh @ w_d_dot)
+    return parallel + mass * length * (qh @ angular) - mass * (qh @ (qh @ a))
+
+
+def agent_controller(q: SX, *args, **kwargs) -> dict[str, SX]:
+    """``_agent_controller`` on a measurement ``q`` that may be any expression (noise added).
+
+    Built on a fresh symbol, whose derivatives CasADi can take, then substituted.
+    """
+    qs = SX.sym("q_measured", 9)
+    out = _agent_controller(qs, *args, **kwargs)
+    keys = list(out)
+    values = ca.substitute([out[k] for k in keys], [qs], [q])
+    return dict(zip(keys, values, strict=True))
+
+
+def _agent_controller(
     q: SX,
     q_dot: SX,
     xc: SX,
-    cable: SX,
-    cable_rate: SX,
-    offset: SX,
+    attach: SX,
+    attach_velocity: SX,
     force: SX,
-    attach_accel: SX,
+    desired: dict[str, SX],
     uav_mass: SX,
     uav_inertia: SX,
     arm: ArmModel,
@@ -221,30 +324,32 @@ def agent_controller(
 ) -> dict[str, SX]:
     """Thrust, body torque and joint torques of one vehicle (module docstring, 3-4).
 
-    ``cable`` (3,): from the attachment point to the vehicle's cable point (``cable_point``)
-    and ``cable_rate`` its rate, measured; ``offset`` (3,) the cable point from the
-    quadrotor's centre (world); ``force`` (3,) the desired force of this cable on the payload;
-    ``attach_accel`` the attachment point's desired acceleration; ``rest`` ``[psi, eta]``
-    (4,) the rest posture; ``arm_gains`` ``(Lambda, K_D, Gamma (4,))`` of the arm loop;
-    ``xc`` the controller state of the paper's layout: its first three entries integrate
-    ``integral_rate`` (the payload position error), the arm estimates move, the rest stays.
-    Returns the signals under the paper controller's names where they mean the same.
+    ``q``, ``q_dot``: the measured coordinates; ``attach``, ``attach_velocity`` (3,): its
+    cable's attachment point on the payload, measured; ``force`` (3,) the desired force of
+    this cable on the payload (``cable_forces``); ``desired``: this vehicle's
+    ``feedforward``; ``rest`` ``[psi, eta]`` (4,) the rest posture; ``arm_gains``
+    ``(Lambda, K_D, Gamma (4,))`` of the arm loop; ``xc`` the controller state of the
+    paper's layout: its first three entries integrate ``integral_rate`` (the payload
+    position error), the arm estimates move, the rest stays. Returns the signals under the
+    paper controller's names where they mean the same.
     """
     euler, eta = q[3:6], q[6:9]
     mass = uav_mass + ca.sum1(arm.link_mass)
-    length = ca.norm_2(cable)
-    n = cable / length
-    n_dot = (cable_rate - n * ca.dot(n, cable_rate)) / length
-    n_d = force / ca.norm_2(force)
+    # the cable, measured from the real end-effector
+    top = am.ee_position(q, arm)
+    top_velocity = ca.jtimes(top, q, q_dot)
+    chord = attach - top
+    length = ca.norm_2(chord)
+    qm = chord / length
+    qm_dot = (
+        attach_velocity - top_velocity - qm * ca.dot(qm, attach_velocity - top_velocity)
+    ) / length
+    q_d = -force / ca.norm_2(force)
     wq, zq = gains.cable_omega, gains.cable_damping
-    n_ddot_c = -(wq**2) * (n - n_d) - 2 * zq * wq * n_dot
-    tangent = SX.eye(3) - n @ n.T
-    u = (
-        mass * (gravity * E3 + attach_accel)
-        + n * ca.dot(n, force)
-        - mass * length * ca.sumsqr(n_dot) * n
-        + mass * length * (tangent @ n_ddot_c)
-    )
+    u = direction_thrust(
+        qm, qm_dot, q_d, desired["q_dot"], desired["q_ddot"], force, desired["a_att"], mass,
+        length, wq**2, 2 * zq * wq, gravity,
+    )  # fmt: skip
     rot = rotation_matrix(euler)
     thrust = ca.dot(u, rot @ E3)
     _, phi_d, theta_d = thrust_and_attitude(u, rest[0])
@@ -255,21 +360,45 @@ def agent_controller(
     j = inertia[3:6, 3:6]
     wa, za = gains.attitude_omega, gains.attitude_damping
     e_r = attitude_error(rot, rot_d)
-    # the arm's weight and the desired cable pull act about the quadrotor's centre
+    omega_c = rot.T @ (desired["rotation"] @ desired["omega"])  # the desired body rate, here
+    e_w = omega - omega_c
+    # what the arm's weight and the cable's pull apply about the quadrotor's centre besides
+    # the motors of joints 1 and 2, whose reactions are cancelled below: link 1's weight,
+    # and at joint 2 the weight of links 2 and 3 and the pull (their moments about joint 2
+    # are the motors'; about joint 1's vertical axis the weights have none at hover)
     g_b = -gravity * (rot.T @ E3)
     coms = arm_mod.link_com_positions(eta, arm)
-    known = sum(ca.cross(coms[k], arm.link_mass[k] * g_b) for k in range(3))
-    known += ca.cross(arm_mod.ee_position_body(eta, arm), rot.T @ (-force))
-    torque = j @ (-(wa**2) * e_r - 2 * za * wa * omega) + ca.cross(omega, j @ omega) - known
-
+    joint_2 = arm_mod.joint_positions(eta, arm)[1]
+    carried = (arm.link_mass[1] + arm.link_mass[2]) * g_b + rot.T @ (-force)
+    known = ca.cross(coms[0], arm.link_mass[0] * g_b) + ca.cross(joint_2, carried)
+    torque = (
+        j @ (-(wa**2) * e_r - 2 * za * wa * e_w)
+        + ca.cross(omega, j @ omega)
+        - j @ ca.cross(omega, omega_c)
+        - known
+    )
+    # the arm holds the end-effector at r_w from the vehicle in the world frame, from the
+    # measured attitude and its rate
+    r_w = world_offset(rest, arm)
+    es = SX.sym("euler_ik", 3)  # differentiated on a symbol, then substituted
+    eta_ik = arm_inverse_kinematics(rotation_matrix(es).T @ r_w, arm)
+    eta_ik_dot = ca.jtimes(eta_ik, es, q_dot[3:6])
+    eta_d, eta_d_dot = (ca.substitute(e, es, euler) for e in (eta_ik, eta_ik_dot))
     lam, k_d, gamma = arm_gains
     up_body = rot.T @ E3
-    zero = SX.zeros(3)
     arm_out = armc.arm_control(
-        eta, q_dot[6:9], rest[1:4], zero, zero, xc[24:28], arm, gravity, up_body, lam, k_d, gamma
+        eta, q_dot[6:9], eta_d, eta_d_dot, SX.zeros(3), xc[24:28], arm, gravity, up_body,
+        lam, k_d, gamma,
+    )  # fmt: skip
+    # the reactions of the motors of joints 1 and 2 on the vehicle, cancelled
+    # (symbolic/controller.py: Extensions): the vehicle's attitude loop and the arm's
+    # loop then act on their own bodies
+    tau_arm = arm_out["tau"]
+    torque = torque + ca.vertcat(
+        -ca.sin(eta[0]) * tau_arm[1], ca.cos(eta[0]) * tau_arm[1], tau_arm[0]
     )
-    # the quadrotor position that would put the cable along n_d (recorded as its reference)
-    q_cd = ca.vertcat(q[0:3] - cable + length * n_d, rest)
+    # the vehicle position that puts the cable along q_d (recorded as its reference)
+    q_cd = ca.vertcat(attach - length * q_d - r_w, rest[0], eta_d)
     xc_dot = ca.vertcat(integral_rate, SX.zeros(21), arm_out["a_hat_dot"])
     return {
         "thrust": thrust,
@@ -279,7 +408,7 @@ def agent_controller(
         "u": u,
         "q_cd": q_cd,
         "att_d": att_d,
-        "cable_direction_error": n - n_d,
+        "cable_direction_error": ca.cross(q_d, qm),
         "s": arm_out["s"],
         "a_hat": xc[24:28],
     }

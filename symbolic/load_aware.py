@@ -155,18 +155,26 @@ def ee_targets(model: PayloadModel, centre: SX, rot: SX, cable_forces: SX) -> li
     return [centre + rot @ model.attach[:, i] + r for i, r in enumerate(reach)]
 
 
-def bar_ee_references(levels: list[SX], model: PayloadModel, gravity: SX) -> dict[str, SX]:
+def bar_ee_references(
+    levels: list[SX], model: PayloadModel, gravity: SX, lead: SX | None = None
+) -> dict[str, SX]:
     """End-effector positions for a bar's desired ``[pose, rate, acceleration]``.
 
     ``levels`` holds at least the first three levels of ``load_ref`` (5 entries each).
     Returns ``targets`` (a list, one (3,) per cable) and what they are built from:
-    ``forces`` (3, N), ``rotation``, ``omega``, ``omega_dot`` (world).
+    ``forces`` (3, N), ``rotation``, ``omega``, ``omega_dot`` (world). ``lead`` [-]
+    (beyond the paper; None: 1) blends the cable forces between the ones that move the
+    payload along its path (1) and the ones that hold it still at its pose (0: every cable
+    vertical, the targets those of (6) lifted by the static stretch).
     """
     pose, rate, accel = levels[0], levels[1], levels[2]
     rot = bar_rotation(pose[3], pose[4])
     omega, omega_dot = bar_angular_motion(pose[3:5], rate[3:5], accel[3:5])
     force, moment = payload_wrench(model, rot, omega, omega_dot, accel[0:3], gravity)
     forces = distribute_wrench(force, moment, rot @ model.attach)
+    if lead is not None:
+        still = distribute_wrench(model.mass * gravity * E3, SX.zeros(3), rot @ model.attach)
+        forces = lead * forces + (1 - lead) * still
     return {
         "targets": ee_targets(model, pose[0:3], rot, forces),
         "forces": forces,
@@ -230,7 +238,11 @@ def tilt_offsets(levels: list[SX], model: PayloadModel, tilt: TiltModel, gravity
 
 
 def feedforward_trajectory(
-    load_ref: SX, model: PayloadModel, gravity: SX, tilt: TiltModel | None = None
+    load_ref: SX,
+    model: PayloadModel,
+    gravity: SX,
+    tilt: TiltModel | None = None,
+    lead: SX | None = None,
 ) -> list[dict[str, SX]]:
     """Desired end-effector position and its first three derivatives, per agent.
 
@@ -238,10 +250,12 @@ def feedforward_trajectory(
     five derivatives. Differentiation is exact (chain rule along ``load_ref``). With
     ``tilt``, each target less its ``tilt_offsets`` (the vehicle's position that puts the
     tilted vehicle's end-effector on the target, as the NSB (16) computes it level).
+    ``lead``: the cables' lead (``bar_ee_references``; 0: the paper's vertical cables, so
+    that ``lead = 0`` with ``tilt`` is the paper's references made tilt-aware).
     Returns one dict per cable with ``p``, ``v``, ``a``, ``j`` (3,).
     """
     levels = [load_ref[5 * k : 5 * k + 5] for k in range(N_LEVELS)]
-    targets = bar_ee_references(levels, model, gravity)["targets"]
+    targets = bar_ee_references(levels, model, gravity, lead)["targets"]
     offsets = [None] * len(targets)
     if tilt is not None:
         offsets = tilt_offsets(levels, model, tilt, gravity)
@@ -259,16 +273,18 @@ def feedforward_trajectory(
     return out
 
 
-def intended_attachments(load_ref: SX, model: PayloadModel, gravity: SX, ee_pos: SX) -> SX:
+def intended_attachments(
+    load_ref: SX, model: PayloadModel, gravity: SX, ee_pos: SX, lead: SX | None = None
+) -> SX:
     """Where the references mean each attachment point to hang from the end-effectors (3, N).
 
     ``e_i - (L_i + |T_i| / k_i) T_i / |T_i|`` for the actual end-effector ``e_i`` and the
-    feedforward cable force ``T_i`` (``bar_ee_references``): the cable along the force the
-    references planned. The residual swing is the attachment points' mean offset from
-    these (the planned lead of the cables is not swing).
+    feedforward cable force ``T_i`` (``bar_ee_references``, with the references' ``lead``):
+    the cable along the force the references planned. The residual swing is the
+    attachment points' mean offset from these (the planned lead of the cables is not swing).
     """
     levels = [load_ref[5 * k : 5 * k + 5] for k in range(3)]
-    forces = bar_ee_references(levels, model, gravity)["forces"]
+    forces = bar_ee_references(levels, model, gravity, lead)["forces"]
     reach = cable_reach(model, forces)
     return ca.horzcat(*[ee_pos[:, i] - r for i, r in enumerate(reach)])
 
@@ -320,6 +336,7 @@ def feedback_references(
     attach_velocity: SX,
     tilt: TiltModel | None = None,
     top_velocity: SX | None = None,
+    lead: SX | None = None,
 ) -> tuple[list[dict[str, SX]], SX]:
     """The feedforward references corrected by the payload's measured motion.
 
@@ -344,8 +361,10 @@ def feedback_references(
     velocity as the NSB (16) sees it, the vehicle level (``gains.measured_top``); with the
     tilt, the feedforward tilt's rate is added (the vehicle is meant to tilt so). None:
     ideal tracking, the end-effectors on their references (what ``measured_top`` reads).
+    ``lead``: the feedforward's cable lead (``feedforward_trajectory``); the correction is
+    the commanded acceleration's change of the leading cables either way.
     """
-    refs = feedforward_trajectory(load_ref, model, gravity, tilt)
+    refs = feedforward_trajectory(load_ref, model, gravity, tilt, lead)
     levels = [load_ref[5 * k : 5 * k + 5] for k in range(3)]
     # horizontal only: the stiff cables tie the payload's height to the end-effectors'
     horizontal = ca.DM([1.0, 1.0, 0.0])

@@ -95,6 +95,17 @@ def nsb_coordinates(q_c: SX) -> SX:
     return ca.vertcat(q_c[0:3], 0, 0, q_c[3], q_c[4:7])
 
 
+def level_ee_velocity(q_c: SX, q_c_dot: SX, arm: ArmModel) -> SX:
+    """The end-effector's velocity as (16) sees it: the vehicle level (``nsb_coordinates``).
+
+    ``q_c`` may be any expression (a measurement with its error): the derivative is taken
+    on a fresh symbol, then substituted.
+    """
+    qs = SX.sym("q_c", 7)
+    p = am.ee_position(nsb_coordinates(qs), arm)
+    return ca.substitute(ca.jtimes(p, qs, q_c_dot), qs, q_c)
+
+
 def damped_pseudo_inverse(jac: SX, damping_max: SX, threshold: SX) -> tuple[Callable[[SX], SX], SX]:
     """Right pseudo-inverse ``J^T (J J^T + lambda^2 I)^-1`` of a 3xn ``J``, variable damping.
 

@@ -2,53 +2,37 @@
 
 What limits the swing feedback's gains is a question for the linearised closed loop: the
 whole plant (agents, arms, payload on its cables), the controllers and the references'
-filters, about a hover. ``hover_equilibrium`` flies a scenario's start with its load held
-at the first pose until the adaptive estimates settle (the start is not an equilibrium:
-the arm's offset weight is a torque the estimates must learn); ``jacobian`` is
-``d x_dot / d x`` of the family's closed-loop expression (``codegen.closed_loop.Plant``,
-exact by automatic differentiation) at that state, with the scenario's parameters;
-``spectrum`` sorts its eigenvalues.
+filters, about a hover. ``runtime.sampling.settled_hover`` flies a scenario's start with
+its load held at the first pose until the adaptive estimates settle (the start is not an
+equilibrium: the arm's offset weight is a torque the estimates must learn);
+``Linearisation`` is ``d x_dot / d x`` of the family's closed-loop expression
+(``codegen.closed_loop.Plant``, exact by automatic differentiation) at that state, with the
+scenario's parameters; ``swing_locus`` follows the payload's horizontal swing modes (along
+the bar, across it, and its twist) as a gain moves, from where they are at its first value.
 
 ``python -m tests.linearise SCENARIO [--set KEY=VALUE ...] --sweep KEY LOW HIGH N`` prints
-the eigenvalues of the swing's modes and the spectral abscissa along a gain sweep.
+the spectral abscissa and the swing modes along the sweep, and the first value at which
+the loop is unstable.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
 from codegen.closed_loop import Plant
-from runtime.engine import ClosedLoop
 from runtime.library import Library
+from runtime.sampling import settled_hover
 from runtime.scenario import load_scenario
-from runtime.simulate import initial_state, scenario_library
-from runtime.trajectory import Waypoints
+from runtime.simulate import scenario_library
 
 #: Eigenvalues this close to zero [1/s] are the adaptive laws' and integrators' directions
 #: of equilibria (not isolated: e.g. any split of the thrust between m_hat and F_hat).
 MARGINAL = 1e-6
-
-
-def hover(sc):
-    """The scenario with its load held at the trajectory's first pose, and no mass step."""
-    first = sc.trajectory.poses[0]
-    held = Waypoints(np.array([0.0]), first[None, :], sc.trajectory.profile)
-    return replace(sc, trajectory=held, events=replace(sc.events, load_mass_step_time_s=np.inf))
-
-
-def hover_equilibrium(sc, lib: Library, settle_s: float = 30.0) -> np.ndarray:
-    """The state after ``settle_s`` of hover from the scenario's start (no noise, no wind)."""
-    sc = hover(sc)
-    params = sc.param_arrays(lib.parameter_fields)
-    loop = ClosedLoop(lib, sc.kind, params, sc.trajectory, sc.simulation.dt_s)
-    res = loop.run(initial_state(sc, lib, params), settle_s, record_every=1000)
-    return res.x[-1]
 
 
 class Linearisation:
@@ -81,37 +65,60 @@ class Linearisation:
         return np.asarray(out["x_dot"]).ravel(), np.asarray(out["A"])
 
 
-def spectrum(a: np.ndarray) -> dict:
-    """Eigenvalues of ``a`` and the largest real part among those not marginal."""
-    lam = np.linalg.eigvals(a)
-    moving = lam[np.abs(lam) > MARGINAL]
-    return {"eigenvalues": lam, "abscissa": float(moving.real.max())}
+def abscissa(lam: np.ndarray) -> float:
+    """The largest real part among the eigenvalues that are not marginal [1/s]."""
+    return float(lam[np.abs(lam) > MARGINAL].real.max())
 
 
-def modes_between(lam: np.ndarray, low: float, high: float) -> np.ndarray:
-    """The eigenvalues with ``low <= |Im| <= high`` [rad/s], upper half-plane, by frequency."""
-    pick = lam[(lam.imag >= low) & (lam.imag <= high)]
-    return pick[np.argsort(pick.imag)]
+def swing_modes(a: np.ndarray, payload_start: int, band=(3.0, 30.0)) -> np.ndarray:
+    """The oscillatory eigenvalues whose mode is mostly the payload's horizontal motion.
 
-
-def payload_modes(a: np.ndarray, payload: slice, share: float = 0.5) -> np.ndarray:
-    """The oscillatory eigenvalues (upper half-plane) whose mode is mostly the payload's.
-
-    The share of a mode is the part of its eigenvector's norm in the payload's position
-    and velocity, each scaled to a common unit by the mode's frequency (``|lambda| p`` and
-    ``v``), against the same for every position-velocity pair of the state: the swing
-    modes of a payload hanging on cables.
+    Upper half-plane, ``|lambda|`` in ``band`` [rad/s], with the payload's horizontal
+    velocity or yaw rate (state entries ``vx, vy, wz`` after ``payload_start``) the
+    largest entry of the eigenvector within half: the swings along and across the bar and
+    its twist, at hover.
     """
     lam, vec = np.linalg.eig(a)
-    keep = []
-    rows = np.arange(payload.start, payload.start + 6)
-    for k in np.flatnonzero(lam.imag > MARGINAL):
+    rows = [payload_start + 3, payload_start + 4, payload_start + 12]
+    out = []
+    for k in range(lam.size):
+        if lam[k].imag <= MARGINAL or not band[0] <= abs(lam[k]) <= band[1]:
+            continue
         v = np.abs(vec[:, k])
-        v_payload = np.concatenate([np.abs(lam[k]) * v[rows[:3]], v[rows[3:]]])
-        if np.linalg.norm(v_payload) >= share * np.linalg.norm(v):
-            keep.append(lam[k])
-    keep = np.array(keep)
-    return keep[np.argsort(keep.imag)]
+        if v[rows].max() >= 0.5 * v.max():
+            out.append(lam[k])
+    return np.array(sorted(out, key=lambda z: z.imag))
+
+
+def swing_locus(scenario: Path, overrides: list[str], key: str, values, settle_s: float = 60.0):
+    """The swing modes and the abscissa along ``key``'s ``values`` (each an override).
+
+    The modes are followed from the first value by nearest eigenvalue, on a grid four times
+    finer than ``values``. Returns ``rows`` (value, abscissa, modes) at ``values`` and the
+    first grid value at which the abscissa is positive (None: stable throughout).
+    """
+    values = np.asarray(values, float)
+    sc = load_scenario(scenario, overrides)
+    lib = scenario_library(sc)
+    x = settled_hover(sc, lib, settle_s)
+    lin = Linearisation(sc.kind, sc.n_agents)
+    start = lib.manifest["state"]["blocks"][sc.kind]["payload"][0]
+    fine = np.unique(np.concatenate([np.linspace(values[0], values[-1], 4 * len(values)), values]))
+    tracked, rows, limit = None, [], None
+    for v in fine:
+        _, a = lin(load_scenario(scenario, [*overrides, f"{key}={v}"]), lib, x)
+        lam = np.linalg.eigvals(a)
+        upper = lam[lam.imag > MARGINAL]
+        if tracked is None:
+            tracked = swing_modes(a, start)
+        else:
+            tracked = np.array([upper[np.argmin(np.abs(upper - t))] for t in tracked])
+        ab = abscissa(lam)
+        if limit is None and ab > MARGINAL:
+            limit = float(v)
+        if np.any(np.isclose(v, values)):
+            rows.append((float(v), ab, tracked.copy()))
+    return rows, limit
 
 
 def damping(lam: np.ndarray) -> np.ndarray:
@@ -120,40 +127,20 @@ def damping(lam: np.ndarray) -> np.ndarray:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Command-line entry point: eigenvalues along a gain sweep."""
+    """Command-line entry point: the swing modes along a gain sweep."""
     ap = argparse.ArgumentParser(prog="python -m tests.linearise", description=__doc__)
     ap.add_argument("scenario", type=Path)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    ap.add_argument("--sweep", nargs=4, metavar=("KEY", "LOW", "HIGH", "N"))
-    ap.add_argument("--settle", type=float, default=30.0, help="hover before linearising [s]")
-    ap.add_argument(
-        "--band", nargs=2, type=float, default=None, metavar=("LOW", "HIGH"),
-        help="show the eigenvalues in this band of frequencies [rad/s] (default: the payload's)",
-    )  # fmt: skip
+    ap.add_argument("--sweep", nargs=4, required=True, metavar=("KEY", "LOW", "HIGH", "N"))
+    ap.add_argument("--settle", type=float, default=60.0, help="hover before linearising [s]")
     args = ap.parse_args(argv)
-    sc = load_scenario(args.scenario, args.set)
-    lib = scenario_library(sc)
-    x = hover_equilibrium(sc, lib, args.settle)
-    lin = Linearisation(sc.kind, sc.n_agents)
-    x_dot, _ = lin(sc, lib, x)
-    print(f"hover after {args.settle:g} s: |x_dot| = {np.linalg.norm(x_dot):.2e}")
-    values = [None]
-    if args.sweep:
-        key, low, high, n = args.sweep
-        values = np.linspace(float(low), float(high), int(n))
-    for value in values:
-        extra = [] if value is None else [f"{key}={value}"]
-        sc_k = load_scenario(args.scenario, args.set + extra)
-        _, a = lin(sc_k, lib, x)
-        spec = spectrum(a)
-        if args.band is None:
-            block = lib.manifest["state"]["blocks"][sc.kind]["payload"]
-            band = payload_modes(a, slice(*block))
-        else:
-            band = modes_between(spec["eigenvalues"], *args.band)
-        shown = ", ".join(f"{m.real:+.3f}{m.imag:+.3f}j (zeta {damping(m):.3f})" for m in band)
-        label = "" if value is None else f"{key} = {value:.4g}: "
-        print(f"{label}abscissa {spec['abscissa']:+.4f} 1/s; modes: {shown}")
+    key, low, high, n = args.sweep
+    values = np.linspace(float(low), float(high), int(n))
+    rows, limit = swing_locus(args.scenario, args.set, key, values, args.settle)
+    for v, ab, modes in rows:
+        shown = ", ".join(f"{abs(m):.2f} rad/s zeta {damping(m):.2f}" for m in modes)
+        print(f"{key} = {v:.4g}: abscissa {ab:+.4f} 1/s; swing modes {shown}")
+    print(f"unstable from {key} = {limit:.4g}" if limit is not None else "stable throughout")
     return 0
 
 

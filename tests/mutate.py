@@ -37,6 +37,7 @@ PAY, SW = "tests/test_payload.py", "tests/test_swing.py"
 LA = "tests/test_load_aware.py"
 PROJ = "tests/test_projection.py"
 GEO = "tests/test_geometric.py"
+AGENT = "tests/test_load_aware_agent.py"
 MEAS = "tests/test_load_measurement.py"
 PKGT = "tests/test_package.py"
 TEAM = "tests/test_team.py"
@@ -89,7 +90,7 @@ MUTATIONS = (
         "codegen/templates/references_load_aware.c",
         "state->filter[i] += dt * rate[i];",
         "state->filter[i] += rate[i] * (dt > 0);",
-        (f"{PKGT}::test_load_aware_references_are_the_librarys_feedback",),
+        (f"{PKGT}::test_load_aware_references_are_the_closed_loops",),
         "the load-aware generator's filter advanced without the period",
     ),
     Mutation(
@@ -107,7 +108,7 @@ MUTATIONS = (
         "codegen/package.py",
         "load_ref, model, g, p_payload, v_payload, filt, feedback_gains(vec), vel",
         "load_ref, model, g, p_payload, v_payload, filt, feedback_gains(vec), pos",
-        (f"{PKGT}::test_load_aware_references_are_the_librarys_feedback",),
+        (f"{PKGT}::test_load_aware_references_are_the_closed_loops",),
         "the package's swing rate from the attachment points' positions, not velocities",
     ),
     Mutation(
@@ -651,16 +652,16 @@ MUTATIONS = (
     Mutation(
         "geometric_cable_loop_sign",
         "symbolic/geometric.py",
-        "n_ddot_c = -(wq**2) * (n - n_d) - 2 * zq * wq * n_dot",
-        "n_ddot_c = (wq**2) * (n - n_d) - 2 * zq * wq * n_dot",
+        "angular = -k_q * e_q - k_w * e_w - ca.dot(q, w_d) * q_d_dot - qh @ (qh @ w_d_dot)",
+        "angular = k_q * e_q - k_w * e_w - ca.dot(q, w_d) * q_d_dot - qh @ (qh @ w_d_dot)",
         (GEO,),
         "the cable-direction loop pushes the cable away from its desired direction",
     ),
     Mutation(
         "geometric_tension_not_projected",
         "symbolic/geometric.py",
-        "+ n * ca.dot(n, force)",
-        "+ force",
+        "parallel = q * ca.dot(q, mass * a + force) + mass * length * ca.sumsqr(w) * q",
+        "parallel = q * ca.dot(q, mass * a) + force + mass * length * ca.sumsqr(w) * q",
         (GEO,),
         "the desired cable force added whole, not its part along the measured cable",
     ),
@@ -727,6 +728,110 @@ MUTATIONS = (
         "marker_vel = attach_vel[:, i] + noise[0:3, i]",
         (MEAS,),
         "the markers' velocity error taken from their position error's rows",
+    ),
+    Mutation(
+        "tilt_offset_added",
+        "symbolic/load_aware.py",
+        "p = target if offset is None else target - offset",
+        "p = target if offset is None else target + offset",
+        (AGENT, LYAP),
+        "the tilt-aware reference moved the way the tilt already moves the end-effector",
+    ),
+    Mutation(
+        "tilt_thrust_without_gravity",
+        "symbolic/load_aware.py",
+        "_, phi, theta = thrust_and_attitude(accel + gravity * E3, yaw)",
+        "_, phi, theta = thrust_and_attitude(accel + E3, yaw)",
+        (AGENT,),
+        "the feedforward tilt from the acceleration plus a unit vertical, not gravity",
+    ),
+    Mutation(
+        "collocated_path_takes_the_vehicles_x",
+        "symbolic/nsb.py",
+        "COLLOCATED = [2, 4, 5, 6]",
+        "COLLOCATED = [0, 4, 5, 6]",
+        (AGENT,),
+        "the collocated path moving the vehicle along x instead of its height",
+    ),
+    Mutation(
+        "collocated_part_not_taken_from_the_main_task",
+        "symbolic/nsb.py",
+        "v_main = jc_pinv(v_d - realised + gains.main_gain * e_main) + by_arm",
+        "v_main = jc_pinv(v_d + gains.main_gain * e_main) + by_arm",
+        (AGENT,),
+        "the collocated part realised twice: by the joints and again by the minimum-norm split",
+    ),
+    Mutation(
+        "joint_1_reaction_sign",
+        "symbolic/controller.py",
+        "reaction = ca.vertcat(-ca.sin(eta1) * tau[1], ca.cos(eta1) * tau[1], tau[0])",
+        "reaction = ca.vertcat(-ca.sin(eta1) * tau[1], ca.cos(eta1) * tau[1], -tau[0])",
+        (AGENT,),
+        "joint 1's reaction doubled instead of cancelled",
+    ),
+    Mutation(
+        "dead_zone_groups_swapped",
+        "symbolic/controller.py",
+        "weights = ca.vertcat(w_pos, *w_att, *w_att, w_pos, w_pos, w_pos, *w_att, *([w_arm] * 4))",
+        "weights = ca.vertcat(w_pos, *w_att, *w_att, w_arm, w_arm, w_arm, *w_att, *([w_pos] * 4))",
+        (AGENT,),
+        "the force estimates switched by the arm's dead zone and the arm's by the position's",
+    ),
+    Mutation(
+        "residual_swing_from_the_wrong_side",
+        "symbolic/load_aware.py",
+        "return ca.horzcat(*[ee_pos[:, i] - r for i, r in enumerate(reach)])",
+        "return ca.horzcat(*[ee_pos[:, i] + r for i, r in enumerate(reach)])",
+        (AGENT,),
+        "the planned attachment points above the end-effectors instead of below",
+    ),
+    Mutation(
+        "zoh_reference_filter_not_advanced",
+        "codegen/closed_loop.py",
+        "        xc_step[block] = c[4]\n",
+        "        xc_step[block] = 0 * c[4]\n",
+        (AGENT,),
+        "the sampled load-aware controller's correction filter left still",
+    ),
+    Mutation(
+        "measured_top_ignored",
+        "symbolic/load_aware.py",
+        "v_top = v_top + gains.measured_top * (measured - v_top)",
+        "v_top = v_top + 0 * gains.measured_top * (measured - v_top)",
+        (AGENT,),
+        "the swing rate against the reference's top whatever the option says",
+    ),
+    Mutation(
+        "geometric_direction_feedforward_dropped",
+        "symbolic/geometric.py",
+        "angular = -k_q * e_q - k_w * e_w - ca.dot(q, w_d) * q_d_dot - qh @ (qh @ w_d_dot)",
+        "angular = -k_q * e_q - k_w * e_w",
+        (GEO,),
+        "the desired cable direction's rates left out of the direction loop",
+    ),
+    Mutation(
+        "geometric_ik_other_elbow",
+        "symbolic/geometric.py",
+        "eta3 = -ca.acos(ca.fmin(ca.fmax(cos3, -edge), edge))",
+        "eta3 = ca.acos(ca.fmin(ca.fmax(cos3, -edge), edge))",
+        (GEO,),
+        "the inverse kinematics on the other elbow than the rest posture's",
+    ),
+    Mutation(
+        "cable_lead_ignored",
+        "symbolic/load_aware.py",
+        "forces = lead * forces + (1 - lead) * still",
+        "forces = forces + 0 * lead * still",
+        (AGENT,),
+        "the references' cables leading the payload whatever cable_lead says",
+    ),
+    Mutation(
+        "geometric_ik_to_the_reach_limit",
+        "symbolic/geometric.py",
+        "edge = ca.cos(1e-3)",
+        "edge = 1.0",
+        ("tests/test_codegen.py",),
+        "a target out of the arm's reach makes the joints' reference rates infinite",
     ),
 )
 

@@ -158,6 +158,16 @@ SCENARIO_CASES = TEAM_CASES + [
         "load_aware.mass_kg: must be > 0",
     ),
     (
+        "load-aware-lead-above-one",
+        LOAD_AWARE_SWING + "\n[load_aware]\ncable_lead = 1.5\n",
+        "load_aware.cable_lead: must be within [0, 1], got 1.5",
+    ),
+    (
+        "load-aware-negative-arm-share",
+        LOAD_AWARE_SWING + "\n[load_aware]\nswing_arm_share = -0.2\n",
+        "load_aware.swing_arm_share: must be within [0, 1], got -0.2",
+    ),
+    (
         "load-aware-zoh",
         edit("[simulation]", '[simulation]\ncontroller = "zoh"').replace(
             'plant = "paper"', 'plant = "paper"\ncontroller = "load_aware"', 1

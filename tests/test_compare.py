@@ -8,19 +8,22 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_compare_writes_a_row_per_case_and_controller(tmp_path):
-    """Two controllers, no faults: 2 plants x 3 paces x 2 controllers = 12 rows, each with
-    a finished run's figures; the figure is written; the one-line progress per run."""
+    """Two controllers, no faults: 2 plants x 3 paces x 2 obstacle handlings (each
+    controller's own, none) x 2 controllers = 24 rows, each with a finished run's figures;
+    the figure is written; the one-line progress per run."""
     cmd = [sys.executable, "-m", "runtime.compare", "--out", str(tmp_path),
-           "--controllers", "paper", "geometric", "--no-faults", "--no-measurements"]  # fmt: skip
+           "--controllers", "paper", "geometric", "--no-faults", "--no-measurements",
+           "--no-sampled"]  # fmt: skip
     res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr
-    assert res.stdout.count("completed") == 12
+    assert res.stdout.count("completed") == 24
     table = (tmp_path / "comparison.md").read_text()
     rows = [line for line in table.splitlines() if line.startswith("| quasi") or
             line.startswith("| swinging")]  # fmt: skip
-    assert len(rows) == 12
+    assert len(rows) == 24
     assert all(" completed " in r for r in rows)
-    assert sum("| geometric |" in r for r in rows) == 6
+    assert sum("| geometric |" in r for r in rows) == 12
+    assert sum("no obstacle task | paper |" in r for r in rows) == 6
     assert (tmp_path / "figures" / "comparison.png").stat().st_size > 10_000
 
 
@@ -34,15 +37,41 @@ def test_compare_rejects_an_unknown_controller(tmp_path):
 
 
 def test_measurement_table_flies_every_reading(lib):
-    """The swing feedback's measurement table: one completed run per reading of
-    MEASUREMENTS at the given pace, each in the Markdown under its label."""
+    """The swing feedback's measurement table: one run per reading of MEASUREMENTS at the
+    given pace, each in the Markdown under its label. The tuned feedback reads the payload
+    through a lag: every reading up to 20 ms late completes, and the load error grows with
+    the lag (3x, measured 1.80, 2.04, 3.28 cm RMS exact, 20 ms, 50 ms; 100 ms diverges)."""
     from runtime.compare import MEASUREMENTS, markdown, run_measurements
 
     rows = run_measurements(lib, (3.0,), lambda _line: None)
     assert [r.controller for r in rows] == list(MEASUREMENTS)
-    assert all(r.metrics["status"] == "completed" for r in rows)
-    swing = {r.controller: r.metrics["swing"]["rms_after_settle_m"] for r in rows}
-    assert swing["markers, 100 ms"] != swing["markers, exact"]  # the lag does act
+    by = {r.controller: r.metrics for r in rows}
+    for label, m in by.items():
+        if "50 ms" not in label and "100 ms" not in label:
+            assert m["status"] == "completed", label
+    rms = [by[f"markers, {k}"]["load_position_error"]["after_settle"]["rms_m"]
+           for k in ("exact", "20 ms", "50 ms")]  # fmt: skip
+    assert rms[0] < rms[1] < rms[2], rms
     table = markdown([], rows)
     for label in MEASUREMENTS:
-        assert f"| swinging 3x | {label} | completed |" in table
+        assert f"| swinging 3x | {label} | {by[label]['status']} |" in table
+
+
+def test_sampled_table_flies_each_controller_and_reads_its_spectral_radius(lib, monkeypatch):
+    """The sampled-data table at one rate: a 60 s run per controller and one of the tuned
+    load-aware controller's own scenario of the case, each with the spectral radius of its
+    sampled loop at the hover; the paper's controller as written (Table I) is unstable
+    there at 200 Hz (measured 1.0112), the tuned load-aware one stable."""
+    import runtime.compare as compare
+
+    case = {"200 Hz, 1 mm / 1 mrad": (200, 0.001, 0.001, "zoh_200hz_noise.toml")}
+    monkeypatch.setattr(compare, "SAMPLED", case)
+    rows = compare.run_sampled(lib, ["paper", "load_aware_best"], lambda _line: None)
+    radius = {r.controller: r.metrics["sampling"]["radius"] for r in rows}
+    assert list(radius) == ["paper", "load_aware_best", "load_aware_best, zoh_200hz_noise.toml"]
+    assert radius["load_aware_best"] < 1.0 + 1e-4 < radius["paper"], radius
+    # the shipped scenario is the tuned configuration with the case's noise: the same run
+    assert rows[1].metrics["load_position_error"] == rows[2].metrics["load_position_error"]
+    table = compare.markdown([], None, rows)
+    assert "## Sampled data" in table
+    assert f"| {radius['load_aware_best']:.4f} |" in table

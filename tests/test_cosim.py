@@ -22,16 +22,10 @@ mujoco = pytest.importorskip("mujoco")
 sys.path.insert(0, str(ROOT / "examples"))
 import mujoco_cosim  # noqa: E402
 
-#: The paper's controller on the swinging plant; the load-aware one with swing feedback from
-#: the cables, read exactly and at once (as the example reads them).
-CASES = {
-    "paper": (mujoco_cosim.DEFAULT, []),
-    "load_aware": (
-        ROOT / "scenarios" / "load_aware" / "feedback_cables.toml",
-        ["load_measurement.delay_s=0", "load_measurement.direction_std_rad=0",
-         "load_measurement.direction_rate_std_rad_s=0"],
-    ),
-}  # fmt: skip
+#: The paper's controller on the swinging plant; the tuned load-aware one (swing feedback
+#: from the cables, read exactly and at once, as the example reads them).
+BEST = ROOT / "scenarios" / "load_aware" / "best.toml"
+CASES = {"paper": (mujoco_cosim.DEFAULT, []), "load_aware": (BEST, [])}
 
 
 @pytest.fixture(scope="module", params=list(CASES))
@@ -44,7 +38,7 @@ def flights(lib, request):
 
 def test_cosim_tracks_the_load_for_5_s(flights):
     """Load within 4 cm of its desired position over the first 5 s (measured: paper 3.43 cm
-    max, 1.70 cm RMS; load-aware 3.01 and 1.12 cm; the project's own runs 3.40, 3.00 cm)."""
+    max, 1.70 cm RMS; load-aware 0.44 and 0.19 cm; the project's own runs 3.40, 0.44 cm)."""
     flight, _ = flights
     assert flight.t[-1] == pytest.approx(5.0)
     assert np.all(np.isfinite(flight.load))
@@ -56,8 +50,8 @@ def test_cosim_flies_as_the_project_flies(flights):
     """MuJoCo + package against the runtime's run: load and end-effectors within 1 mm.
 
     Measured at most over 5 s: paper 0.26 mm (load), 0.15 mm (end-effectors); load-aware
-    0.20 and 0.21 mm (0.10 and 0.11 mm at 1 kHz: the hold is most of it). The rest: the
-    integrator and the cables' damping.
+    0.046 and 0.051 mm. The hold is most of it, the rest the integrator and the cables'
+    damping.
     """
     flight, res = flights
     idx = np.searchsorted(flight.t, res.t)
@@ -83,3 +77,19 @@ def test_sensors_after_mj_step_are_one_step_old():
     assert abs(z_sensor - z_qpos) > 1e-6  # stale
     mujoco.mj_step1(model, data)
     assert data.sensordata[adr + 2] == data.qpos[2]
+
+
+def test_cosim_applies_the_load_mass_step_as_the_project_does(lib):
+    """The scenario's load-mass step, moved to 1 s: MuJoCo's bar gains the mass and inertia
+    at the step as the project's plant does, and the two runs stay within 0.2 mm over
+    2.5 s (measured 0.054 mm), where the step itself moves the load by 11 mm (the same
+    project run without it)."""
+    sc = load_scenario(BEST, ["events.load_mass_step_time_s=1.0"])
+    flight = mujoco_cosim.fly(sc, 2.5)
+    res, _ = run_scenario(sc, lib, 2.5)
+    still, _ = run_scenario(load_scenario(BEST, ["events.load_mass_step_time_s=100.0"]), lib, 2.5)
+    idx = np.searchsorted(flight.t, res.t)
+    apart = np.linalg.norm(flight.load[idx] - res.signals["load_pos"], axis=1)
+    moved = np.linalg.norm(still.signals["load_pos"] - res.signals["load_pos"], axis=1)
+    assert moved.max() > 5e-3
+    assert apart.max() < 2e-4

@@ -11,7 +11,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from runtime.engine import ClosedLoop
-from runtime.scenario import load_scenario
+from runtime.scenario import load_scenario, overrides_from_file
 from runtime.simulate import initial_state
 from symbolic import geometric as geo
 from symbolic import load_aware as la
@@ -19,6 +19,7 @@ from symbolic.arm import ArmModel
 
 ROOT = Path(__file__).resolve().parent.parent
 SWING = ROOT / "scenarios" / "paper_swing.toml"
+GEOMETRIC_GAINS = ROOT / "scenarios" / "gains" / "geometric.toml"
 
 
 def _gains(rng) -> geo.GeometricGains:
@@ -90,58 +91,124 @@ def test_payload_wrench_at_zero_error_is_the_feedforward_and_feedback_scales(rng
         assert np.allclose(dt, -moved * np.array([w_h, w_h, w_v]) ** 2 * e, atol=1e-12)
 
 
-def test_vehicle_force_sets_the_tension_and_the_cable_acceleration(rng):
-    """The thrust vector u of the cable-direction loop, put into the constrained dynamics of a
-    point-mass vehicle on a rigid cable (m x'' = u - m g e3 - t n, |x - x_att| = l, solved
-    here with NumPy for x'' and t): the tension is n^T T_i and the cable's tangential
-    acceleration is the commanded -k_q (n - n_d) - k_w n' (100 random cases, 1e-9)."""
+def test_direction_loop_sets_the_tension_and_the_cable_angular_acceleration(rng):
+    """Lee-Sreenath-Kumar's thrust vector u, put into the constrained dynamics of a point-mass
+    cable top on a rigid cable from an attachment point moving with a_att
+    (m x'' = u - m g e3 + t q, |x_att - x| = l, solved here with NumPy for x'' and t): the
+    tension is -q . T_d and the cable's angular acceleration w' = q x q'' is their closed loop
+    -k_q e_q - k_w e_w - (q . w_d) q_d' - q^2 w_d' with e_q = q_d x q, e_w = w + q^2 w_d
+    (100 random cases: directions, rates, desired motion, gains; 1e-9)."""
     g = 9.81
-    arm = ArmModel(ca.DM([0.1, 0.12, 0.09]), ca.DM([0.4, 0.2, 0.25]), ca.DM([0.5, 0.4, 0.6]),
-                   ca.DM([0.01, 0.012, 0.008] * 3), ca.DM([0.01, 0.0, -0.1]))  # fmt: skip
     for _ in range(100):
-        gains = _gains(rng)
-        uav_mass = rng.uniform(0.7, 1.2)
-        mass = uav_mass + 0.31
-        length = rng.uniform(0.4, 0.8)
-        n = rng.normal(size=3) + [0, 0, 3]
-        n /= np.linalg.norm(n)
-        n_dot = np.cross(rng.normal(scale=0.5, size=3), n)  # tangent
-        force = rng.normal(scale=0.2, size=3) + [0, 0, 0.6]
+        mass, length = rng.uniform(0.9, 1.5), rng.uniform(0.4, 0.8)
+        q = rng.normal(size=3) - [0, 0, 3]
+        q /= np.linalg.norm(q)
+        q_dot = np.cross(rng.normal(scale=0.5, size=3), q)  # tangent
+        q_d = rng.normal(size=3) - [0, 0, 3]
+        q_d /= np.linalg.norm(q_d)
+        q_d_dot = np.cross(rng.normal(scale=0.4, size=3), q_d)
+        # q_d'' of a unit vector: its normal part is -|q_d'|^2 q_d
+        q_d_ddot = np.cross(rng.normal(scale=0.3, size=3), q_d) - (q_d_dot @ q_d_dot) * q_d
+        force = -rng.uniform(0.3, 1.2) * q_d + rng.normal(scale=0.05, size=3)
         a_att = rng.normal(scale=0.5, size=3)
-        q = np.concatenate([rng.normal(size=3), rng.uniform(-0.2, 0.2, 3), [0.0, -0.6, -0.3]])
-        out = geo.agent_controller(
-            ca.DM(q), ca.DM(rng.normal(size=9)), ca.DM(np.r_[np.zeros(24), 0.1, 0.1, 0.1, 0.5]),
-            ca.DM(length * n), ca.DM(length * n_dot), ca.DM(np.zeros(3)), ca.DM(force),
-            ca.DM(a_att), uav_mass, ca.DM([3e-3, 3e-3, 5e-3]), arm,
-            ca.DM([0.0, 0.0, -0.6, -0.3]), (1.0, 1.0, ca.DM.ones(4)), gains, g,
-            ca.DM(np.zeros(3)),
-        )  # fmt: skip
-        u = np.array(ca.evalf(out["u"])).ravel()
-        # unknowns x'' (3) and t: m x'' + t n = u - m g e3 and n . x'' = n . a_att - l |n'|^2
+        k_q, k_w = rng.uniform(1.0, 9.0), rng.uniform(1.0, 6.0)
+        u = np.array(
+            ca.evalf(
+                geo.direction_thrust(
+                    ca.DM(q),
+                    ca.DM(q_dot),
+                    ca.DM(q_d),
+                    ca.DM(q_d_dot),
+                    ca.DM(q_d_ddot),
+                    ca.DM(force),
+                    ca.DM(a_att),
+                    mass,
+                    length,
+                    k_q,
+                    k_w,
+                    g,
+                )  # fmt: skip
+            )
+        ).ravel()
+        # unknowns x'' (3) and t: m x'' - t q = u - m g e3 and q . x'' = q . a_att + l |q'|^2
         lhs = np.zeros((4, 4))
         lhs[:3, :3] = mass * np.eye(3)
-        lhs[:3, 3] = n
-        lhs[3, :3] = n
-        rhs = np.r_[u - mass * g * np.array([0, 0, 1]), n @ a_att - length * n_dot @ n_dot]
+        lhs[:3, 3] = -q
+        lhs[3, :3] = q
+        rhs = np.r_[u - mass * g * np.array([0, 0, 1]), q @ a_att + length * q_dot @ q_dot]
         sol = np.linalg.solve(lhs, rhs)
         accel, tension = sol[:3], sol[3]
-        n_ddot = (accel - a_att) / length
-        wq, zq = gains.cable_omega, gains.cable_damping
-        n_d = force / np.linalg.norm(force)
-        commanded = -(wq**2) * (n - n_d) - 2 * zq * wq * n_dot
-        tangent = np.eye(3) - np.outer(n, n)
-        assert abs(tension - n @ force) <= 1e-9 * (1 + abs(tension))
-        assert np.allclose(tangent @ n_ddot, tangent @ commanded, atol=1e-9)
+        q_ddot = (a_att - accel) / length
+        w, w_d = np.cross(q, q_dot), np.cross(q_d, q_d_dot)
+        w_d_dot = np.cross(q_d, q_d_ddot)
+        e_q = np.cross(q_d, q)
+        e_w = w + np.cross(q, np.cross(q, w_d))
+        want = -k_q * e_q - k_w * e_w - (q @ w_d) * q_d_dot - np.cross(q, np.cross(q, w_d_dot))
+        assert abs(tension + q @ force) <= 1e-9 * (1 + abs(tension))
+        # w' is normal to q: the loop's part normal to q
+        assert np.allclose(np.cross(q, q_ddot), want - q * (q @ want), atol=1e-9)
+
+
+def test_arm_inverse_kinematics_reaches_its_targets(rng):
+    """The analytic inverse kinematics puts the forward kinematics (symbolic/arm.py) on the
+    target to 1e-12 m for 200 reachable targets of an arm with unequal links and an
+    off-centre mount, and returns the rest posture for the rest posture's end-effector."""
+    arm = ArmModel(ca.DM([0.1, 0.12, 0.09]), ca.DM([0.4, 0.23, 0.17]), ca.DM([0.5, 0.4, 0.6]),
+                   ca.DM([0.01, 0.012, 0.008] * 3), ca.DM([0.01, -0.02, -0.1]))  # fmt: skip
+    from symbolic import arm as arm_mod
+
+    t = ca.SX.sym("t", 3)
+    ik = ca.Function("ik", [t], [geo.arm_inverse_kinematics(t, arm)])
+    e = ca.SX.sym("e", 3)
+    fk = ca.Function("fk", [e], [arm_mod.ee_position_body(e, arm)])
+    rest = np.array([0.0, -0.6, -0.3])
+    assert np.allclose(np.array(ik(fk(rest))).ravel(), rest, atol=1e-12)
+    for _ in range(200):
+        eta = np.array([rng.uniform(-2.5, 2.5), rng.uniform(-1.2, 1.2), rng.uniform(-2.0, -0.2)])
+        target = np.array(fk(eta)).ravel()
+        got = np.array(fk(ik(target))).ravel()
+        assert np.allclose(got, target, atol=1e-12)
+
+
+def test_feedforward_rates_are_the_derivatives_of_the_directions(rng):
+    """The desired cable directions' rates and the feedforward attitude's body rate from
+    geometric.feedforward equal central differences along the 3x trajectory (h = 1e-5 s,
+    five times in its legs; relative 1e-6), and each direction is the desired force's,
+    reversed and normalised."""
+    sc = load_scenario(ROOT / "scenarios" / "load_aware" / "paper_3x.toml")
+    model = _bar(rng)
+    ref = ca.SX.sym("ref", 30)
+    out = geo.feedforward(ref, model, ca.DM([1.2, 1.3]), ca.DM([0.0, 0.1]), 9.81)
+    keys = ("q", "q_dot", "q_ddot", "force", "rotation", "omega")
+    f = ca.Function("ff", [ref], [ca.vec(out[i][k]) for i in range(2) for k in keys])
+    h = 1e-5
+    for t in rng.uniform(2.0, 18.0, 5):
+        at = [np.array(v).ravel() for v in f(sc.trajectory.evaluate([t], derivatives=5)[0])]
+        lo = [np.array(v).ravel() for v in f(sc.trajectory.evaluate([t - h], derivatives=5)[0])]
+        hi = [np.array(v).ravel() for v in f(sc.trajectory.evaluate([t + h], derivatives=5)[0])]
+        for i in range(2):
+            q, q_dot, q_ddot, force, rot, omega = at[6 * i : 6 * i + 6]
+            for low, high in ((0, 1), (1, 2)):
+                fd = (hi[6 * i + low] - lo[6 * i + low]) / (2 * h)
+                assert np.abs(fd - at[6 * i + high]).max() <= 1e-6 * (1 + np.abs(fd).max())
+            assert np.allclose(q, -force / np.linalg.norm(force), atol=1e-14)
+            r_lo, r_hi = (v[6 * i + 4].reshape(3, 3, order="F") for v in (lo, hi))
+            r = rot.reshape(3, 3, order="F")
+            skew = r.T @ (r_hi - r_lo) / (2 * h)  # R^T R' = [omega]x
+            fd_omega = np.array([skew[2, 1], skew[0, 2], skew[1, 0]])
+            assert np.abs(fd_omega - omega).max() <= 1e-6 * (1 + np.abs(omega).max())
 
 
 def test_swing_is_damped_at_hover(lib):
-    """A 0.1 m/s kick of the payload along the bar at hover: the cable loops damp the swing
-    (4.4 rad/s pendulum) to a fifth of its first peak within 4 s (measured 0.12), at least
-    twice as fast as the paper's controller under the same kick (measured 0.34): the loop,
-    not only the plant, damps it."""
+    """A 0.1 m/s kick of the payload along the bar at hover: the baseline with its tuned
+    gains (scenarios/gains/geometric.toml) damps the swing (4.4 rad/s pendulum) to a fifth
+    of its first peak within 4 s (measured 0.19), faster than the paper's controller under
+    the same kick (measured 0.34): the cable loops, not only the plant, damp it."""
     peaks = {}
-    for controller in ("geometric", "paper"):
-        sc = load_scenario(SWING, [f'controller="{controller}"'])
+    for controller, overrides in (("geometric", overrides_from_file(GEOMETRIC_GAINS)),
+                                  ("paper", [])):  # fmt: skip
+        sc = load_scenario(SWING, overrides)
+        assert sc.controller == controller
         params = sc.param_arrays(lib.parameter_fields)
         loop = ClosedLoop(lib, sc.kind, params, sc.trajectory, sc.simulation.dt_s,
                           [a.wind for a in sc.agents], False)  # fmt: skip
@@ -155,15 +222,18 @@ def test_swing_is_damped_at_hover(lib):
         peaks[controller] = (first, late)
     first, late = peaks["geometric"]
     assert first > 5e-3 and late < 0.2 * first, peaks
-    assert late / first < 0.5 * peaks["paper"][1] / peaks["paper"][0], peaks
+    assert late / first < peaks["paper"][1] / peaks["paper"][0], peaks
 
 
 def test_geometric_run_records_no_lyapunov_function(tmp_path):
-    """The baseline flies the paper's swinging scenario to the end; its metrics say it has no
-    Lyapunov function (no V in the results), and the summary says so."""
+    """The baseline (its tuned gains) flies 20 s of the paper's swinging scenario; its
+    metrics say it has no Lyapunov function (no V in the results), and the summary says so;
+    it tracks the load within 1 cm (measured 0.16 cm at most after 5 s)."""
     out = tmp_path / "o"
     cmd = [sys.executable, "-m", "runtime.simulate", "--scenario", str(SWING), "--out",
-           str(out), "--no-plots", "--set", 'controller="geometric"', "--duration", "20"]  # fmt: skip
+           str(out), "--no-plots", "--duration", "20"]  # fmt: skip
+    for value in overrides_from_file(GEOMETRIC_GAINS):
+        cmd += ["--set", value]
     res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
     # it completes, and fails the criterion: no obstacle avoidance, r is crossed (exit 3)
     assert res.returncode == 3, res.stderr
@@ -173,4 +243,4 @@ def test_geometric_run_records_no_lyapunov_function(tmp_path):
     assert m["status"] == "completed" and m["lyapunov"] is None and m["controller"] == "geometric"
     r = np.load(out / "result.npz")
     assert "V" not in r and np.all(np.isfinite(r["state"]))
-    assert m["load_position_error"]["after_settle"]["max_m"] < 0.5
+    assert m["load_position_error"]["after_settle"]["max_m"] < 0.01

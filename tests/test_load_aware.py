@@ -31,7 +31,9 @@ def model_vector(lib, mass, length, radius, cables, stiffness):
     values.update(feedback_position=0.0, feedback_velocity=0.0, filter_omega=10, filter_damping=1)
     values.update(feedback_swing_rate=0.0, feedback_swing_washout=0.5)
     values.update(measurement_from_cables=0.0, measurement_delay=0.0)
-    values.update(tilt_feedforward=0.0, swing_arm_share=0.0, correction_arm_share=0.0)
+    values.update(
+        tilt_feedforward=0.0, cable_lead=1.0, swing_arm_share=0.0, correction_arm_share=0.0
+    )
     values.update(swing_rate_measured_top=0.0)
     for i, (c, k) in enumerate(zip(cables, stiffness, strict=True), start=1):
         values[f"cable_length_{i}"] = c

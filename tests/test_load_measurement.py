@@ -174,26 +174,23 @@ def test_the_delay_is_a_first_order_lag_of_the_reading(lib):
 
 
 def test_feedback_from_noisy_late_cable_directions_meets_its_criterion(lib):
-    """``scenarios/load_aware/feedback_cables.toml`` (60 s): its criterion holds, and the
-    feedback reading noisy, late cable directions still halves the swing of the same file
-    without feedback (measured 0.32 against 0.78 cm RMS after the settle time)."""
+    """``scenarios/load_aware/feedback_cables.toml`` (60 s, the tuned controller): its
+    criterion holds, and the feedback reading noisy, late cable directions still halves
+    the residual swing of the same file without feedback (measured 0.13 against 0.50 cm
+    RMS after the settle time)."""
     from runtime.simulate import apply_stop_conditions, compute_metrics
 
     path = "scenarios/load_aware/feedback_cables.toml"
+    off = [f"load_aware.{k}=0.0" for k in ("feedback_velocity_per_s", "feedback_swing_rate_per_s",
+                                           "feedback_position_per_s2")]  # fmt: skip
     swing = {}
-    for label, extra in (
-        ("on", []),
-        (
-            "off",
-            ["load_aware.feedback_velocity_per_s=0.0", "load_aware.feedback_swing_rate_per_s=0.0"],
-        ),
-    ):
+    for label, extra in (("on", []), ("off", off)):
         sc = load_scenario(path, extra)
         res, wall = run_scenario(sc, lib)
         res, stop, flags = apply_stop_conditions(sc, res)
         m = compute_metrics(sc, res, wall, stop, flags, lib.manifest["state"]["agent"])
         assert m["status"] == "completed"
         assert m["criterion"]["passed"]
-        swing[label] = m["swing"]["rms_after_settle_m"]
-    print(f"swing RMS with feedback {swing['on']:.4f} m, without {swing['off']:.4f} m")
+        swing[label] = m["swing"]["residual_rms_after_settle_m"]
+    print(f"residual swing RMS with feedback {swing['on']:.4f} m, without {swing['off']:.4f} m")
     assert swing["on"] <= 0.5 * swing["off"]

@@ -255,6 +255,7 @@ def matched_loop(lib, vectors, rng, dt=1e-3, table=False, kind="design", ctrl=No
         model.update(measurement_from_cables=0.0, measurement_delay=0.0)
         # tilt-aware references (the certificate must hold for them too), no swing feedback
         model.update(tilt_feedforward=1.0, swing_arm_share=0.0, correction_arm_share=0.0)
+        model["cable_lead"] = rng.uniform(0.0, 1.0)  # any blend of the cables' lead
         model["swing_rate_measured_top"] = 0.0
         for i in (1, 2):
             model[f"cable_length_{i}"] = rng.uniform(0.4, 0.8)

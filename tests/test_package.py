@@ -17,7 +17,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from runtime import sil
-from runtime.library import GENERATED
+from runtime.library import GENERATED, ROOT
 from runtime.package import Package
 from runtime.scenario import load_scenario
 
@@ -82,6 +82,37 @@ def test_sil_reproduces_the_runtime_zero_order_hold_run_to_the_bit(lib, programs
     run = sil.run_program("double", sc, lib, n_periods)
     assert x_runtime.shape[0] == n_periods + 1  # the runtime's run did not stop early
     assert run.x.shape == x_runtime.shape
+    assert np.array_equal(run.x, x_runtime), float(np.max(np.abs(run.x - x_runtime)))
+
+
+LOAD_AWARE_SIL = ROOT / "scenarios" / "load_aware" / "zoh_200hz_noise.toml"
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        ["load_measurement.position_std_m=0.002", "load_measurement.velocity_std_m_s=0.01"],
+        ['load_measurement.source="cables"', "load_measurement.delay_s=0.02",
+         "load_measurement.direction_std_rad=0.002",
+         "load_measurement.direction_rate_std_rad_s=0.02"],
+    ],
+    ids=["markers", "cables-lagged"],
+)  # fmt: skip
+def test_load_aware_sil_reproduces_the_runtime_run_to_the_bit(lib, programs, overrides):
+    """The load-aware package (references with swing feedback, agents' steps) in C, the
+    payload read by the library's sensor model, the swinging plant's period in C == the
+    runtime's zero-order-hold loop, every state over 20 s of the tuned configuration at
+    200 Hz with 1 mm / 1 mrad noise on the agents and errors on the payload's reading:
+    markers, or cable directions through a 20 ms lag."""
+    sc = load_scenario(LOAD_AWARE_SIL, overrides)
+    assert sc.kind == "swing_load_aware"
+    n_periods = 4000
+    x_runtime, _ = sil.run_runtime(sc, lib, n_periods)
+    run = sil.run_program("double", sc, lib, n_periods)
+    assert x_runtime.shape[0] == n_periods + 1
+    blocks = lib.manifest["state"]["blocks"]["swing_load_aware"]
+    f0, f1 = blocks["reference_filter"]
+    assert np.abs(x_runtime[-1, f0:f1]).max() > 1e-4  # the feedback's filter did move
     assert np.array_equal(run.x, x_runtime), float(np.max(np.abs(run.x - x_runtime)))
 
 
@@ -240,35 +271,61 @@ def _bar_state(rng):
     return np.r_[p, v, w, x, y, z, omega_b], pos, vel
 
 
-def test_load_aware_references_are_the_librarys_feedback(lib, load_aware_api, vectors, rng):
-    """The package's generator against ``load_aware_feedback`` of the library, which reads
-    the payload's state instead of its attachment points (their mean is its centre).
-
-    Swing feedback on (nonzero gains), a filter state off zero. References within 1e-12,
-    and the filter advanced by dt times the library's rate.
-    """
+def test_load_aware_references_are_the_closed_loops(lib, load_aware_api, rng):
+    """The package's generator against the closed loop's own references (the generated
+    ``swing_load_aware_coupling`` that the runtime runs, on a state with two agents, a
+    swinging bar and a correction filter off zero): tilt-aware, the swing feedback on, its
+    swing rate against the measured end-effectors and part of it on the collocated path.
+    p, v, a and the collocated path's part within 1e-12, and the filter advanced by dt
+    times the coupling's rate."""
     api = load_aware_api
-    x_payload, pos, vel = _bar_state(rng)
-    load_ref = rng.normal(size=30) * 0.2 + np.r_[0, 0, 1, 0, 0, np.zeros(25)]
-    filt = rng.normal(size=24) * 0.01
-    want = lib.function("load_aware_feedback")(
-        load_ref=load_ref, x_payload=x_payload, filter=filt, load_aware=vectors["load_aware"],
-        world=vectors["world"],
+    sc = load_scenario(
+        "scenarios/load_aware/paper.toml",
+        ["load_aware.tilt_feedforward=true", "load_aware.feedback_swing_rate_per_s=2.5",
+         "load_aware.feedback_velocity_per_s=0.8", "load_aware.feedback_position_per_s2=0.6",
+         "load_aware.swing_arm_share=1.0", "load_aware.correction_arm_share=0.5",
+         "load_aware.swing_rate_measured_top=true",
+         "agents.2.controller.rest_eta_rad=[0.1, -0.5, -0.4]"],
     )  # fmt: skip
+    p = sc.param_arrays(lib.parameter_fields)
+    coupling = lib.function("swing_load_aware_coupling")
+    n_agent = len(lib.manifest["state"]["agent"])
+    blocks = lib.manifest["state"]["blocks"]["swing_load_aware"]
+    x = np.zeros(blocks["measurement_lag"][1])
+    agents = []
+    for i in range(2):
+        q = np.r_[rng.normal(size=3) * 0.3 + [0, 0, 2], rng.uniform(-0.1, 0.1, 3),
+                  0.1, -0.6, -0.3] + rng.normal(scale=0.02, size=9)  # fmt: skip
+        q_dot = rng.normal(scale=0.2, size=9)
+        x[n_agent * i : n_agent * i + 18] = np.r_[q, q_dot]
+        agents.append(api.measurement(q, q_dot))
+    x_payload, pos, vel = _bar_state(rng)
+    lo, hi = blocks["payload"]
+    x[lo:hi] = x_payload
+    filt = rng.normal(size=24) * 0.01
+    x[blocks["reference_filter"][0] : blocks["reference_filter"][1]] = filt
+    load_ref = rng.normal(size=30) * 0.2 + np.r_[0, 0, 1, 0, 0, np.zeros(25)]
+    inputs = {"x": x, "load_ref": load_ref, "agent_noise": np.zeros((9, 2), order="F"),
+              "cable_noise": np.zeros((6, 2), order="F")}  # fmt: skip
+    inputs.update({k.name: p[k.name] for k in coupling.inputs if k.name not in inputs})
+    want = coupling(**inputs)
+    params = [api.params(p["arm_nominal"][:, i], p["ctrl"][:, i], p["obstacle"], p["world"])
+              for i in range(2)]  # fmt: skip
     state = api.reference_state()
     np.testing.assert_array_equal(np.array(state.filter), 0.0)
     state.filter[:] = filt
     measured = api.LoadMeasurement()
     measured.position[:], measured.velocity[:] = pos.T.reshape(-1), vel.T.reshape(-1)
     code, refs = api.load_aware_references(
-        state, vectors["load_aware"], vectors["world"], load_ref, measured, 0.004
+        state, params, p["load_aware"], p["world"], load_ref, measured, agents, 0.004
     )
     assert code == 0
     for i in range(2):
-        for k in "pva":
+        for k in ("p", "v", "a", "arm_v", "arm_a"):
             np.testing.assert_allclose(getattr(refs[i], k), want[f"{k}_d"][:, i], atol=1e-12)
+    assert np.abs(want["arm_v_d"]).max() > 1e-6  # the collocated path does carry a part
     np.testing.assert_allclose(
-        np.array(state.filter), filt + 0.004 * want["filter_rate"], atol=1e-14
+        np.array(state.filter), filt + 0.004 * want["filter_rate"][:24], atol=1e-14
     )
 
 

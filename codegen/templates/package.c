@@ -64,7 +64,7 @@ int @P@_step(@P@_state *state, const @P@_params *params, const @P@_measurement *
              const @P@_reference *reference, acm_real dt, @P@_command *command)
 {
     acm_real q[@PU@_N_Q], rate[@PU@_N_STATE];
-    const acm_real *arg[10];
+    const acm_real *arg[@AGENT_N_IN@];
     acm_real *res[4];
     int i;
     if (!(dt > 0)) {
@@ -77,13 +77,7 @@ int @P@_step(@P@_state *state, const @P@_params *params, const @P@_measurement *
     arg[0] = q;
     arg[1] = measured->q_dot;
     arg[2] = state->x;
-    arg[3] = reference->p;
-    arg[4] = reference->v;
-    arg[5] = reference->a;
-    arg[6] = params->arm_nominal;
-    arg[7] = params->ctrl;
-    arg[8] = params->obstacle;
-    arg[9] = params->world;
+@AGENT_ARGS@
     res[0] = &command->thrust;
     res[1] = command->torque;
     res[2] = command->joint_torque;

@@ -54,7 +54,7 @@ typedef struct {
     acm_real p[3];
     acm_real v[3];
     acm_real a[3];
-} @P@_reference;
+@REFERENCE_MORE@} @P@_reference;
 
 /* Commands: total thrust along body z [N], body torques [N m], joint torques [N m]. */
 typedef struct {

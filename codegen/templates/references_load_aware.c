@@ -13,18 +13,36 @@ void @P@_reference_init(@P@_reference_state *state)
     }
 }
 
-int @P@_references(@P@_reference_state *state, const acm_real load_aware[@PU@_N_LOAD_AWARE],
+int @P@_references(@P@_reference_state *state, const @P@_params params[@PU@_N_AGENTS],
+                   const acm_real load_aware[@PU@_N_LOAD_AWARE],
                    const acm_real world[@PU@_N_WORLD], const acm_real load_ref[@PU@_N_LOAD_REF],
-                   const @P@_load_measurement *measured, acm_real dt,
+                   const @P@_load_measurement *measured,
+                   const @P@_measurement agents[@PU@_N_AGENTS], acm_real dt,
                    @P@_reference references[@PU@_N_AGENTS])
 {
     acm_real p[3 * @PU@_N_AGENTS], v[3 * @PU@_N_AGENTS], a[3 * @PU@_N_AGENTS];
+    acm_real arm_v[3 * @PU@_N_AGENTS], arm_a[3 * @PU@_N_AGENTS];
     acm_real rate[@PU@_N_FILTER];
-    const acm_real *arg[6];
-    acm_real *res[4];
-    int i;
+    /* the agents' measurements and parameters side by side, a column each */
+    acm_real q[@PU@_N_Q * @PU@_N_AGENTS], q_dot[@PU@_N_Q * @PU@_N_AGENTS];
+    acm_real arm[@PU@_N_ARM_NOMINAL * @PU@_N_AGENTS], ctrl[@PU@_N_CTRL * @PU@_N_AGENTS];
+    const acm_real *arg[10];
+    acm_real *res[6];
+    int i, k;
     if (!(dt > 0)) {
         return @PU@_BAD_DT;
+    }
+    for (i = 0; i < @PU@_N_AGENTS; ++i) {
+        for (k = 0; k < @PU@_N_Q; ++k) {
+            q[@PU@_N_Q * i + k] = agents[i].q[k];
+            q_dot[@PU@_N_Q * i + k] = agents[i].q_dot[k];
+        }
+        for (k = 0; k < @PU@_N_ARM_NOMINAL; ++k) {
+            arm[@PU@_N_ARM_NOMINAL * i + k] = params[i].arm_nominal[k];
+        }
+        for (k = 0; k < @PU@_N_CTRL; ++k) {
+            ctrl[@PU@_N_CTRL * i + k] = params[i].ctrl[k];
+        }
     }
     arg[0] = load_ref;
     arg[1] = measured->position;
@@ -32,14 +50,27 @@ int @P@_references(@P@_reference_state *state, const acm_real load_aware[@PU@_N_
     arg[3] = state->filter;
     arg[4] = load_aware;
     arg[5] = world;
+    arg[6] = q;
+    arg[7] = q_dot;
+    arg[8] = arm;
+    arg[9] = ctrl;
     res[0] = p;
     res[1] = v;
     res[2] = a;
-    res[3] = rate;
+    res[3] = arm_v;
+    res[4] = arm_a;
+    res[5] = rate;
     @P@_references_fn(arg, res, 0, 0, 0);
     split_references(p, v, a, references);
+    for (i = 0; i < @PU@_N_AGENTS; ++i) {
+        for (k = 0; k < 3; ++k) {
+            references[i].arm_v[k] = arm_v[3 * i + k];
+            references[i].arm_a[k] = arm_a[3 * i + k];
+        }
+    }
     if (!all_finite(p, 3 * @PU@_N_AGENTS) || !all_finite(v, 3 * @PU@_N_AGENTS) ||
-        !all_finite(a, 3 * @PU@_N_AGENTS) || !all_finite(rate, @PU@_N_FILTER)) {
+        !all_finite(a, 3 * @PU@_N_AGENTS) || !all_finite(arm_v, 3 * @PU@_N_AGENTS) ||
+        !all_finite(arm_a, 3 * @PU@_N_AGENTS) || !all_finite(rate, @PU@_N_FILTER)) {
         return @PU@_NOT_FINITE;
     }
     for (i = 0; i < @PU@_N_FILTER; ++i) {

@@ -20,12 +20,18 @@ typedef struct {
 /* The filter at rest (no correction). */
 void @P@_reference_init(@P@_reference_state *state);
 
-/* The references now, from the measured payload; then the filter advanced by dt (forward
- * Euler). Call at the controllers' rate. Returns @PU@_OK, @PU@_BAD_DT or @PU@_NOT_FINITE
- * (the state then unchanged). */
-int @P@_references(@P@_reference_state *state, const acm_real load_aware[@PU@_N_LOAD_AWARE],
+/* The references now, from the measured payload and each agent's measurement (the vehicles
+ * the tilt-aware references are for, and the end-effectors the swing feedback reads, with
+ * each agent's parameters: its nominal arm, rest posture and gains); then the filter advanced
+ * by dt (forward Euler). Call at the controllers' rate, before each agent's step, with the
+ * measurements that step reads. Each reference's arm_v, arm_a is its part for the joints
+ * and the vehicle's height. Returns @PU@_OK, @PU@_BAD_DT or @PU@_NOT_FINITE (the state then
+ * unchanged). */
+int @P@_references(@P@_reference_state *state, const @P@_params params[@PU@_N_AGENTS],
+                   const acm_real load_aware[@PU@_N_LOAD_AWARE],
                    const acm_real world[@PU@_N_WORLD], const acm_real load_ref[@PU@_N_LOAD_REF],
-                   const @P@_load_measurement *measured, acm_real dt,
+                   const @P@_load_measurement *measured,
+                   const @P@_measurement agents[@PU@_N_AGENTS], acm_real dt,
                    @P@_reference references[@PU@_N_AGENTS]);
 
 /* The load measurement from the cables, for a robot without motion capture: each vehicle's

@@ -36,11 +36,18 @@ int main(void)
         const acm_real cable[3 * PU(N_AGENTS)] = {0};
         P(load_measurement) load;
         P(reference_state) generator;
+        P(params) team[PU(N_AGENTS)];
+        P(measurement) agents[PU(N_AGENTS)];
+        int i;
+        for (i = 0; i < PU(N_AGENTS); ++i) {
+            team[i] = params;
+            agents[i] = measured;
+        }
         P(end_effector)(&params, &measured, ee, ee_dot);
         P(load_from_cables)(load_aware, world, ee, ee_dot, cable, cable, &load);
         P(reference_init)(&generator);
-        P(references)(&generator, load_aware, world, load_ref, &load, (acm_real)0.005,
-                      references);
+        P(references)(&generator, team, load_aware, world, load_ref, &load, agents,
+                      (acm_real)0.005, references);
     }
 #else
     {

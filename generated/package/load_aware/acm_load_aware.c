@@ -64,7 +64,7 @@ int acm_load_aware_step(acm_load_aware_state *state, const acm_load_aware_params
              const acm_load_aware_reference *reference, acm_real dt, acm_load_aware_command *command)
 {
     acm_real q[ACM_LOAD_AWARE_N_Q], rate[ACM_LOAD_AWARE_N_STATE];
-    const acm_real *arg[10];
+    const acm_real *arg[12];
     acm_real *res[4];
     int i;
     if (!(dt > 0)) {
@@ -80,10 +80,12 @@ int acm_load_aware_step(acm_load_aware_state *state, const acm_load_aware_params
     arg[3] = reference->p;
     arg[4] = reference->v;
     arg[5] = reference->a;
-    arg[6] = params->arm_nominal;
-    arg[7] = params->ctrl;
-    arg[8] = params->obstacle;
-    arg[9] = params->world;
+    arg[6] = reference->arm_v;
+    arg[7] = reference->arm_a;
+    arg[8] = params->arm_nominal;
+    arg[9] = params->ctrl;
+    arg[10] = params->obstacle;
+    arg[11] = params->world;
     res[0] = &command->thrust;
     res[1] = command->torque;
     res[2] = command->joint_torque;
@@ -116,18 +118,36 @@ void acm_load_aware_reference_init(acm_load_aware_reference_state *state)
     }
 }
 
-int acm_load_aware_references(acm_load_aware_reference_state *state, const acm_real load_aware[ACM_LOAD_AWARE_N_LOAD_AWARE],
+int acm_load_aware_references(acm_load_aware_reference_state *state, const acm_load_aware_params params[ACM_LOAD_AWARE_N_AGENTS],
+                   const acm_real load_aware[ACM_LOAD_AWARE_N_LOAD_AWARE],
                    const acm_real world[ACM_LOAD_AWARE_N_WORLD], const acm_real load_ref[ACM_LOAD_AWARE_N_LOAD_REF],
-                   const acm_load_aware_load_measurement *measured, acm_real dt,
+                   const acm_load_aware_load_measurement *measured,
+                   const acm_load_aware_measurement agents[ACM_LOAD_AWARE_N_AGENTS], acm_real dt,
                    acm_load_aware_reference references[ACM_LOAD_AWARE_N_AGENTS])
 {
     acm_real p[3 * ACM_LOAD_AWARE_N_AGENTS], v[3 * ACM_LOAD_AWARE_N_AGENTS], a[3 * ACM_LOAD_AWARE_N_AGENTS];
+    acm_real arm_v[3 * ACM_LOAD_AWARE_N_AGENTS], arm_a[3 * ACM_LOAD_AWARE_N_AGENTS];
     acm_real rate[ACM_LOAD_AWARE_N_FILTER];
-    const acm_real *arg[6];
-    acm_real *res[4];
-    int i;
+    /* the agents' measurements and parameters side by side, a column each */
+    acm_real q[ACM_LOAD_AWARE_N_Q * ACM_LOAD_AWARE_N_AGENTS], q_dot[ACM_LOAD_AWARE_N_Q * ACM_LOAD_AWARE_N_AGENTS];
+    acm_real arm[ACM_LOAD_AWARE_N_ARM_NOMINAL * ACM_LOAD_AWARE_N_AGENTS], ctrl[ACM_LOAD_AWARE_N_CTRL * ACM_LOAD_AWARE_N_AGENTS];
+    const acm_real *arg[10];
+    acm_real *res[6];
+    int i, k;
     if (!(dt > 0)) {
         return ACM_LOAD_AWARE_BAD_DT;
+    }
+    for (i = 0; i < ACM_LOAD_AWARE_N_AGENTS; ++i) {
+        for (k = 0; k < ACM_LOAD_AWARE_N_Q; ++k) {
+            q[ACM_LOAD_AWARE_N_Q * i + k] = agents[i].q[k];
+            q_dot[ACM_LOAD_AWARE_N_Q * i + k] = agents[i].q_dot[k];
+        }
+        for (k = 0; k < ACM_LOAD_AWARE_N_ARM_NOMINAL; ++k) {
+            arm[ACM_LOAD_AWARE_N_ARM_NOMINAL * i + k] = params[i].arm_nominal[k];
+        }
+        for (k = 0; k < ACM_LOAD_AWARE_N_CTRL; ++k) {
+            ctrl[ACM_LOAD_AWARE_N_CTRL * i + k] = params[i].ctrl[k];
+        }
     }
     arg[0] = load_ref;
     arg[1] = measured->position;
@@ -135,14 +155,27 @@ int acm_load_aware_references(acm_load_aware_reference_state *state, const acm_r
     arg[3] = state->filter;
     arg[4] = load_aware;
     arg[5] = world;
+    arg[6] = q;
+    arg[7] = q_dot;
+    arg[8] = arm;
+    arg[9] = ctrl;
     res[0] = p;
     res[1] = v;
     res[2] = a;
-    res[3] = rate;
+    res[3] = arm_v;
+    res[4] = arm_a;
+    res[5] = rate;
     acm_load_aware_references_fn(arg, res, 0, 0, 0);
     split_references(p, v, a, references);
+    for (i = 0; i < ACM_LOAD_AWARE_N_AGENTS; ++i) {
+        for (k = 0; k < 3; ++k) {
+            references[i].arm_v[k] = arm_v[3 * i + k];
+            references[i].arm_a[k] = arm_a[3 * i + k];
+        }
+    }
     if (!all_finite(p, 3 * ACM_LOAD_AWARE_N_AGENTS) || !all_finite(v, 3 * ACM_LOAD_AWARE_N_AGENTS) ||
-        !all_finite(a, 3 * ACM_LOAD_AWARE_N_AGENTS) || !all_finite(rate, ACM_LOAD_AWARE_N_FILTER)) {
+        !all_finite(a, 3 * ACM_LOAD_AWARE_N_AGENTS) || !all_finite(arm_v, 3 * ACM_LOAD_AWARE_N_AGENTS) ||
+        !all_finite(arm_a, 3 * ACM_LOAD_AWARE_N_AGENTS) || !all_finite(rate, ACM_LOAD_AWARE_N_FILTER)) {
         return ACM_LOAD_AWARE_NOT_FINITE;
     }
     for (i = 0; i < ACM_LOAD_AWARE_N_FILTER; ++i) {

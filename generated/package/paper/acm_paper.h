@@ -28,7 +28,7 @@ typedef double acm_real;
 #define ACM_PAPER_N_ESTIMATES 17
 #define ACM_PAPER_N_LOAD_REF 20
 #define ACM_PAPER_Q_PSI 5 /* the yaw's index in q */
-#define ACM_PAPER_SOURCE_HASH "1a7498ad4cf26f33a76740a3a27788c71a7576c3a96583c08f5d79ac5813787b"
+#define ACM_PAPER_SOURCE_HASH "ebd223da4ad5b8ad12a99e756a98209fa2f217c5d7d701631ccc25ab37275416"
 #define ACM_PAPER_N_ARM_NOMINAL 21 /* 3-DOF arm (Table I); geometry documented in symbolic/arm.py. */
 #define ACM_PAPER_ARM_NOMINAL_LINK_MASS_1 0 /* [kg] link mass (1) */
 #define ACM_PAPER_ARM_NOMINAL_LINK_MASS_2 1 /* [kg] link mass (2) */
