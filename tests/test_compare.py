@@ -52,6 +52,8 @@ def test_measurement_table_flies_every_reading(lib):
     rms = [by[f"markers, {k}"]["load_position_error"]["after_settle"]["rms_m"]
            for k in ("exact", "20 ms", "50 ms")]  # fmt: skip
     assert rms[0] < rms[1] < rms[2], rms
+    swing = {k: m["swing"]["rms_after_settle_m"] for k, m in by.items()}
+    assert swing["markers, 100 ms"] != swing["markers, exact"]  # the lag does act
     table = markdown([], rows)
     for label in MEASUREMENTS:
         assert f"| swinging 3x | {label} | {by[label]['status']} |" in table

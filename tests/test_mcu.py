@@ -30,7 +30,7 @@ def test_the_frames_read_from_the_disassembly_are_gccs(figures):
 
 
 def test_no_heap_no_writable_data_and_a_bounded_stack(figures):
-    """Budget of the issue: .text <= 128 KB, stack <= 8 KB for every entry point, no heap
+    """The design budget: .text <= 128 KB, stack <= 8 KB for every entry point, no heap
     (measured for the paper's: 24 KB .text, 2720 B (double) and 1792 B (float) for a step,
     libm's argument reduction included)."""
     assert figures["heap_symbols"] == []
