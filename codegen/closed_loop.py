@@ -25,6 +25,7 @@ from codegen.params import (
     TRUTH,
     UAV,
     WORLD,
+    ParamVector,
     payload_vector,
     team_reference_vector,
 )
@@ -196,7 +197,7 @@ class Plant:
             return None
         vec = self.inputs["load_aware"]
         model, g = self.reference_model(), gravity(self.inputs["world"])
-        layout = team_reference_vector(self.n) if self.plant == "team" else LOAD_AWARE
+        layout = self.reference_layout
         tilt = tilt_model(vec, self.inputs["arm_nominal"], self.inputs["ctrl"], layout)
         lead = layout.get(vec, "cable_lead")
         if not self.n_filter:
@@ -276,6 +277,16 @@ class Plant:
     def load_aware_agent(self) -> bool:
         """Whether the agents are the load-aware agent (``controller.Extensions``)."""
         return self.references == "load_aware"
+
+    @property
+    def agent_variant(self) -> str:
+        """The agents' controller, of ``AGENT_VARIANTS``."""
+        return "load_aware" if self.load_aware_agent else "paper"
+
+    @property
+    def reference_layout(self) -> ParamVector:
+        """The layout of the ``load_aware`` input: the bar's, or a team's."""
+        return team_reference_vector(self.n) if self.plant == "team" else LOAD_AWARE
 
     @property
     def has_lyapunov(self) -> bool:
@@ -523,8 +534,7 @@ def _record(plant: Plant, ex: dict) -> dict[str, SX]:
         if plant.references != "paper":  # the planned cable lead is not swing
             model = plant.reference_model()
             g = gravity(plant.inputs["world"])
-            layout = team_reference_vector(n) if plant.plant == "team" else LOAD_AWARE
-            lead = layout.get(plant.inputs["load_aware"], "cable_lead")
+            lead = plant.reference_layout.get(plant.inputs["load_aware"], "cable_lead")
             intended = la.intended_attachments(load_ref, model, g, ca.horzcat(*ex["p_ee"]), lead)
             actual, _ = payload_mod.attachment_points(x_payload, plant.payload_model())
             rec["swing_residual"] = ca.sum2(actual - intended) / n
@@ -592,9 +602,8 @@ def team_functions(kind: str, n: int) -> list[ca.Function]:
     # the measured-state agents only: no exact-measurement loop (a team's library compiles
     # in about half the time; that loop would be about 9 % faster)
     plant = Plant(kind, n)
-    variant = "load_aware" if plant.load_aware_agent else "paper"
-    agents = {True: {w: _agent_pair(True, w, variant) for w in widths}}
-    return [*agents[True].values(), *_family(plant, {variant: agents})]
+    agents = {True: {w: _agent_pair(True, w, plant.agent_variant) for w in widths}}
+    return [*agents[True].values(), *_family(plant, {plant.agent_variant: agents})]
 
 
 def _family(plant: Plant, pairs: dict[bool, dict[int, ca.Function]]) -> list[ca.Function]:
@@ -607,7 +616,7 @@ def _family(plant: Plant, pairs: dict[bool, dict[int, ca.Function]]) -> list[ca.
     base = {"x": x, "load_ref": exo.load_ref, "wind": exo.wind, "noise": exo.noise}
     if two_lanes:
         # two agents in one pass of two SIMD lanes (codegen/two_lane.py)
-        variant = "load_aware" if plant.load_aware_agent else "paper"
+        variant = plant.agent_variant
         agents = pairs[variant]
         coupling = _coupling(plant)
         rhs = _two_lane_rhs(plant, coupling, agents[True], noisy=True)

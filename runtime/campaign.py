@@ -243,7 +243,8 @@ def run_values(
 
     Never raises for bad values (status ``invalid``) or a diverged run.
     """
-    from runtime.simulate import apply_stop_conditions, compute_metrics, run_scenario
+    from runtime.metrics import apply_stop_conditions, compute_metrics
+    from runtime.simulate import run_scenario
 
     if "lib" not in _WORKER:
         _WORKER["lib"] = Library()

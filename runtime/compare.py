@@ -20,9 +20,10 @@ import numpy as np
 
 from runtime.cli import HelpFormatter
 from runtime.library import ROOT, Library, LibraryError
+from runtime.metrics import apply_stop_conditions, compute_metrics
 from runtime.sampling import spectral_radius
 from runtime.scenario import ScenarioError, load_scenario, overrides_from_file
-from runtime.simulate import apply_stop_conditions, compute_metrics, run_scenario
+from runtime.simulate import run_scenario
 
 #: The tuned gain sets (partial scenario files, each beside the search that produced it in
 #: scenarios/search/).

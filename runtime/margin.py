@@ -24,7 +24,8 @@ def passes(
     path: Path, key: str, value: float, all_elements: bool, lib: Library
 ) -> tuple[bool, dict]:
     """Whether the scenario with ``key = value`` meets its criterion, and its metrics."""
-    from runtime.simulate import apply_stop_conditions, compute_metrics, run_scenario
+    from runtime.metrics import apply_stop_conditions, compute_metrics
+    from runtime.simulate import run_scenario
 
     data = copy.deepcopy(read_scenario_data(path))
     set_value(data, key, value, all_elements)

@@ -153,9 +153,10 @@ def load_search(path: Path) -> Search:
         scenario_from_data(scenario, file)  # each scenario must be valid, with its own values
         scenarios.append((str(file), float(weight), own))
     fixed = flatten_keys(data.get("fixed", {}))
+    datas = {file: read_scenario_data(Path(file)) for file, _, _ in scenarios}
     for key in fixed:
-        for file, _, _ in scenarios:
-            if not is_key(read_scenario_data(Path(file)), key):
+        for file, scenario in datas.items():
+            if not is_key(scenario, key):
                 _fail(path, f"fixed.{key}", f"not a key of {Path(file).name}")
     params = data["parameters"]
     if not isinstance(params, dict) or not params:
@@ -171,8 +172,8 @@ def load_search(path: Path) -> Search:
         if extra:
             _fail(path, f"{where}.{sorted(extra)[0]}", "unknown key")
         check_distribution(path, where, spec)
-        for file, _, _ in scenarios:
-            if not is_key(read_scenario_data(Path(file)), key):
+        for file, scenario in datas.items():
+            if not is_key(scenario, key):
                 _fail(path, where, f"not a key of {Path(file).name} (see runtime/params.py)")
     objective = data["objective"]
     if not isinstance(objective, dict) or not objective:
