@@ -28,8 +28,8 @@ FLAGS_STAMP := $(BUILD)/.flags
 FLAGS_LINE := $(CC) $(CFLAGS) $(OPT) (and $(OPT_COLD) for $(notdir $(COLD)))
 
 
-.PHONY: help venv codegen team team-build lib check-cc test run animate bench compare lint mutate clean FORCE \
-	sil sil-build mcu
+.PHONY: help venv codegen team team-build lib check-cc test run animate bench compare docs-compare main-lib lint mutate clean FORCE \
+	sil sil-build mcu mcu-toolchain
 
 help:
 	@echo "make venv     create $(VENV) and install the project with its test tools"
@@ -40,9 +40,12 @@ help:
 	@echo "make run      the paper scenario end to end; figures and replay.html in out/paper/"
 	@echo "make animate  the paper run as a video, out/paper/animation.mp4 (RUN=DIR: another run)"
 	@echo "make bench    speed benchmark"
-	@echo "make compare  fly the paper's, the load-aware and the geometric controllers side by side"
+	@echo "make compare  fly the paper's, the load-aware and the geometric controllers side by side;"
+	@echo "              tables and figure in out/compare/"
+	@echo "make docs-compare  the same, written over docs/comparison.md and its figure"
 	@echo "make sil      the packaged C controller flying the plant in C, against the runtime"
 	@echo "make mcu      cross-compile the controller package for a Cortex-M7: sizes and stack"
+	@echo "              (asks before installing the cross compiler; INSTALL=yes: without asking)"
 	@echo "make lint     ruff check + format check"
 	@echo "make mutate   plant each listed bug in symbolic/, regenerate, test: every one must be killed"
 
@@ -63,6 +66,8 @@ codegen: $(VENV)/.installed
 # The team libraries (N agents, any rigid payload), one folder per family and size: those the
 # scenarios in scenarios/team/ fly, and N = 2 for the tests against the paper's swinging
 # plant. Another is built on first use by the runtime (runtime/library.py: team_library).
+#: a fresh clone's make run, measured (README: Set up)
+RUN_MINUTES := 3
 TEAMS ?= team_load_aware-3 team_load_aware-4 team_load_aware-6 team_load_aware-2 team-2
 AGENTS ?= 3
 KIND ?= team_load_aware
@@ -110,7 +115,16 @@ $(GEN)/libacm.so: $(RECORDS) $(filter-out $(RECORDS),$(OBJECTS))
 test: codegen
 	$(PY) -m pytest -q -n 2 --dist worksteal
 
-run: codegen
+# the paper run needs the main library alone (make codegen builds the team libraries too;
+# the runtime builds a team's on its first use)
+main-lib: $(VENV)/.installed
+	@echo "generating the C from symbolic/ (about 20 s; nothing to do when it is up to date) ..."
+	$(PY) -m codegen --if-stale
+	@$(MAKE) --no-print-directory -j2 lib
+
+run:
+	@test -f $(GEN)/libacm.so || echo "make run: about $(RUN_MINUTES) min on a fresh clone (install, generate and compile the library, fly 60 s with figures); seconds once built"
+	@$(MAKE) --no-print-directory main-lib
 	$(PY) -m runtime.simulate --replay
 
 # the run in $(RUN) as a video (the paper scenario's, run first if it is not there)
@@ -122,9 +136,13 @@ animate: codegen
 bench: codegen
 	$(PY) -m runtime.benchmark --campaign-runs 1000 --team-campaign-runs 1000
 
-# the controllers side by side: docs/comparison.md and docs/figures/comparison.png
+# the controllers side by side: out/compare/comparison.md and out/compare/figures/
 compare: codegen
 	$(PY) -m runtime.compare
+
+# the same, regenerating the tracked docs/comparison.md and docs/figures/comparison.png
+docs-compare: codegen
+	$(PY) -m runtime.compare --out docs
 
 # The controller packages (generated/package/, docs/deploying.md) in a C program that flies
 # the plant of the zero-order-hold loop from libacm.so (runtime/c/sil_main.c), in double
@@ -157,15 +175,25 @@ sil: codegen
 	$(PY) -m runtime.sil scenarios/load_aware/zoh_200hz_noise.toml --duration 20
 
 # The package cross-compiled for a Cortex-M7 (runtime/mcu.py): sizes, worst stack, heap.
-# Installs the cross compiler from the system packages when it is missing and apt-get can.
-mcu: codegen
-	@command -v arm-none-eabi-gcc >/dev/null 2>&1 || { \
-		echo "installing gcc-arm-none-eabi and newlib (apt-get, about 20 s) ..."; \
-		apt-get install -y -q gcc-arm-none-eabi libnewlib-arm-none-eabi >/dev/null 2>&1 || \
-		{ apt-get update -q >/dev/null 2>&1 && \
-		  apt-get install -y -q gcc-arm-none-eabi libnewlib-arm-none-eabi >/dev/null 2>&1; } || \
-		echo "could not install it: apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi"; }
+mcu: codegen mcu-toolchain
 	$(PY) -m runtime.mcu
+
+# The cross compiler, from the system packages. It says what it installs first, and installs
+# only when asked: INSTALL=yes, or a yes at the prompt on a terminal.
+MCU_PACKAGES := gcc-arm-none-eabi libnewlib-arm-none-eabi
+mcu-toolchain:
+	@command -v arm-none-eabi-gcc >/dev/null 2>&1 && exit 0; \
+	echo "arm-none-eabi-gcc is missing: make mcu needs the Debian packages $(MCU_PACKAGES)"; \
+	echo "(apt-get install, about 20 s)."; \
+	if [ "$(INSTALL)" != yes ]; then \
+		if [ -t 0 ]; then printf "install them now? [y/N] "; read answer; \
+			case "$$answer" in y|Y|yes) ;; *) echo "not installed" >&2; exit 2;; esac; \
+		else echo "error: not installed; run make mcu INSTALL=yes, or install them yourself" >&2; exit 2; fi; \
+	fi; \
+	echo "installing $(MCU_PACKAGES) ..."; \
+	apt-get install -y -q $(MCU_PACKAGES) >/dev/null 2>&1 || \
+	{ apt-get update -q >/dev/null 2>&1 && apt-get install -y -q $(MCU_PACKAGES) >/dev/null 2>&1; } || \
+	{ echo "error: could not install them: apt-get install $(MCU_PACKAGES)" >&2; exit 2; }
 
 # not part of `make test`: about 25 s per mutation (tests/mutate.py lists them)
 mutate: $(VENV)/.installed

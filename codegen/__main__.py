@@ -60,7 +60,10 @@ def groups() -> dict[str, list[ca.Function]]:
     """C file name (without extension) -> the Functions it holds."""
     loop = closed_loop.functions()
     return {
-        "model": model.functions() + payload.functions(),
+        # the package's load-aware reference route in the library too (measured inputs)
+        "model": model.functions()
+        + payload.functions()
+        + package.load_aware_reference_functions("load_aware_measured", suffix=""),
         "controller": controller.functions(),
         # the hot loop and the (large, cold) records compile in parallel, in separate files
         "closed_loop": [f for f in loop if "record" not in f.name() and not _exact(f)],
@@ -81,14 +84,22 @@ def param_vectors() -> dict:
 def state_layout(n: int = closed_loop.N) -> dict:
     """Names of the closed-loop state, per agent and in total."""
     from symbolic.backstepping import ESTIMATE_NAMES as UAV_EST
-    from symbolic.controller import ESTIMATE_NAMES, STATE_NAMES
+    from symbolic.controller import ESTIMATE_NAMES, ESTIMATE_UNITS, STATE_NAMES, STATE_UNITS
+    from symbolic.payload import STATE_NAMES as PAYLOAD_NAMES
+    from symbolic.payload import STATE_UNITS as PAYLOAD_UNITS
 
     q_names = ["x", "y", "z", "phi", "theta", "psi", "eta1", "eta2", "eta3"]
+    q_units = ["m"] * 3 + ["rad"] * 6
     agent = q_names + [f"{n}_dot" for n in q_names] + list(STATE_NAMES)
+    units = q_units + [f"{u}/s" for u in q_units] + list(STATE_UNITS)
     return {
         "agent": agent,
+        "agent_units": units,
         "agents": n,
+        "payload": list(PAYLOAD_NAMES),
+        "payload_units": list(PAYLOAD_UNITS),
         "estimate_names": list(ESTIMATE_NAMES),
+        "estimate_units": list(ESTIMATE_UNITS),
         "uav_estimate_names": list(UAV_EST),
         "reference": "load pose [x, y, z, alpha, beta] and its 1st, 2nd, 3rd derivatives (20)",
     }

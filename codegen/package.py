@@ -86,8 +86,11 @@ def paper_reference_functions(prefix: str) -> list[ca.Function]:
     ]
 
 
-def load_aware_reference_functions(prefix: str) -> list[ca.Function]:
+def load_aware_reference_functions(prefix: str, suffix: str = "_fn") -> list[ca.Function]:
     """The load-aware references with swing feedback, and the load measured from cables.
+
+    Named ``<prefix>_references<suffix>``, ``<prefix>_load_from_cables<suffix>``,
+    ``<prefix>_end_effector<suffix>`` (the library has them too, without the suffix).
 
     As the closed loop's (``codegen.closed_loop.Plant.refs``): the payload's position and
     velocity are the attachment points' mean, each cable's swing rate its attachment
@@ -116,7 +119,7 @@ def load_aware_reference_functions(prefix: str) -> list[ca.Function]:
         load_ref, model, g, p_payload, v_payload, filt, feedback_gains(vec), vel, tilt, top, lead
     )
     references = make(
-        f"{prefix}_references_fn",
+        f"{prefix}_references{suffix}",
         {"load_ref": load_ref, "attach_position": pos, "attach_velocity": vel, "filter": filt,
          "load_aware": vec, "world": p_world, "q": q, "q_dot": q_dot, "arm_nominal": p_arm,
          "ctrl": p_ctrl},
@@ -131,7 +134,7 @@ def load_aware_reference_functions(prefix: str) -> list[ca.Function]:
         for i in range(n)
     ]
     from_cables = make(
-        f"{prefix}_load_from_cables_fn",
+        f"{prefix}_load_from_cables{suffix}",
         {"ee_position": ee, "ee_velocity": ee_dot, "direction": d, "direction_rate": d_dot,
          "load_aware": vec, "world": p_world},
         {"position": ca.horzcat(*[c[0] for c in cables]),
@@ -140,7 +143,7 @@ def load_aware_reference_functions(prefix: str) -> list[ca.Function]:
     q, q_dot, p_arm = SX.sym("q", 9), SX.sym("q_dot", 9), ARM.symbol("arm_nominal")
     e = am.ee_position(q, arm_model(p_arm))
     end_effector = make(
-        f"{prefix}_end_effector_fn",
+        f"{prefix}_end_effector{suffix}",
         {"q": q, "q_dot": q_dot, "arm_nominal": p_arm},
         {"position": e, "velocity": ca.jtimes(e, q, q_dot)},
     )

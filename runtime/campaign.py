@@ -21,7 +21,7 @@ import sys
 import time
 import tomllib
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +29,7 @@ import numpy as np
 from runtime.cli import HelpFormatter, plain_help
 from runtime.library import ROOT, Library, LibraryError, team_library
 from runtime.scenario import (
+    CriterionParams,
     ScenarioError,
     effective_value,
     read_scenario_data,
@@ -47,7 +48,16 @@ DISTRIBUTIONS = {
 #: Optional key of every distribution: ``tie = true`` draws one value for every element of
 #: a vector key (the same gain on every axis).
 OPTIONAL = ("tie",)
-CAMPAIGN_KEYS = ("name", "scenario", "runs", "seed", "duration_s", "record_every", "parameters")
+CAMPAIGN_KEYS = (
+    "name",
+    "scenario",
+    "runs",
+    "seed",
+    "duration_s",
+    "record_every",
+    "parameters",
+    "criterion",
+)
 #: Metrics kept per run, and whether larger is worse (for the worst-run ranking).
 METRICS = {
     "load_rms_m": True,
@@ -82,6 +92,12 @@ class Campaign:
     duration_s: float | None
     record_every: int | None
     parameters: dict
+    criterion: dict = field(default_factory=dict)
+    """The campaign's own pass-criterion bounds over the scenario's (``[criterion]``)."""
+
+    def fixed_values(self) -> dict:
+        """The values every run sets besides its draws: ``{dotted key: value}``."""
+        return {f"criterion.{k}": v for k, v in self.criterion.items()}
 
 
 def _fail(path, key, msg):
@@ -139,6 +155,15 @@ def load_campaign(path: Path) -> Campaign:
         check_distribution(path, where, spec)
         if effective_value(base, key) is None:
             _fail(path, where, "not a key of the scenario (see runtime/params.py)")
+    crit = data.get("criterion", {})
+    if not isinstance(crit, dict):
+        _fail(path, "criterion", "expected a table")
+    known = [f.name for f in fields(CriterionParams)]
+    for key, v in crit.items():
+        if key not in known:
+            _fail(path, f"criterion.{key}", f"unknown key (expected one of {', '.join(known)})")
+        if isinstance(v, bool) or not isinstance(v, int | float) or math.isnan(v):
+            _fail(path, f"criterion.{key}", f"expected a number, got {v!r}")
     return Campaign(
         name=str(data["name"]),
         path=str(path),
@@ -148,6 +173,7 @@ def load_campaign(path: Path) -> Campaign:
         duration_s=None if duration is None else float(duration),
         record_every=rec,
         parameters=params,
+        criterion={k: float(v) for k, v in crit.items()},
     )
 
 
@@ -223,7 +249,10 @@ def run_one(campaign: Campaign, index: int) -> dict:
     values = draw(campaign, scenario_data(campaign.scenario), index)
     record = {"index": index, "seed": [campaign.seed, index], "values": values}
     return record | run_values(
-        campaign.scenario, values, campaign.duration_s, campaign.record_every
+        campaign.scenario,
+        values | campaign.fixed_values(),
+        campaign.duration_s,
+        campaign.record_every,
     )
 
 
@@ -292,6 +321,7 @@ def run_values(
     return {
         "status": m["status"],
         "criterion_passed": m["criterion"]["passed"],
+        "criterion_checks": m["criterion"]["checks"],
         "metrics": flat,
         "wall_time_s": wall,
     }
@@ -414,11 +444,16 @@ def summarize(
             }
             for r in ranked[:3]
         ]
-    statuses, criterion = {}, {"passed": 0, "failed": 0}
+    statuses = {}
+    criterion = {"passed": 0, "failed": 0, "failed_checks": {}, "not_applicable": {}}
     for r in runs.values():
         statuses[r["status"]] = statuses.get(r["status"], 0) + 1
         if r.get("criterion_passed") is not None:
             criterion["passed" if r["criterion_passed"] else "failed"] += 1
+        for key, ok in r.get("criterion_checks", {}).items():
+            where = {False: "failed_checks", None: "not_applicable"}.get(ok)
+            if where:
+                criterion[where][key] = criterion[where].get(key, 0) + 1
     return {
         "campaign": campaign.name,
         "scenario": campaign.scenario,
@@ -452,10 +487,33 @@ def reproduce_command(campaign: Campaign, values: dict) -> str:
     """The shell command that repeats one run of the campaign, quoted to paste as printed."""
     from runtime.provenance import command_line
 
-    overrides = [f"{k}={json.dumps(v)}" for k, v in values.items()]
+    values = values | campaign.fixed_values()
+    overrides = [f"{k}={toml_value(v)}" for k, v in values.items()]
     if campaign.record_every is not None:
         overrides.append(f"simulation.record_every={campaign.record_every}")
     return command_line("runtime.simulate", Path(campaign.scenario), overrides, campaign.duration_s)
+
+
+def toml_value(v) -> str:
+    """``v`` (a number, string or list of them) as TOML, for ``--set``: JSON but ``inf``."""
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, float) and math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    return json.dumps(v)
+
+
+def criterion_summary(campaign: Campaign, criterion: dict) -> str:
+    """``18 passed, 2 failed (load_error_max_m 2)``, with where the bounds come from."""
+    text = f"{criterion['passed']} passed, {criterion['failed']} failed"
+    if criterion["failed_checks"]:
+        text += " (" + ", ".join(f"{k} {n}" for k, n in criterion["failed_checks"].items()) + ")"
+    if criterion.get("not_applicable"):
+        na = ", ".join(f"{k} {n}" for k, n in criterion["not_applicable"].items())
+        text += f"; not applicable: {na}"
+    own = ", ".join(f"{k} = {toml_value(v)}" for k, v in campaign.criterion.items())
+    where = f"the scenario's, with the campaign's {own}" if own else "the scenario's"
+    return f"criterion ({where}): {text}"
 
 
 def status_line(statuses: dict[str, int]) -> str:
@@ -568,9 +626,9 @@ def main(argv: list[str] | None = None) -> int:
         plot_summary(read_runs(out / "runs.jsonl"), out / "distributions.png")
     print(
         f"campaign {camp.name}: {summary['runs']} runs ({status_line(summary['statuses'])}), "
-        f"{summary['runs_per_s'] or 0:.1f} runs/s; the scenario's criterion: "
-        f"{summary['criterion']['passed']} passed, {summary['criterion']['failed']} failed"
+        f"{summary['runs_per_s'] or 0:.1f} runs/s"
     )
+    print(f"  {criterion_summary(camp, summary['criterion'])}")
     print(f"  {'metric':<26} {'min':>10} {'median':>10} {'p95':>10} {'max':>10}  worst run")
     for name, d in summary["metrics"].items():
         worst = summary["worst"][name][0]

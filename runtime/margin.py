@@ -21,18 +21,23 @@ from runtime.scenario import ScenarioError, read_scenario_data, scenario_from_da
 
 
 def passes(
-    path: Path, key: str, value: float, all_elements: bool, lib: Library
+    path: Path, key: str, value: float, all_elements: bool, lib: Library | None = None
 ) -> tuple[bool, dict]:
-    """Whether the scenario with ``key = value`` meets its criterion, and its metrics."""
+    """Whether the scenario with ``key = value`` meets its criterion, and its metrics.
+
+    ``lib``: the library to fly it with; by default the scenario's own (a team's library
+    for a team scenario).
+    """
     from runtime.metrics import apply_stop_conditions, compute_metrics
-    from runtime.simulate import run_scenario
+    from runtime.simulate import run_scenario, scenario_library
 
     data = copy.deepcopy(read_scenario_data(path))
     set_value(data, key, value, all_elements)
     sc = scenario_from_data(data, path)
+    lib = lib or scenario_library(sc)
     res, wall = run_scenario(sc, lib)
     res, stop, flags = apply_stop_conditions(sc, res)
-    m = compute_metrics(sc, res, wall, stop, flags)
+    m = compute_metrics(sc, res, wall, stop, flags, lib.manifest["state"]["agent"])
     return m["criterion"]["passed"], m
 
 
@@ -43,7 +48,7 @@ def bisect(
     high: float,
     iterations: int,
     all_elements: bool,
-    lib: Library,
+    lib: Library | None = None,
     log=print,
 ) -> dict:
     """Bisection between ``low`` and ``high``; returns the bracket and the metrics at its ends."""
@@ -92,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--all-elements", action="store_true", help="set every element of a list")
     args = parser.parse_args(argv)
     try:
-        lib = Library()
+        Library()  # refuses a missing or stale library before any run
         out = bisect(
             args.scenario,
             args.key,
@@ -100,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
             args.high,
             args.iterations,
             args.all_elements,
-            lib,
+            None,
             _log,
         )
     except (ScenarioError, LibraryError) as exc:

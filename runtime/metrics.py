@@ -7,6 +7,7 @@ criterion against them; ``apply_stop_conditions`` cuts a run at its first listed
 
 from __future__ import annotations
 
+import math
 from enum import StrEnum
 
 import numpy as np
@@ -151,15 +152,31 @@ def evaluate_criterion(sc: Scenario, m: dict) -> dict:
         "min_obstacle_distance_m": min(m["obstacle"]["min_distance_m"])
         >= c.min_obstacle_distance_m,
         "estimates_max_abs": est["finite"] and est["max_abs"] <= c.estimates_max_abs,
+        "recovery_time_max_s": _recovery_check(m, c.recovery_time_max_s),
     }
     limits = {
         "load_error_max_m": c.load_error_max_m,
         "load_rms_max_m": c.load_rms_max_m,
         "min_obstacle_distance_m": c.min_obstacle_distance_m,
         "estimates_max_abs": c.estimates_max_abs,
+        "recovery_time_max_s": c.recovery_time_max_s,
     }
     passed = all(ok is not False for ok in checks.values())
     return {"passed": passed, "checks": checks, "limits": limits}
+
+
+def _recovery_check(m: dict, bound_s: float) -> bool | None:
+    """Back within the band in time after the load-mass step.
+
+    None where the run cannot tell: no step in the run, or it ends outside the band
+    before the bound's time has passed.
+    """
+    lp = m["load_position_error"]
+    if "recovery_time_s" not in lp:
+        return None if math.isfinite(bound_s) else True
+    if lp["recovery_time_s"] <= bound_s and not lp["outside_band_at_end"]:
+        return True
+    return False if lp["time_after_step_s"] > bound_s else None
 
 
 def criterion_line(crit: dict) -> str:
@@ -168,8 +185,17 @@ def criterion_line(crit: dict) -> str:
     na = [k for k, ok in crit["checks"].items() if ok is None]
     text = "PASS" if crit["passed"] else f"FAIL ({', '.join(failed)})"
     if na:
-        text += f"; not applicable: {', '.join(na)} (the run ends before the settle time)"
+        text += f"; not applicable: {', '.join(na)} (not in this run: {_why_na(na)})"
     return text
+
+
+def _why_na(keys: list[str]) -> str:
+    reasons = []
+    if {"load_error_max_m", "load_rms_max_m"} & set(keys):
+        reasons.append("it ends before the settle time")
+    if "recovery_time_max_s" in keys:
+        reasons.append("no load-mass step, or too short a time after it")
+    return "; ".join(reasons)
 
 
 def _metrics(sc: Scenario, res: RunResult, wall_s: float, stop: Status | None, flags: dict) -> dict:
@@ -199,13 +225,21 @@ def _metrics(sc: Scenario, res: RunResult, wall_s: float, stop: Status | None, f
             0.0 if above.size == 0 else float(t[above[-1]] - t_step + (t[1] - t[0]))
         )
         m["load_position_error"]["recovery_band_m"] = RECOVERY_BAND_M
+        m["load_position_error"]["outside_band_at_end"] = bool(err[-1] >= RECOVERY_BAND_M)
+        m["load_position_error"]["time_after_step_s"] = float(t[-1] - t_step)
     dist = s["obstacle_distance"]
     active = s["obstacle_activation"] > 0
     m["obstacle"] = {
         "min_distance_m": [float(v) for v in dist.min(axis=0)],
         "safety_distance_m": sc.obstacle.safety_distance_m,
         "activation_radius_m": [a.controller.activation_radius_m for a in sc.agents],
-        "task_active": [bool(v) for v in active.any(axis=0)],
+        # inside R (the activation h > 0) says where the vehicle went; the task acted only
+        # where its gain is not zero as well (obstacle_gain = 0: never)
+        "inside_activation_radius": [bool(v) for v in active.any(axis=0)],
+        "task_acted": [
+            bool(active[:, i].any() and a.controller.obstacle_gain != 0)
+            for i, a in enumerate(sc.agents)
+        ],
         "time_active_s": [
             float(v) for v in active.sum(axis=0) * (t[1] - t[0] if t.size > 1 else 0)
         ],
@@ -239,6 +273,11 @@ def _metrics(sc: Scenario, res: RunResult, wall_s: float, stop: Status | None, f
     m["wall_time_s"] = wall_s
     m["real_time_factor"] = res.stop_time / wall_s if wall_s > 0 else None
     return m
+
+
+#: ``V_dot / (1 + V)`` at most this along a run: V did not grow (the round-off of the
+#: design model's identity V_dot = -e'Ke is far below it; tests/test_lyapunov.py).
+VDOT_BOUND = 1e-9
 
 
 def _lyapunov_metrics(s: dict, res: RunResult) -> dict:

@@ -256,6 +256,8 @@ class CriterionParams:
     """Smallest UAV-obstacle distance allowed [m]."""
     estimates_max_abs: float = math.inf
     """Bound on every estimate's magnitude (estimates bounded)."""
+    recovery_time_max_s: float = math.inf
+    """Longest time after the load-mass step until the load error stays within 2 cm [s]."""
 
 
 @dataclass
@@ -465,13 +467,19 @@ ZOH_KINDS = ("paper", "swing", "swing_load_aware", "swing_geometric")
 REFERENCE_CONTROLLERS = ("paper", "load_aware", "geometric")
 
 
+def _kind_of(value) -> str:
+    """``the string``, ``the list``...: what a wrong value is, to say in an error."""
+    names = {str: "the string", bool: "the boolean", list: "the list", dict: "the table"}
+    return names.get(type(value), f"a {type(value).__name__}")
+
+
 def _check_number(file: Path, key: str, value, name: str, kind: type):
     if kind is bool:
         if not isinstance(value, bool):
             _fail(file, key, f"expected true or false, got {value!r}")
         return value
     if isinstance(value, bool) or not isinstance(value, int | float):
-        _fail(file, key, f"expected a number, got {value!r}")
+        _fail(file, key, f"expected a number, got {_kind_of(value)} {value!r}")
     if kind is int and not isinstance(value, int):
         _fail(file, key, f"expected an integer, got {value!r}")
     unbounded_ok = name.endswith(("_max_n", "_max_n_m", "_max_m", "_max_abs"))  # limits
@@ -788,6 +796,7 @@ def is_key(data: dict, dotted: str) -> bool:
 
 
 _BARE_WORD = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
+_NUMBER_WITH_UNIT = re.compile(r"^([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*[A-Za-z%°µ/].*$")
 
 
 def parse_override(assignment: str) -> tuple[str, object]:
@@ -805,6 +814,12 @@ def parse_override(assignment: str) -> tuple[str, object]:
     except tomllib.TOMLDecodeError:
         if _BARE_WORD.match(text) and text not in ("true", "false", "inf", "nan"):
             return key, text  # plant=design: a plain string, as a shell user types it
+        unit = _NUMBER_WITH_UNIT.match(text)
+        if unit:
+            raise ScenarioError(
+                f"--set {assignment}: {text!r} is a number with a unit; units are in the "
+                f"key's name (e.g. _s, _m, _kg): write {key}={unit.group(1)}"
+            ) from None
         raise ScenarioError(
             f"--set {assignment}: {text!r} is neither a TOML value nor a plain word"
         ) from None

@@ -27,6 +27,7 @@ from runtime.engine import ClosedLoop, RunResult
 from runtime.initial import hover_state
 from runtime.library import ROOT, Library, LibraryError, team_library
 from runtime.metrics import (
+    VDOT_BOUND,
     apply_stop_conditions,
     compute_metrics,
     criterion_line,
@@ -276,9 +277,15 @@ def write_outputs(
     csv: bool = False,
     replay: bool = False,
 ):
-    """Write everything to a temporary folder beside ``out_dir``, then swap it in."""
+    """Write every output to a temporary folder beside ``out_dir``, then move each file in.
+
+    Files in ``out_dir`` that this run does not write (an animation, a replay, figures
+    of an earlier run with plots) are kept, never deleted; their names are returned.
+    ``metrics.json`` moves last, so a folder whose ``metrics.json`` is this run's holds
+    this run's ``result.npz``.
+    """
     out_dir = Path(out_dir)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    out_dir.mkdir(parents=True, exist_ok=True)  # the umask's mode, like any other tool
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
     try:
         np.savez_compressed(tmp / "result.npz", **result_arrays(sc, res, lib, metrics))
@@ -295,12 +302,12 @@ def write_outputs(
             from runtime.plots import make_figures
 
             make_figures(tmp, sc, res)
-        if out_dir.exists():
-            shutil.rmtree(out_dir)
-        os.replace(tmp, out_dir)
-    except BaseException:
+        written = sorted(f.name for f in tmp.iterdir())
+        for name in sorted(written, key=lambda n: n == "metrics.json"):
+            os.replace(tmp / name, out_dir / name)
+    finally:
         shutil.rmtree(tmp, ignore_errors=True)
-        raise
+    return sorted(f.name for f in out_dir.iterdir() if f.name not in written)
 
 
 #: Exit codes of ``python -m runtime.simulate`` (README: Exit codes).
@@ -309,6 +316,21 @@ EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_CRITERION_FAILED = 0, 1, 2, 3
 
 def _per_agent(values, fmt) -> str:
     return ", ".join(f"UAV{i} {fmt(v)}" for i, v in enumerate(values, start=1))
+
+
+def _obstacle_words(inside_acted) -> str:
+    inside, acted = inside_acted
+    if acted:
+        return "acted"
+    return "inside R, gain 0" if inside else "never inside R"
+
+
+def _lyapunov_words(ly: dict) -> str:
+    """Which side of the bound the largest V_dot / (1 + V) is on, in words."""
+    bound = f"{VDOT_BOUND:g}".replace("e-0", "e-")
+    if ly["max_vdot_over_1_plus_v"] <= VDOT_BOUND:
+        return f"at most {bound}: V never grew"
+    return f"above {bound}: V grew somewhere along the run"
 
 
 def summary(metrics: dict) -> str:
@@ -329,7 +351,13 @@ def summary(metrics: dict) -> str:
         ("min UAV-obstacle distance", _per_agent(ob["min_distance_m"], lambda d: f"{d:.3f} m"))
     )
     rows.append(
-        ("obstacle task active", _per_agent(ob["task_active"], lambda a: "yes" if a else "no"))
+        (
+            "obstacle task",
+            _per_agent(
+                zip(ob["inside_activation_radius"], ob["task_acted"], strict=True),
+                _obstacle_words,
+            ),
+        )
     )
     if metrics["lyapunov"] is None:
         rows.append(("max V_dot / (1 + V)", "n/a (this controller has no Lyapunov function)"))
@@ -338,7 +366,7 @@ def summary(metrics: dict) -> str:
         rows.append(
             (
                 "max V_dot / (1 + V)",
-                f"{ly['max_vdot_over_1_plus_v']:.3e}  (<= 1e-9: V never grew; certified on "
+                f"{ly['max_vdot_over_1_plus_v']:.3e}  ({_lyapunov_words(ly)}; certified on "
                 "the design model only)",
             )
         )
@@ -392,9 +420,16 @@ def parser() -> argparse.ArgumentParser:
         ),
     )
     p.add_argument(
+        "scenario_file",
+        type=Path,
+        nargs="?",
+        metavar="SCENARIO",
+        help="scenario TOML file, as with --scenario",
+    )
+    p.add_argument(
         "--scenario",
         type=Path,
-        default=DEFAULT_SCENARIO,
+        default=None,
         help="scenario TOML file (default: scenarios/paper.toml)",
     )
     p.add_argument(
@@ -407,7 +442,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--force",
         action="store_true",
-        help="replace an output folder that holds another run's results",
+        help="write into an output folder that holds another run's results (the files "
+        "this run writes are replaced, every other file is kept)",
     )
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument(
@@ -437,7 +473,11 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
-    args = parser().parse_args(argv)
+    p = parser()
+    args = p.parse_args(argv)
+    if args.scenario_file and args.scenario and args.scenario_file != args.scenario:
+        p.error(f"two scenarios given: {args.scenario_file} and --scenario {args.scenario}")
+    args.scenario = args.scenario_file or args.scenario or DEFAULT_SCENARIO
     try:
         sc = load_scenario(args.scenario, args.set, args.duration)
         lib = scenario_library(sc)
@@ -462,7 +502,7 @@ def main(argv: list[str] | None = None) -> int:
         metrics["sampling"] = spectral_radius(sc, lib)
     metrics["provenance"] = provenance(sc.path, args.set, args.duration, lib)
     try:
-        write_outputs(
+        kept = write_outputs(
             out_dir, sc, res, metrics, lib, not args.no_plots, csv=args.csv, replay=args.replay
         )
     except OSError as exc:
@@ -491,12 +531,21 @@ def main(argv: list[str] | None = None) -> int:
     elif res.stopped_early:
         code = EXIT_RUN_FAILED
     print(f"results in {_shown(out_dir)}/", flush=True)
+    if kept:
+        print(f"  kept, not rewritten by this run: {', '.join(kept)}", flush=True)
     return code
 
 
 def check_writable(out_dir: Path) -> None:
     """Raise ScenarioError unless ``out_dir`` can be created and written."""
     parent = Path(out_dir).resolve().parent
+    for up in [parent, *parent.parents]:  # the first existing ancestor must be a folder
+        if up.exists():
+            if not up.is_dir():
+                raise ScenarioError(
+                    f"{out_dir}: output folder cannot be made: {up} is not a folder"
+                )
+            break
     try:
         parent.mkdir(parents=True, exist_ok=True)
         probe = tempfile.NamedTemporaryFile(dir=parent, prefix=".write-test.", delete=True)

@@ -24,6 +24,8 @@ SX = ca.SX
 
 #: Names of the arm's adaptive estimates, in state order.
 ESTIMATE_NAMES = ("m1_hat", "m2_hat", "m3_hat", "f_tip_hat")
+#: Their units, in the same order.
+ESTIMATE_UNITS = ("kg", "kg", "kg", "N")
 
 
 def tip_down_body(up_body: SX) -> SX:

@@ -34,6 +34,8 @@ ESTIMATE_NAMES = (
     "tau_y_hat",
     "tau_z_hat",
 )
+#: Their units, in the same order.
+ESTIMATE_UNITS = ("kg",) + ("kg m^2",) * 3 + ("-",) * 3 + ("N",) * 3 + ("N m",) * 3
 
 
 @dataclass(frozen=True)

@@ -40,6 +40,9 @@ FILTER_NAMES = ("phi_f", "phi_f_dot", "theta_f", "theta_f_dot")
 STATE_NAMES = REFERENCE_NAMES + FILTER_NAMES + bs.ESTIMATE_NAMES + armc.ESTIMATE_NAMES
 N_STATE = len(STATE_NAMES)
 ESTIMATE_NAMES = bs.ESTIMATE_NAMES + armc.ESTIMATE_NAMES
+ESTIMATE_UNITS = bs.ESTIMATE_UNITS + armc.ESTIMATE_UNITS
+#: Units of the controller's states, in STATE_NAMES order.
+STATE_UNITS = ("m", "m", "m", "rad", "rad", "rad", "rad") + ("rad", "rad/s") * 2 + ESTIMATE_UNITS
 ESTIMATE_SLICE = slice(len(REFERENCE_NAMES) + len(FILTER_NAMES), N_STATE)
 
 

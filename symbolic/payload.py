@@ -31,7 +31,10 @@ from symbolic.rotations import skew
 
 SX = ca.SX
 E3 = ca.DM([0.0, 0.0, 1.0])
-N_STATE = 13
+#: The state's entries and their units, in state order.
+STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "wx", "wy", "wz")
+STATE_UNITS = ("m",) * 3 + ("m/s",) * 3 + ("-",) * 4 + ("rad/s",) * 3
+N_STATE = len(STATE_NAMES)
 
 
 @dataclass(frozen=True)

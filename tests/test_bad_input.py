@@ -439,6 +439,22 @@ CLI_CASES = [
         "--set load.mass_kg=1..2: '1..2' is neither a TOML value nor a plain word",
     ),
     (
+        "set-quoted-number-is-a-string",
+        ["--set", 'load.mass_kg="0.1"'],
+        "load.mass_kg: expected a number, got the string '0.1'",
+    ),
+    (
+        "set-number-with-a-unit",
+        ["--set", "simulation.duration_s=10s"],
+        "'10s' is a number with a unit; units are in the key's name (e.g. _s, _m, _kg): "
+        "write simulation.duration_s=10",
+    ),
+    (
+        "two-scenarios",
+        ["scenarios/paper.toml", "--scenario", "scenarios/matched.toml"],
+        "two scenarios given: scenarios/paper.toml and --scenario scenarios/matched.toml",
+    ),
+    (
         "set-plain-string-is-checked",
         ["--set", "plant=toy"],
         "--set plant=toy: plant: expected one of paper, design, swing",
@@ -480,7 +496,9 @@ def test_unwritable_output_path(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
     res = run(["--out", str(blocker / "out"), "--no-plots", "--duration", "1"])
-    assert_clean_failure(res, str(blocker / "out"), "cannot be written")
+    assert_clean_failure(res, str(blocker / "out"), f"cannot be made: {blocker} is not a folder")
+    res = run(["--out", str(blocker), "--no-plots", "--duration", "1"])
+    assert_clean_failure(res, str(blocker), "output path exists and is not a folder")
 
 
 def copy_repo(tmp_path: Path) -> Path:

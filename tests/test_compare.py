@@ -77,3 +77,22 @@ def test_sampled_table_flies_each_controller_and_reads_its_spectral_radius(lib, 
     table = compare.markdown([], None, rows)
     assert "## Sampled data" in table
     assert f"| {radius['load_aware_best']:.4f} |" in table
+
+
+def test_compare_writes_no_tracked_file_unless_asked():
+    """``make compare`` and the command's default write to out/compare/, an ignored folder;
+    only ``make docs-compare`` names docs/."""
+    import subprocess as sp
+
+    from runtime.compare import parser
+
+    out = parser().parse_args([]).out
+    assert out == ROOT / "out" / "compare"
+    for f in ("comparison.md", "figures/comparison.png"):
+        rel = (out / f).relative_to(ROOT)
+        assert sp.run(["git", "check-ignore", "-q", str(rel)], cwd=ROOT).returncode == 0
+    plain = sp.run(["make", "-n", "compare"], cwd=ROOT, capture_output=True, text=True)
+    docs = sp.run(["make", "-n", "docs-compare"], cwd=ROOT, capture_output=True, text=True)
+    line = [x for x in plain.stdout.splitlines() if "runtime.compare" in x]
+    assert line and "--out" not in line[0]
+    assert any("runtime.compare --out docs" in x for x in docs.stdout.splitlines())

@@ -87,7 +87,8 @@ def test_paper_scenario_meets_the_acceptance_bounds(paper_run):
     assert (r["obstacle_activation"] > 0).any()
     assert r["obstacle_distance"].min() >= R_SAFETY
     # the scenario file's claim: without the subtask the UAV would come within 0.45 m
-    assert m["obstacle"]["task_active"] == [False, True]
+    assert m["obstacle"]["inside_activation_radius"] == [False, True]
+    assert m["obstacle"]["task_acted"] == [False, True]
     # estimates bounded
     assert np.abs(r["estimates"]).max() < 100
     # metrics.json agrees with result.npz

@@ -35,7 +35,7 @@ def simulate(*args, merged=False):
 
 def test_a_run_never_replaces_another_runs_results(tmp_path):
     """The same folder: a different run is refused (exit 2, files untouched), the same run
-    again replaces it, --force replaces anything."""
+    again rewrites its own files, --force writes over another run's."""
     out = tmp_path / "out"
     first = simulate("--duration", "1", "--out", str(out))
     assert first.returncode == 0, first.stderr
@@ -55,6 +55,41 @@ def test_a_run_never_replaces_another_runs_results(tmp_path):
     (tmp_path / "mine" / "notes.txt").write_text("keep")
     res = simulate("--duration", "1", "--out", str(tmp_path / "mine"))
     assert res.returncode == 2 and "files that are not this run's results" in res.stderr
+
+
+def test_a_rerun_keeps_every_file_it_does_not_write(tmp_path):
+    """A run with figures, its replay and its animation; the same run again without plots
+    rewrites result.npz and metrics.json, keeps every other file byte for byte and names
+    them. Even --force with another run deletes nothing. The folders follow the umask."""
+    import os
+
+    out = tmp_path / "run"
+    umask = lambda: os.umask(0o022)  # noqa: E731
+    first = subprocess.run(
+        [sys.executable, "-m", "runtime.simulate", "--duration", "1", "--replay", "--out", str(out)],
+        cwd=ROOT, capture_output=True, text=True, timeout=300, preexec_fn=umask,
+    )  # fmt: skip
+    assert first.returncode == 0, first.stderr
+    assert out.stat().st_mode & 0o777 == 0o755
+    anim = subprocess.run([sys.executable, "-m", "runtime.animate", str(out), "--format", "gif",
+                           "--fps", "4"], cwd=ROOT, capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert anim.returncode == 0, anim.stderr
+    (out / "notes.txt").write_text("mine")
+    theirs = {f.name: f.read_bytes() for f in out.iterdir() if f.suffix != ".json" and
+              f.name != "result.npz"}  # fmt: skip
+    assert {"replay.html", "animation.gif", "notes.txt"} <= set(theirs)
+    assert sum(n.endswith(".png") for n in theirs) >= 5
+    metrics = (out / "metrics.json").stat().st_mtime_ns
+    again = simulate("--duration", "1", "--out", str(out))
+    assert again.returncode == 0, again.stderr
+    assert (out / "metrics.json").stat().st_mtime_ns != metrics
+    assert {n: (out / n).read_bytes() for n in theirs} == theirs
+    kept = re.search(r"kept, not rewritten by this run: (.*)", again.stdout).group(1)
+    assert set(kept.split(", ")) == set(theirs)
+    forced = simulate("--duration", "1", "--set", "load.mass_kg=0.12", "--out", str(out), "--force")
+    assert forced.returncode == 0, forced.stderr
+    assert {n: (out / n).read_bytes() for n in theirs} == theirs
+    assert not [f for f in tmp_path.iterdir() if f.name.startswith(".")]  # no temporary left
 
 
 def test_default_folders_differ_per_distinct_run():
@@ -110,6 +145,32 @@ def test_exit_code_3_for_a_failed_criterion_and_not_applicable_checks(tmp_path):
     assert "not applicable: load_error_max_m, load_rms_max_m" in short.stdout
     crit = json.loads((tmp_path / "out" / "metrics.json").read_text())["criterion"]
     assert crit["checks"]["load_rms_max_m"] is None and crit["passed"]
+    # the recovery after the mass step at 40 s (2.01 s in the paper run): bounded at 1 s it
+    # fails; 1 s after the step it cannot be told yet
+    slow = simulate("--duration", "44", "--set", "criterion.recovery_time_max_s=1.0",
+                    "--out", out, "--force")  # fmt: skip
+    assert slow.returncode == 3 and "criterion: FAIL (recovery_time_max_s)" in slow.stdout
+    early = simulate("--duration", "41", "--out", out, "--force")
+    assert "not applicable: recovery_time_max_s (not in this run: no load-mass step, or too " \
+        "short a time after it)" in early.stdout  # fmt: skip
+
+
+def test_summary_says_which_side_of_the_bound_and_whether_the_obstacle_task_acted(tmp_path):
+    """On the design model V never grows, and the summary says so; without the obstacle
+    gain, UAV2 still enters the activation radius but the task does not act."""
+    res = simulate("--scenario", "scenarios/matched.toml", "--duration", "22", "--set",
+                   "agents.common.controller.obstacle_gain=0", "--out", str(tmp_path / "m"))  # fmt: skip
+    assert res.returncode in (0, 3), res.stderr
+    lines = res.stdout.splitlines()
+    ly = next(line for line in lines if "max V_dot / (1 + V)" in line)
+    assert float(ly.split()[6]) <= 1e-9 and "(at most 1e-9: V never grew;" in ly
+    ob = next(line for line in lines if line.strip().startswith("obstacle task"))
+    assert ob.split("obstacle task", 1)[1].strip() == "UAV1 never inside R, UAV2 inside R, gain 0"
+    m = json.loads((tmp_path / "m" / "metrics.json").read_text())["obstacle"]
+    assert m["inside_activation_radius"] == [False, True] and m["task_acted"] == [False, False]
+    acted = simulate("--duration", "22", "--out", str(tmp_path / "p"))
+    ob = next(line for line in acted.stdout.splitlines() if line.strip().startswith("obstacle"))
+    assert ob.split("obstacle task", 1)[1].strip() == "UAV1 never inside R, UAV2 acted"
 
 
 def test_terminal_summary_names_agents_and_warns_before_the_last_line(tmp_path):
@@ -122,7 +183,8 @@ def test_terminal_summary_names_agents_and_warns_before_the_last_line(tmp_path):
     lines = res.stdout.splitlines()
     dist = next(line for line in lines if "min UAV-obstacle distance" in line)
     assert "UAV1 " in dist and ", UAV2 " in dist and dist.count(" m") >= 2
-    assert any("max V_dot / (1 + V)" in line and "V never grew" in line for line in lines)
+    ly = next(line for line in lines if "max V_dot / (1 + V)" in line)
+    assert float(ly.split()[6]) > 1e-9 and "(above 1e-9: V grew somewhere" in ly  # off design
     warn = next(i for i, line in enumerate(lines) if line.startswith("warning: saturation"))
     assert "UAV1 " in lines[warn] and "UAV2 " in lines[warn]
     assert lines[-1].startswith("results in ") and warn < len(lines) - 1
@@ -193,6 +255,41 @@ def test_campaign_worst_runs_and_reproduction_lines(tmp_path):
     assert m["load_position_error"]["after_settle"]["rms_m"] == worst["value"]
 
 
+def test_the_robustness_campaign_checks_a_criterion_that_fits_its_window(tmp_path):
+    """robustness.toml flies 10 s with the mass step inside 5-10 s: its [criterion] drops
+    the 5-60 s RMS bound and keeps the step's (peak, recovery). Its printed line says whose
+    bounds, which checks failed and which could not be told; a worst run's command (with
+    criterion.load_rms_max_m=inf) reproduces it; a bad criterion key exits 2."""
+    camp_file = ROOT / "scenarios" / "campaigns" / "robustness.toml"
+    res = subprocess.run([sys.executable, "-m", "runtime.campaign", str(camp_file), "--runs",
+                          "6", "--workers", "1", "--quiet", "--no-plots", "--out",
+                          str(tmp_path / "c")], cwd=ROOT, capture_output=True, text=True,
+                         timeout=300)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    line = next(x for x in res.stdout.splitlines() if "criterion (" in x)
+    assert line.strip().startswith(
+        "criterion (the scenario's, with the campaign's load_rms_max_m = inf): 6 passed, 0 failed"
+    ), line
+    summary = json.loads((tmp_path / "c" / "summary.json").read_text())
+    runs = [json.loads(x) for x in (tmp_path / "c" / "runs.jsonl").read_text().splitlines()]
+    # the scenario's RMS bound would have failed most of them: the window is the transient
+    assert sum(r["metrics"]["load_rms_m"] > 0.01 for r in runs) >= 3
+    assert all(r["criterion_checks"]["load_error_max_m"] for r in runs)
+    worst = summary["worst"]["load_rms_m"][0]
+    cmd = shlex.split(worst["reproduce"])
+    assert "criterion.load_rms_max_m=inf" in cmd
+    again = simulate(*cmd[3:], "--out", str(tmp_path / "again"))
+    assert again.returncode == 0, again.stderr  # passes its criterion, as in the campaign
+    bad = tmp_path / "bad.toml"
+    bad.write_text(camp_file.read_text().replace('scenario = "../paper.toml"',
+                   f'scenario = "{ROOT / "scenarios" / "paper.toml"}"').replace(
+                   "load_rms_max_m = inf", "load_rms_m = 0.02"))  # fmt: skip
+    res = subprocess.run([sys.executable, "-m", "runtime.campaign", str(bad)], cwd=ROOT,
+                         capture_output=True, text=True)  # fmt: skip
+    assert res.returncode == 2
+    assert res.stderr.startswith(f"error: {bad}: criterion.load_rms_m: unknown key")
+
+
 def test_a_campaign_covers_the_obstacle_pass():
     """scenarios/campaigns/obstacle_pass.toml runs past the obstacle (UAV2's subtask is
     active from 13.3 s to 26.3 s in the paper run) and the mass step at 40 s."""
@@ -218,7 +315,8 @@ def test_make_takes_gcc_unless_cc_is_given():
 
 def test_result_npz_matches_the_manifest_and_the_csv(tmp_path):
     """Each recorded array of result.npz has the manifest's shape (time first, then the
-    agent); --csv writes every number once, named by signal, agent and entry."""
+    agent); --csv writes every number once, the state too, named by signal, agent and entry
+    (the estimates and the state by the manifest's names), with units in timeseries.json."""
     out = tmp_path / "r"
     res = simulate("--duration", "1", "--csv", "--out", str(out), "--scenario",
                    "scenarios/paper_swing.toml")  # fmt: skip
@@ -235,10 +333,29 @@ def test_result_npz_matches_the_manifest_and_the_csv(tmp_path):
     with open(out / "timeseries.csv") as f:
         rows = list(csv.reader(f))
     header, values = rows[0], np.array(rows[1:], float)
-    assert values.shape == (t, 1 + sum(int(np.prod(e["shape"][1:])) for e in layout))
+    n_x = arrays["state"].shape[1]
+    assert values.shape == (t, 1 + sum(int(np.prod(e["shape"][1:])) for e in layout) + n_x)
     col = header.index("uav_pos[UAV2][1]")
     assert np.array_equal(values[:, col], arrays["uav_pos"][:, 1, 1])
     assert np.array_equal(values[:, header.index("swing[2]")], arrays["swing"][:, 2])
+    # the estimates and the state by name, from the manifest; every column's unit beside it
+    names = manifest["state"]["estimate_names"]
+    k = names.index("Theta_psi_hat")
+    col = header.index("estimates[UAV2][Theta_psi_hat]")
+    assert np.array_equal(values[:, col], arrays["estimates"][:, 1, k])
+    n_agent = len(manifest["state"]["agent"])
+    eta1 = manifest["state"]["agent"].index("eta1")
+    col = header.index("state[UAV2][eta1]")
+    assert np.array_equal(values[:, col], arrays["state"][:, n_agent + eta1])
+    col = header.index("state[payload][qw]")
+    assert np.array_equal(values[:, col], arrays["state"][:, 2 * n_agent + 6])
+    side = json.loads((out / "timeseries.json").read_text())["columns"]
+    assert [c["name"] for c in side] == header
+    unit = {c["name"]: c["unit"] for c in side}
+    assert unit["t"] == "s" and unit["uav_pos[UAV2][1]"] == "m"
+    assert unit["estimates[UAV1][Ix_hat]"] == "kg m^2" and unit["estimates[UAV1][m_hat]"] == "kg"
+    assert unit["state[UAV1][eta2_dot]"] == "rad/s" and unit["state[payload][vz]"] == "m/s"
+    assert all(c["unit"] and c["meaning"] for c in side)
 
 
 def test_the_results_reference_is_current_and_its_example_runs():
@@ -359,3 +476,16 @@ def test_browser_replay_loads_offline_and_plays(tmp_path):
         assert _chromium(url + suffix, f"--screenshot={tmp_path / name}").returncode == 0
         shots.append(Image.open(tmp_path / name).convert("RGB"))
     assert ImageChops.difference(*shots).getbbox() is not None
+
+
+def test_make_mcu_says_what_it_installs_and_asks_first(tmp_path):
+    """Without the cross compiler and without INSTALL=yes, make mcu names the packages it
+    needs and stops (exit 2) instead of installing them."""
+    make = shutil.which("make")
+    res = subprocess.run([make, "-s", "mcu-toolchain"], cwd=ROOT, capture_output=True,
+                         text=True, stdin=subprocess.DEVNULL,
+                         env={"PATH": str(tmp_path), "HOME": str(tmp_path)})  # fmt: skip
+    assert res.returncode == 2
+    assert "gcc-arm-none-eabi libnewlib-arm-none-eabi" in res.stdout
+    assert "installing" not in res.stdout
+    assert "run make mcu INSTALL=yes" in res.stderr
