@@ -67,7 +67,7 @@ codegen: $(VENV)/.installed
 # scenarios in scenarios/team/ fly, and N = 2 for the tests against the paper's swinging
 # plant. Another is built on first use by the runtime (runtime/library.py: team_library).
 #: a fresh clone's make run, measured (README: Set up)
-RUN_MINUTES := 3
+RUN_MINUTES := 2
 TEAMS ?= team_load_aware-3 team_load_aware-4 team_load_aware-6 team_load_aware-2 team-2
 AGENTS ?= 3
 KIND ?= team_load_aware

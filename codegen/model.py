@@ -1,4 +1,4 @@
-"""Named CasADi Functions of the model (issue: Sections II-III of the paper)."""
+"""Named CasADi Functions of the model (Sections II-III of the paper)."""
 
 from __future__ import annotations
 

@@ -32,7 +32,7 @@ def short(tmp_path: Path, kind: str, seconds: float = 6.0) -> Path:
     bases = ", ".join(f'"{b}"' for b in (base if isinstance(base, list) else [base]))
     path = tmp_path / f"{kind}.toml"
     path.write_text(
-        f"base = [{bases}]\nname = \"{kind}_short\"\n[simulation]\nduration_s = {seconds}\n"
+        f'base = [{bases}]\nname = "{kind}_short"\n[simulation]\nduration_s = {seconds}\n'
         "[criterion]\nload_error_max_m = 0.5\n"
     )
     return path

@@ -36,7 +36,7 @@ def test_fault_scenario_meets_its_criterion(tmp_path, scenario):
     assert np.all(np.isfinite(r["state"]))
 
 
-def test_faults_cover_the_issue_list():
+def test_faults_cover_the_listed_kinds():
     assert {f.stem for f in LOAD_AWARE_FAULTS} == {f.stem for f in FAULTS} - {"zoh_200hz"}
     names = {f.stem for f in FAULTS}
     assert {
