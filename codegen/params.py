@@ -239,7 +239,7 @@ LIMITS = ParamVector(
     ),
 )
 
-#: Cables of the rigid payload: the paper's bar (a team makes N a scenario choice: codegen.closed_loop.team_functions).
+#: Cables of the rigid payload: the paper's bar (a team's N: closed_loop.team_functions).
 N_CABLES = 2
 
 _INERTIA_ENTRIES = ("xx", "yy", "zz", "xy", "xz", "yz")

@@ -31,7 +31,10 @@ Step by step:
       limits, into ``ctrl`` (held until the next controller step);
    c. at the scenario's load-mass step, the bar's mass and inertia scaled to the new mass
       (``[events]``, as the project's plant does);
-   d. ``mj_step2``: actuation, accelerations, integration; stop if MuJoCo reports an
+   d. each cable's damper (``runtime.mujoco_model.set_cable_dampers``): MuJoCo's tendon
+      damping would act while a cable is slack too, so a motor on each tendon adds what
+      the project's pull-only cable adds to its spring;
+   e. ``mj_step2``: actuation, accelerations, integration; stop if MuJoCo reports an
       unstable simulation (it would reset the state and carry on).
 
    At 200 Hz (the project's zero-order-hold rate) this run diverges at 42.7 s: the yaw and
@@ -59,7 +62,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 from runtime.library import Library, LibraryError  # noqa: E402
-from runtime.mujoco_model import apply_inputs, mjcf, set_state  # noqa: E402
+from runtime.mujoco_model import apply_inputs, mjcf, set_cable_dampers, set_state  # noqa: E402
 from runtime.package import Package, agent_vectors  # noqa: E402
 from runtime.scenario import Scenario, ScenarioError, load_scenario  # noqa: E402
 from runtime.simulate import initial_state  # noqa: E402
@@ -160,7 +163,9 @@ def fly(sc: Scenario, duration_s: float, rate_hz: float = DEFAULT_RATE_HZ) -> Fl
     lib = Library()
     n = len(sc.agents)
     # 1. the plant in MuJoCo
-    model = mujoco.MjModel.from_xml_string(mjcf(sc, PHYSICS_DT_S, "Euler", sensors=True))
+    model = mujoco.MjModel.from_xml_string(
+        mjcf(sc, PHYSICS_DT_S, "Euler", sensors=True, cable_dampers=True)
+    )
     data = mujoco.MjData(model)
     # 2. the controller
     pkg = Package(sc.controller)
@@ -225,7 +230,8 @@ def fly(sc: Scenario, duration_s: float, rate_hz: float = DEFAULT_RATE_HZ) -> Fl
             model.body_inertia[bar] *= mass_step
             stepped = True
         if step < n_steps:
-            mujoco.mj_step2(model, data)  # 5d. actuation and integration
+            set_cable_dampers(model, data, sc)  # 5d. the cables' dampers, as the project's
+            mujoco.mj_step2(model, data)  # 5e. actuation and integration
             if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
                 # (MuJoCo has reset the state: report the step's time, not data.time)
                 t_bad = (step + 1) * PHYSICS_DT_S

@@ -23,7 +23,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from runtime.cli import no_run_in, run_folder_parser  # noqa: E402
-from runtime.geometry import load_points  # noqa: E402
+from runtime.geometry import fitted_box, load_points, payload_name  # noqa: E402
 from runtime.library import ROOT, Library, LibraryError  # noqa: E402
 from runtime.params import pack_agents  # noqa: E402
 from runtime.plots import AGENT_COLORS  # noqa: E402
@@ -100,18 +100,42 @@ def frames(run_dir: Path, lib: Library, fps: float, speed: float) -> dict:
     }
 
 
-def render(run_dir: Path, lib: Library, fmt: str, fps: float, speed: float) -> Path:
-    """Write the video; returns its path."""
-    f = frames(run_dir, lib, fps, speed)
+#: Width of the video [px] (at 80 dots per inch), and the legend's font size [pt].
+WIDTH_PX, DPI, LEGEND_PT = 1280, 80, 12
+
+
+def video_figure(f: dict):
+    """The video's figure: a top view (x-y) above a side view (x-z), sharing x.
+
+    Each view is fitted to the data at equal scales and sized to fill the frame, with a
+    legend across the top.
+
+    Returns ``(fig, artists, stamp)``: per view its axes, the two coordinates it shows and
+    its moving lines; the time stamp.
+    """
     sc = f["sc"]
-    fig, (top, side) = plt.subplots(1, 2, figsize=(12, 5.2), dpi=80)  # 960 x 416: even
-    views = ((top, (0, 1), "y [m]"), (side, (0, 2), "z [m]"))
     o = np.array(sc.obstacle.position_m)
-    r_small, r_big = sc.obstacle.safety_distance_m, sc.agents[0].controller.activation_radius_m
-    pts = np.concatenate([f["uav_all"].reshape(-1, 3), f["load_des"], o[None]])
-    lo, hi = pts.min(0) - 0.8, pts.max(0) + 0.8
-    artists = []
+    r_small = sc.obstacle.safety_distance_m
+    r_big = max(a.controller.activation_radius_m for a in sc.agents)
+    rings = o + np.array([[r_big, r_big, 0.0], [-r_big, -r_big, 0.0]])
+    rings[:, 2] = f["load"][0, 2]
+    lo, hi = fitted_box(np.concatenate([f["uav_all"].reshape(-1, 3), f["load_des"], f["load"],
+                                        f["ends"].reshape(-1, 3), rings]), 0.3)  # fmt: skip
+    span = hi - lo
+    width_in = WIDTH_PX / DPI
+    left, right, gap, top_in, bottom = 0.75, 0.25, 0.55, 1.25, 0.55  # inches
+    scale = (width_in - left - right) / span[0]  # inches per metre, both views
+    h_top, h_side = span[1] * scale, span[2] * scale
+    height_in = top_in + h_top + gap + h_side + bottom
+    height_in = 2 * round(height_in * DPI / 2) / DPI  # an even number of pixels
+    fig = plt.figure(figsize=(width_in, height_in), dpi=DPI)
+    w = (width_in - left - right) / width_in
+    top = fig.add_axes((left / width_in, (bottom + h_side + gap) / height_in, w, h_top / height_in))
+    side = fig.add_axes((left / width_in, bottom / height_in, w, h_side / height_in), sharex=top)
+    views = ((top, (0, 1), "y [m]"), (side, (0, 2), "z [m]"))
     th = np.linspace(0, 2 * np.pi, 80)
+    kind = payload_name(sc)
+    artists = []
     for ax, (a, b), ylabel in views:
         ax.plot(f["load_des"][:, a], f["load_des"][:, b], "k--", lw=0.8, label="load, desired")
         if b == 1:
@@ -128,22 +152,34 @@ def render(run_dir: Path, lib: Library, fmt: str, fps: float, speed: float) -> P
         ax.set_xlim(lo[a], hi[a])
         ax.set_ylim(lo[b], hi[b])
         ax.set_aspect("equal")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel(ylabel)
-        trail, = ax.plot([], [], "k", lw=1, label="load")  # fmt: skip
-        bar, = ax.plot([], [], color="0.3", lw=3, label="bar")  # fmt: skip
+        ax.set_ylabel(ylabel, fontsize=11)
+        trail, = ax.plot([], [], "k", lw=1, label=f"{kind} centre")  # fmt: skip
+        bar, = ax.plot([], [], color="0.3", lw=3, label=kind)  # fmt: skip
         per_agent = []
         for i in range(len(sc.agents)):
-            c = AGENT_COLORS[i]
-            cross, = ax.plot([], [], color=c, lw=2, label=f"UAV{i + 1}")  # fmt: skip
+            c = AGENT_COLORS[i % len(AGENT_COLORS)]
+            cross, = ax.plot([], [], color=c, lw=2, label=f"UAV{i + 1} and arm")  # fmt: skip
             arm, = ax.plot([], [], color=c, lw=1.2, marker="o", ms=2)  # fmt: skip
-            cable, = ax.plot([], [], color="0.55", lw=0.8)  # fmt: skip
+            cable, = ax.plot([], [], color="0.55", lw=0.8,
+                             label="cables" if i == 0 else None)  # fmt: skip
             per_agent.append((cross, arm, cable))
         artists.append((ax, a, b, trail, bar, per_agent))
-    top.set_title("top view")
-    side.set_title("side view")
-    top.legend(fontsize=7, loc="upper left", ncol=2)
-    stamp = fig.text(0.5, 0.95, "", ha="center", fontsize=11)
+    plt.setp(top.get_xticklabels(), visible=False)
+    side.set_xlabel("x [m]", fontsize=11)
+    top.text(0.005, 0.98, "top view", transform=top.transAxes, va="top", fontsize=11)
+    side.text(0.005, 0.96, "side view", transform=side.transAxes, va="top", fontsize=11)
+    handles, labels = top.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 1 - 0.42 / height_in),
+               ncol=min(len(labels), 7), fontsize=LEGEND_PT, frameon=False)  # fmt: skip
+    stamp = fig.text(0.5, 1 - 0.12 / height_in, "", ha="center", va="top", fontsize=14)
+    return fig, artists, stamp
+
+
+def render(run_dir: Path, lib: Library, fmt: str, fps: float, speed: float) -> Path:
+    """Write the video; returns its path."""
+    f = frames(run_dir, lib, fps, speed)
+    sc = f["sc"]
+    fig, artists, stamp = video_figure(f)
     step_t = sc.events.load_mass_step_time_s if sc.plant != "design" else np.inf
     before = sc.team_payload.mass_kg if sc.plant == "team" else sc.load.mass_kg
     mass = (before, sc.events.load_mass_after_kg)
@@ -169,7 +205,6 @@ def render(run_dir: Path, lib: Library, fmt: str, fps: float, speed: float) -> P
         stamp.set_color("tab:red" if 0 <= t - step_t < 2 else "k")
         return []
 
-    fig.tight_layout(rect=(0, 0, 1, 0.93))
     moving = [stamp] + [x for *_, trail, bar, agents in artists for x in (trail, bar)]
     moving += [x for *_, agents in artists for group in agents for x in group]
     for artist in moving:

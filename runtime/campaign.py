@@ -405,6 +405,7 @@ def run_campaign(
     bar.close()
     elapsed = time.perf_counter() - start
     summary = summarize(campaign, done, len(todo), elapsed, workers if not scheduler else None)
+    summary["criterion"]["limits"] = criterion_limits(campaign)
     summary["provenance"] = campaign_provenance(campaign)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
@@ -522,13 +523,38 @@ def status_line(statuses: dict[str, int]) -> str:
     return ", ".join(f"{n} {status.replace('_', ' ')}" for status, n in ranked)
 
 
-def plot_summary(runs: dict[int, dict], path: Path) -> None:
-    """Histograms of every metric."""
+#: The criterion's bound on each metric it checks: metric -> (criterion key, its side).
+BOUNDS = {
+    "load_rms_m": ("load_rms_max_m", "max"),
+    "load_max_m": ("load_error_max_m", "max"),
+    "load_max_after_step_m": ("load_error_max_m", "max"),
+    "recovery_time_s": ("recovery_time_max_s", "max"),
+    "min_obstacle_distance_m": ("min_obstacle_distance_m", "min"),
+    "estimates_max_abs": ("estimates_max_abs", "max"),
+}
+
+
+def criterion_limits(campaign: Campaign) -> dict[str, float]:
+    """Each run's criterion bounds: the scenario's ``[criterion]`` with the campaign's over it."""
+    data = copy.deepcopy(scenario_data(campaign.scenario))
+    for key, v in campaign.fixed_values().items():
+        set_value(data, key, v)
+    sc = scenario_from_data(data, Path(campaign.scenario))
+    return {f.name: float(getattr(sc.criterion, f.name)) for f in fields(CriterionParams)}
+
+
+def distributions_figure(runs: dict[int, dict], limits: dict[str, float] | None = None):
+    """Histograms of every metric, in whole runs, each with its criterion's bound.
+
+    The bound (red) is drawn where it is finite: runs beyond it fail that check.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
+    limits = limits or {}
     names = [n for n in METRICS if any(r["metrics"].get(n) is not None for r in runs.values())]
     cols = 3
     rows = max(1, math.ceil(len(names) / cols))
@@ -536,12 +562,26 @@ def plot_summary(runs: dict[int, dict], path: Path) -> None:
     for ax, name in zip(axes.flat, names, strict=False):
         vals = [r["metrics"][name] for r in runs.values() if r["metrics"].get(name) is not None]
         ax.hist(vals, bins=30, color="tab:blue", alpha=0.8)
+        key, side = BOUNDS.get(name, (None, None))
+        bound = limits.get(key) if key else None
+        if bound is not None and math.isfinite(bound) and (side == "max" or bound > 0):
+            ax.axvline(bound, color="tab:red", lw=1.5, label=f"{key} {bound:g}")
+            ax.legend(fontsize=8)
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_xlabel(name)
         ax.set_ylabel("runs")
     for ax in list(axes.flat)[len(names) :]:
         ax.axis("off")
     fig.suptitle(f"{len(runs)} runs")
     fig.tight_layout()
+    return fig
+
+
+def plot_summary(runs: dict[int, dict], path: Path, limits: dict[str, float] | None = None):
+    """``distributions.png``: the histograms with the criterion's bounds."""
+    import matplotlib.pyplot as plt
+
+    fig = distributions_figure(runs, limits)
     fig.savefig(path, dpi=100)
     plt.close(fig)
 
@@ -623,7 +663,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     summary = run_campaign(camp, out, args.workers, args.scheduler, args.resume, not args.quiet)
     if not args.no_plots:
-        plot_summary(read_runs(out / "runs.jsonl"), out / "distributions.png")
+        plot_summary(read_runs(out / "runs.jsonl"), out / "distributions.png",
+                     summary["criterion"].get("limits"))  # fmt: skip
     print(
         f"campaign {camp.name}: {summary['runs']} runs ({status_line(summary['statuses'])}), "
         f"{summary['runs_per_s'] or 0:.1f} runs/s"

@@ -46,3 +46,17 @@ def load_points(sc, signals: dict[str, np.ndarray]) -> np.ndarray:
         arms = rot @ np.array(sc.team_payload.attach_m).T  # (T, 3, N)
         return signals["load_pos"][:, None, :] + arms.transpose(0, 2, 1)
     return bar_ends(signals["load_pos"], signals["load_att"], sc.load.length_m)
+
+
+def payload_name(sc) -> str:
+    """What the payload is, to label it: a team's kind (``box``, ``plate`` ...), else ``bar``."""
+    return sc.payload.kind if sc.plant == "team" else "bar"
+
+
+def fitted_box(points: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds ``(lo, hi)`` (3,) of ``points`` (..., 3), ``margin`` [m] on every side.
+
+    NaN is ignored. A view fitted to the data, to be drawn at equal scales.
+    """
+    pts = points.reshape(-1, 3)
+    return np.nanmin(pts, axis=0) - margin, np.nanmax(pts, axis=0) + margin

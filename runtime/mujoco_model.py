@@ -11,7 +11,10 @@ with its full inertia tensor (any rigid payload of a team: its attachment points
 from ``runtime/team.py``). Each cable is a spatial tendon between an end-effector site
 and an attachment site with a dead-band spring (``springlength="0 L"``): no force up to its
 length, ``k (l - L)`` beyond it, the same pull-only spring as ``symbolic/payload.py``
-(undamped: MuJoCo's tendon damping would also act while slack). With ``sensors`` each
+(MuJoCo's tendon damping would also act while slack, so the tendons are undamped; with
+``cable_dampers`` a motor on each tendon carries the cable's damper, set every step by
+``set_cable_dampers`` to what the project's cable adds to the spring: the tension
+``max(0, k s + c s_dot)`` while taut, zero while slack). With ``sensors`` each
 vehicle carries what a flight computer reads: the position, world velocity, attitude
 quaternion and gyro (body rates) at its centre of mass, and each joint's angle and rate.
 """
@@ -28,8 +31,18 @@ def _v(values) -> str:
     return " ".join(repr(float(v)) for v in values)
 
 
-def mjcf(sc: Scenario, dt: float, integrator: str = "RK4", sensors: bool = False) -> str:
-    """The MJCF text of the scenario's swinging plant, ``integrator`` at step ``dt`` [s]."""
+def mjcf(
+    sc: Scenario,
+    dt: float,
+    integrator: str = "RK4",
+    sensors: bool = False,
+    cable_dampers: bool = False,
+) -> str:
+    """The MJCF text of the scenario's swinging plant, ``integrator`` at step ``dt`` [s].
+
+    ``cable_dampers``: a motor on each cable after the agents' seven each (its force set by
+    ``set_cable_dampers`` before every step).
+    """
     agents = []
     for i, a in enumerate(sc.agents, start=1):
         arm = a.arm
@@ -60,7 +73,10 @@ def mjcf(sc: Scenario, dt: float, integrator: str = "RK4", sensors: bool = False
             motors += f'<motor site="rotor{i}" gear="{gear}" ctrllimited="false"/>'
         for k in range(1, 4):
             motors += f'<motor joint="eta{k}_{i}" gear="1" ctrllimited="false"/>'
-    p = sc.team_payload if sc.plant == "team" else sc.payload.params(sc.load)
+    p = cable_params(sc)
+    if cable_dampers:
+        for i in range(len(p.cable_length_m)):
+            motors += f'<motor tendon="cable{i + 1}" gear="1" ctrllimited="false"/>'
     sites = "".join(f'<site name="a{i + 1}" pos="{_v(pt)}"/>' for i, pt in enumerate(p.attach_m))
     bar = (
         f'<body name="bar"><freejoint/><inertial pos="0 0 0" mass="{p.mass_kg!r}" '
@@ -93,6 +109,33 @@ def mjcf(sc: Scenario, dt: float, integrator: str = "RK4", sensors: bool = False
     )
 
 
+def cable_params(sc: Scenario):
+    """The payload and cable parameters of a scenario's swinging or team plant."""
+    return sc.team_payload if sc.plant == "team" else sc.payload.params(sc.load)
+
+
+def n_agents(model) -> int:
+    """The model's aerial manipulators (bodies ``uav1`` … ``uavN``)."""
+    return sum(model.body(i).name.startswith("uav") for i in range(model.nbody))
+
+
+def set_cable_dampers(model, data, sc: Scenario) -> None:
+    """Each cable's damper force, from the tendons' lengths and rates of ``data``.
+
+    The project's cable pulls with ``T = max(0, k s + c s_dot)`` while its stretch ``s``
+    is positive and not at all while slack; MuJoCo's dead-band spring gives ``k s``, so the
+    motor adds ``T - k s`` (a tension: negative along the tendon). Call it after
+    ``mj_step1`` (lengths and rates of the current state), before ``mj_step2``.
+    """
+    p = cable_params(sc)
+    first = 7 * n_agents(model)
+    for i, length in enumerate(p.cable_length_m):
+        s = data.ten_length[i] - length
+        spring = p.stiffness_n_m[i] * s
+        extra = max(-spring, p.damping_n_s_m[i] * data.ten_velocity[i]) if s > 0 else 0.0
+        data.ctrl[first + i] = -extra
+
+
 def zyx_quaternion(euler) -> np.ndarray:
     """``[w, x, y, z]`` of ``Rz(psi) Ry(theta) Rx(phi)``."""
     x, y, z, w = Rotation.from_euler("ZYX", [euler[2], euler[1], euler[0]]).as_quat()
@@ -103,7 +146,7 @@ def set_state(model, data, x: np.ndarray, n_agent: int) -> None:
     """MuJoCo's ``qpos``/``qvel`` from the project's swing state (agents, then payload)."""
     import mujoco
 
-    n = model.nu // 7  # seven motors per agent
+    n = n_agents(model)
     for i in range(n):
         q, q_dot = x[n_agent * i : n_agent * i + 9], x[n_agent * i + 9 : n_agent * i + 18]
         j = model.jnt_qposadr[model.body_jntadr[model.body(f"uav{i + 1}").id]]
@@ -137,4 +180,4 @@ def apply_inputs(model, data, thrust, torque, joint_torque) -> None:
     ctrl = []
     for i in range(len(thrust)):
         ctrl += [thrust[i], *torque[:, i], *joint_torque[:, i]]
-    data.ctrl[:] = ctrl
+    data.ctrl[: len(ctrl)] = ctrl  # the agents' motors first (then the cables' dampers)

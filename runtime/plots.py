@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from runtime.engine import RunResult  # noqa: E402
-from runtime.geometry import load_points  # noqa: E402
+from runtime.geometry import fitted_box, load_points, payload_name  # noqa: E402
 from runtime.scenario import Scenario  # noqa: E402
 
 #: Agent i's colour: matplotlib's cycle (C0 tab:blue, C1 tab:orange, ...), for any N.
@@ -35,20 +35,23 @@ def _mark_step(ax, sc: Scenario):
         ax.axvline(sc.events.load_mass_step_time_s, color="0.5", ls=":", lw=1)
 
 
-def equal_axes_3d(ax, points: np.ndarray) -> None:
-    """Limits of a 3-D axes with the same scale on x, y and z around ``points`` (n, 3)."""
-    lo, hi = points.min(axis=0), points.max(axis=0)
-    centre, half = (lo + hi) / 2, max(float((hi - lo).max()) / 2, 0.5)
-    ax.set_xlim(centre[0] - half, centre[0] + half)
-    ax.set_ylim(centre[1] - half, centre[1] + half)
-    ax.set_zlim(centre[2] - half, centre[2] + half)
-    ax.set_box_aspect((1, 1, 1))
+def equal_axes_3d(ax, points: np.ndarray, margin: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+    """A 3-D axes fitted to ``points`` (n, 3) plus ``margin`` [m], at equal scales.
+
+    The box's sides are in proportion to the ranges of x, y and z; returns ``(lo, hi)``.
+    """
+    lo, hi = fitted_box(points, margin)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
+    ax.set_box_aspect(tuple(hi - lo), zoom=1.3)
+    return lo, hi
 
 
 def fig_paths(sc: Scenario, res: RunResult, path: Path):
     """Fig. 4: 3-D paths of load, end-effectors and quadrotors, with the obstacle."""
     s = res.signals
-    fig = plt.figure(figsize=(9, 8))
+    fig = plt.figure(figsize=(12, 7))
     ax = fig.add_subplot(projection="3d")
     ax.plot(*s["load_pos_des"].T, "k--", lw=1, label="load, desired")
     ax.plot(*s["load_pos"].T, "k", lw=1.5, label="load")
@@ -59,7 +62,16 @@ def fig_paths(sc: Scenario, res: RunResult, path: Path):
     # the payload and its cables from the recorded geometry, every 10 s (a team's payload as
     # the outline of its attachment points)
     ends = load_points(sc, s)
-    what = "payload" if sc.plant == "team" else "bar"
+    what = payload_name(sc)
+    o = np.array(sc.obstacle.position_m)
+    radius_r = sc.obstacle.safety_distance_m
+    radius_big = max(a.controller.activation_radius_m for a in sc.agents)
+    # the rings' extent in x and y, at a height the paths already span
+    ring = o[:2] + max(radius_r, radius_big) * np.array([[1.0, 1.0], [-1.0, -1.0]])
+    ring = np.c_[ring, s["load_pos"][:2, 2]]
+    pts = np.concatenate([s["uav_pos"].reshape(-1, 3), s["ee_pos"].reshape(-1, 3),
+                          s["load_pos"], s["load_pos_des"], ends.reshape(-1, 3), ring])  # fmt: skip
+    lo, hi = equal_axes_3d(ax, pts)
     for n, k in enumerate(np.unique(np.searchsorted(res.t, np.arange(0, res.t[-1] + 1e-9, 10)))):
         k = min(k, res.t.size - 1)
         outline = np.concatenate([ends[k], ends[k][:1]]) if ends.shape[1] > 2 else ends[k]
@@ -72,11 +84,8 @@ def fig_paths(sc: Scenario, res: RunResult, path: Path):
         k = min(k, res.t.size - 1)
         ax.scatter(*s["load_pos"][k], color="k", marker="*", s=90,
                    label=f"load-mass step ({sc.events.load_mass_step_time_s:g} s)")  # fmt: skip
-    o = np.array(sc.obstacle.position_m)
-    z = np.linspace(s["load_pos"][:, 2].min() - 0.5, s["uav_pos"][..., 2].max() + 0.3, 2)
+    z = np.array([lo[2], hi[2]])
     th = np.linspace(0, 2 * np.pi, 60)
-    radius_r = sc.obstacle.safety_distance_m
-    radius_big = sc.agents[0].controller.activation_radius_m
     if sc.obstacle.shape == "pole":
         ax.plot([o[0], o[0]], [o[1], o[1]], z, color="red", lw=3, label="obstacle (pole)")
         for n, zz in enumerate((z[0], np.mean(s["uav_pos"][..., 2]))):
@@ -87,14 +96,12 @@ def fig_paths(sc: Scenario, res: RunResult, path: Path):
                 ax.plot(*circle, zz, style, lw=0.8, label=label)
     else:
         ax.scatter(*o, color="red", s=40, label="obstacle (point)")
-    pts = np.concatenate([s["uav_pos"].reshape(-1, 3), s["load_pos"], o[None, :]])
-    equal_axes_3d(ax, pts)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
     ax.set_title("Paths of the load, end-effectors and quadrotors (equal axis scales)")
-    ax.legend(loc="upper left", fontsize=7, ncol=2)
-    fig.tight_layout()
+    ax.legend(loc="upper left", fontsize=8, ncol=2)
+    fig.subplots_adjust(left=0.0, right=1.0, bottom=0.0, top=0.95)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -255,31 +262,35 @@ def fig_uav_errors(sc: Scenario, res: RunResult, path: Path):
 
 
 def fig_joints(sc: Scenario, res: RunResult, path: Path):
-    """Fig. 9: end-effector tracking (the paper's Fig. 9) next to the joint angles."""
+    """Fig. 9: end-effector tracking (the paper's Fig. 9) next to the joint angles.
+
+    One row per agent: its end-effector's x, y, z against their references, then its arm's
+    three joints against the NSB's references.
+    """
     s, t = res.signals, res.t
     n = s["uav_pos"].shape[1]
-    fig, axes = plt.subplots(3, 2 * n, figsize=(7.5 * n, 7.5), sharex=True, squeeze=False)
-    for i in range(s["uav_pos"].shape[1]):
-        c = AGENT_COLORS[i]
-        ee_ax, joint_ax = axes[:, 2 * i], axes[:, 2 * i + 1]
-        for k, n in enumerate("xyz"):
-            ax = ee_ax[k]
+    fig, axes = plt.subplots(n, 6, figsize=(18, 2.6 * n + 0.9), sharex=True, squeeze=False)
+    for i in range(n):
+        c = AGENT_COLORS[i % len(AGENT_COLORS)]
+        for k, name in enumerate("xyz"):
+            ax = axes[i, k]
             ax.plot(t, s["ee_pos_des"][:, i, k], "k--", lw=1, label="reference")
             ax.plot(t, s["ee_pos"][:, i, k], color=c, lw=1.2, label="end-effector")
-            ax.set_ylabel(f"{n} [m]")
+            ax.set_ylabel(f"{name} [m]")
+            ax.set_title(f"end-effector {i + 1}: {name} (world)", fontsize=10)
             _mark_step(ax, sc)
-            ax = joint_ax[k]
+            ax = axes[i, 3 + k]
             ax.plot(t, np.degrees(s["eta_des"][:, i, k]), "k--", lw=1, label="NSB reference")
             ax.plot(t, np.degrees(s["eta"][:, i, k]), color=c, lw=1.2, label="joint")
             ax.set_ylabel(f"eta{k + 1} [deg]")
+            ax.set_title(f"arm {i + 1}: joint {k + 1}", fontsize=10)
             _mark_step(ax, sc)
-        ee_ax[0].set_title(f"end-effector {i + 1} (world)")
-        joint_ax[0].set_title(f"arm {i + 1} joints")
-        ee_ax[0].legend(fontsize=7)
-        joint_ax[0].legend(fontsize=7)
+        axes[i, 0].legend(fontsize=8)
+        axes[i, 3].legend(fontsize=8)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
-    fig.suptitle("End-effector tracking and arm joints (dotted line: load-mass step)")
+    fig.suptitle("End-effector tracking and arm joints, one row per agent "
+                 "(dotted line: load-mass step)")  # fmt: skip
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

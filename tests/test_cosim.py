@@ -1,10 +1,11 @@
 """``examples/mujoco_cosim.py``: the packaged controllers flying a MuJoCo model of the scenario.
 
-MuJoCo integrates the bodies (semi-implicit Euler, 1 ms, undamped tendons), the package runs
+MuJoCo integrates the bodies (semi-implicit Euler, 1 ms, the cables' dampers as the
+project's), the package runs
 at 500 Hz from MuJoCo's sensors (and, for the load-aware one, the cables' directions read
 from MuJoCo's sites): nothing of the project's integrator or closed-loop code is in that
 loop. Each is compared with the project's own run of the same scenario (RK4, the continuous
-controller from the library, damped cables).
+controller from the library).
 """
 
 from __future__ import annotations
@@ -50,8 +51,8 @@ def test_cosim_flies_as_the_project_flies(flights):
     """MuJoCo + package against the runtime's run: load and end-effectors within 1 mm.
 
     Measured at most over 5 s: paper 0.26 mm (load), 0.15 mm (end-effectors); load-aware
-    0.046 and 0.051 mm. The hold is most of it, the rest the integrator and the cables'
-    damping.
+    0.046 and 0.051 mm (the same with MuJoCo's cables undamped: the damping's share is
+    below 0.1 µm). The hold is most of it, the rest the integrator.
     """
     flight, res = flights
     idx = np.searchsorted(flight.t, res.t)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from runtime.mujoco_model import apply_inputs, mjcf, set_state
+from runtime.mujoco_model import apply_inputs, mjcf, set_cable_dampers, set_state
 from runtime.scenario import load_scenario
 from runtime.simulate import initial_state
 
@@ -65,6 +65,61 @@ def test_kinematics_match_mujoco(lib, setup, rng):
             # the tendon is the chord from the end-effector to its attachment point
             chord = np.linalg.norm(ee[i] - out["attach_pos"][:, i])
             assert abs(data.ten_length[i] - chord) <= 1e-12
+
+
+def test_cable_dampers_give_the_projects_pull_only_cables(lib, rng):
+    """With the cables damped (2 N s/m), MuJoCo's bar, its tendons' dead-band springs plus
+    the damper motors set by ``set_cable_dampers``, accelerates as the project's payload
+    (``payload_dynamics``) at random states, taut and slack, the end-effectors moving:
+    within 1e-9 relative. Without the dampers the two differ by the damping force."""
+    sc = load_scenario(SWING)
+    assert min(sc.payload.params(sc.load).damping_n_s_m) > 0
+    params = sc.param_arrays(lib.parameter_fields)
+    kin, pay = lib.function("ee_kinematics"), lib.function("payload_dynamics")
+    damped = mujoco.MjModel.from_xml_string(mjcf(sc, 1e-3, cable_dampers=True))
+    bare = mujoco.MjModel.from_xml_string(mjcf(sc, 1e-3))
+    x0 = initial_state(sc, lib, params)
+    slack = taut = 0
+    for trial in range(30):
+        x = random_state(rng, x0)
+        if trial % 3 == 0:  # the bar lifted towards the end-effectors: a cable or both slack
+            x[2 * N_AGENT + 2] += rng.uniform(0.1, 0.5)
+        ee, ee_vel = [], []
+        for i in range(2):
+            q, q_dot = x[N_AGENT * i : N_AGENT * i + 9], x[N_AGENT * i + 9 : N_AGENT * i + 18]
+            k = kin(q=q, arm=params["arm"][:, i])
+            ee.append(np.ravel(k["ee"]))
+            ee_vel.append(np.ravel(k["J"] @ q_dot))
+        out = pay(x_payload=x[2 * N_AGENT :], ee_pos=np.column_stack(ee),
+                  ee_vel=np.column_stack(ee_vel), payload=params["payload"],
+                  world=params["world"])  # fmt: skip
+        want = np.r_[np.ravel(out["x_dot"])[3:6], np.ravel(out["x_dot"])[10:13]]
+        got = {}
+        for name, model in (("damped", damped), ("bare", bare)):
+            data = mujoco.MjData(model)
+            set_state(model, data, x, N_AGENT)  # mj_forward: the tendons' lengths and rates
+            if name == "damped":
+                set_cable_dampers(model, data, sc)
+                mujoco.mj_forward(model, data)
+            d = model.jnt_dofadr[model.body_jntadr[model.body("bar").id]]
+            got[name] = data.qacc[d : d + 6].copy()
+        taut_now = np.ravel(out["taut"]) > 0
+        slack += int((~taut_now).any())
+        taut += int(taut_now.any())
+        scale = 1 + np.abs(want).max()
+        assert np.abs(got["damped"] - want).max() <= 1e-9 * scale
+        if taut_now.any() and np.abs(np.ravel(out["tension"])).max() > 0:
+            assert np.abs(got["bare"] - want).max() > 1e-6 * scale  # the dampers matter
+    assert slack and taut  # both cases were met
+    # a cable just taut and shortening fast: spring plus damper never push (pull-only)
+    data = mujoco.MjData(damped)
+    p = sc.payload.params(sc.load)
+    k, c, length = p.stiffness_n_m[0], p.damping_n_s_m[0], p.cable_length_m[0]
+    for stretch, rate in [(1e-4, -5.0), (1e-4, 5.0), (-1e-3, 3.0), (2e-3, -0.1)]:
+        data.ten_length[0], data.ten_velocity[0] = length + stretch, rate
+        set_cable_dampers(damped, data, sc)
+        tension = k * max(stretch, 0.0) - data.ctrl[14]  # the spring's pull, the damper's
+        assert tension == pytest.approx(max(0.0, k * stretch + c * rate) if stretch > 0 else 0)
 
 
 def project_rk4(lib, sc, params, x, inputs, n, dt):

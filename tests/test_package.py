@@ -272,7 +272,8 @@ def _bar_state(rng):
 
 
 def test_load_aware_references_are_the_closed_loops(lib, load_aware_api, rng):
-    """The package's generator against the closed loop's own references (the generated
+    """The package's generator and the library's measured route
+    (``load_aware_measured_references``) against the closed loop's own references (the generated
     ``swing_load_aware_coupling`` that the runtime runs, on a state with two agents, a
     swinging bar and a correction filter off zero): tilt-aware, the swing feedback on, its
     swing rate against the measured end-effectors and part of it on the collocated path.
@@ -327,6 +328,17 @@ def test_load_aware_references_are_the_closed_loops(lib, load_aware_api, rng):
     np.testing.assert_allclose(
         np.array(state.filter), filt + 0.004 * want["filter_rate"][:24], atol=1e-14
     )
+    # the library's route takes the same measurement (attachment points, each agent's q)
+    route = lib.function("load_aware_measured_references")(
+        load_ref=load_ref, attach_position=pos, attach_velocity=vel, filter=filt,
+        load_aware=p["load_aware"], world=p["world"],
+        q=np.column_stack([x[n_agent * i : n_agent * i + 9] for i in range(2)]),
+        q_dot=np.column_stack([x[n_agent * i + 9 : n_agent * i + 18] for i in range(2)]),
+        arm_nominal=p["arm_nominal"], ctrl=p["ctrl"],
+    )  # fmt: skip
+    for k in ("p", "v", "a", "arm_v", "arm_a"):
+        np.testing.assert_allclose(route[k], want[f"{k}_d"], atol=1e-12)
+    np.testing.assert_allclose(route["filter_rate"], want["filter_rate"][:24], atol=1e-12)
 
 
 def test_load_from_cables_puts_each_point_a_stretched_cable_below_its_end_effector(
@@ -351,6 +363,16 @@ def test_load_from_cables_puts_each_point_a_stretched_cable_below_its_end_effect
         np.testing.assert_allclose(
             m.velocity[3 * i : 3 * i + 3], ee_dot[:, i] + length * rate[:, i], atol=1e-14
         )
+    route = lib.function("load_aware_measured_load_from_cables")(
+        ee_position=ee,
+        ee_velocity=ee_dot,
+        direction=direction,
+        direction_rate=rate,
+        load_aware=vectors["load_aware"],
+        world=vectors["world"],
+    )  # fmt: skip  (the library's route: the same numbers)
+    np.testing.assert_allclose(np.ravel(route["position"], "F"), m.position, atol=1e-14)
+    np.testing.assert_allclose(np.ravel(route["velocity"], "F"), m.velocity, atol=1e-14)
 
 
 def test_end_effector_is_the_librarys_kinematics(lib, load_aware_api, vectors, rng):
@@ -362,6 +384,11 @@ def test_end_effector_is_the_librarys_kinematics(lib, load_aware_api, vectors, r
     want = lib.function("ee_kinematics")(q=q, arm=vectors["arm"])
     np.testing.assert_allclose(pos, want["ee"], atol=1e-14)
     np.testing.assert_allclose(vel, want["J"] @ q_dot, atol=1e-13)
+    route = lib.function("load_aware_measured_end_effector")(
+        q=q, q_dot=q_dot, arm_nominal=vectors["arm"]
+    )
+    np.testing.assert_allclose(np.ravel(route["position"]), pos, atol=1e-14)
+    np.testing.assert_allclose(np.ravel(route["velocity"]), vel, atol=1e-14)
 
 
 @pytest.mark.parametrize(

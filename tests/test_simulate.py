@@ -186,3 +186,29 @@ def test_missing_scenario_is_one_line_exit_2(tmp_path):
     assert res.returncode == 2
     assert "Traceback" not in res.stderr and "nope.toml" in res.stderr
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("which", ["paper", "matched"])
+def test_the_committed_metrics_are_a_fresh_runs(paper_run, matched_run, which):
+    """docs/figures/<which>_metrics.json (what the README's table quotes) equals a fresh
+    run's metrics in every figure but the timings and the provenance (1e-12 relative)."""
+    _, _, m = paper_run if which == "paper" else matched_run
+    committed = json.loads((ROOT / "docs" / "figures" / f"{which}_metrics.json").read_text())
+    skip = {"wall_time_s", "real_time_factor", "provenance"}
+
+    def flat(d, prefix=""):
+        for k, v in d.items():
+            if k in skip:
+                continue
+            if isinstance(v, dict):
+                yield from flat(v, f"{prefix}{k}.")
+            else:
+                yield f"{prefix}{k}", v
+
+    fresh, old = dict(flat(m)), dict(flat(committed))
+    assert fresh.keys() == old.keys()
+    for k, v in fresh.items():
+        if isinstance(v, float):
+            assert v == pytest.approx(old[k], rel=1e-12, abs=1e-15), k
+        else:
+            assert v == old[k], k

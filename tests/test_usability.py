@@ -402,82 +402,6 @@ def test_thrust_the_references_need_brackets_the_paper_runs_thrust():
     assert np.isclose(need[0, 0], (0.9 + 0.3 + 0.05) * 9.81)  # at rest: the weight
 
 
-def test_animation_draws_the_recorded_geometry_and_writes_a_video(tmp_path, lib):
-    """python -m runtime.animate: the drawn arm ends at the recorded end-effector (1e-9 m:
-    the drawing's rotation and the arm's kinematics agree with the plant's), the MP4 holds
-    one frame per 1/20 s of the run and its frames change; --format gif writes a GIF."""
-    from runtime.animate import frames
-
-    out = tmp_path / "run"
-    assert simulate("--duration", "3", "--scenario", "scenarios/paper_swing.toml",
-                    "--out", str(out)).returncode == 0  # fmt: skip
-    f = frames(out, lib, fps=20.0, speed=1.0)
-    for i in range(2):
-        assert np.abs(f["arms"][i][:, -1] - f["ee"][:, i]).max() <= 1e-9
-    res = subprocess.run([sys.executable, "-m", "runtime.animate", str(out)], cwd=ROOT,
-                         capture_output=True, text=True, timeout=300)  # fmt: skip
-    assert res.returncode == 0, res.stderr
-    import imageio_ffmpeg
-
-    reader = imageio_ffmpeg.read_frames(str(out / "animation.mp4"))
-    meta = next(reader)
-    shots = [np.frombuffer(b, np.uint8) for b in reader]
-    assert meta["size"] == (960, 416) and len(shots) == 61
-    assert np.abs(shots[0].astype(int) - shots[-1].astype(int)).mean() > 0.1
-    gif = subprocess.run([sys.executable, "-m", "runtime.animate", str(out), "--format", "gif",
-                          "--fps", "5"], cwd=ROOT, capture_output=True, text=True, timeout=300)  # fmt: skip
-    assert gif.returncode == 0, gif.stderr
-    from PIL import Image
-
-    with Image.open(out / "animation.gif") as im:
-        assert im.n_frames == 16
-    bad = subprocess.run([sys.executable, "-m", "runtime.animate", str(tmp_path / "none")],
-                         cwd=ROOT, capture_output=True, text=True)  # fmt: skip
-    assert bad.returncode == 2 and "no result.npz" in bad.stderr
-
-
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-
-
-def _chromium(url: str, *extra: str) -> subprocess.CompletedProcess:
-    cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
-           "--enable-logging=stderr", "--v=0", "--virtual-time-budget=5000",
-           "--window-size=1000,700", "--host-resolver-rules=MAP * ~NOTFOUND",  # offline
-           *extra, url]  # fmt: skip
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-
-
-@pytest.mark.skipif(CHROMIUM is None, reason="no chromium (.ci/run installs it)")
-def test_browser_replay_loads_offline_and_plays(tmp_path):
-    """python -m runtime.replay writes one self-contained HTML file (no network: plotly.js
-    inline); in headless Chromium it loads without console errors, stays at its first frame
-    until played, and after play shows a later frame, on screen too."""
-    out = tmp_path / "run"
-    assert simulate("--duration", "4", "--out", str(out)).returncode == 0
-    res = subprocess.run([sys.executable, "-m", "runtime.replay", str(out)], cwd=ROOT,
-                         capture_output=True, text=True, timeout=300)  # fmt: skip
-    assert res.returncode == 0, res.stderr
-    page = out / "replay.html"
-    html = page.read_text()
-    assert re.findall(r"<script[^>]*\ssrc=", html) == []  # everything inline
-    url = page.as_uri()
-    still, played = _chromium(url, "--dump-dom"), _chromium(url + "#play", "--dump-dom")
-    for run in (still, played):
-        assert run.returncode == 0, run.stderr[-2000:]
-        assert "replay ready: 17 frames" in run.stderr  # 4 s at 4 frames per second
-        assert "Uncaught" not in run.stderr and "ERROR:CONSOLE" not in run.stderr
-    assert 'data-frame="0"' in still.stdout
-    frame = re.search(r'data-frame="(\d+)"', played.stdout)
-    assert frame and int(frame.group(1)) > 0
-    from PIL import Image, ImageChops
-
-    shots = []
-    for name, suffix in (("first.png", ""), ("played.png", "#play")):
-        assert _chromium(url + suffix, f"--screenshot={tmp_path / name}").returncode == 0
-        shots.append(Image.open(tmp_path / name).convert("RGB"))
-    assert ImageChops.difference(*shots).getbbox() is not None
-
-
 def test_make_mcu_says_what_it_installs_and_asks_first(tmp_path):
     """Without the cross compiler and without INSTALL=yes, make mcu names the packages it
     needs and stops (exit 2) instead of installing them."""
@@ -489,3 +413,17 @@ def test_make_mcu_says_what_it_installs_and_asks_first(tmp_path):
     assert "gcc-arm-none-eabi libnewlib-arm-none-eabi" in res.stdout
     assert "installing" not in res.stdout
     assert "run make mcu INSTALL=yes" in res.stderr
+
+
+def test_make_run_builds_only_the_main_library_and_says_how_long():
+    """make run generates and compiles the main library alone (make codegen adds the team
+    libraries) and, before a first build, prints the time a fresh clone takes."""
+    make = shutil.which("make")
+    run = subprocess.run([make, "-n", "run"], cwd=ROOT, capture_output=True, text=True)
+    full = subprocess.run([make, "-n", "codegen"], cwd=ROOT, capture_output=True, text=True)
+    assert run.returncode == 0 and full.returncode == 0, run.stderr + full.stderr
+    assert "runtime.simulate --replay" in run.stdout and "-m codegen --if-stale" in run.stdout
+    assert "--agents" not in run.stdout and "generated/team/" not in run.stdout
+    assert "--agents" in full.stdout  # the team libraries: make codegen
+    minutes = re.search(r"make run: about (\d+) min on a fresh clone", run.stdout)
+    assert minutes and 1 <= int(minutes.group(1)) <= 5
