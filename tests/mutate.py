@@ -1,12 +1,14 @@
 """``make mutate``: plant plausible bugs one at a time; some test must kill each.
 
 Each mutation is a textual edit of one source line of ``symbolic/`` (or of the parameter
-wiring in ``codegen/``): a sign flipped, an index swapped, a frame forgotten, a term dropped
+wiring in ``codegen/``, or of the numbers ``runtime/`` computes: metrics, the criterion,
+payload shapes, noise): a sign flipped, an index swapped, a frame forgotten, a term dropped
 or doubled, the wrong parameter used. For each, in a scratch copy
 of the repository (the working tree is never touched): apply it, regenerate the C
 (``python -m codegen``), check that the generated code changed (else the mutation is
 meaningless and reported ``NO EFFECT``), compile (``make lib``, ``-O1`` to save time), run
 the relevant test files with ``pytest -x`` and record the first failing test. A mutation
+of ``runtime/`` changes no C: it runs on the unmutated library, compiled once. A mutation
 that no test kills is reported ``SURVIVED``; the exit code is 1 if any survived or had no
 effect. Not part of ``make test`` (about 25 s per mutation here).
 
@@ -42,6 +44,7 @@ MEAS = "tests/test_load_measurement.py"
 PKGT = "tests/test_package.py"
 TEAM = "tests/test_team.py"
 TEAM3 = ("team_load_aware", 3)
+METRIC, KINDS = "tests/test_metrics.py", "tests/test_payload_kinds.py"
 
 
 @dataclass(frozen=True)
@@ -833,6 +836,174 @@ MUTATIONS = (
         ("tests/test_codegen.py",),
         "a target out of the arm's reach makes the joints' reference rates infinite",
     ),
+    Mutation(
+        "metrics_recovery_at_first_exit",
+        "runtime/metrics.py",
+        "float(t[above[-1]] - t_step + (t[1] - t[0]))",
+        "float(t[above[0]] - t_step + (t[1] - t[0]))",
+        (METRIC,),
+        "the recovery time taken at the first exit from the band, not the last",
+    ),
+    Mutation(
+        "metrics_settle_time_ignored",
+        "runtime/metrics.py",
+        "    settled = t >= sc.simulation.settle_time_s\n    m = {",
+        "    settled = t >= 0.0 * sc.simulation.settle_time_s\n    m = {",
+        (METRIC,),
+        "the settled window starting at t = 0",
+    ),
+    Mutation(
+        "metrics_rms_as_mean_magnitude",
+        "runtime/metrics.py",
+        'return {"rms_m": float(np.sqrt(np.mean(err**2))), "max_m": float(err.max())}',
+        'return {"rms_m": float(np.mean(np.abs(err))), "max_m": float(err.max())}',
+        (METRIC,),
+        "the RMS error computed as a mean magnitude",
+    ),
+    Mutation(
+        "metrics_tilt_includes_yaw",
+        "runtime/metrics.py",
+        'm["max_roll_pitch_rad"] = float(np.abs(s["uav_euler"][..., :2]).max())',
+        'm["max_roll_pitch_rad"] = float(np.abs(s["uav_euler"][..., :3]).max())',
+        (METRIC,),
+        "the largest roll or pitch counting the yaw",
+    ),
+    Mutation(
+        "metrics_tension_horizontal",
+        "runtime/metrics.py",
+        'float(s["tension"][..., 2].min()) if sc.plant',
+        'float(s["tension"][..., 0].min()) if sc.plant',
+        (METRIC,),
+        "the smallest cable tension read from its x part",
+    ),
+    Mutation(
+        "metrics_distance_mean",
+        "runtime/metrics.py",
+        '"min_distance_m": [float(v) for v in dist.min(axis=0)],',
+        '"min_distance_m": [float(v) for v in dist.mean(axis=0)],',
+        (METRIC,),
+        "the closest obstacle distance as a mean",
+    ),
+    Mutation(
+        "metrics_active_time_in_samples",
+        "runtime/metrics.py",
+        "float(v) for v in active.sum(axis=0) * (t[1] - t[0] if t.size > 1 else 0)",
+        "float(v) for v in active.sum(axis=0) * 1.0",
+        (METRIC,),
+        "the obstacle task's active time counted in samples, not seconds",
+    ),
+    Mutation(
+        "metrics_slack_events_on_tightening",
+        "runtime/metrics.py",
+        "events = [int(v) for v in (taut[:-1] & ~taut[1:]).sum(axis=0)]",
+        "events = [int(v) for v in (~taut[:-1] & taut[1:]).sum(axis=0)]",
+        (METRIC,),
+        "slack events counted when a cable tightens",
+    ),
+    Mutation(
+        "metrics_residual_swing_is_the_swing",
+        "runtime/metrics.py",
+        '"residual_rms_after_settle_m": rms(residual),',
+        '"residual_rms_after_settle_m": rms(swing),',
+        (METRIC,),
+        "the residual swing's RMS taken of the raw swing",
+    ),
+    Mutation(
+        "criterion_peak_against_rms",
+        "runtime/metrics.py",
+        '"load_error_max_m": None if lp["max_m"] is None else lp["max_m"] <= c.load_error_max_m,',
+        '"load_error_max_m": None if lp["max_m"] is None else lp["rms_m"] <= c.load_error_max_m,',
+        (METRIC,),
+        "the peak bound checked against the RMS error",
+    ),
+    Mutation(
+        "criterion_recovery_ignores_the_end",
+        "runtime/metrics.py",
+        'if lp["recovery_time_s"] <= bound_s and not lp["outside_band_at_end"]:',
+        'if lp["recovery_time_s"] <= bound_s:',
+        (METRIC,),
+        "a run that ends outside the band counted as recovered",
+    ),
+    Mutation(
+        "noise_channels_interleaved",
+        "runtime/simulate.py",
+        "std = np.repeat([n.position_std_m, n.angle_std_rad, n.joint_std_rad], 3)",
+        "std = np.tile([n.position_std_m, n.angle_std_rad, n.joint_std_rad], 3)",
+        (METRIC,),
+        "the measurement noise's standard deviations on the wrong channels",
+    ),
+    Mutation(
+        "geometry_bar_ends_swapped",
+        "runtime/geometry.py",
+        "return np.stack([load_pos - 0.5 * length * d, load_pos + 0.5 * length * d], axis=1)",
+        "return np.stack([load_pos + 0.5 * length * d, load_pos - 0.5 * length * d], axis=1)",
+        (METRIC,),
+        "the drawn bar's ends swapped between the cables",
+    ),
+    Mutation(
+        "geometry_quaternion_transposed",
+        "runtime/geometry.py",
+        "np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),",
+        "np.stack([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)], -1),",
+        (METRIC,),
+        "the drawn team payload's rotation partly transposed",
+    ),
+    Mutation(
+        "campaign_scale_added",
+        "runtime/campaign.py",
+        'v = np.asarray(current, float) * rng.uniform(spec["low"], spec["high"])',
+        'v = np.asarray(current, float) + rng.uniform(spec["low"], spec["high"])',
+        (METRIC,),
+        "a scale draw added to the value instead of multiplying it",
+    ),
+    Mutation(
+        "team_box_moments_swapped",
+        "runtime/team.py",
+        "moments = m / 12 * np.array([ly**2 + lz**2, lx**2 + lz**2, lx**2 + ly**2])",
+        "moments = m / 12 * np.array([lx**2 + lz**2, ly**2 + lz**2, lx**2 + ly**2])",
+        (KINDS,),
+        "a plate's or box's x and y moments swapped",
+    ),
+    Mutation(
+        "team_triangle_lamina_doubled",
+        "runtime/team.py",
+        "flat = m * a**2 / 24  # a thin equilateral triangle about its centroid",
+        "flat = m * a**2 / 12  # a thin equilateral triangle about its centroid",
+        (KINDS,),
+        "the triangle's lamina moment twice too large",
+    ),
+    Mutation(
+        "team_bar_radius_term",
+        "runtime/team.py",
+        "side = m * (3 * r**2 + length**2) / 12",
+        "side = m * (r**2 + length**2) / 12",
+        (KINDS,),
+        "the bar's transverse moment with the wrong radius term",
+    ),
+    Mutation(
+        "team_offset_added",
+        "runtime/team.py",
+        "points = points - np.array(self.com_offset_m, float)",
+        "points = points + np.array(self.com_offset_m, float)",
+        (KINDS,),
+        "the attachment points shifted towards the centre of mass's offset",
+    ),
+    Mutation(
+        "team_per_cable_first_value",
+        "runtime/team.py",
+        "    return tuple(float(v) for v in values)\n",
+        "    return (float(values[0]),) * n\n",
+        (KINDS,),
+        "every cable given the first cable's length, stiffness and damping",
+    ),
+    Mutation(
+        "team_rest_mean_stretch",
+        "runtime/team.py",
+        "reach = np.array(payload.cable_length_m) + stretch",
+        "reach = np.array(payload.cable_length_m) + stretch.mean()",
+        (KINDS,),
+        "every end-effector at the cables' mean stretch at rest",
+    ),
 )
 
 
@@ -879,12 +1050,50 @@ def _same_c(a: Path, b: Path) -> bool:
 _FAILED = re.compile(r"^(?:FAILED|ERROR) (\S+)", re.MULTILINE)
 
 
-def run_mutation(m: Mutation, work: Path, baseline: Path, jobs: int) -> tuple[str, str]:
+#: Folders whose mutations change no generated C (the runtime's own numbers).
+PYTHON_ONLY = ("runtime/",)
+
+
+def _pytest(m: Mutation, work: Path) -> tuple[str, str]:
+    res = _run(
+        [sys.executable, "-m", "pytest", "-x", "-q", "-rfE", "-p", "no:cacheprovider", *m.tests],
+        work,
+    )
+    if res.returncode == 0:
+        return "SURVIVED", f"{' '.join(m.tests)} pass"
+    hit = _FAILED.search(res.stdout)
+    return "KILLED", f"by {hit.group(1) if hit else 'pytest (exit ' + str(res.returncode) + ')'}"
+
+
+def _clean_library(work: Path, baseline: Path, jobs: int, state: dict) -> None:
+    """The unmutated library in ``work`` (after C mutations regenerated it), compiled."""
+    if state.get("clean"):
+        return
+    if not _same_c(work / "generated", baseline):
+        _generate(work, "generated")
+    res = _run(["make", "--no-print-directory", "-s", f"-j{jobs}", "lib", "OPT=-O1"], work)
+    if res.returncode:
+        raise RuntimeError(f"the unmutated library does not compile:\n{res.stderr[-2000:]}")
+    state["clean"] = True
+
+
+def run_mutation(
+    m: Mutation, work: Path, baseline: Path, jobs: int, state: dict | None = None
+) -> tuple[str, str]:
     """Apply ``m`` in ``work``, regenerate, compile, test; return ``(status, detail)``."""
+    state = {} if state is None else state
     path = work / m.file
     original = path.read_text()
     if original.count(m.old) != 1:
         return "BAD", f"the text to replace occurs {original.count(m.old)} times in {m.file}"
+    if m.file.startswith(PYTHON_ONLY):
+        _clean_library(work, baseline, jobs, state)
+        path.write_text(original.replace(m.old, m.new))
+        try:
+            return _pytest(m, work)
+        finally:
+            path.write_text(original)
+    state["clean"] = False
     team_baseline = None
     if m.team is not None:  # the team library before the bug, to compare with
         team_baseline = work / f"baseline-{m.team[0]}-n{m.team[1]}"
@@ -904,18 +1113,7 @@ def run_mutation(m: Mutation, work: Path, baseline: Path, jobs: int) -> tuple[st
         res = _run(["make", "--no-print-directory", "-s", f"-j{jobs}", "lib", "OPT=-O1"], work)
         if res.returncode:
             return "KILLED", "by the C compiler"
-        res = _run(
-            [sys.executable, "-m", "pytest", "-x", "-q", "-rfE", "-p", "no:cacheprovider",
-             *m.tests],
-            work,
-        )  # fmt: skip
-        if res.returncode == 0:
-            return "SURVIVED", f"{' '.join(m.tests)} pass"
-        hit = _FAILED.search(res.stdout)
-        return (
-            "KILLED",
-            f"by {hit.group(1) if hit else 'pytest (exit ' + str(res.returncode) + ')'}",
-        )
+        return _pytest(m, work)
     finally:
         path.write_text(original)
 
@@ -944,9 +1142,10 @@ def main(argv: list[str] | None = None) -> int:
         _copy_tree(work)
         _generate(work, "baseline")
         print(f"{len(chosen)} mutations in a scratch copy ({work})", flush=True)
+        state: dict = {}
         for m in chosen:
             start = time.perf_counter()
-            status, detail = run_mutation(m, work, work / "baseline", args.jobs)
+            status, detail = run_mutation(m, work, work / "baseline", args.jobs, state)
             took = time.perf_counter() - start
             bad += status != "KILLED"
             rows.append((m, status, detail, took))

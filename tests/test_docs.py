@@ -79,12 +79,13 @@ def test_counts_come_from_the_code():
     testing = (ROOT / "docs" / "testing.md").read_text()
     n_sym = sum(m.file.startswith("symbolic/") for m in MUTATIONS)
     n_gen = sum(m.file.startswith("codegen/") for m in MUTATIONS)
+    n_run = sum(m.file.startswith("runtime/") for m in MUTATIONS)
     n_team = sum(m.team is not None for m in MUTATIONS)
-    assert n_sym + n_gen == len(MUTATIONS)
-    claim = (f"**{len(MUTATIONS)} mutations**: {n_sym} in `symbolic/`, {n_gen} in `codegen/`"
-             )  # fmt: skip
+    assert n_sym + n_gen + n_run == len(MUTATIONS)
+    claim = (f"**{len(MUTATIONS)} mutations**: {n_sym} in `symbolic/`, {n_gen} in `codegen/` "
+             f"(its wiring and the package\ntemplates), {n_run} in `runtime/`")  # fmt: skip
     assert claim in testing
-    assert f"templates); {n_team} are checked against a team library" in testing
+    assert f"payload kinds); {n_team} are checked against a team library" in testing
     listed = testing.split("| mutation | file | planted bug | result |")[1]
     rows = [x for x in listed.splitlines() if x.startswith("| `")]
     assert sorted(r.split("`")[1] for r in rows) == sorted(m.name for m in MUTATIONS)
