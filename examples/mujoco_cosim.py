@@ -61,11 +61,11 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+from runtime.flight import initial_state  # noqa: E402
 from runtime.library import Library, LibraryError  # noqa: E402
 from runtime.mujoco_model import apply_inputs, mjcf, set_cable_dampers, set_state  # noqa: E402
 from runtime.package import Package, agent_vectors  # noqa: E402
 from runtime.scenario import Scenario, ScenarioError, load_scenario  # noqa: E402
-from runtime.simulate import initial_state  # noqa: E402
 
 DEFAULT = ROOT / "scenarios" / "paper_swing.toml"
 PHYSICS_DT_S = 1e-3
@@ -291,7 +291,7 @@ def settled_rms(t: np.ndarray, err: np.ndarray, settle_s: float) -> float:
 
 def project_load_error(sc: Scenario, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
     """The scenario on the project's plant: the record times and load position error [m]."""
-    from runtime.simulate import run_scenario
+    from runtime.flight import run_scenario
 
     res, _ = run_scenario(sc, Library(), duration_s)
     return res.t, np.linalg.norm(res.signals["load_pos"] - res.signals["load_pos_des"], axis=1)

@@ -37,9 +37,10 @@ from pathlib import Path
 import numpy as np
 
 from runtime.cli import HelpFormatter, plain_help
+from runtime.flight import initial_state, measurement_noise, run_scenario
 from runtime.library import ROOT, Library, team_library
 from runtime.scenario import load_scenario, read_scenario_data, scenario_from_data
-from runtime.simulate import DEFAULT_SCENARIO, initial_state, measurement_noise, run_scenario
+from runtime.simulate import DEFAULT_SCENARIO
 from runtime.wind import stacked
 
 #: flags of the small driver of (b); the library it links is the one `make codegen` built

@@ -272,8 +272,7 @@ def run_values(
 
     Never raises for bad values (status ``invalid``) or a diverged run.
     """
-    from runtime.metrics import apply_stop_conditions, compute_metrics
-    from runtime.simulate import run_scenario
+    from runtime.flight import fly
 
     if "lib" not in _WORKER:
         _WORKER["lib"] = Library()
@@ -291,11 +290,10 @@ def run_values(
             if key not in _WORKER["teams"]:
                 _WORKER["teams"][key] = team_library(*key)
             lib = _WORKER["teams"][key]
-        res, wall = run_scenario(sc, lib, duration_s)
+        run = fly(sc, lib, duration_s)
     except ScenarioError as exc:
         return {"status": "invalid", "error": str(exc), "metrics": {}}
-    res, stop, flags = apply_stop_conditions(sc, res)
-    m = compute_metrics(sc, res, wall, stop, flags)
+    m, wall = run.metrics, run.wall_s
     lp = m["load_position_error"]
     flat = {
         "load_rms_m": lp["after_settle"]["rms_m"],

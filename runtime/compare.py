@@ -19,11 +19,10 @@ from pathlib import Path
 import numpy as np
 
 from runtime.cli import HelpFormatter
+from runtime.flight import fly as fly_run
 from runtime.library import ROOT, Library, LibraryError
-from runtime.metrics import apply_stop_conditions, compute_metrics
 from runtime.sampling import spectral_radius
 from runtime.scenario import ScenarioError, load_scenario, overrides_from_file
-from runtime.simulate import run_scenario
 
 #: The tuned gain sets (partial scenario files, each beside the search that produced it in
 #: scenarios/search/).
@@ -129,9 +128,8 @@ class Row:
 def fly(path: Path, overrides: list[str], lib: Library) -> tuple[dict, np.ndarray, np.ndarray]:
     """Run one scenario; its metrics, the recorded times and the load position error [m]."""
     sc = load_scenario(path, overrides)
-    res, wall = run_scenario(sc, lib)
-    res, stop, flags = apply_stop_conditions(sc, res)
-    m = compute_metrics(sc, res, wall, stop, flags, lib.manifest["state"]["agent"])
+    run = fly_run(sc, lib)
+    res, m = run.result, run.metrics
     err = np.linalg.norm(res.signals["load_pos"] - res.signals["load_pos_des"], axis=1)
     # each cable's top (its end-effector) against where the references place it
     settled = res.t >= sc.simulation.settle_time_s

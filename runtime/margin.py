@@ -28,16 +28,12 @@ def passes(
     ``lib``: the library to fly it with; by default the scenario's own (a team's library
     for a team scenario).
     """
-    from runtime.metrics import apply_stop_conditions, compute_metrics
-    from runtime.simulate import run_scenario, scenario_library
+    from runtime.flight import fly
 
     data = copy.deepcopy(read_scenario_data(path))
     set_value(data, key, value, all_elements)
     sc = scenario_from_data(data, path)
-    lib = lib or scenario_library(sc)
-    res, wall = run_scenario(sc, lib)
-    res, stop, flags = apply_stop_conditions(sc, res)
-    m = compute_metrics(sc, res, wall, stop, flags, lib.manifest["state"]["agent"])
+    m = fly(sc, lib).metrics
     return m["criterion"]["passed"], m
 
 

@@ -41,7 +41,7 @@ def hover_scenario(sc: Scenario) -> Scenario:
 
 def settled_hover(sc: Scenario, lib: Library, settle_s: float = 40.0) -> np.ndarray:
     """The state after ``settle_s`` of hover (continuous controllers, no noise, no wind)."""
-    from runtime.simulate import initial_state
+    from runtime.flight import initial_state
 
     sc = hover_scenario(sc)
     params = sc.param_arrays(lib.parameter_fields)
@@ -164,7 +164,7 @@ class _Parser(argparse.ArgumentParser):
 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
-    from runtime.simulate import scenario_library
+    from runtime.flight import scenario_library
 
     parser = _Parser(
         prog="python -m runtime.sampling", description=plain_help(__doc__),

@@ -32,11 +32,11 @@ import numpy as np
 
 from runtime.cli import HelpFormatter, plain_help
 from runtime.engine import ClosedLoop
+from runtime.flight import initial_state, measurement_noise
 from runtime.library import GENERATED, ROOT, Library, LibraryError
 from runtime.package import AGENT_VECTORS
 from runtime.records import unpack
 from runtime.scenario import Scenario, ScenarioError, load_scenario
-from runtime.simulate import initial_state, measurement_noise
 from runtime.wind import stacked
 
 DEFAULT_SCENARIO = ROOT / "scenarios" / "faults" / "zoh_200hz.toml"

@@ -25,10 +25,10 @@ import casadi as ca
 import numpy as np
 
 from codegen.closed_loop import Plant
+from runtime.flight import scenario_library
 from runtime.library import Library
 from runtime.sampling import settled_hover
 from runtime.scenario import load_scenario
-from runtime.simulate import scenario_library
 
 #: Eigenvalues this close to zero [1/s] are the adaptive laws' and integrators' directions
 #: of equilibria (not isolated: e.g. any split of the thrust between m_hat and F_hat).

@@ -926,7 +926,7 @@ MUTATIONS = (
     ),
     Mutation(
         "noise_channels_interleaved",
-        "runtime/simulate.py",
+        "runtime/flight.py",
         "std = np.repeat([n.position_std_m, n.angle_std_rad, n.joint_std_rad], 3)",
         "std = np.tile([n.position_std_m, n.angle_std_rad, n.joint_std_rad], 3)",
         (METRIC,),

@@ -13,9 +13,9 @@ a mount off the axes) carrying a random bar on cables of unequal lengths:
 import numpy as np
 import pytest
 
+from runtime.flight import run_scenario
 from runtime.library import Library
 from runtime.scenario import PayloadTable, load_scenario
-from runtime.simulate import run_scenario
 from tests.random_model import per_agent, random_arm, random_gains, random_load, random_uav, vector
 from tests.reference import ArmPoE, rotation
 

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from runtime.engine import ClosedLoop
+from runtime.flight import initial_state
 from runtime.library import Library
 from runtime.scenario import load_scenario
-from runtime.simulate import initial_state
 from runtime.wind import GustParams, WindParams, stacked
 
 SCENARIO = "scenarios/paper.toml"

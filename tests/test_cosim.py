@@ -15,9 +15,9 @@ import sys
 import numpy as np
 import pytest
 
+from runtime.flight import run_scenario
 from runtime.library import ROOT
 from runtime.scenario import load_scenario
-from runtime.simulate import run_scenario
 
 mujoco = pytest.importorskip("mujoco")
 sys.path.insert(0, str(ROOT / "examples"))

@@ -11,8 +11,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from runtime.engine import ClosedLoop
+from runtime.flight import initial_state
 from runtime.scenario import load_scenario, overrides_from_file
-from runtime.simulate import initial_state
 from symbolic import geometric as geo
 from symbolic import load_aware as la
 from symbolic.arm import ArmModel

@@ -10,10 +10,10 @@ from scipy.spatial.transform import Rotation
 
 from codegen import closed_loop as ccl
 from runtime.engine import ClosedLoop
+from runtime.flight import initial_state
 from runtime.library import Library
 from runtime.sampling import hover_scenario, period_jacobian, settled_hover, spectral_radius
 from runtime.scenario import load_scenario
-from runtime.simulate import initial_state
 from runtime.wind import stacked
 from symbolic import aerial_manipulator as am
 from symbolic import load_aware as la

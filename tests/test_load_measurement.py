@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from runtime.flight import run_scenario
 from runtime.scenario import load_scenario
-from runtime.simulate import run_scenario
 
 SCENARIO = "scenarios/load_aware/paper_3x.toml"
 FEEDBACK = [

@@ -379,8 +379,8 @@ def test_swinging_plant_residual_accounting_identity(lib, overrides):
     and with the feedback reading noisy, late cable directions."""
     from pathlib import Path
 
+    from runtime.flight import run_scenario
     from runtime.scenario import load_scenario
-    from runtime.simulate import run_scenario
 
     path = Path(__file__).resolve().parent.parent / "scenarios" / "paper_swing.toml"
     sc = load_scenario(path, [*overrides, "simulation.record_every=1"])

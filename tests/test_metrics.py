@@ -13,9 +13,9 @@ import dataclasses
 import numpy as np
 import pytest
 
+from runtime.flight import measurement_noise, run_scenario
 from runtime.metrics import RECOVERY_BAND_M, compute_metrics
 from runtime.scenario import load_scenario
-from runtime.simulate import measurement_noise, run_scenario
 
 SETTLE, STEP, END = 5.0, 8.0, 14.0
 
@@ -145,8 +145,8 @@ def test_the_drawn_attachment_points_are_the_cables_lower_ends(path, lib):
     each cable from its end-effector to its point is the cable's length plus its recorded
     stretch (the plant's own), to 1e-9 m, on the bar and on a team's triangle, over 12 s
     (the transport turns the payload: its quaternion's z part reaches 0.06)."""
+    from runtime.flight import scenario_library
     from runtime.geometry import load_points
-    from runtime.simulate import scenario_library
 
     sc = load_scenario(path, ["load.cable_length_m=[0.45, 0.6]"] if "swing" in path else [])
     library = scenario_library(sc)
@@ -177,3 +177,28 @@ def test_campaign_scale_draws_multiply_the_value_by_one_factor():
         factors.append(ratio[0])
     assert 0.8 <= min(factors) < 0.82 and 1.18 < max(factors) <= 1.2
     assert np.mean(factors) == pytest.approx(1.0, abs=0.02)
+
+
+def test_fly_returns_a_run_labelled_by_the_manifest(lib):
+    """``fly`` (what every command flies through): the same metrics as the pieces called in
+    turn, its labels the manifest's, a signal by name, an unknown name refused with the
+    names it has; a team scenario on its own library."""
+    from runtime.flight import fly
+    from runtime.metrics import apply_stop_conditions
+
+    sc = load_scenario("scenarios/paper_swing.toml")
+    run = fly(sc, lib, 3.0)
+    res, _ = run_scenario(sc, lib, 3.0)
+    res, stop, flags = apply_stop_conditions(sc, res)
+    want = compute_metrics(sc, res, run.wall_s, stop, flags, lib.manifest["state"]["agent"])
+    skip = {"wall_time_s", "real_time_factor"}
+    assert {k: v for k, v in run.metrics.items() if k not in skip} == {
+        k: v for k, v in want.items() if k not in skip
+    }
+    assert run.state_names == lib.manifest["state"]["agent"]
+    assert run.estimate_names == lib.manifest["state"]["estimate_names"]
+    np.testing.assert_array_equal(run["load_pos"], res.signals["load_pos"])
+    with pytest.raises(KeyError, match="'loadpos' is not a recorded signal.*load_pos"):
+        run["loadpos"]
+    team = fly(load_scenario("scenarios/team/triangle3.toml"), duration_s=1.0)
+    assert team.library is not lib and team["uav_pos"].shape[1] == 3

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from runtime.flight import initial_state
 from runtime.mujoco_model import apply_inputs, mjcf, set_cable_dampers, set_state
 from runtime.scenario import load_scenario
-from runtime.simulate import initial_state
 
 SWING = "scenarios/paper_swing.toml"
 N_AGENT = 46

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from runtime.engine import ClosedLoop
+from runtime.flight import initial_state, run_scenario
 from runtime.metrics import compute_metrics
 from runtime.scenario import ScenarioError, load_scenario
-from runtime.simulate import initial_state, run_scenario
 
 SWING = "scenarios/paper_swing.toml"
 G = 9.81

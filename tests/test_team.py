@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from runtime.flight import initial_state, run_scenario
 from runtime.library import team_library
 from runtime.metrics import compute_metrics, evaluate_criterion
 from runtime.mujoco_model import apply_inputs, mjcf, set_state
 from runtime.scenario import load_scenario, read_scenario_data, scenario_from_data
-from runtime.simulate import initial_state, run_scenario
 from symbolic import payload as payload_sym
 from symbolic import team as team_sym
 

@@ -370,7 +370,7 @@ def test_the_results_reference_is_current_and_its_example_runs():
     example = doc.split("```python", 1)[1].split("```", 1)[0]
     scope: dict = {}
     exec(compile(example, "docs/results.md", "exec"), scope)  # noqa: S102
-    assert scope["error"].shape[1] == 3 and scope["metrics"]["status"] == "completed"
+    assert scope["error"].shape[1] == 3 and scope["run"].metrics["status"] == "completed"
 
 
 def test_unusual_values_are_warned_about_before_the_run(tmp_path):
