@@ -1,0 +1,394 @@
+"""The tables of a scenario file as typed dataclasses, and the checked ``Scenario``."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from runtime.params import (
+    ArmParams,
+    ControllerGains,
+    DesignTruthParams,
+    LimitsParams,
+    LoadMeasurementTable,
+    LoadParams,
+    NoiseParams,
+    ObstacleParams,
+    PayloadParams,
+    ProjectionParams,
+    UavParams,
+    WorldParams,
+    pack,
+    pack_agents,
+)
+from runtime.team import (
+    TeamPayloadTable,
+    reference_fields,
+)
+from runtime.trajectory import Waypoints
+from runtime.wind import WindParams
+
+#: The plants a scenario can fly (top-level ``plant``).
+PLANTS = ("paper", "design", "swing", "team")
+
+
+@dataclass
+class SimulationParams:
+    """Integration settings."""
+
+    duration_s: float = 60.0
+    """Simulated time [s]."""
+    dt_s: float = 0.001
+    """RK4 step [s] (1 kHz)."""
+    record_every: int = 10
+    """Record every n-th step."""
+    lyapunov_every_step: bool = False
+    """Evaluate V and V_dot at every step for the statistics (not only at records)."""
+    settle_time_s: float = 5.0
+    """Metrics of the tracking error start here [s]."""
+    controller: str = "continuous"
+    """``"continuous"``, or ``"zoh"``: controllers sampled every 5 steps (200 Hz at 1 kHz),
+    inputs held in between."""
+
+
+@dataclass
+class MonitorParams:
+    """What counts as a failure during a run, and which failures stop it."""
+
+    tilt_limit_rad: float = 1.2
+    """Roll/pitch bound of the model (the Euler singularity is at pi/2) [rad]."""
+    stop_on: tuple[str, ...] = ()
+    """Failures that end the run: any of ``tilt`` (roll/pitch beyond the bound),
+    ``singular`` (the NSB's damped pseudo-inverse active: ``Jc Jc^T`` near singular),
+    ``slack_cable`` (non-positive tension), ``safety_distance`` (closer than r to the
+    obstacle), ``saturation`` (a command beyond an actuator limit). A non-finite state
+    always stops the run."""
+
+
+@dataclass
+class EventParams:
+    """The load-mass step (paper Section V)."""
+
+    load_mass_after_kg: float = 0.2
+    """Load mass after the step [kg]."""
+    load_mass_step_time_s: float = 40.0
+    """Time of the step [s]."""
+
+
+@dataclass
+class PayloadTable:
+    """The swinging payload (``plant = "swing"``); mass, length and cables come from [load].
+
+    The bar is a solid cylinder along its axis, its cables at its two ends.
+    """
+
+    radius_m: float = 0.01
+    """Radius of the bar [m] (its axial inertia ``m r^2 / 2``)."""
+    stiffness_n_m: float = 1.5e4
+    """Stiffness of each cable [N/m] (static stretch 0.065 mm under 0.98 N)."""
+    damping_n_s_m: float = 2.0
+    """Damping of each cable while taut [N s/m]."""
+
+    def params(self, load: LoadParams) -> PayloadParams:
+        """The payload's parameters for the bar of ``load``."""
+        return PayloadParams.bar(
+            load.mass_kg, load.length_m, self.radius_m, load.cable_length_m,
+            self.stiffness_n_m, self.damping_n_s_m,
+        )  # fmt: skip
+
+
+@dataclass
+class GeometricTable:
+    """The geometric baseline's loops (``controller = "geometric"``, ``symbolic/geometric.py``).
+
+    Its payload model is the ``[load_aware]`` table's. Natural frequencies nested from the
+    payload (slowest) to the attitude (fastest), all critically damped by default.
+    """
+
+    payload_omega_rad_s: float = 0.5
+    """Payload horizontal position loop [rad/s]: it acts through the swinging cables."""
+    payload_vertical_omega_rad_s: float = 3.0
+    """Payload vertical position loop [rad/s]: the vehicles move with it on taut cables."""
+    payload_damping: float = 1.0
+    """Damping ratio of the payload position and attitude loops [-]."""
+    payload_integral: float = 0.5
+    """Integral gain of the payload position loops, in units of ``omega^3`` [-] (a loop is
+    stable below ``2 z``)."""
+    payload_attitude_omega_rad_s: float = 0.5
+    """Payload attitude loop [rad/s]."""
+    cable_omega_rad_s: float = 2.0
+    """Each cable-direction loop [rad/s]: faster than the payload's, slower than attitude."""
+    cable_damping: float = 1.0
+    """Damping ratio of the cable-direction loops [-]."""
+    attitude_omega_rad_s: float = 15.0
+    """Each quadrotor's attitude loop [rad/s]."""
+    attitude_damping: float = 1.0
+    """Damping ratio of the attitude loops [-]."""
+
+    def fields(self) -> dict[str, float]:
+        """Values by manifest field name of the ``geometric`` vector."""
+        return {
+            "payload_omega": self.payload_omega_rad_s,
+            "payload_vertical_omega": self.payload_vertical_omega_rad_s,
+            "payload_damping": self.payload_damping,
+            "payload_integral": self.payload_integral,
+            "payload_attitude_omega": self.payload_attitude_omega_rad_s,
+            "cable_omega": self.cable_omega_rad_s,
+            "cable_damping": self.cable_damping,
+            "attitude_omega": self.attitude_omega_rad_s,
+            "attitude_damping": self.attitude_damping,
+        }
+
+
+@dataclass
+class LoadAwareTable:
+    """The controllers' payload model and the load-aware references' swing feedback.
+
+    Read by ``controller = "load_aware"`` and ``"geometric"``. What is not set is the
+    scenario's own: the mass from [load] (nominal, so the load-mass step does not change it),
+    the radius and the cables' stiffness from [payload].
+    """
+
+    mass_kg: float | None = None
+    """Payload mass the references are built for [kg]."""
+    radius_m: float | None = None
+    """Bar radius [m] (its axial inertia; the references cannot use it on two cables)."""
+    stiffness_n_m: float | None = None
+    """Cable stiffness [N/m]: the references add the stretch ``|T| / k`` to each cable."""
+    feedback_position_per_s2: float = 0.0
+    """Swing feedback (swinging plant): gain on the payload's measured position error."""
+    feedback_velocity_per_s: float = 0.0
+    """Swing feedback: gain on the payload's measured velocity error."""
+    feedback_swing_rate_per_s: float = 0.0
+    """Swing feedback: each end-effector accelerated along its cable's measured swing rate
+    [1/s] (damping ratio ``k / (2 sqrt(g / L))`` of the pendulum with ideal tracking)."""
+    feedback_swing_washout_rad_s: float = 0.5
+    """Washout of that correction [rad/s]: the end-effector returns to its path."""
+    filter_omega_rad_s: float = 10.0
+    """Natural frequency of the feedback correction's second-order filter."""
+    filter_damping: float = 0.8
+    """Damping ratio of that filter."""
+    tilt_feedforward: bool = False
+    """References for each vehicle at the tilt its feedforward thrust gives it (beyond
+    (16), which sees the vehicle level): the end-effector, 0.79 m below the rotors, then
+    lands on its target when the vehicle tilts to accelerate (``load_aware.tilt_offsets``)."""
+    cable_lead: float = 1.0
+    """Each cable along the force that moves the payload on its path (1), or vertical as
+    the paper's (6) (0; in between, a blend) [-]: 0 with ``tilt_feedforward`` is the
+    paper's references made tilt-aware (``load_aware.bar_ee_references``)."""
+    swing_arm_share: float = 0.0
+    """Fraction of the swing-damping correction the arm joints realise alone [-] (0: the
+    NSB's minimum-norm split of (16), through the vehicle's translation too)."""
+    correction_arm_share: float = 0.0
+    """Fraction of the position/velocity correction the arm joints realise alone [-]."""
+    swing_rate_measured_top: bool = False
+    """Take each cable's swing rate against its end-effector's measured velocity (vehicle
+    and arm, the vehicle level as (16) sees it, plus the feedforward tilt's rate) instead
+    of its reference velocity (which lets tracking errors into the swing feedback)."""
+
+    def fields(
+        self, load: LoadParams, payload: PayloadTable, measurement: LoadMeasurementTable
+    ) -> dict[str, float]:
+        """Values by manifest field name of the ``load_aware`` vector."""
+        k = payload.stiffness_n_m if self.stiffness_n_m is None else self.stiffness_n_m
+        out = {
+            "mass": load.mass_kg if self.mass_kg is None else self.mass_kg,
+            "length": load.length_m,
+            "radius": payload.radius_m if self.radius_m is None else self.radius_m,
+            **self.feedback_fields(measurement),
+        }
+        for i, length in enumerate(load.cable_length_m, start=1):
+            out[f"cable_length_{i}"] = length
+            out[f"stiffness_{i}"] = k
+        return out
+
+    def feedback_fields(self, measurement: LoadMeasurementTable) -> dict[str, float]:
+        """The swing feedback's fields of the ``load_aware`` vector (the bar's or a team's)."""
+        return {
+            "feedback_position": self.feedback_position_per_s2,
+            "feedback_velocity": self.feedback_velocity_per_s,
+            "feedback_swing_rate": self.feedback_swing_rate_per_s,
+            "feedback_swing_washout": self.feedback_swing_washout_rad_s,
+            "filter_omega": self.filter_omega_rad_s,
+            "filter_damping": self.filter_damping,
+            "measurement_from_cables": float(measurement.source == "cables"),
+            "measurement_delay": measurement.delay_s,
+            "tilt_feedforward": 1.0 if self.tilt_feedforward else 0.0,
+            "cable_lead": self.cable_lead,
+            "swing_arm_share": self.swing_arm_share,
+            "correction_arm_share": self.correction_arm_share,
+            "swing_rate_measured_top": 1.0 if self.swing_rate_measured_top else 0.0,
+        }
+
+
+@dataclass
+class CriterionParams:
+    """Pass criterion of a scenario (fault scenarios state theirs); unset checks pass."""
+
+    load_error_max_m: float = math.inf
+    """Largest load position error after the settle time [m]."""
+    load_rms_max_m: float = math.inf
+    """Largest RMS load position error after the settle time [m]."""
+    min_obstacle_distance_m: float = 0.0
+    """Smallest UAV-obstacle distance allowed [m]."""
+    estimates_max_abs: float = math.inf
+    """Bound on every estimate's magnitude (estimates bounded)."""
+    recovery_time_max_s: float = math.inf
+    """Longest time after the load-mass step until the load error stays within 2 cm [s]."""
+
+
+@dataclass
+class InitialParams:
+    """One agent's initial state and initial estimates."""
+
+    eta_rad: tuple[float, float, float] = (0.0, -0.6, -0.3)
+    """Initial joint angles [rad]."""
+    psi_rad: float = 0.0
+    """Initial yaw [rad]."""
+    offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Quadrotor offset from the hover point that puts the end-effector on target [m]."""
+    m_hat_kg: float = 1.2
+    """Initial mass estimate [kg]."""
+    inertia_hat_kg_m2: tuple[float, float, float] = (3.2e-3, 3.2e-3, 5e-3)
+    """Initial inertia estimates [kg m^2]."""
+    theta_hat: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Initial Theta estimates [-]."""
+    force_hat_n: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Initial disturbance-force estimate [N]."""
+    torque_hat_n_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Initial disturbance-torque estimate [N m]."""
+    link_mass_hat_kg: tuple[float, float, float] = (0.1, 0.1, 0.1)
+    """Initial link-mass estimates [kg]."""
+    tip_load_hat_n: float = 0.0
+    """Initial tip-load estimate [N]."""
+
+    def estimates(self) -> np.ndarray:
+        """The 17 initial estimates in state order."""
+        return np.array(
+            [
+                self.m_hat_kg,
+                *self.inertia_hat_kg_m2,
+                *self.theta_hat,
+                *self.force_hat_n,
+                *self.torque_hat_n_m,
+                *self.link_mass_hat_kg,
+                self.tip_load_hat_n,
+            ],
+            dtype=float,
+        )
+
+
+@dataclass
+class AgentConfig:
+    """Everything about one aerial manipulator."""
+
+    uav: UavParams = field(default_factory=UavParams)
+    arm: ArmParams = field(default_factory=ArmParams)
+    arm_nominal: ArmParams | None = None
+    """The controller's arm model; the true arm when not given."""
+    controller: ControllerGains = field(default_factory=ControllerGains)
+    initial: InitialParams = field(default_factory=InitialParams)
+    truth: DesignTruthParams = field(default_factory=DesignTruthParams)
+    """Unknowns of the design model (used by ``plant = "design"`` only)."""
+    wind: WindParams = field(default_factory=WindParams)
+    """Wind force on the quadrotor."""
+    limits: LimitsParams = field(default_factory=LimitsParams)
+    """Actuator limits (paper plant)."""
+    noise: NoiseParams = field(default_factory=NoiseParams)
+    """Measurement noise seen by this agent's controller."""
+    projection: ProjectionParams = field(default_factory=ProjectionParams)
+    """Parameter projection of the adaptive laws (off: the paper's laws)."""
+
+
+@dataclass
+class Scenario:
+    """A whole scenario file."""
+
+    name: str
+    path: Path
+    description: str
+    plant: str
+    simulation: SimulationParams
+    trajectory: Waypoints
+    load: LoadParams
+    events: EventParams
+    world: WorldParams
+    obstacle: ObstacleParams
+    agents: list[AgentConfig]
+    monitor: MonitorParams = field(default_factory=MonitorParams)
+    criterion: CriterionParams = field(default_factory=CriterionParams)
+    payload: PayloadTable | TeamPayloadTable = field(default_factory=PayloadTable)
+    """The bar's table (``swing``), or a team's payload (``team``, ``runtime/team.py``)."""
+    team_payload: PayloadParams | None = None
+    """A team's payload, resolved from ``payload`` (``plant = "team"``)."""
+    controller: str = "paper"
+    """``"paper"``: the paper's references (6); ``"load_aware"``: references that lead the
+    payload (beyond the paper, ``symbolic/load_aware.py``), with the paper's NSB and loops;
+    ``"geometric"``: the baseline cascade of ``symbolic/geometric.py``."""
+    load_aware: LoadAwareTable = field(default_factory=LoadAwareTable)
+    geometric: GeometricTable = field(default_factory=GeometricTable)
+    load_measurement: LoadMeasurementTable = field(default_factory=LoadMeasurementTable)
+    warnings: list[str] = field(default_factory=list)
+    """What is merely unusual in the file (``runtime/plausibility.py``), one line each."""
+
+    @property
+    def kind(self) -> str:
+        """The generated function family that runs this scenario (plant and controller)."""
+        return self.plant if self.controller == "paper" else f"{self.plant}_{self.controller}"
+
+    @property
+    def n_agents(self) -> int:
+        """Number of aerial manipulators."""
+        return len(self.agents)
+
+    @property
+    def team_size(self) -> int | None:
+        """The number of agents of a team (its library's), None for the paper's plants."""
+        return self.n_agents if self.plant == "team" else None
+
+    def param_arrays(self, field_names) -> dict[str, np.ndarray]:
+        """Parameter vectors in manifest order; ``field_names(vector)`` gives the order."""
+        f = field_names
+        arms_nominal = [a.arm_nominal or a.arm for a in self.agents]
+        out = {
+            "uav": pack_agents(f("uav"), [a.uav for a in self.agents], "uav"),
+            "arm": pack_agents(f("arm"), [a.arm for a in self.agents], "arm"),
+            "arm_nominal": pack_agents(f("arm"), arms_nominal, "arm"),
+            "ctrl": np.asfortranarray(
+                np.column_stack(
+                    [
+                        pack(f("ctrl"), a.controller.fields(a.projection), "ctrl")
+                        for a in self.agents
+                    ]
+                )
+            ),
+            "truth": pack_agents(f("truth"), [a.truth for a in self.agents], "truth"),
+            "world": pack(f("world"), self.world.fields(), "world"),
+            "obstacle": pack(f("obstacle"), self.obstacle.fields(), "obstacle"),
+            "limits": pack_agents(f("limits"), [a.limits for a in self.agents], "limits"),
+        }
+        if self.plant == "team":  # the team library's layouts: no bar
+            la = self.load_aware
+            feedback = la.feedback_fields(self.load_measurement)
+            fields = reference_fields(self.team_payload, la.mass_kg, la.stiffness_n_m, feedback)
+            out["payload"] = pack(f("payload"), self.team_payload.fields(), "payload")
+            out["load_aware"] = pack(f("load_aware"), fields, "load_aware")
+        else:
+            out["load"] = pack(f("load"), self.load.fields(), "load")
+            out["payload"] = pack(f("payload"), self.payload.params(self.load).fields(), "payload")
+            out["load_aware"] = pack(
+                f("load_aware"),
+                self.load_aware.fields(self.load, self.payload, self.load_measurement),
+                "load_aware",
+            )
+            out["geometric"] = pack(f("geometric"), self.geometric.fields(), "geometric")
+        if self.plant in ("paper", "swing", "team"):
+            out["events"] = np.array(
+                [self.events.load_mass_after_kg, self.events.load_mass_step_time_s]
+            )
+        else:  # no load in the design model: an event that never fires
+            out["events"] = np.array([self.load.mass_kg, math.inf])
+        return out
