@@ -174,7 +174,7 @@ def load_search(path: Path) -> Search:
         check_distribution(path, where, spec)
         for file, scenario in datas.items():
             if not is_key(scenario, key):
-                _fail(path, where, f"not a key of {Path(file).name} (see runtime/params.py)")
+                _fail(path, where, f"not a key of {Path(file).name} (see docs/scenarios.md)")
     objective = data["objective"]
     if not isinstance(objective, dict) or not objective:
         _fail(path, "objective", "expected a table of metric weights")

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from runtime.params import PayloadParams
+from runtime.plant_params import PayloadParams
 
 PAYLOAD_KINDS = ("bar", "triangle", "plate", "box", "custom")
 MIN_AGENTS, MAX_AGENTS = 2, 8

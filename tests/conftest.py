@@ -9,13 +9,15 @@ from runtime.library import Library
 from runtime.params import (
     ControllerGains,
     DesignTruthParams,
-    LimitsParams,
-    LoadMeasurementTable,
     ModelParams,
     ObstacleParams,
-    PayloadParams,
     pack,
     pack_agents,
+)
+from runtime.plant_params import (
+    LimitsParams,
+    LoadMeasurementTable,
+    PayloadParams,
 )
 from runtime.scenario import LoadAwareTable, PayloadTable
 

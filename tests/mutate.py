@@ -950,7 +950,7 @@ MUTATIONS = (
     ),
     Mutation(
         "campaign_scale_added",
-        "runtime/campaign.py",
+        "runtime/campaign/file.py",
         'v = np.asarray(current, float) * rng.uniform(spec["low"], spec["high"])',
         'v = np.asarray(current, float) + rng.uniform(spec["low"], spec["high"])',
         (METRIC,),

@@ -14,7 +14,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from runtime.library import Library
-from runtime.params import PayloadParams
+from runtime.plant_params import PayloadParams
 from runtime.scenario import load_scenario
 from symbolic import load_aware as la
 

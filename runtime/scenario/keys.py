@@ -12,14 +12,16 @@ from runtime.params import (
     ArmParams,
     ControllerGains,
     DesignTruthParams,
-    LimitsParams,
-    LoadMeasurementTable,
     LoadParams,
-    NoiseParams,
     ObstacleParams,
     ProjectionParams,
     UavParams,
     WorldParams,
+)
+from runtime.plant_params import (
+    LimitsParams,
+    LoadMeasurementTable,
+    NoiseParams,
 )
 from runtime.scenario.errors import ScenarioError
 from runtime.scenario.tables import (

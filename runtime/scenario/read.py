@@ -14,14 +14,16 @@ from runtime.params import (
     ArmParams,
     ControllerGains,
     DesignTruthParams,
-    LimitsParams,
-    LoadMeasurementTable,
     LoadParams,
-    NoiseParams,
     ObstacleParams,
     ProjectionParams,
     UavParams,
     WorldParams,
+)
+from runtime.plant_params import (
+    LimitsParams,
+    LoadMeasurementTable,
+    NoiseParams,
 )
 from runtime.scenario.checks import BAR_TABLES, check_consistency, check_plausible
 from runtime.scenario.convert import MONITORED, _convert, build

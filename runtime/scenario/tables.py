@@ -12,17 +12,19 @@ from runtime.params import (
     ArmParams,
     ControllerGains,
     DesignTruthParams,
-    LimitsParams,
-    LoadMeasurementTable,
     LoadParams,
-    NoiseParams,
     ObstacleParams,
-    PayloadParams,
     ProjectionParams,
     UavParams,
     WorldParams,
     pack,
     pack_agents,
+)
+from runtime.plant_params import (
+    LimitsParams,
+    LoadMeasurementTable,
+    NoiseParams,
+    PayloadParams,
 )
 from runtime.team import (
     TeamPayloadTable,
