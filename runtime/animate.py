@@ -27,6 +27,7 @@ from runtime.geometry import fitted_box, load_points, payload_name  # noqa: E402
 from runtime.library import ROOT, Library, LibraryError  # noqa: E402
 from runtime.params import pack_agents  # noqa: E402
 from runtime.plots import AGENT_COLORS  # noqa: E402
+from runtime.provenance import scenario_sha256  # noqa: E402
 from runtime.scenario import ScenarioError, load_scenario  # noqa: E402
 
 #: Half the rotor-to-rotor span of the drawn quadrotor [m] (a picture, not the model).
@@ -71,7 +72,13 @@ def frames(run_dir: Path, lib: Library, fps: float, speed: float) -> dict:
         raise ScenarioError(
             f"{run_dir}: result.npz has no provenance (written by an older version)"
         )
-    sc = load_scenario(ROOT / prov["scenario"], prov["overrides"], prov["duration_s"])
+    path = ROOT / prov["scenario"]
+    if path.is_file() and scenario_sha256(path) != prov["scenario_sha256"]:
+        raise ScenarioError(
+            f"{run_dir}: its scenario {prov['scenario']} (or a base) changed after the run, "
+            "so the drawing's geometry may not be the run's: run it again"
+        )
+    sc = load_scenario(path, prov["overrides"], prov["duration_s"])
     t = r["t"]
     want = np.arange(0.0, t[-1] + 1e-9, speed / fps)
     idx = np.minimum(np.searchsorted(t, want - 1e-9), t.size - 1)

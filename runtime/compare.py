@@ -22,7 +22,13 @@ from runtime.cli import HelpFormatter
 from runtime.flight import fly as fly_run
 from runtime.library import ROOT, Library, LibraryError
 from runtime.sampling import spectral_radius
-from runtime.scenario import ScenarioError, load_scenario, overrides_from_file
+from runtime.scenario import (
+    ZOH_KINDS,
+    ScenarioError,
+    load_scenario,
+    overrides_from_file,
+    read_scenario_data,
+)
 
 #: The tuned gain sets (partial scenario files, each beside the search that produced it in
 #: scenarios/search/).
@@ -141,10 +147,25 @@ def fly(path: Path, overrides: list[str], lib: Library) -> tuple[dict, np.ndarra
 
 
 def _supported(path: Path, controller: str) -> str:
-    """Why ``controller`` cannot fly the scenario at ``path`` ("" if it can)."""
-    if "zoh" in path.stem and controller not in ("paper", "paper_tuned"):
+    """Why ``controller`` cannot fly the scenario at ``path`` ("" if it can).
+
+    A sampled scenario whose plant has no zero-order-hold loop of the controller's family
+    (the manifest's ``<family>_zoh_chunk``, ``runtime.scenario.ZOH_KINDS``).
+    """
+    data = read_scenario_data(path)
+    if data.get("simulation", {}).get("controller", "continuous") != "zoh":
+        return ""
+    plant = data.get("plant", "paper")
+    family = next(
+        (o.split("=", 1)[1].strip('"') for o in CONTROLLERS[controller][0]
+         if o.startswith("controller=")),
+        data.get("controller", "paper"),
+    )  # fmt: skip
+    if (plant if family == "paper" else f"{plant}_{family}") in ZOH_KINDS:
+        return ""
+    if plant == "paper":
         return "the quasi-static plant's zero-order-hold loop runs the paper's controller"
-    return ""
+    return f"the {plant} plant has no zero-order-hold loop of the {family} controller"
 
 
 def run_all(lib: Library, controllers: list[str], paces, faults, log) -> list[Row]:

@@ -287,5 +287,6 @@ def fly(sc: Scenario, lib: Library | None = None, duration_s: float | None = Non
     lib = lib or scenario_library(sc)
     res, wall = run_scenario(sc, lib, duration_s)
     res, stop, flags = apply_stop_conditions(sc, res)
-    metrics = compute_metrics(sc, res, wall, stop, flags, lib.manifest["state"]["agent"])
+    state = lib.manifest["state"]
+    metrics = compute_metrics(sc, res, wall, stop, flags, state["agent"], state.get("payload"))
     return Run(sc, lib, res, stop, flags, metrics, wall)

@@ -108,8 +108,14 @@ def _finite_or_none(obj):
     return obj
 
 
-def non_finite_report(sc: Scenario, res: RunResult, state_names: list[str]) -> dict | None:
-    """When, where and what first became non-finite, or None."""
+def non_finite_report(
+    sc: Scenario, res: RunResult, state_names: list[str], payload_names: list[str] | None = None
+) -> dict | None:
+    """When, where and what first became non-finite, or None.
+
+    ``state_names``, ``payload_names``: one agent's and the payload's state entries (the
+    manifest's ``state.agent`` and ``state.payload``).
+    """
     nf = getattr(res, "first_non_finite", None)
     if nf is None:
         return None
@@ -117,9 +123,10 @@ def non_finite_report(sc: Scenario, res: RunResult, state_names: list[str]) -> d
     agent, local = divmod(index, len(state_names))
     dt = sc.simulation.dt_s * (5 if sc.simulation.controller == "zoh" else 1)
     if agent >= len(sc.agents):  # beyond the agents: the swinging payload's state
-        names = ("x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "wx", "wy", "wz")
         local = index - len(sc.agents) * len(state_names)
-        return {"time_s": step * dt, "agent": None, "quantity": f"payload {names[local]}"}
+        names = payload_names or []
+        what = names[local] if local < len(names) else f"state[{index}]"
+        return {"time_s": step * dt, "agent": None, "quantity": f"payload {what}"}
     return {"time_s": step * dt, "agent": agent + 1, "quantity": state_names[local]}
 
 
@@ -130,11 +137,12 @@ def compute_metrics(
     stop: Status | None = None,
     flags: dict | None = None,
     state_names: list[str] | None = None,
+    payload_names: list[str] | None = None,
 ) -> dict:
-    """The scenario's figures of merit (see README: metrics.json)."""
+    """The scenario's figures of merit (docs/results.md: metrics.json)."""
     m = _metrics(sc, res, wall_s, stop, flags if flags is not None else monitors(sc, res))
     if state_names is not None:
-        m["non_finite"] = non_finite_report(sc, res, state_names)
+        m["non_finite"] = non_finite_report(sc, res, state_names, payload_names)
     m["criterion"] = evaluate_criterion(sc, m)
     return _finite_or_none(m)
 

@@ -12,6 +12,7 @@ import numpy as np  # noqa: E402
 
 from runtime.engine import RunResult  # noqa: E402
 from runtime.geometry import fitted_box, load_points, payload_name  # noqa: E402
+from runtime.params import ESTIMATE_NAMES  # noqa: E402
 from runtime.scenario import Scenario  # noqa: E402
 
 #: Agent i's colour: matplotlib's cycle (C0 tab:blue, C1 tab:orange, ...), for any N.
@@ -146,20 +147,35 @@ def fig_load(sc: Scenario, res: RunResult, path: Path):
     plt.close(fig)
 
 
-def fig_estimates(sc: Scenario, res: RunResult, path: Path, agent: int = 0):
-    """Fig. 6: one agent's estimates (``agent``, from 0) against the true values, and the forces."""
+#: Fig. 6's panels: a title and the estimates it draws (the manifest's names), labelled.
+ESTIMATE_PANELS = (
+    ("m [kg]", ("m_hat",), ("m",)),
+    ("I [kg m^2]", ("Ix_hat", "Iy_hat", "Iz_hat"), ("Ix", "Iy", "Iz")),
+    ("Theta [-]", ("Theta_phi_hat", "Theta_theta_hat", "Theta_psi_hat"), ("phi", "theta", "psi")),
+    ("F_dis [N] (world)", ("Fx_hat", "Fy_hat", "Fz_hat"), ("x", "y", "z")),
+    ("tau_dis [N m] (body)", ("tau_x_hat", "tau_y_hat", "tau_z_hat"), ("x", "y", "z")),
+    ("arm link masses [kg]", ("m1_hat", "m2_hat", "m3_hat"), ("m1", "m2", "m3")),
+    ("tip load [N]", ("f_tip_hat",), ("f_tip",)),
+)
+
+
+def fig_estimates(
+    sc: Scenario, res: RunResult, path: Path, agent: int = 0, names: list[str] | None = None
+):
+    """Fig. 6: one agent's estimates (``agent``, from 0) against the true values, and the forces.
+
+    ``names``: the estimates' names in the order of the record (the manifest's
+    ``state.estimate_names``; by default the runtime's copy of it).
+    """
     s, t = res.signals, res.t
     est, true = s["estimates"][:, agent], s["estimates_true"][:, agent]
     fig, axes = plt.subplots(3, 3, figsize=(13, 9), sharex=True)
+    order = list(names or ESTIMATE_NAMES)
     groups = [
-        ("m [kg]", [0], ["m"]),
-        ("I [kg m^2]", [1, 2, 3], ["Ix", "Iy", "Iz"]),
-        ("Theta [-]", [4, 5, 6], ["phi", "theta", "psi"]),
-        ("F_dis [N] (world)", [7, 8, 9], ["x", "y", "z"]),
-        ("tau_dis [N m] (body)", [10, 11, 12], ["x", "y", "z"]),
-        ("arm link masses [kg]", [13, 14, 15], ["m1", "m2", "m3"]),
-        ("tip load [N]", [16], ["f_tip"]),
+        (title, [order.index(n) for n in which], list(labels))
+        for title, which, labels in ESTIMATE_PANELS
     ]
+    inertia = groups[1][1]
     colors = ("tab:blue", "tab:orange", "tab:green")
     uav = sc.agents[agent].uav
     table_one = {0: [uav.mass_kg], 1: list(uav.inertia_kg_m2)}  # the scenario's (Table I)
@@ -167,7 +183,7 @@ def fig_estimates(sc: Scenario, res: RunResult, path: Path, agent: int = 0):
         for j, (k, n) in enumerate(zip(idx, names, strict=True)):
             ax.plot(t, est[:, k], color=colors[j], lw=1.2, label=n)
             ax.plot(t, true[:, k], color=colors[j], lw=0.8, ls="--")
-        if idx == [1, 2, 3] and sc.plant != "design":
+        if idx == inertia and sc.plant != "design":
             locked = s["inertia_locked_arm"][:, agent]
             for j in range(3):
                 ax.plot(t, locked[:, j], color=colors[j], lw=0.8, ls=":")
@@ -376,13 +392,15 @@ def fig_swing(sc: Scenario, res: RunResult, path: Path):
     plt.close(fig)
 
 
-def make_figures(out_dir: Path, sc: Scenario, res: RunResult) -> list[Path]:
+def make_figures(
+    out_dir: Path, sc: Scenario, res: RunResult, estimate_names: list[str] | None = None
+) -> list[Path]:
     """Write every figure into ``out_dir``; returns their paths."""
     makers = (
         fig_paths,
         fig_load,
-        fig_estimates,
-        lambda sc_, res_, p_: fig_estimates(sc_, res_, p_, agent=1),
+        lambda sc_, res_, p_: fig_estimates(sc_, res_, p_, agent=0, names=estimate_names),
+        lambda sc_, res_, p_: fig_estimates(sc_, res_, p_, agent=1, names=estimate_names),
         fig_distance,
         fig_uav_errors,
         fig_joints,
@@ -397,7 +415,7 @@ def make_figures(out_dir: Path, sc: Scenario, res: RunResult) -> list[Path]:
         paths.append(p)
     for agent in range(2, res.signals["uav_pos"].shape[1]):  # a team's agents from the third
         paths.append(Path(out_dir) / f"fig6_uav{agent + 1}_estimates.png")
-        fig_estimates(sc, res, paths[-1], agent=agent)
+        fig_estimates(sc, res, paths[-1], agent=agent, names=estimate_names)
     if sc.plant in ("swing", "team"):
         paths.append(Path(out_dir) / SWING_FIGURE)
         fig_swing(sc, res, paths[-1])

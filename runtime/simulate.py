@@ -88,7 +88,7 @@ def write_outputs(
         if plots:
             from runtime.plots import make_figures
 
-            make_figures(tmp, sc, res)
+            make_figures(tmp, sc, res, lib.manifest["state"]["estimate_names"])
         written = sorted(f.name for f in tmp.iterdir())
         for name in sorted(written, key=lambda n: n == "metrics.json"):
             os.replace(tmp / name, out_dir / name)

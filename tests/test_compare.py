@@ -96,3 +96,18 @@ def test_compare_writes_no_tracked_file_unless_asked():
     line = [x for x in plain.stdout.splitlines() if "runtime.compare" in x]
     assert line and "--out" not in line[0]
     assert any("runtime.compare --out docs" in x for x in docs.stdout.splitlines())
+
+
+def test_a_controller_is_refused_only_where_its_sampled_loop_does_not_exist():
+    """Read from the scenario, not its file name: the quasi-static plant's zero-order-hold
+    loop is the paper's; the swinging plant has every family's; continuous runs fly all."""
+    from runtime.compare import _supported
+
+    zoh = ROOT / "scenarios" / "faults" / "zoh_200hz.toml"
+    assert _supported(zoh, "paper") == _supported(zoh, "paper_tuned") == ""
+    for ctl in ("paper_tilt", "load_aware", "load_aware_best", "geometric"):
+        assert "zero-order-hold loop runs the paper's controller" in _supported(zoh, ctl)
+    swing_zoh = ROOT / "scenarios" / "load_aware" / "zoh_200hz_noise.toml"
+    for ctl in ("paper", "load_aware_best", "geometric"):
+        assert _supported(swing_zoh, ctl) == ""
+        assert _supported(ROOT / "scenarios" / "faults" / "wind.toml", ctl) == ""

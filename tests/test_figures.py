@@ -330,3 +330,21 @@ def test_browser_replay_plays_the_run_at_its_own_pace(paper60):
     frame = int(last["data"]["frame"])
     shown = f"t = {last['t'][frame]:.2f} s"
     assert last["slider"] == str(frame) and last["label"] == shown and shown in last["title"]
+
+
+def test_a_run_whose_scenario_changed_is_not_drawn(tmp_path):
+    """The video and the replay draw the arms from the run's scenario file: one edited
+    after the run is refused (exit 2, one line), not drawn with other dimensions."""
+    scenario = tmp_path / "mine.toml"
+    scenario.write_text(f'base = "{ROOT / "scenarios" / "paper.toml"}"\nname = "mine"\n')
+    out = tmp_path / "run"
+    assert (
+        simulate(str(scenario), "--no-plots", "--duration", "1", "--out", str(out)).returncode == 0
+    )
+    scenario.write_text(
+        scenario.read_text() + "[agents.common.arm]\nlink_length_m = [0.3, 0.3, 0.2]\n"
+    )
+    for tool in ("runtime.animate", "runtime.replay"):
+        res = command(tool, str(out))
+        assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+        assert "changed after the run" in res.stderr and len(res.stderr.strip().splitlines()) == 1

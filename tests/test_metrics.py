@@ -202,3 +202,20 @@ def test_fly_returns_a_run_labelled_by_the_manifest(lib):
         run["loadpos"]
     team = fly(load_scenario("scenarios/team/triangle3.toml"), duration_s=1.0)
     assert team.library is not lib and team["uav_pos"].shape[1] == 3
+
+
+def test_a_non_finite_payload_state_is_named_from_the_manifest(lib):
+    """The first non-finite entry past the agents' blocks is the payload's, named by the
+    manifest's ``state.payload`` (index 92 + 7: ``qx``); an agent's by ``state.agent``."""
+    from runtime.metrics import non_finite_report
+
+    sc = load_scenario("scenarios/paper_swing.toml")
+    res, _ = run_scenario(sc, lib, 0.5)
+    st = lib.manifest["state"]
+    n_agent = len(st["agent"])
+    res.first_non_finite = (40, 2 * n_agent + 7)
+    nf = non_finite_report(sc, res, st["agent"], st["payload"])
+    assert nf == {"time_s": pytest.approx(0.04), "agent": None, "quantity": "payload qx"}
+    res.first_non_finite = (10, n_agent + st["agent"].index("eta2"))
+    nf = non_finite_report(sc, res, st["agent"], st["payload"])
+    assert nf["agent"] == 2 and nf["quantity"] == "eta2"
