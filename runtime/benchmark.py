@@ -324,8 +324,8 @@ def peak_memory_mb(scenario: Path) -> float:
     return int(res.stderr.strip().splitlines()[-1]) / 1024
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Command-line entry point."""
+def parser() -> argparse.ArgumentParser:
+    """The command line (``--help``)."""
     parser = argparse.ArgumentParser(
         prog="python -m runtime.benchmark",
         description=plain_help(__doc__),
@@ -382,16 +382,11 @@ def main(argv: list[str] | None = None) -> int:
         default=ROOT / "out" / "benchmark.json",
         help="report file, JSON (default: out/benchmark.json)",
     )
-    args = parser.parse_args(argv)
-    # first, before this process grows: a forked child's peak RSS counts the parent's pages
-    print("measuring the peak memory of a full run ...", flush=True)
-    memory_mb = peak_memory_mb(args.scenario)
-    lib = Library()
-    sc = load_scenario(args.scenario)
-    params = sc.param_arrays(lib.parameter_fields)
-    x0 = initial_state(sc, lib, params)
-    horizon = sc.simulation.duration_s if args.horizon is None else args.horizon
-    n_steps = int(round(horizon / sc.simulation.dt_s))
+    return parser
+
+
+def _loops(args, lib: Library, sc, params, x0, horizon: float, n_steps: int):
+    """(a)-(h) timed: the rows of (a)-(f), the teams, the package, codegen and compile."""
     rows = {}
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
@@ -442,6 +437,11 @@ def main(argv: list[str] | None = None) -> int:
         teams = bench_teams(sizes, args.team_horizon, args.reps, work) if sizes else {}
         print("(h): the controller package's step, double and float ...", flush=True)
         package = bench_package(args.reps)
+    return rows, teams, package, t_gen, t_cc
+
+
+def _ratios(rows: dict) -> None:
+    """Medians, real-time factors and each loop's speed against its bare loop, in place."""
     for r in rows.values():
         r["median_s"] = _median(r["times_s"])
         r["real_time_factor"] = r["horizon_s"] / r["median_s"]
@@ -458,34 +458,13 @@ def main(argv: list[str] | None = None) -> int:
     ):
         pairs = zip(rows[loop]["times_s"], rows[bare]["times_s"], strict=True)
         rows[loop]["speed_vs_bare_c_per_repetition"] = [b / a for a, b in pairs]
-    report = {
-        "scenario": str(sc.path),
-        "swing_scenario": str(args.swing_scenario),
-        "step_function": step_name(sc),
-        "dt_s": sc.simulation.dt_s,
-        "repetitions": args.reps,
-        "cpu_count": os.cpu_count(),
-        "cflags": library_cflags(),
-        "codegen_s": t_gen,
-        "compile_s": t_cc,
-        "rows": rows,
-        "peak_memory_mb_full_run": memory_mb,
-        "teams": teams,
-        "package": package,
-    }
-    if args.campaign_runs:
-        from runtime.campaign import benchmark_campaign
 
-        print(f"campaign: {args.campaign_runs} runs of 10 s on 2 workers ...", flush=True)
-        report["campaign"] = benchmark_campaign(args.campaign_runs)
-    if args.team_campaign_runs:
-        from runtime.campaign import benchmark_campaign
 
-        runs = args.team_campaign_runs
-        print(f"campaign: {runs} runs of 10 s of the four-agent box on 2 workers ...", flush=True)
-        report["team_campaign"] = benchmark_campaign(runs, name="team_box4")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(report, indent=2) + "\n")
+def _print_report(report: dict, rows: dict, args, sc) -> None:
+    """The terminal's summary of a report."""
+    t_gen, teams, package = report["codegen_s"], report["teams"], report["package"]
+    t_cc = report["compile_s"]
+    sizes = [int(n) for n in teams]
     print(
         f"benchmark on {sc.path.name} ({step_name(sc)}): dt = {sc.simulation.dt_s} s, "
         f"median of {args.reps}"
@@ -527,6 +506,51 @@ def main(argv: list[str] | None = None) -> int:
     if "team_campaign" in report:
         c = report["team_campaign"]
         print(f"  team campaign (box of 4): {c['runs']} runs: {c['runs_per_s']:.1f} runs/s")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point."""
+    args = parser().parse_args(argv)
+    # first, before this process grows: a forked child's peak RSS counts the parent's pages
+    print("measuring the peak memory of a full run ...", flush=True)
+    memory_mb = peak_memory_mb(args.scenario)
+    lib = Library()
+    sc = load_scenario(args.scenario)
+    params = sc.param_arrays(lib.parameter_fields)
+    x0 = initial_state(sc, lib, params)
+    horizon = sc.simulation.duration_s if args.horizon is None else args.horizon
+    n_steps = int(round(horizon / sc.simulation.dt_s))
+    rows, teams, package, t_gen, t_cc = _loops(args, lib, sc, params, x0, horizon, n_steps)
+    _ratios(rows)
+    report = {
+        "scenario": str(sc.path),
+        "swing_scenario": str(args.swing_scenario),
+        "step_function": step_name(sc),
+        "dt_s": sc.simulation.dt_s,
+        "repetitions": args.reps,
+        "cpu_count": os.cpu_count(),
+        "cflags": library_cflags(),
+        "codegen_s": t_gen,
+        "compile_s": t_cc,
+        "rows": rows,
+        "peak_memory_mb_full_run": memory_mb,
+        "teams": teams,
+        "package": package,
+    }
+    if args.campaign_runs:
+        from runtime.campaign import benchmark_campaign
+
+        print(f"campaign: {args.campaign_runs} runs of 10 s on 2 workers ...", flush=True)
+        report["campaign"] = benchmark_campaign(args.campaign_runs)
+    if args.team_campaign_runs:
+        from runtime.campaign import benchmark_campaign
+
+        runs = args.team_campaign_runs
+        print(f"campaign: {runs} runs of 10 s of the four-agent box on 2 workers ...", flush=True)
+        report["team_campaign"] = benchmark_campaign(runs, name="team_box4")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(report, indent=2) + "\n")
+    _print_report(report, rows, args, sc)
     print(f"written to {args.out}")
     return 0
 

@@ -142,7 +142,26 @@ def check_plausible(sc: Scenario, data: dict) -> list[str]:
 
 
 def check_consistency(sc: Scenario, data: dict) -> None:
-    """Checks that involve more than one value (each error names the key to change)."""
+    """Checks that involve more than one value (each error names the key to change).
+
+    In order: the controller and its family, the payload measurement, the load-aware
+    fractions, the simulation's settings, then each agent's bodies, gains, projection
+    bounds and wind (the first problem found is the one reported).
+    """
+    _check_controller(sc, data)
+    _check_load_measurement(sc, data)
+    _check_load_aware_fractions(sc)
+    _check_simulation(sc)
+    # (a load-mass step after the run's end does not happen: its metrics are not applicable)
+    for i, a in enumerate(sc.agents, start=1):
+        _check_bodies(sc.path, data, i, a)
+        _check_gains(sc, data, i, a)
+        _check_projection(sc.path, data, i, a)
+        _check_wind(sc.path, data, i, a)
+
+
+def _check_controller(sc: Scenario, data: dict) -> None:
+    """The controller exists, has the sampled loop asked for, and suits the plant."""
     f, sim = sc.path, sc.simulation
     if sc.controller not in REFERENCE_CONTROLLERS:
         _fail(
@@ -172,8 +191,11 @@ def check_consistency(sc: Scenario, data: dict) -> None:
                 "simulation.lyapunov_every_step",
                 "the geometric baseline has no Lyapunov function",
             )
-    _check_load_measurement(sc, data)
-    _check_load_aware_fractions(sc)
+
+
+def _check_simulation(sc: Scenario) -> None:
+    """The integration settings: the sampled loop, the step, the run within the trajectory."""
+    f, sim = sc.path, sc.simulation
     if sim.controller not in CONTROLLERS:
         _fail(
             f,
@@ -203,77 +225,87 @@ def check_consistency(sc: Scenario, data: dict) -> None:
             f"the trajectory ends at {end} s, before the run's end "
             f"({sim.duration_s} s): add a final waypoint",
         )
-    # (a load-mass step after the run's end does not happen: its metrics are not applicable)
-    for i, a in enumerate(sc.agents, start=1):
-        if not _inertia_ok(a.uav.inertia_kg_m2):
-            _fail(
-                f,
-                _agent_key(data, i, "uav.inertia_kg_m2"),
-                "not a physical inertia: each principal moment must be at "
-                "most the sum of the other two",
-            )
-        for arm_name, arm in (("arm", a.arm), ("arm_nominal", a.arm_nominal)):
-            if arm is None:
-                continue
-            for k, diag in enumerate(arm.link_inertia_kg_m2):
-                if len(diag) != 3:
-                    _fail(
-                        f,
-                        _agent_key(data, i, f"{arm_name}.link_inertia_kg_m2[{k}]"),
-                        "expected 3 values",
-                    )
-                if min(diag) <= 0 or not _inertia_ok(diag):
-                    _fail(
-                        f,
-                        _agent_key(data, i, f"{arm_name}.link_inertia_kg_m2[{k}]"),
-                        f"{list(diag)} is not positive "
-                        "definite and physical (moments > 0, each at most the sum of the others)",
-                    )
-            if len(arm.link_inertia_kg_m2) != 3:
-                _fail(f, _agent_key(data, i, f"{arm_name}.link_inertia_kg_m2"), "expected 3 links")
-            for k, c in enumerate(arm.com_fraction):
-                if c > 1:
-                    _fail(
-                        f,
-                        _agent_key(data, i, f"{arm_name}.com_fraction[{k}]"),
-                        f"must be within [0, 1], got {c}",
-                    )
-        c = a.controller
-        for k in range(3):
-            lo, hi = c.joint_lower_rad[k], c.joint_upper_rad[k]
-            if lo + 2 * c.joint_margin_rad >= hi:
+
+
+def _check_bodies(f, data: dict, i: int, a: AgentConfig) -> None:
+    """Agent ``i``'s vehicle and arms: physical inertias, three links, centres of mass."""
+    if not _inertia_ok(a.uav.inertia_kg_m2):
+        _fail(
+            f,
+            _agent_key(data, i, "uav.inertia_kg_m2"),
+            "not a physical inertia: each principal moment must be at "
+            "most the sum of the other two",
+        )
+    for arm_name, arm in (("arm", a.arm), ("arm_nominal", a.arm_nominal)):
+        if arm is None:
+            continue
+        for k, diag in enumerate(arm.link_inertia_kg_m2):
+            if len(diag) != 3:
                 _fail(
                     f,
-                    _agent_key(data, i, f"controller.joint_upper_rad[{k}]"),
-                    f"the range [{lo}, {hi}] rad leaves no "
-                    f"room inside its margins ({c.joint_margin_rad} rad)",
+                    _agent_key(data, i, f"{arm_name}.link_inertia_kg_m2[{k}]"),
+                    "expected 3 values",
                 )
-            if not lo <= c.rest_eta_rad[k] <= hi:
+            if min(diag) <= 0 or not _inertia_ok(diag):
                 _fail(
                     f,
-                    _agent_key(data, i, f"controller.rest_eta_rad[{k}]"),
-                    f"{c.rest_eta_rad[k]} rad is outside the joint limits [{lo}, {hi}]",
+                    _agent_key(data, i, f"{arm_name}.link_inertia_kg_m2[{k}]"),
+                    f"{list(diag)} is not positive "
+                    "definite and physical (moments > 0, each at most the sum of the others)",
                 )
-            if not lo <= a.initial.eta_rad[k] <= hi:
+        if len(arm.link_inertia_kg_m2) != 3:
+            _fail(f, _agent_key(data, i, f"{arm_name}.link_inertia_kg_m2"), "expected 3 links")
+        for k, c in enumerate(arm.com_fraction):
+            if c > 1:
                 _fail(
                     f,
-                    _agent_key(data, i, f"initial.eta_rad[{k}]"),
-                    f"{a.initial.eta_rad[k]} rad is outside the joint limits [{lo}, {hi}]",
+                    _agent_key(data, i, f"{arm_name}.com_fraction[{k}]"),
+                    f"must be within [0, 1], got {c}",
                 )
-        if c.activation_radius_m <= sc.obstacle.safety_distance_m:
+
+
+def _check_gains(sc: Scenario, data: dict, i: int, a: AgentConfig) -> None:
+    """Agent ``i``'s joint limits with their margins, rest and start inside them; R > r."""
+    f = sc.path
+    c = a.controller
+    for k in range(3):
+        lo, hi = c.joint_lower_rad[k], c.joint_upper_rad[k]
+        if lo + 2 * c.joint_margin_rad >= hi:
             _fail(
                 f,
-                _agent_key(data, i, "controller.activation_radius_m"),
-                f"R = {c.activation_radius_m} m must exceed the "
-                f"safety distance r = {sc.obstacle.safety_distance_m} m",
+                _agent_key(data, i, f"controller.joint_upper_rad[{k}]"),
+                f"the range [{lo}, {hi}] rad leaves no "
+                f"room inside its margins ({c.joint_margin_rad} rad)",
             )
-        if c.blend_width_m >= c.activation_radius_m:
+        if not lo <= c.rest_eta_rad[k] <= hi:
             _fail(
                 f,
-                _agent_key(data, i, "controller.blend_width_m"),
-                "must be smaller than activation_radius_m",
+                _agent_key(data, i, f"controller.rest_eta_rad[{k}]"),
+                f"{c.rest_eta_rad[k]} rad is outside the joint limits [{lo}, {hi}]",
             )
-        _check_projection(f, data, i, a)
-        for name, g in enumerate(a.wind.gusts):
-            if g.start_s < 0:
-                _fail(f, _agent_key(data, i, f"wind.gusts[{name}].start_s"), "must be >= 0")
+        if not lo <= a.initial.eta_rad[k] <= hi:
+            _fail(
+                f,
+                _agent_key(data, i, f"initial.eta_rad[{k}]"),
+                f"{a.initial.eta_rad[k]} rad is outside the joint limits [{lo}, {hi}]",
+            )
+    if c.activation_radius_m <= sc.obstacle.safety_distance_m:
+        _fail(
+            f,
+            _agent_key(data, i, "controller.activation_radius_m"),
+            f"R = {c.activation_radius_m} m must exceed the "
+            f"safety distance r = {sc.obstacle.safety_distance_m} m",
+        )
+    if c.blend_width_m >= c.activation_radius_m:
+        _fail(
+            f,
+            _agent_key(data, i, "controller.blend_width_m"),
+            "must be smaller than activation_radius_m",
+        )
+
+
+def _check_wind(f, data: dict, i: int, a: AgentConfig) -> None:
+    """Agent ``i``'s gusts start at t >= 0."""
+    for name, g in enumerate(a.wind.gusts):
+        if g.start_s < 0:
+            _fail(f, _agent_key(data, i, f"wind.gusts[{name}].start_s"), "must be >= 0")
