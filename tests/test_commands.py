@@ -71,15 +71,19 @@ def runs(tmp_path_factory) -> dict[str, Path]:
 
 
 @pytest.mark.parametrize("kind", KINDS)
-def test_run_folder_commands_take_every_kind(runs, kind, tmp_path):
-    """export, replay and animate read a run of any kind."""
+def test_run_folder_commands_take_every_kind(runs, kind, capsys):
+    """export, replay and animate read a run of any kind (their command lines, called in
+    this process: an exception would fail the test as a traceback would)."""
+    from runtime import animate, export, replay
+
     folder = runs[kind]
-    assert accepted_or_refused(run("-m", "runtime.export", str(folder))) == "ran"
+    assert export.main([str(folder)]) == 0
     assert (folder / "timeseries.csv").stat().st_size > 0
-    assert accepted_or_refused(run("-m", "runtime.replay", str(folder))) == "ran"
+    assert replay.main([str(folder), "--fps", "2"]) == 0
     assert (folder / "replay.html").stat().st_size > 0
-    gif = run("-m", "runtime.animate", str(folder), "--format", "gif", "--fps", "2")
-    assert accepted_or_refused(gif) == "ran"
+    assert animate.main([str(folder), "--format", "gif", "--fps", "1"]) == 0
+    assert (folder / "animation.gif").stat().st_size > 0
+    assert "error" not in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("kind", KINDS)

@@ -42,9 +42,9 @@ def paper60(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def box4(tmp_path_factory):
-    """The four-agent box, 3 s, with its figures."""
+    """The four-agent box, 3 s."""
     out = tmp_path_factory.mktemp("box4") / "run"
-    res = simulate("scenarios/team/box4.toml", "--duration", "3", "--out", str(out))
+    res = simulate("scenarios/team/box4.toml", "--no-plots", "--duration", "3", "--out", str(out))
     assert res.returncode in (0, 3), res.stderr
     return out
 
@@ -169,11 +169,11 @@ def test_fig9_of_a_team_has_a_row_per_agent(box4, monkeypatch, tmp_path):
 
     import runtime.plots as plots
 
-    with Image.open(box4 / "fig9_arm_joints.png") as im:
-        width, height = im.size
-    assert width / height < 2.5, (width, height)
     sc = load_scenario(ROOT / "scenarios" / "team" / "box4.toml", [], 3.0)
     (fig,) = _figures_of(monkeypatch, plots.fig_joints, sc, _run_result(box4), tmp_path / "f9.png")
+    with Image.open(tmp_path / "f9.png") as im:
+        width, height = im.size
+    assert width / height < 2.5, (width, height)
     rows = {round(ax.get_position().y0, 3) for ax in fig.axes}
     assert len(rows) == 4 and len(fig.axes) == 24
 
