@@ -243,7 +243,7 @@ def test_replay_page_fits_the_data_and_has_a_complete_legend(paper60, lib):
 def test_browser_replay_loads_offline(tmp_path):
     """python -m runtime.replay writes one self-contained HTML file (no network: plotly.js
     inline); in headless Chromium it loads without console errors and stays at its first
-    frame until played."""
+    frame until played (playback: the next test)."""
     out = tmp_path / "run"
     assert simulate("--no-plots", "--duration", "4", "--out", str(out)).returncode == 0
     res = command("runtime.replay", str(out))
@@ -261,7 +261,8 @@ def test_browser_replay_loads_offline(tmp_path):
 def _devtools(url: str, expression: str, ready, span_s: float, patience_s: float = 90.0):
     """Open ``url`` in headless Chromium; evaluate ``expression`` (JSON) every half second
     until ``ready(value)`` (at most ``patience_s``), then once more ``span_s`` later.
-    Returns ``[(wall time, value), (wall time, value)]`` of those two evaluations."""
+    Returns ``[(wall time, value, screenshot), ...]`` of those two evaluations (the
+    screenshots as base64 PNG)."""
     from websockets.sync.client import connect
 
     proc = subprocess.Popen(
@@ -288,7 +289,8 @@ def _devtools(url: str, expression: str, ready, span_s: float, patience_s: float
                 value = call("Runtime.evaluate", {"expression": expression,
                                                   "returnByValue": True}, session)  # fmt: skip
                 text = value["result"].get("value")
-                return time.monotonic(), (json.loads(text) if text else None)
+                shot = call("Page.captureScreenshot", {"format": "png"}, session)["data"]
+                return time.monotonic(), (json.loads(text) if text else None), shot
 
             target = call("Target.createTarget", {"url": url})["targetId"]
             session = call("Target.attachToTarget", {"targetId": target, "flatten": True})
@@ -312,24 +314,33 @@ def test_browser_replay_plays_the_run_at_its_own_pace(paper60):
     over 12 s of wall time once it plays (a loaded machine takes longer to open the page,
     which is not playback), the simulated time shown advances at 0.9-1.05
     of the wall clock (a 60 s run plays in about 60 s; frames it cannot draw are skipped,
-    not slowed), it draws at least a frame a second, and the plot's title, the slider and
-    the time label show the same frame."""
+    not slowed), it draws at least a frame a second, the plot's title, the slider and the
+    time label show the same frame, and the picture on screen changed."""
     res = command("runtime.replay", str(paper60))
     assert res.returncode == 0, res.stderr
     expression = ("typeof D === 'undefined' ? null : JSON.stringify({data: "
                   "document.body.dataset, slider: slider.value, title: plot.layout.title.text, "
                   "label: label.textContent, t: D.t})")  # fmt: skip
     url = (paper60 / "replay.html").as_uri() + "#play"
-    (w0, first), (w1, last) = _devtools(url, expression, lambda v: "rate" in v["data"], 12.0)
+    (w0, first, shot0), (w1, last, shot1) = _devtools(
+        url, expression, lambda v: "rate" in v["data"], 12.0
+    )
     advanced = float(last["data"]["time"]) - float(first["data"]["time"])
     rate = advanced / (w1 - w0)
     drawn = (int(last["data"]["drawn"]) - int(first["data"]["drawn"])) / (w1 - w0)
     print(f"replay: {rate:.3f} s simulated per s, {drawn:.1f} frames drawn per s")
     assert 0.9 <= rate <= 1.05, rate
-    assert drawn >= 1.0, drawn  # measured 6.3 a second on a quiet machine, 2.1 with both cores busy
+    assert drawn >= 1.0, drawn  # measured 6.3 a second quiet, 1.5-2.1 with both cores busy
     frame = int(last["data"]["frame"])
     shown = f"t = {last['t'][frame]:.2f} s"
     assert last["slider"] == str(frame) and last["label"] == shown and shown in last["title"]
+    import base64
+    import io
+
+    from PIL import Image, ImageChops
+
+    pictures = [Image.open(io.BytesIO(base64.b64decode(p))).convert("RGB") for p in (shot0, shot1)]
+    assert ImageChops.difference(*pictures).getbbox() is not None  # it moved on screen too
 
 
 def test_a_run_whose_scenario_changed_is_not_drawn(tmp_path):

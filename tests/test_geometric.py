@@ -200,15 +200,18 @@ def test_feedforward_rates_are_the_derivatives_of_the_directions(rng):
 
 
 def test_swing_is_damped_at_hover(lib):
-    """A 0.1 m/s kick of the payload along the bar at hover: the baseline with its tuned
-    gains (scenarios/gains/geometric.toml) damps the swing (4.4 rad/s pendulum) to a fifth
-    of its first peak within 4 s (measured 0.19), faster than the paper's controller under
-    the same kick (measured 0.34): the cable loops, not only the plant, damp it."""
+    """A 0.1 m/s kick of the payload along the bar at hover: the baseline with its default
+    gains damps the swing (4.4 rad/s pendulum) to a fifth of its first peak within 4 s
+    (measured 0.012), at least twice as fast as the paper's controller under the same kick
+    (measured 0.34): the loop, not only the plant, damps it. With its tuned gains
+    (scenarios/gains/geometric.toml, tuned for tracking) it still damps faster than the
+    paper's controller (measured 0.19)."""
     peaks = {}
-    for controller, overrides in (("geometric", overrides_from_file(GEOMETRIC_GAINS)),
-                                  ("paper", [])):  # fmt: skip
+    for name, overrides in (("geometric", ['controller="geometric"']),
+                            ("tuned", overrides_from_file(GEOMETRIC_GAINS)),
+                            ("paper", [])):  # fmt: skip
         sc = load_scenario(SWING, overrides)
-        assert sc.controller == controller
+        assert sc.controller == ("paper" if name == "paper" else "geometric")
         params = sc.param_arrays(lib.parameter_fields)
         loop = ClosedLoop(lib, sc.kind, params, sc.trajectory, sc.simulation.dt_s,
                           [a.wind for a in sc.agents], False)  # fmt: skip
@@ -219,8 +222,11 @@ def test_swing_is_damped_at_hover(lib):
         swing = np.abs(res.signals["swing"][:, 0])
         first = swing[res.t < 1.0].max()
         late = swing[res.t > 4.0].max()
-        peaks[controller] = (first, late)
+        peaks[name] = (first, late)
     first, late = peaks["geometric"]
+    assert first > 5e-3 and late < 0.2 * first, peaks
+    assert late / first < 0.5 * peaks["paper"][1] / peaks["paper"][0], peaks
+    first, late = peaks["tuned"]
     assert first > 5e-3 and late < 0.2 * first, peaks
     assert late / first < peaks["paper"][1] / peaks["paper"][0], peaks
 
