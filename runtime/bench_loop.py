@@ -23,6 +23,7 @@ DRIVER_CFLAGS = ["-std=c99", "-O1"]
 
 
 def median(xs):
+    """The median of ``xs`` as a float."""
     return float(statistics.median(xs))
 
 

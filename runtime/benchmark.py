@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from runtime.bench_loop import median, bare_c_driver, interleaved, step_inputs, step_name
+from runtime.bench_loop import bare_c_driver, interleaved, median, step_inputs, step_name
 from runtime.cli import HelpFormatter, plain_help
 from runtime.flight import initial_state
 from runtime.library import ROOT, Library, team_library
