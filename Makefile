@@ -65,7 +65,7 @@ codegen: $(VENV)/.installed
 
 # The team libraries (N agents, any rigid payload), one folder per family and size: those the
 # scenarios in scenarios/team/ fly, and N = 2 for the tests against the paper's swinging
-# plant. Another is built on first use by the runtime (runtime/library.py: team_library).
+# plant. Another is built on first use by the runtime (runtime/core/library.py: team_library).
 #: a fresh clone's make run, measured (README: Set up)
 RUN_MINUTES := 2
 TEAMS ?= team_load_aware-3 team_load_aware-4 team_load_aware-6 team_load_aware-2 team-2
@@ -145,7 +145,7 @@ docs-compare: codegen
 	$(PY) -m runtime.compare --out docs
 
 # The controller packages (generated/package/, docs/deploying.md) in a C program that flies
-# the plant of the zero-order-hold loop from libacm.so (runtime/c/sil_main.c), in double
+# the plant of the zero-order-hold loop from libacm.so (runtime/deploy/c/sil_main.c), in double
 # and in single precision: the paper's (sil, sil_float) and the load-aware one
 # (sil_load_aware, sil_load_aware_float). The packages' own flags: strict C99, no FMA
 # contraction (the same bits as the library's), nothing else.
@@ -154,7 +154,7 @@ PKG_SRC   := $(PKG)/acm_paper.c $(PKG)/acm_paper_functions.c
 PKG_LA    := $(GEN)/package/load_aware
 PKG_LA_SRC := $(PKG_LA)/acm_load_aware.c $(PKG_LA)/acm_load_aware_functions.c
 PKG_FLAGS := -std=c99 -Wall -Wextra -Werror -pedantic -O2 -ffp-contract=off
-SIL_SRC   := runtime/c/sil_main.c
+SIL_SRC   := runtime/deploy/c/sil_main.c
 SIL_LINK  := -L$(GEN) -lacm -Wl,-rpath,$(abspath $(GEN)) -lm
 # (libacm.so is linked at run time through the rpath, and not a prerequisite: the runtime
 # checks it is current, and its own flags, e.g. make mutate's OPT=-O1, stay as built)
@@ -174,7 +174,7 @@ sil: codegen
 	$(PY) -m runtime.sil
 	$(PY) -m runtime.sil scenarios/load_aware/zoh_200hz_noise.toml --duration 20
 
-# The package cross-compiled for a Cortex-M7 (runtime/mcu.py): sizes, worst stack, heap.
+# The package cross-compiled for a Cortex-M7 (runtime/deploy/mcu.py): sizes, worst stack, heap.
 mcu: codegen mcu-toolchain
 	$(PY) -m runtime.mcu
 
@@ -195,7 +195,7 @@ mcu-toolchain:
 	{ apt-get update -q >/dev/null 2>&1 && apt-get install -y -q $(MCU_PACKAGES) >/dev/null 2>&1; } || \
 	{ echo "error: could not install them: apt-get install $(MCU_PACKAGES)" >&2; exit 2; }
 
-# not part of `make test`: about 25 s per mutation (tests/mutate.py lists them)
+# not part of `make test`: about 25 s per mutation (tests/mutations/ lists them)
 mutate: $(VENV)/.installed
 	$(PY) -m tests.mutate
 

@@ -81,7 +81,7 @@ def param_vectors() -> dict:
     return {v.name: v.manifest() for v in ALL_VECTORS}
 
 
-def state_layout(n: int = closed_loop.N) -> dict:
+def state_layout(n: int = closed_loop.PAPER_AGENTS) -> dict:
     """Names of the closed-loop state, per agent and in total."""
     from symbolic.backstepping import ESTIMATE_NAMES as UAV_EST
     from symbolic.controller import ESTIMATE_NAMES, ESTIMATE_UNITS, STATE_NAMES, STATE_UNITS
@@ -105,7 +105,7 @@ def state_layout(n: int = closed_loop.N) -> dict:
     }
 
 
-def record_entries(kind: str, n: int = closed_loop.N) -> list[dict]:
+def record_entries(kind: str, n: int = closed_loop.PAPER_AGENTS) -> list[dict]:
     """The record layout of a family, for the manifest.
 
     Per signal: its shape in result.npz (time first, then the agent), its shape in the
@@ -163,7 +163,7 @@ def generate(out_dir: Path, team: int | None = None, kind: str = "team_load_awar
     entries = []
     groups_ = groups() if team is None else team_groups(kind, team)
     kinds = closed_loop.KINDS if team is None else {kind: closed_loop.TEAM_KINDS[kind]}
-    n = closed_loop.N if team is None else team
+    n = closed_loop.PAPER_AGENTS if team is None else team
     for file, funcs in groups_.items():
         opts = {"with_header": False, "verbose": False, **CODEGEN_OPTIONS.get(file, {})}
         cg = ca.CodeGenerator(f"{PREFIX}_{file}.c", opts)
@@ -216,6 +216,8 @@ def generate(out_dir: Path, team: int | None = None, kind: str = "team_load_awar
         "zoh_substeps": closed_loop.ZOH_SUBSTEPS,
         "functions": entries,
     }
+    if team is None:
+        manifest["interpreted"] = write_interpreted(out_dir, groups_)
     if team is None:  # the controller as a C package (codegen/package.py)
         manifest["packages"] = {
             kind: package.write_package(kind, out_dir / "package" / kind, HEADER, digest)
@@ -223,6 +225,22 @@ def generate(out_dir: Path, team: int | None = None, kind: str = "team_load_awar
         }
     write_if_changed(out_dir / "manifest.json", json.dumps(manifest, indent=1) + "\n")
     return manifest
+
+
+#: steps also written as serialized CasADi Functions, for the benchmark's row (c): the same
+#: step through CasADi's virtual machine (Function.save's output is deterministic)
+INTERPRETED = ("paper_noiseless_step", "paper_step")
+
+
+def write_interpreted(out_dir: Path, groups_: dict[str, list[ca.Function]]) -> dict[str, str]:
+    """Save the ``INTERPRETED`` steps beside the C; their file names by function name."""
+    by_name = {f.name(): f for funcs in groups_.values() for f in funcs}
+    files = {}
+    for name in INTERPRETED:
+        files[name] = f"{PREFIX}_{name}.casadi"
+        text = by_name[name].serialize()
+        write_if_changed(out_dir / files[name], text)
+    return files
 
 
 def up_to_date(out_dir: Path, team: int | None, kind: str) -> bool:
@@ -250,6 +268,7 @@ def up_to_date(out_dir: Path, team: int | None, kind: str) -> bool:
     ):
         return False
     named = {f["file"] for f in manifest["functions"]} | {f"{PREFIX}_meta.c"}
+    named |= set((manifest.get("interpreted") or {}).values())
     for kind_name, pkg in (manifest.get("packages") or {}).items():
         named |= {f"package/{kind_name}/{name}" for name in pkg["files"]}
     return all((out_dir / name).exists() for name in named)

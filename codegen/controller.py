@@ -37,7 +37,7 @@ def functions() -> list[ca.Function]:
         LOAD.get(p_load, "cable_length_1"),
         LOAD.get(p_load, "cable_length_2"),
     )
-    outs = {f"{k}_{i + 1}": refs[i][k] for i in range(2) for k in ("p", "v", "a", "j")}
+    outs = {f"{k}_{i + 1}": refs[i][k] for i in range(len(refs)) for k in ("p", "v", "a", "j")}
     out.append(make("ee_desired_trajectory", {"load_ref": load_ref, "load": p_load}, outs))
 
     p_arm, p_ctrl, p_obs, p_world = (

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import casadi as ca
 
 from codegen.optimize import merge_commuted
@@ -35,25 +37,70 @@ def make(name: str, inputs: dict[str, SX], outputs: dict[str, SX]) -> ca.Functio
     )
 
 
-def functions() -> list[ca.Function]:
-    """Every model Function that goes into ``generated/model.c``."""
-    euler = SX.sym("euler", 3)
-    eta = SX.sym("eta", 3)
-    eta_dot = SX.sym("eta_dot", 3)
-    q = SX.sym("q", 9)
-    q_dot = SX.sym("q_dot", 9)
-    q_ddot = SX.sym("q_ddot", 9)
-    p_uav, p_arm, p_load, p_world = (v.symbol() for v in (UAV, ARM, LOAD, WORLD))
-    arm = arm_model(p_arm)
-    g = WORLD.get(p_world, "gravity")
-    gravity_body = SX.sym("gravity_body", 3)
-    tau = SX.sym("tau", 3)
-    force_body = SX.sym("force_ee_body", 3)
-    out: list[ca.Function] = []
+@dataclass(frozen=True)
+class _Symbols:
+    """The model Functions' shared inputs: coordinates, parameter vectors, body-frame loads."""
 
+    euler: SX
+    eta: SX
+    eta_dot: SX
+    q: SX
+    q_dot: SX
+    q_ddot: SX
+    p_uav: SX
+    p_arm: SX
+    p_load: SX
+    p_world: SX
+    gravity_body: SX
+    tau: SX
+    force_body: SX
+    thrust: SX
+    torque: SX
+
+    @property
+    def arm(self):
+        """The arm's model from its parameter vector."""
+        return arm_model(self.p_arm)
+
+    @property
+    def g(self) -> SX:
+        """Gravity [m/s^2]."""
+        return WORLD.get(self.p_world, "gravity")
+
+
+def functions() -> list[ca.Function]:
+    """Every model Function that goes into ``generated/model.c``, in the file's order."""
+    p_uav, p_arm, p_load, p_world = (v.symbol() for v in (UAV, ARM, LOAD, WORLD))
+    s = _Symbols(
+        euler=SX.sym("euler", 3), eta=SX.sym("eta", 3), eta_dot=SX.sym("eta_dot", 3),
+        q=SX.sym("q", 9), q_dot=SX.sym("q_dot", 9), q_ddot=SX.sym("q_ddot", 9),
+        p_uav=p_uav, p_arm=p_arm, p_load=p_load, p_world=p_world,
+        gravity_body=SX.sym("gravity_body", 3), tau=SX.sym("tau", 3),
+        force_body=SX.sym("force_ee_body", 3), thrust=SX.sym("thrust"), torque=SX.sym("torque", 3),
+    )  # fmt: skip
+    return [
+        *_frames(s),
+        *_arm_functions(s),
+        *_arm_torque_functions(s),
+        *_manipulator_functions(s),
+        *_multibody_functions(s),
+        *_load_functions(s),
+    ]
+
+
+def _frames(s: _Symbols) -> list[ca.Function]:
+    """The rotation and the Euler-rate matrix."""
+    euler = s.euler
+    out: list[ca.Function] = []
     out.append(make("rotation_matrix", {"euler": euler}, {"R": rotation_matrix(euler)}))
     out.append(make("euler_rate_matrix", {"euler": euler}, {"T": euler_rate_matrix(euler)}))
+    return out
 
+
+def _arm_functions(s: _Symbols) -> list[ca.Function]:
+    """The arm alone: link and end-effector kinematics, its dynamics and energy."""
+    eta, eta_dot, p_arm, arm, gravity_body = s.eta, s.eta_dot, s.p_arm, s.arm, s.gravity_body
+    out: list[ca.Function] = []
     coms = arm_mod.link_com_positions(eta, arm)
     ee_b = arm_mod.ee_position_body(eta, arm)
     out.append(
@@ -86,6 +133,21 @@ def functions() -> list[ca.Function]:
             },
         )
     )
+    return out
+
+
+def _arm_torque_functions(s: _Symbols) -> list[ca.Function]:
+    """The arm's joint accelerations and the Newton-Euler torque of a reference."""
+    eta, eta_dot, p_arm, arm, gravity_body, tau = (
+        s.eta,
+        s.eta_dot,
+        s.p_arm,
+        s.arm,
+        s.gravity_body,
+        s.tau,
+    )
+    force_body = s.force_body
+    out: list[ca.Function] = []
     out.append(
         make(
             "arm_joint_acceleration",
@@ -128,7 +190,14 @@ def functions() -> list[ca.Function]:
             },
         )
     )
+    return out
 
+
+def _manipulator_functions(s: _Symbols) -> list[ca.Function]:
+    """The end-effector's kinematics and the quadrotor alone."""
+    euler, q, p_uav, p_arm, p_world, arm = s.euler, s.q, s.p_uav, s.p_arm, s.p_world, s.arm
+    g, thrust, torque = s.g, s.thrust, s.torque
+    out: list[ca.Function] = []
     jc, ju = am.ee_jacobian_split(q, arm)
     out.append(
         make(
@@ -143,8 +212,6 @@ def functions() -> list[ca.Function]:
         )
     )
 
-    thrust = SX.sym("thrust")
-    torque = SX.sym("torque", 3)
     f_ext = SX.sym("force_ext", 3)
     t_ext = SX.sym("torque_ext", 3)
     euler_rate = SX.sym("euler_rate", 3)
@@ -171,7 +238,14 @@ def functions() -> list[ca.Function]:
             },
         )
     )
+    return out
 
+
+def _multibody_functions(s: _Symbols) -> list[ca.Function]:
+    """The whole aerial manipulator: its dynamics, energy and the arm's reaction on the base."""
+    q, q_dot, q_ddot, p_uav, p_arm, p_world = s.q, s.q_dot, s.q_ddot, s.p_uav, s.p_arm, s.p_world
+    arm, g, thrust, torque = s.arm, s.g, s.thrust, s.torque
+    out: list[ca.Function] = []
     joint_torque = SX.sym("joint_torque", 3)
     force_ee = SX.sym("force_ee", 3)
     force_uav = SX.sym("force_uav", 3)
@@ -231,7 +305,13 @@ def functions() -> list[ca.Function]:
             {"force_mani": f_mani, "torque_mani": t_mani},
         )
     )
+    return out
 
+
+def _load_functions(s: _Symbols) -> list[ca.Function]:
+    """The quasi-static bar: end-effector references, its pose and tensions, its pull."""
+    euler, p_load, p_world, g = s.euler, s.p_load, s.p_world, s.g
+    out: list[ca.Function] = []
     load_pose = SX.sym("load_pose", 5)
     l_len = LOAD.get(p_load, "length")
     l1 = LOAD.get(p_load, "cable_length_1")

@@ -214,25 +214,7 @@ def write_package(kind: str, out_dir: Path, header: str, digest: str) -> dict:
     source = cg.dump()
     assert _REAL in source
     source = strict_c(source.replace(_REAL, _REAL_SWITCH))
-    sizes = {
-        "N_AGENTS": N_CABLES,
-        "N_Q": _size_of(agent, "q"),
-        "N_STATE": _size_of(agent, "xc"),
-        "N_ESTIMATES": len(ESTIMATE_NAMES),
-        "N_LOAD_REF": _size_of(references, "load_ref"),
-    }
-    if kind == "load_aware":
-        sizes["N_FILTER"] = _size_of(references, "filter")
-    defines = [f"#define {upper}_{k} {v}" for k, v in sizes.items()]
-    # the yaw's index in q = [x, y, z, phi, theta, psi, eta1, eta2, eta3]
-    q_psi = am.CONTROLLED[REFERENCE_NAMES.index("psi_d")]
-    defines.append(f"#define {upper}_Q_PSI {q_psi} /* the yaw's index in q */")
-    defines.append(f'#define {upper}_SOURCE_HASH "{digest}"')
-    for vec, tag in ((ARM, "ARM_NOMINAL"), (CTRL, "CTRL"), (OBSTACLE, "OBSTACLE"),
-                     (WORLD, "WORLD"), *vectors):  # fmt: skip
-        defines += _index_defines(upper, vec, tag)
-    for i, name in enumerate(STATE_NAMES):
-        defines.append(f"#define {upper}_STATE_{name.upper()} {i}")
+    sizes, defines = _defines(kind, upper, agent, references, vectors, digest)
     # the agent's inputs after q, q_dot, xc: the reference, then the parameters
     ref_fields = ["p", "v", "a"] + (["arm_v", "arm_a"] if kind == "load_aware" else [])
     args = [f"reference->{f}" for f in ref_fields]
@@ -262,7 +244,38 @@ def write_package(kind: str, out_dir: Path, header: str, digest: str) -> dict:
         text = text.replace("@PU@", upper).replace("@P@", prefix)
         _write(out_dir / name, text)
     _write(out_dir / f"{prefix}_functions.c", header + source)
-    info = {
+    info = _description(kind, prefix, digest, sizes, funcs)
+    _write(out_dir / "package.json", json.dumps(info, indent=1) + "\n")
+    return info
+
+
+def _defines(kind, upper, agent, references, vectors, digest) -> tuple[dict, list[str]]:
+    """The package's sizes and its header's ``#define`` lines (sizes, indices, hash)."""
+    sizes = {
+        "N_AGENTS": N_CABLES,
+        "N_Q": _size_of(agent, "q"),
+        "N_STATE": _size_of(agent, "xc"),
+        "N_ESTIMATES": len(ESTIMATE_NAMES),
+        "N_LOAD_REF": _size_of(references, "load_ref"),
+    }
+    if kind == "load_aware":
+        sizes["N_FILTER"] = _size_of(references, "filter")
+    defines = [f"#define {upper}_{k} {v}" for k, v in sizes.items()]
+    # the yaw's index in q = [x, y, z, phi, theta, psi, eta1, eta2, eta3]
+    q_psi = am.CONTROLLED[REFERENCE_NAMES.index("psi_d")]
+    defines.append(f"#define {upper}_Q_PSI {q_psi} /* the yaw's index in q */")
+    defines.append(f'#define {upper}_SOURCE_HASH "{digest}"')
+    for vec, tag in ((ARM, "ARM_NOMINAL"), (CTRL, "CTRL"), (OBSTACLE, "OBSTACLE"),
+                     (WORLD, "WORLD"), *vectors):  # fmt: skip
+        defines += _index_defines(upper, vec, tag)
+    for i, name in enumerate(STATE_NAMES):
+        defines.append(f"#define {upper}_STATE_{name.upper()} {i}")
+    return sizes, defines
+
+
+def _description(kind: str, prefix: str, digest: str, sizes: dict, funcs) -> dict:
+    """``package.json``: the files, sizes, names and every function's inputs and outputs."""
+    return {
         "generated_by": "make codegen",
         "source_hash": digest,
         "kind": kind,
@@ -281,8 +294,6 @@ def write_package(kind: str, out_dir: Path, header: str, digest: str) -> dict:
             for f in funcs
         },
     }
-    _write(out_dir / "package.json", json.dumps(info, indent=1) + "\n")
-    return info
 
 
 def _write(path: Path, text: str) -> None:

@@ -11,11 +11,11 @@ closes the loop, exactly as it would inside Gazebo, Isaac or a flight computer.
 
 Step by step:
 
-1. **The plant in your simulator.** ``runtime.mujoco_model.mjcf`` writes the MJCF from the
+1. **The plant in your simulator.** ``runtime.deploy.mujoco_model.mjcf`` writes the MJCF from the
    scenario: each quadrotor a free body with its three-link arm, the bar, the cables, a
    body-fixed thrust and torque motor per vehicle, a motor per joint, and the sensors a
    flight computer reads (position, world velocity, attitude quaternion, gyro, joints).
-2. **The controller.** ``runtime.package.Package`` compiles the package's two C files
+2. **The controller.** ``runtime.deploy.package.Package`` compiles the package's two C files
    and loads them (from C, include ``acm_paper.h`` and compile the same two files).
 3. **Parameters.** Each agent's vectors (``arm_nominal``, ``ctrl``, ``obstacle``,
    ``world``) packed from the scenario by name (the indices are ``#define`` lines of the header).
@@ -31,7 +31,7 @@ Step by step:
       limits, into ``ctrl`` (held until the next controller step);
    c. at the scenario's load-mass step, the bar's mass and inertia scaled to the new mass
       (``[events]``, as the project's plant does);
-   d. each cable's damper (``runtime.mujoco_model.set_cable_dampers``): MuJoCo's tendon
+   d. each cable's damper (``runtime.deploy.mujoco_model.set_cable_dampers``): MuJoCo's tendon
       damping would act while a cable is slack too, so a motor on each tendon adds what
       the project's pull-only cable adds to its spring;
    e. ``mj_step2``: actuation, accelerations, integration; stop if MuJoCo reports an
@@ -61,10 +61,10 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-from runtime.flight import initial_state  # noqa: E402
-from runtime.library import Library, LibraryError  # noqa: E402
-from runtime.mujoco_model import apply_inputs, mjcf, set_cable_dampers, set_state  # noqa: E402
-from runtime.package import Package, agent_vectors  # noqa: E402
+from runtime.analysis.flight import initial_state  # noqa: E402
+from runtime.core.library import Library, LibraryError  # noqa: E402
+from runtime.deploy.mujoco_model import apply_inputs, mjcf, set_cable_dampers, set_state  # noqa: E402
+from runtime.deploy.package import Package, agent_vectors  # noqa: E402
 from runtime.scenario import Scenario, ScenarioError, load_scenario  # noqa: E402
 
 DEFAULT = ROOT / "scenarios" / "paper_swing.toml"
@@ -175,8 +175,7 @@ def fly(sc: Scenario, duration_s: float, rate_hz: float = DEFAULT_RATE_HZ) -> Fl
 
     params = [pkg.params(*agent_vectors(p, i)) for i in range(n)]
     limits = [a.limits for a in sc.agents]
-    load_aware = sc.controller == "load_aware"
-    generator = pkg.reference_state() if load_aware else None
+    generator = pkg.reference_state() if sc.controller == "load_aware" else None
     # 4. start: the project's hover state, then each controller from its first reading
     n_agent = len(lib.manifest["state"]["agent"])
     set_state(model, data, initial_state(sc, lib, p), n_agent)
@@ -197,28 +196,12 @@ def fly(sc: Scenario, duration_s: float, rate_hz: float = DEFAULT_RATE_HZ) -> Fl
             t, dt = step * PHYSICS_DT_S, every * PHYSICS_DT_S
             load_ref = sc.trajectory.evaluate([t], derivatives=derivatives)[0]
             measured = [measure(pkg, model, data, i) for i in range(n)]
-            if load_aware:  # the payload from the cables, each at its vehicle's end-effector
-                ee = np.array([pkg.end_effector(params[i], measured[i]) for i in range(n)])
-                direction, rate = cable_readings(model, data, n)
-                load = pkg.load_from_cables(p["load_aware"], p["world"], ee[:, 0].T,
-                                            ee[:, 1].T, direction, rate)  # fmt: skip
-                code, refs = pkg.load_aware_references(
-                    generator, params, p["load_aware"], p["world"], load_ref, load, measured, dt
-                )
-                if code:
-                    raise RuntimeError(f"acm_load_aware_references returned {code} at {t} s")
-            else:
-                refs = pkg.references(load_ref, p["load"])
+            refs = _references(pkg, model, data, p, params, generator, measured, load_ref, t, dt)
             for i in range(n):
                 code, u = pkg.step(states[i], params[i], measured[i], refs[i], dt)
                 if code:
                     raise RuntimeError(f"agent {i + 1}: {pkg.prefix}_step returned {code} at {t} s")
-                lim = limits[i]
-                thrust[i] = np.clip(u.thrust, 0.0, lim.thrust_max_n)
-                tau_max = np.array(lim.torque_max_n_m)
-                joint_max = np.array(lim.joint_torque_max_n_m)
-                torque[:, i] = np.clip(u.torque, -tau_max, tau_max)
-                joint_torque[:, i] = np.clip(u.joint_torque, -joint_max, joint_max)
+                thrust[i], torque[:, i], joint_torque[:, i] = _saturated(u, limits[i])
             apply_inputs(model, data, thrust, torque, joint_torque)
             rows["t"].append(t)
             rows["load"].append(data.xpos[bar].copy())
@@ -237,6 +220,37 @@ def fly(sc: Scenario, duration_s: float, rate_hz: float = DEFAULT_RATE_HZ) -> Fl
                 t_bad = (step + 1) * PHYSICS_DT_S
                 raise RuntimeError(f"MuJoCo: the simulation became unstable at {t_bad:.3f} s")
     return Flight(**{k: np.array(v) for k, v in rows.items()})
+
+
+def _references(pkg, model, data, p, params, generator, measured, load_ref, t, dt) -> list:
+    """Each agent's reference: from (6), or load-aware from the payload the cables show.
+
+    Load-aware: the payload from the cables, each at its vehicle's end-effector.
+    """
+    if generator is None:
+        return pkg.references(load_ref, p["load"])
+    n = len(params)
+    ee = np.array([pkg.end_effector(params[i], measured[i]) for i in range(n)])
+    direction, rate = cable_readings(model, data, n)
+    load = pkg.load_from_cables(p["load_aware"], p["world"], ee[:, 0].T,
+                                ee[:, 1].T, direction, rate)  # fmt: skip
+    code, refs = pkg.load_aware_references(
+        generator, params, p["load_aware"], p["world"], load_ref, load, measured, dt
+    )
+    if code:
+        raise RuntimeError(f"acm_load_aware_references returned {code} at {t} s")
+    return refs
+
+
+def _saturated(u, lim) -> tuple:
+    """The commands as the actuators apply them: thrust in [0, max], torques within +-max."""
+    tau_max = np.array(lim.torque_max_n_m)
+    joint_max = np.array(lim.joint_torque_max_n_m)
+    return (
+        np.clip(u.thrust, 0.0, lim.thrust_max_n),
+        np.clip(u.torque, -tau_max, tau_max),
+        np.clip(u.joint_torque, -joint_max, joint_max),
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -291,7 +305,7 @@ def settled_rms(t: np.ndarray, err: np.ndarray, settle_s: float) -> float:
 
 def project_load_error(sc: Scenario, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
     """The scenario on the project's plant: the record times and load position error [m]."""
-    from runtime.flight import run_scenario
+    from runtime.analysis.flight import run_scenario
 
     res, _ = run_scenario(sc, Library(), duration_s)
     return res.t, np.linalg.norm(res.signals["load_pos"] - res.signals["load_pos_des"], axis=1)

@@ -241,65 +241,65 @@ def _agent_controller(
     )
     thrust, phi_raw, theta_raw = bs.thrust_and_attitude(pos["u"], q_cd[3])
 
-    phi_f, phi_f_dot, theta_f, theta_f_dot = (blocks["filter"][k] for k in range(4))
-    w, z = params.filter_omega, params.filter_damping
-    phi_f_ddot = w**2 * (phi_raw - phi_f) - 2 * z * w * phi_f_dot
-    theta_f_ddot = w**2 * (theta_raw - theta_f) - 2 * z * w * theta_f_dot
-    att_d = ca.vertcat(phi_f, theta_f, q_cd[3])
-    att_dot_d = ca.vertcat(phi_f_dot, theta_f_dot, q_dot_cd[3])
-    att_ddot_d = ca.vertcat(phi_f_ddot, theta_f_ddot, q_ddot_cd[3])
+    att_d, att_dot_d, att_ddot_d, filter_rate = _attitude_references(
+        blocks["filter"], phi_raw, theta_raw, q_cd[3], q_dot_cd[3], q_ddot_cd[3], params
+    )
     att = bs.attitude_control(q[3:6], q_dot[3:6], att_d, att_dot_d, att_ddot_d, est, gains)
 
     up_body = rotation_matrix(q[3:6]).T @ E3
     arm = armc.arm_control(
-        q[6:9],
-        q_dot[6:9],
-        q_cd[4:7],
-        q_dot_cd[4:7],
-        q_ddot_cd[4:7],
-        blocks["arm_estimates"],
-        params.arm,
-        params.gravity,
-        up_body,
-        params.arm_lambda,
-        params.arm_kd,
-        params.arm_gamma,
-    )
+        q[6:9], q_dot[6:9], q_cd[4:7], q_dot_cd[4:7], q_ddot_cd[4:7], blocks["arm_estimates"],
+        params.arm, params.gravity, up_body, params.arm_lambda, params.arm_kd, params.arm_gamma,
+    )  # fmt: skip
     torque = att["torque"]
     if params.extensions is not None:  # the body-side motors' reactions, cancelled
         tau, eta1 = arm["tau"], q[6]
         reaction = ca.vertcat(-ca.sin(eta1) * tau[1], ca.cos(eta1) * tau[1], tau[0])
         torque = torque + params.extensions.joint_reaction * reaction
     estimate_rate = ca.vertcat(bs.estimate_rates(pos, att), arm["a_hat_dot"])
+    projected = _projected_rate(estimate_rate, xc[ESTIMATE_SLICE], pos, att, arm, params)
+    xc_dot = ca.vertcat(q_dot_cd, filter_rate, projected)
+    return {
+        "thrust": thrust, "torque": torque, "joint_torque": arm["tau"], "xc_dot": xc_dot,
+        "estimate_rate": estimate_rate, "estimate_rate_projected": projected, "u": pos["u"],
+        "phi_raw": phi_raw, "theta_raw": theta_raw,
+        "q_cd": q_cd, "q_dot_cd": q_dot_cd, "q_ddot_cd": q_ddot_cd,
+        "e1": pos["e1"], "e2": pos["e2"], "e_att": att["e_att"], "e_att_rate": att["e_att_rate"],
+        "s": arm["s"], "q_err": arm["q_err"], "Y": arm["Y"],
+        "att_d": att_d, "nsb": nsb, "estimates": est, "a_hat": blocks["arm_estimates"],
+    }  # fmt: skip
+
+
+def _attitude_references(
+    filt: SX, phi_raw: SX, theta_raw: SX, psi: SX, psi_dot: SX, psi_ddot: SX, params
+) -> tuple[SX, SX, SX, SX]:
+    """The filtered roll/pitch references with their rates, the yaw's, and the filter's rate.
+
+    ``filt``: the command filter's state ``[phi_f, phi_f_dot, theta_f, theta_f_dot]``, a
+    second-order low-pass of the raw roll and pitch commands (``filter_omega``,
+    ``filter_damping``).
+    """
+    phi_f, phi_f_dot, theta_f, theta_f_dot = (filt[k] for k in range(4))
+    w, z = params.filter_omega, params.filter_damping
+    phi_f_ddot = w**2 * (phi_raw - phi_f) - 2 * z * w * phi_f_dot
+    theta_f_ddot = w**2 * (theta_raw - theta_f) - 2 * z * w * theta_f_dot
+    att_d = ca.vertcat(phi_f, theta_f, psi)
+    att_dot_d = ca.vertcat(phi_f_dot, theta_f_dot, psi_dot)
+    att_ddot_d = ca.vertcat(phi_f_ddot, theta_f_ddot, psi_ddot)
+    return (
+        att_d,
+        att_dot_d,
+        att_ddot_d,
+        ca.vertcat(phi_f_dot, phi_f_ddot, theta_f_dot, theta_f_ddot),
+    )
+
+
+def _projected_rate(estimate_rate: SX, estimates: SX, pos: dict, att: dict, arm: dict, params):
+    """The estimates' rate after the load-aware dead zones and the projection, if any."""
     projected = estimate_rate
     if params.extensions is not None:
         zone = params.extensions.dead_zone
         projected = dead_zone_rates(estimate_rate, pos["e2"], att["e_att_rate"], arm["s"], zone)
     if params.bounds is not None:
-        projected = project_rate(xc[ESTIMATE_SLICE], projected, params.bounds)
-    xc_dot = ca.vertcat(q_dot_cd, phi_f_dot, phi_f_ddot, theta_f_dot, theta_f_ddot, projected)
-    return {
-        "thrust": thrust,
-        "torque": torque,
-        "joint_torque": arm["tau"],
-        "xc_dot": xc_dot,
-        "estimate_rate": estimate_rate,
-        "estimate_rate_projected": projected,
-        "u": pos["u"],
-        "phi_raw": phi_raw,
-        "theta_raw": theta_raw,
-        "q_cd": q_cd,
-        "q_dot_cd": q_dot_cd,
-        "q_ddot_cd": q_ddot_cd,
-        "e1": pos["e1"],
-        "e2": pos["e2"],
-        "e_att": att["e_att"],
-        "e_att_rate": att["e_att_rate"],
-        "s": arm["s"],
-        "q_err": arm["q_err"],
-        "Y": arm["Y"],
-        "att_d": att_d,
-        "nsb": nsb,
-        "estimates": est,
-        "a_hat": blocks["arm_estimates"],
-    }
+        projected = project_rate(estimates, projected, params.bounds)
+    return projected

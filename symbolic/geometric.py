@@ -335,15 +335,7 @@ def _agent_controller(
     """
     euler, eta = q[3:6], q[6:9]
     mass = uav_mass + ca.sum1(arm.link_mass)
-    # the cable, measured from the real end-effector
-    top = am.ee_position(q, arm)
-    top_velocity = ca.jtimes(top, q, q_dot)
-    chord = attach - top
-    length = ca.norm_2(chord)
-    qm = chord / length
-    qm_dot = (
-        attach_velocity - top_velocity - qm * ca.dot(qm, attach_velocity - top_velocity)
-    ) / length
+    length, qm, qm_dot = _measured_cable(q, q_dot, attach, attach_velocity, arm)
     q_d = -force / ca.norm_2(force)
     wq, zq = gains.cable_omega, gains.cable_damping
     u = direction_thrust(
@@ -355,35 +347,13 @@ def _agent_controller(
     _, phi_d, theta_d = thrust_and_attitude(u, rest[0])
     att_d = ca.vertcat(phi_d, theta_d, rest[0])
     rot_d = rotation_matrix(att_d)
-    omega = body_rate_matrix(euler) @ q_dot[3:6]
-    inertia, _ = am.body_inertia_and_bias(eta, SX.zeros(9), uav_mass, uav_inertia, arm)
-    j = inertia[3:6, 3:6]
-    wa, za = gains.attitude_omega, gains.attitude_damping
-    e_r = attitude_error(rot, rot_d)
-    omega_c = rot.T @ (desired["rotation"] @ desired["omega"])  # the desired body rate, here
-    e_w = omega - omega_c
-    # what the arm's weight and the cable's pull apply about the quadrotor's centre besides
-    # the motors of joints 1 and 2, whose reactions are cancelled below: link 1's weight,
-    # and at joint 2 the weight of links 2 and 3 and the pull (their moments about joint 2
-    # are the motors'; about joint 1's vertical axis the weights have none at hover)
-    g_b = -gravity * (rot.T @ E3)
-    coms = arm_mod.link_com_positions(eta, arm)
-    joint_2 = arm_mod.joint_positions(eta, arm)[1]
-    carried = (arm.link_mass[1] + arm.link_mass[2]) * g_b + rot.T @ (-force)
-    known = ca.cross(coms[0], arm.link_mass[0] * g_b) + ca.cross(joint_2, carried)
-    torque = (
-        j @ (-(wa**2) * e_r - 2 * za * wa * e_w)
-        + ca.cross(omega, j @ omega)
-        - j @ ca.cross(omega, omega_c)
-        - known
+    torque = _attitude_torque(
+        euler, eta, q_dot, rot, rot_d, desired, force, uav_mass, uav_inertia, arm, gains, gravity
     )
     # the arm holds the end-effector at r_w from the vehicle in the world frame, from the
     # measured attitude and its rate
     r_w = world_offset(rest, arm)
-    es = SX.sym("euler_ik", 3)  # differentiated on a symbol, then substituted
-    eta_ik = arm_inverse_kinematics(rotation_matrix(es).T @ r_w, arm)
-    eta_ik_dot = ca.jtimes(eta_ik, es, q_dot[3:6])
-    eta_d, eta_d_dot = (ca.substitute(e, es, euler) for e in (eta_ik, eta_ik_dot))
+    eta_d, eta_d_dot = _holding_joints(euler, q_dot, r_w, arm)
     lam, k_d, gamma = arm_gains
     up_body = rot.T @ E3
     arm_out = armc.arm_control(
@@ -412,3 +382,56 @@ def _agent_controller(
         "s": arm_out["s"],
         "a_hat": xc[24:28],
     }
+
+
+def _measured_cable(q: SX, q_dot: SX, attach: SX, attach_velocity: SX, arm: ArmModel):
+    """The cable measured from the real end-effector: its length, unit direction and rate."""
+    top = am.ee_position(q, arm)
+    top_velocity = ca.jtimes(top, q, q_dot)
+    chord = attach - top
+    length = ca.norm_2(chord)
+    qm = chord / length
+    qm_dot = (
+        attach_velocity - top_velocity - qm * ca.dot(qm, attach_velocity - top_velocity)
+    ) / length
+    return length, qm, qm_dot
+
+
+def _attitude_torque(
+    euler, eta, q_dot, rot, rot_d, desired, force, uav_mass, uav_inertia, arm, gains, gravity
+) -> SX:
+    """The body torque of the attitude loop (4), before the joint motors' reactions."""
+    omega = body_rate_matrix(euler) @ q_dot[3:6]
+    inertia, _ = am.body_inertia_and_bias(eta, SX.zeros(9), uav_mass, uav_inertia, arm)
+    j = inertia[3:6, 3:6]
+    wa, za = gains.attitude_omega, gains.attitude_damping
+    e_r = attitude_error(rot, rot_d)
+    omega_c = rot.T @ (desired["rotation"] @ desired["omega"])  # the desired body rate, here
+    e_w = omega - omega_c
+    # what the arm's weight and the cable's pull apply about the quadrotor's centre besides
+    # the motors of joints 1 and 2, whose reactions are cancelled below: link 1's weight,
+    # and at joint 2 the weight of links 2 and 3 and the pull (their moments about joint 2
+    # are the motors'; about joint 1's vertical axis the weights have none at hover)
+    g_b = -gravity * (rot.T @ E3)
+    coms = arm_mod.link_com_positions(eta, arm)
+    joint_2 = arm_mod.joint_positions(eta, arm)[1]
+    carried = (arm.link_mass[1] + arm.link_mass[2]) * g_b + rot.T @ (-force)
+    known = ca.cross(coms[0], arm.link_mass[0] * g_b) + ca.cross(joint_2, carried)
+    return (
+        j @ (-(wa**2) * e_r - 2 * za * wa * e_w)
+        + ca.cross(omega, j @ omega)
+        - j @ ca.cross(omega, omega_c)
+        - known
+    )
+
+
+def _holding_joints(euler: SX, q_dot: SX, r_w: SX, arm: ArmModel) -> tuple[SX, SX]:
+    """The joints holding the end-effector at ``r_w`` (world) from the vehicle, and their rate.
+
+    The rate through the measured attitude's.
+    """
+    es = SX.sym("euler_ik", 3)  # differentiated on a symbol, then substituted
+    eta_ik = arm_inverse_kinematics(rotation_matrix(es).T @ r_w, arm)
+    eta_ik_dot = ca.jtimes(eta_ik, es, q_dot[3:6])
+    eta_d, eta_d_dot = (ca.substitute(e, es, euler) for e in (eta_ik, eta_ik_dot))
+    return eta_d, eta_d_dot

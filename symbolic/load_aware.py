@@ -365,17 +365,10 @@ def feedback_references(
     the commanded acceleration's change of the leading cables either way.
     """
     refs = feedforward_trajectory(load_ref, model, gravity, tilt, lead)
-    levels = [load_ref[5 * k : 5 * k + 5] for k in range(3)]
-    # horizontal only: the stiff cables tie the payload's height to the end-effectors'
-    horizontal = ca.DM([1.0, 1.0, 0.0])
-    accel_cmd = levels[2][0:3] + horizontal * (
-        gains.position * (levels[0][0:3] - payload_position)
-        + gains.velocity * (levels[1][0:3] - payload_velocity)
+    commanded, nominal = _commanded_targets(
+        load_ref, model, gravity, payload_position, payload_velocity, gains
     )
-    commanded = bar_ee_references(
-        [levels[0], levels[1], ca.vertcat(accel_cmd, levels[2][3:5])], model, gravity
-    )
-    nominal = bar_ee_references(levels, model, gravity)
+    horizontal = _HORIZONTAL
     w, z = gains.filter_omega, gains.filter_damping
     rates = []
     for i, ref in enumerate(refs):
@@ -407,3 +400,24 @@ def feedback_references(
         ref.pop("ee_v", None)
         rates.append(ca.vertcat(c_dot, c_ddot, d_dot, d_ddot))
     return refs, ca.vertcat(*rates)
+
+
+#: horizontal only: the stiff cables tie the payload's height to the end-effectors'
+_HORIZONTAL = ca.DM([1.0, 1.0, 0.0])
+
+
+def _commanded_targets(load_ref, model, gravity, payload_position, payload_velocity, gains):
+    """The end-effector targets for the commanded payload acceleration, and for the desired.
+
+    The commanded acceleration is the desired one plus the horizontal position and velocity
+    feedback of the measured payload (``FeedbackGains.position``, ``velocity``).
+    """
+    levels = [load_ref[5 * k : 5 * k + 5] for k in range(3)]
+    accel_cmd = levels[2][0:3] + _HORIZONTAL * (
+        gains.position * (levels[0][0:3] - payload_position)
+        + gains.velocity * (levels[1][0:3] - payload_velocity)
+    )
+    commanded = bar_ee_references(
+        [levels[0], levels[1], ca.vertcat(accel_cmd, levels[2][3:5])], model, gravity
+    )
+    return commanded, bar_ee_references(levels, model, gravity)

@@ -220,26 +220,10 @@ def nsb_velocity(
     def n_main(v: SX) -> SX:
         return v - jc_pinv(jc @ v)
 
-    # obstacle: sigma = distance, desired R, active inside R
-    dist = obstacle_distance(q_c[0:3], gains.obstacle, gains.obstacle_vertical_weight)
-    j_obs = ca.jacobian(dist, q_c)
-    h_obs = smoothstep((gains.activation_radius - dist) / gains.blend_width)
-    j_obs_pinv = row_pseudo_inverse(j_obs)
-    v_obs = h_obs * j_obs_pinv * gains.obstacle_gain * (gains.activation_radius - dist)
+    dist, h_obs, v_obs, n_obs = _obstacle_task(q_c, gains)
 
-    def n_obs(v: SX) -> SX:
-        return v - h_obs * j_obs_pinv * (j_obs @ v)
-
-    # joint limits: each joint pulled back to the edge of its margin, active near a limit
     eta = q_c[4:7]
-    h_hi = smoothstep((eta - (gains.joint_upper - gains.joint_margin)) / (0.5 * gains.joint_margin))
-    h_lo = smoothstep(((gains.joint_lower + gains.joint_margin) - eta) / (0.5 * gains.joint_margin))
-    target_hi = gains.joint_upper - gains.joint_margin
-    target_lo = gains.joint_lower + gains.joint_margin
-    v_joint_arm = gains.joint_gain * (h_hi * (target_hi - eta) + h_lo * (target_lo - eta))
-    h_joint = h_hi + h_lo  # never both: the margins do not overlap for a sane range
-    v_joint = ca.vertcat(ca.SX.zeros(4), v_joint_arm)
-    keep_joint = ca.vertcat(ca.SX.ones(4), 1 - h_joint)  # N_joint = diag(keep_joint)
+    v_joint, keep_joint, h_joint = _joint_limit_task(eta, gains)
 
     # rest posture for yaw and joints
     rest = gains.rest_posture - ca.vertcat(q_c[3], eta)
@@ -262,3 +246,37 @@ def nsb_velocity(
         "joint_activation": h_joint,
         "damping": lam2,
     }
+
+
+def _obstacle_task(q_c: SX, gains: NsbGains):
+    """The obstacle subtask: distance, activation, velocity and its null-space projector.
+
+    The task variable is the distance, desired ``R``, active inside ``R``; the projector
+    is applied as ``v - h J^+ (J v)``.
+    """
+    dist = obstacle_distance(q_c[0:3], gains.obstacle, gains.obstacle_vertical_weight)
+    j_obs = ca.jacobian(dist, q_c)
+    h_obs = smoothstep((gains.activation_radius - dist) / gains.blend_width)
+    j_obs_pinv = row_pseudo_inverse(j_obs)
+    v_obs = h_obs * j_obs_pinv * gains.obstacle_gain * (gains.activation_radius - dist)
+
+    def n_obs(v: SX) -> SX:
+        return v - h_obs * j_obs_pinv * (j_obs @ v)
+
+    return dist, h_obs, v_obs, n_obs
+
+
+def _joint_limit_task(eta: SX, gains: NsbGains) -> tuple[SX, SX, SX]:
+    """The joint-limit subtask: its velocity, the diagonal of its projector, its activation.
+
+    Each joint is pulled back to the edge of its margin, active near a limit.
+    """
+    h_hi = smoothstep((eta - (gains.joint_upper - gains.joint_margin)) / (0.5 * gains.joint_margin))
+    h_lo = smoothstep(((gains.joint_lower + gains.joint_margin) - eta) / (0.5 * gains.joint_margin))
+    target_hi = gains.joint_upper - gains.joint_margin
+    target_lo = gains.joint_lower + gains.joint_margin
+    v_joint_arm = gains.joint_gain * (h_hi * (target_hi - eta) + h_lo * (target_lo - eta))
+    h_joint = h_hi + h_lo  # never both: the margins do not overlap for a sane range
+    v_joint = ca.vertcat(ca.SX.zeros(4), v_joint_arm)
+    keep_joint = ca.vertcat(ca.SX.ones(4), 1 - h_joint)  # N_joint = diag(keep_joint)
+    return v_joint, keep_joint, h_joint

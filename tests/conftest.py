@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from runtime.library import Library
-from runtime.params import (
+from runtime.core.library import Library
+from runtime.scenario import LoadAwareTable, PayloadTable
+from runtime.scenario.params import (
     ControllerGains,
     DesignTruthParams,
     ModelParams,
@@ -14,12 +15,11 @@ from runtime.params import (
     pack,
     pack_agents,
 )
-from runtime.plant_params import (
+from runtime.scenario.plant_params import (
     LimitsParams,
     LoadMeasurementTable,
     PayloadParams,
 )
-from runtime.scenario import LoadAwareTable, PayloadTable
 
 
 @pytest.fixture(scope="session")

@@ -2,7 +2,7 @@
 
 What limits the swing feedback's gains is a question for the linearised closed loop: the
 whole plant (agents, arms, payload on its cables), the controllers and the references'
-filters, about a hover. ``runtime.sampling.settled_hover`` flies a scenario's start with
+filters, about a hover. ``runtime.studies.sampling.settled_hover`` flies a scenario's start with
 its load held at the first pose until the adaptive estimates settle (the start is not an
 equilibrium: the arm's offset weight is a torque the estimates must learn);
 ``Linearisation`` is ``d x_dot / d x`` of the family's closed-loop expression
@@ -25,10 +25,10 @@ import casadi as ca
 import numpy as np
 
 from codegen.closed_loop import Plant
-from runtime.flight import scenario_library
-from runtime.library import Library
-from runtime.sampling import settled_hover
+from runtime.analysis.flight import scenario_library
+from runtime.core.library import Library
 from runtime.scenario import load_scenario
+from runtime.studies.sampling import settled_hover
 
 #: Eigenvalues this close to zero [1/s] are the adaptive laws' and integrators' directions
 #: of equilibria (not isolated: e.g. any split of the thrust between m_hat and F_hat).

@@ -18,7 +18,7 @@ import dataclasses
 
 import numpy as np
 
-from runtime.params import (
+from runtime.scenario.params import (
     ArmParams,
     ControllerGains,
     DesignTruthParams,

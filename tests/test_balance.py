@@ -13,8 +13,8 @@ a mount off the axes) carrying a random bar on cables of unequal lengths:
 import numpy as np
 import pytest
 
-from runtime.flight import run_scenario
-from runtime.library import Library
+from runtime.analysis.flight import run_scenario
+from runtime.core.library import Library
 from runtime.scenario import PayloadTable, load_scenario
 from tests.random_model import per_agent, random_arm, random_gains, random_load, random_uav, vector
 from tests.reference import ArmPoE, rotation
@@ -156,6 +156,23 @@ def test_cables_pull_the_end_effectors_towards_the_bar(hover):
     assert_cables_pull(res.signals, load, length_tol=1e-4, stiffness=stiffness)
 
 
+def _random_paper_state(rng, load, uavs, arms) -> np.ndarray:
+    """Two agents near the bar's ends, moving, with estimates near their true values."""
+    x = np.zeros(92)
+    for i, side in ((0, -0.5), (1, 0.5)):
+        o = 46 * i
+        x[o : o + 3] = [side * load.length_m + rng.normal(scale=0.05), rng.normal(scale=0.05), 2.0]
+        x[o + 3 : o + 6] = rng.uniform(-0.2, 0.2, 3)
+        x[o + 6 : o + 9] = [0.0, -0.6, -0.3] + rng.normal(scale=0.1, size=3)
+        x[o + 9 : o + 18] = rng.normal(scale=0.3, size=9)
+        x[o + 18 : o + 25] = x[[o, o + 1, o + 2, o + 5, o + 6, o + 7, o + 8]] + rng.normal(
+            scale=0.05, size=7
+        )
+        x[o + 29 : o + 33] = [uavs[i].mass_kg + sum(arms[i].link_mass_kg), *uavs[i].inertia_kg_m2]
+        x[o + 42 : o + 46] = [*arms[i].link_mass_kg, load.mass_kg * G / 2]
+    return x
+
+
 def test_closed_loop_is_the_multibody_pulled_by_its_cable(lib, vectors, rng):
     """``paper_rhs`` per agent: q_ddot equals the Euler-angle Lagrangian (not the Hamel form the
     loop uses) under the controller's commands, the agent's wind, and a force at the
@@ -183,25 +200,7 @@ def test_closed_loop_is_the_multibody_pulled_by_its_cable(lib, vectors, rng):
             "world": vectors["world"],
             "obstacle": vectors["obstacle"],
         }
-        x = np.zeros(92)
-        for i, side in ((0, -0.5), (1, 0.5)):
-            o = 46 * i
-            x[o : o + 3] = [
-                side * load.length_m + rng.normal(scale=0.05),
-                rng.normal(scale=0.05),
-                2.0,
-            ]
-            x[o + 3 : o + 6] = rng.uniform(-0.2, 0.2, 3)
-            x[o + 6 : o + 9] = [0.0, -0.6, -0.3] + rng.normal(scale=0.1, size=3)
-            x[o + 9 : o + 18] = rng.normal(scale=0.3, size=9)
-            x[o + 18 : o + 25] = x[[o, o + 1, o + 2, o + 5, o + 6, o + 7, o + 8]] + rng.normal(
-                scale=0.05, size=7
-            )
-            x[o + 29 : o + 33] = [
-                uavs[i].mass_kg + sum(arms[i].link_mass_kg),
-                *uavs[i].inertia_kg_m2,
-            ]
-            x[o + 42 : o + 46] = [*arms[i].link_mass_kg, load.mass_kg * G / 2]
+        x = _random_paper_state(rng, load, uavs, arms)
         load_ref = np.concatenate([[0.0, 0.0, 1.5, 0.1, 0.05], rng.normal(scale=0.1, size=15)])
         wind, noise = rng.normal(scale=0.3, size=(3, 2)), rng.normal(scale=0.01, size=(9, 2))
         x_dot = rhs(x=x, load_ref=load_ref, wind=wind, noise=noise, **p)["x_dot"]

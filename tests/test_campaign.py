@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from runtime.campaign import Campaign, load_campaign, read_runs, run_campaign
+from runtime.studies.campaign import Campaign, load_campaign, read_runs, run_campaign
 
 ROOT = Path(__file__).resolve().parent.parent
 CAMPAIGN = ROOT / "scenarios" / "campaigns" / "robustness.toml"

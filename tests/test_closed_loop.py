@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from runtime.engine import ClosedLoop
-from runtime.flight import initial_state
-from runtime.library import Library
+from runtime.analysis.flight import initial_state
+from runtime.core.engine import ClosedLoop
+from runtime.core.library import Library
+from runtime.core.wind import GustParams, WindParams, stacked
 from runtime.scenario import load_scenario
-from runtime.wind import GustParams, WindParams, stacked
 
 SCENARIO = "scenarios/paper.toml"
 
@@ -120,7 +120,7 @@ def test_noiseless_loop_equals_noisy_step_with_zero_noise(kind):
 def test_records_from_the_background_thread_equal_single_sample_records(setup):
     """Records computed in batches on the second thread while the loop runs, read straight
     from the run's arrays, equal the one-sample record function called on each state."""
-    from runtime.records import unpack
+    from runtime.core.records import unpack
 
     lib, sc, params, winds = setup
     loop = ClosedLoop(lib, "paper", params, sc.trajectory, sc.simulation.dt_s, winds)

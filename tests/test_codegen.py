@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from codegen.__main__ import groups
-from runtime.library import Library, LibraryError
+from runtime.core.library import Library, LibraryError
 
 ROOT = Path(__file__).resolve().parent.parent
 GENERATED = ROOT / "generated"
@@ -92,7 +92,7 @@ def test_every_generated_function_is_in_the_manifest(lib):
     assert sorted(lib.function_names) == sorted(f.name() for f in all_functions())
 
 
-CODEGEN = (".c", ".h", ".json")
+CODEGEN = (".c", ".h", ".json", ".casadi")
 
 
 def test_codegen_is_deterministic_and_matches_committed(tmp_path):

@@ -74,7 +74,8 @@ def runs(tmp_path_factory) -> dict[str, Path]:
 def test_run_folder_commands_take_every_kind(runs, kind, capsys):
     """export, replay and animate read a run of any kind (their command lines, called in
     this process: an exception would fail the test as a traceback would)."""
-    from runtime import animate, export, replay
+    from runtime.io import export
+    from runtime.viz import animate, replay
 
     folder = runs[kind]
     assert export.main([str(folder)]) == 0

@@ -41,7 +41,7 @@ def test_measurement_table_flies_every_reading(lib):
     given pace, each in the Markdown under its label. The tuned feedback reads the payload
     through a lag: every reading up to 20 ms late completes, and the load error grows with
     the lag (3x, measured 1.80, 2.04, 3.28 cm RMS exact, 20 ms, 50 ms; 100 ms diverges)."""
-    from runtime.compare import MEASUREMENTS, markdown, run_measurements
+    from runtime.studies.compare import MEASUREMENTS, markdown, run_measurements
 
     rows = run_measurements(lib, (3.0,), lambda _line: None)
     assert [r.controller for r in rows] == list(MEASUREMENTS)
@@ -64,7 +64,7 @@ def test_sampled_table_flies_each_controller_and_reads_its_spectral_radius(lib, 
     load-aware controller's own scenario of the case, each with the spectral radius of its
     sampled loop at the hover; the paper's controller as written (Table I) is unstable
     there at 200 Hz (measured 1.0112), the tuned load-aware one stable."""
-    import runtime.compare as compare
+    import runtime.studies.compare as compare
 
     case = {"200 Hz, 1 mm / 1 mrad": (200, 0.001, 0.001, "zoh_200hz_noise.toml")}
     monkeypatch.setattr(compare, "SAMPLED", case)
@@ -84,7 +84,7 @@ def test_compare_writes_no_tracked_file_unless_asked():
     only ``make docs-compare`` names docs/."""
     import subprocess as sp
 
-    from runtime.compare import parser
+    from runtime.studies.compare import parser
 
     out = parser().parse_args([]).out
     assert out == ROOT / "out" / "compare"
@@ -101,7 +101,7 @@ def test_compare_writes_no_tracked_file_unless_asked():
 def test_a_controller_is_refused_only_where_its_sampled_loop_does_not_exist():
     """Read from the scenario, not its file name: the quasi-static plant's zero-order-hold
     loop is the paper's; the swinging plant has every family's; continuous runs fly all."""
-    from runtime.compare import _supported
+    from runtime.studies.compare import _supported
 
     zoh = ROOT / "scenarios" / "faults" / "zoh_200hz.toml"
     assert _supported(zoh, "paper") == _supported(zoh, "paper_tuned") == ""

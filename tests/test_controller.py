@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from runtime.params import ControllerGains, ObstacleParams, pack
+from runtime.scenario.params import ControllerGains, ObstacleParams, pack
 from tests.reference import rotation
 
 
@@ -250,7 +250,7 @@ def test_rest_posture_subtask_restores_the_posture_in_the_null_space(lib, vector
 def test_nsb_sees_the_level_vehicle_at_the_measured_yaw(lib, vectors, rng):
     """The NSB's end-effector is that of the vehicle with roll = pitch = 0 and the measured yaw
     (nsb_coordinates), from the independent geometry."""
-    from runtime.params import ArmParams
+    from runtime.scenario.params import ArmParams
     from tests.reference import ArmPoE, rz
 
     f = lib.function("nsb_velocity")

@@ -15,8 +15,8 @@ import sys
 import numpy as np
 import pytest
 
-from runtime.flight import run_scenario
-from runtime.library import ROOT
+from runtime.analysis.flight import run_scenario
+from runtime.core.library import ROOT
 from runtime.scenario import load_scenario
 
 mujoco = pytest.importorskip("mujoco")

@@ -64,7 +64,7 @@ def test_animation_draws_the_recorded_geometry_and_writes_a_video(tmp_path, lib)
     the drawing's rotation and the arm's kinematics agree with the plant's); the MP4 is
     1280 px wide with an even height, drawn edge to edge (margins trimmed), one frame per
     1/20 s, its frames change; --format gif writes a GIF; a folder without a run: exit 2."""
-    from runtime.animate import frames
+    from runtime.viz.animate import frames
 
     out = tmp_path / "run"
     assert simulate("--no-plots", "--duration", "3", "--scenario",
@@ -100,7 +100,7 @@ def test_the_video_names_the_payload_and_fills_both_views(box4, lib):
     hold the whole recorded geometry."""
     import matplotlib.pyplot as plt
 
-    from runtime.animate import LEGEND_PT, frames, video_figure
+    from runtime.viz.animate import LEGEND_PT, frames, video_figure
 
     f = frames(box4, lib, fps=5.0, speed=1.0)
     fig, artists, _ = video_figure(f)
@@ -126,7 +126,7 @@ def test_the_video_names_the_payload_and_fills_both_views(box4, lib):
 
 def _figures_of(monkeypatch, make, *args):
     """The matplotlib figures a plotting function makes (kept open to inspect)."""
-    import runtime.plots as plots
+    import runtime.viz.plots as plots
 
     kept = []
     monkeypatch.setattr(plots.plt, "close", lambda fig=None: kept.append(fig))
@@ -135,7 +135,7 @@ def _figures_of(monkeypatch, make, *args):
 
 
 def _run_result(folder: Path):
-    from runtime.engine import RunResult
+    from runtime.core.engine import RunResult
 
     with np.load(folder / "result.npz") as z:
         arrays = {k: z[k] for k in z.files}
@@ -147,7 +147,7 @@ def _run_result(folder: Path):
 def test_fig4_fits_its_box_to_the_paths_at_equal_scales(paper60, monkeypatch, tmp_path):
     """Fig. 4's 3-D box: each axis spans the paths plus a margin (no empty cube), and the
     box's sides are in proportion to the spans (equal scales)."""
-    import runtime.plots as plots
+    import runtime.viz.plots as plots
 
     sc = load_scenario(ROOT / "scenarios" / "paper.toml")
     res = _run_result(paper60)
@@ -167,7 +167,7 @@ def test_fig9_of_a_team_has_a_row_per_agent(box4, monkeypatch, tmp_path):
     """The box team's Fig. 9: four rows of six panels (one row per agent), not one strip."""
     from PIL import Image
 
-    import runtime.plots as plots
+    import runtime.viz.plots as plots
 
     sc = load_scenario(ROOT / "scenarios" / "team" / "box4.toml", [], 3.0)
     (fig,) = _figures_of(monkeypatch, plots.fig_joints, sc, _run_result(box4), tmp_path / "f9.png")
@@ -182,7 +182,7 @@ def test_campaign_histograms_count_runs_and_draw_the_bounds():
     """Whole runs on the y axes; the criterion's bound drawn on each metric it checks."""
     from matplotlib.ticker import MaxNLocator
 
-    from runtime.campaign import distributions_figure
+    from runtime.studies.campaign import distributions_figure
 
     rng = np.random.default_rng(3)
     runs = {
@@ -217,8 +217,8 @@ def test_replay_page_fits_the_data_and_has_a_complete_legend(paper60, lib):
     """The page's scene: the box fitted to the data (every drawn point inside, each side at
     most the data's span plus the margins), its aspect the spans' (equal scales); the
     rings of r and R; a legend entry for every trace, end-effectors included."""
-    from runtime.animate import frames
-    from runtime.replay import page_data
+    from runtime.viz.animate import frames
+    from runtime.viz.replay import page_data
 
     f = frames(paper60, lib, 2.0, 1.0)
     d = page_data(f, 2.0)

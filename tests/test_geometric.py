@@ -10,8 +10,8 @@ import casadi as ca
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from runtime.engine import ClosedLoop
-from runtime.flight import initial_state
+from runtime.analysis.flight import initial_state
+from runtime.core.engine import ClosedLoop
 from runtime.scenario import load_scenario, overrides_from_file
 from symbolic import geometric as geo
 from symbolic import load_aware as la

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from runtime.library import Library
-from runtime.plant_params import PayloadParams
+from runtime.core.library import Library
 from runtime.scenario import load_scenario
+from runtime.scenario.plant_params import PayloadParams
 from symbolic import load_aware as la
 
 G = 9.81
@@ -354,7 +354,7 @@ def test_swing_rate_feedback_damps_a_swing_under_ideal_tracking(lib):
 def test_zero_feedback_gains_leave_the_correction_filter_at_rest(lib):
     """In the closed loop (swinging plant, 2 s, every step recorded) the correction filter
     stays exactly zero without feedback gains, and moves with them."""
-    from runtime.flight import run_scenario
+    from runtime.analysis.flight import run_scenario
 
     for gain, moves in ((0.0, False), (0.3, True)):
         sc = load_scenario(

@@ -9,13 +9,14 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from codegen import closed_loop as ccl
-from runtime.engine import ClosedLoop
-from runtime.flight import initial_state
-from runtime.library import Library
-from runtime.sampling import hover_scenario, period_jacobian, settled_hover, spectral_radius
+from runtime.analysis.flight import initial_state
+from runtime.core.engine import ClosedLoop
+from runtime.core.library import Library
+from runtime.core.wind import stacked
 from runtime.scenario import load_scenario
-from runtime.wind import stacked
+from runtime.studies.sampling import hover_scenario, period_jacobian, settled_hover, spectral_radius
 from symbolic import aerial_manipulator as am
+from symbolic import closed_loop as scl
 from symbolic import load_aware as la
 from symbolic import nsb
 from symbolic.arm import ArmModel
@@ -297,7 +298,7 @@ def test_sampling_check_matches_casadis_jacobian_of_the_period(lib):
     jac, fixed = period_jacobian(sc, lib, x)
     plant = ccl.Plant(sc.kind)
     ex = plant.build(with_lyapunov=False)
-    period = next(f for f in ccl._zoh_functions(plant, ex) if f.name().endswith("zoh_period"))
+    period = next(f for f in ccl.zoh_functions(plant, ex) if f.name().endswith("zoh_period"))
     params = hover_scenario(sc).param_arrays(lib.parameter_fields)
     ref = np.zeros(plant.load_ref.shape[0])
     ref[:5] = sc.trajectory.poses[0]
@@ -344,7 +345,7 @@ def test_the_swing_feedbacks_cable_top_is_the_level_vehicles_end_effector(rng):
     from codegen.unpack import arm_model
 
     pos = ca.Function("p", [qs, a], [am.ee_position(nsb.nsb_coordinates(qs), arm_model(a))])
-    n_agent = ccl.cl.N_AGENT
+    n_agent = scl.N_AGENT
     for _ in range(5):
         x = np.zeros(plant.x.shape[0])
         arms = np.column_stack([np.r_[rng.uniform(0.08, 0.15, 3), [0.38, 0.22, 0.17],

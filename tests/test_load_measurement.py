@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from runtime.flight import run_scenario
+from runtime.analysis.flight import run_scenario
 from runtime.scenario import load_scenario
 
 SCENARIO = "scenarios/load_aware/paper_3x.toml"
@@ -178,7 +178,7 @@ def test_feedback_from_noisy_late_cable_directions_meets_its_criterion(lib):
     criterion holds, and the feedback reading noisy, late cable directions still halves
     the residual swing of the same file without feedback (measured 0.13 against 0.50 cm
     RMS after the settle time)."""
-    from runtime.metrics import apply_stop_conditions, compute_metrics
+    from runtime.analysis.metrics import apply_stop_conditions, compute_metrics
 
     path = "scenarios/load_aware/feedback_cables.toml"
     off = [f"load_aware.{k}=0.0" for k in ("feedback_velocity_per_s", "feedback_swing_rate_per_s",

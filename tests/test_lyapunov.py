@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from runtime.engine import ClosedLoop
-from runtime.initial import hover_state
-from runtime.params import ProjectionParams, pack
-from runtime.records import unpack
-from runtime.trajectory import Waypoints
+from runtime.core.engine import ClosedLoop
+from runtime.core.initial import hover_state
+from runtime.core.records import unpack
+from runtime.core.trajectory import Waypoints
+from runtime.scenario.params import ProjectionParams, pack
 from tests.random_model import (
     per_agent,
     random_arm,
@@ -379,7 +379,7 @@ def test_swinging_plant_residual_accounting_identity(lib, overrides):
     and with the feedback reading noisy, late cable directions."""
     from pathlib import Path
 
-    from runtime.flight import run_scenario
+    from runtime.analysis.flight import run_scenario
     from runtime.scenario import load_scenario
 
     path = Path(__file__).resolve().parent.parent / "scenarios" / "paper_swing.toml"

@@ -1,4 +1,4 @@
-"""The controller package cross-compiled for a Cortex-M7 (``runtime/mcu.py``).
+"""The controller package cross-compiled for a Cortex-M7 (``runtime/deploy/mcu.py``).
 
 The stack bound comes from the linked image's disassembly; GCC's ``-fstack-usage`` frames
 of the package's own functions are the independent reference for the frame reading.
@@ -11,7 +11,7 @@ import shutil
 
 import pytest
 
-from runtime import mcu
+from runtime.deploy import mcu
 
 pytestmark = pytest.mark.skipif(shutil.which(mcu.CC) is None, reason=mcu.INSTALL_HINT)
 

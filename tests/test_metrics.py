@@ -13,8 +13,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from runtime.flight import measurement_noise, run_scenario
-from runtime.metrics import RECOVERY_BAND_M, compute_metrics
+from runtime.analysis.flight import measurement_noise, run_scenario
+from runtime.analysis.metrics import RECOVERY_BAND_M, compute_metrics
 from runtime.scenario import load_scenario
 
 SETTLE, STEP, END = 5.0, 8.0, 14.0
@@ -145,8 +145,8 @@ def test_the_drawn_attachment_points_are_the_cables_lower_ends(path, lib):
     each cable from its end-effector to its point is the cable's length plus its recorded
     stretch (the plant's own), to 1e-9 m, on the bar and on a team's triangle, over 12 s
     (the transport turns the payload: its quaternion's z part reaches 0.06)."""
-    from runtime.flight import scenario_library
-    from runtime.geometry import load_points
+    from runtime.analysis.flight import scenario_library
+    from runtime.core.geometry import load_points
 
     sc = load_scenario(path, ["load.cable_length_m=[0.45, 0.6]"] if "swing" in path else [])
     library = scenario_library(sc)
@@ -163,8 +163,8 @@ def test_the_drawn_attachment_points_are_the_cables_lower_ends(path, lib):
 def test_campaign_scale_draws_multiply_the_value_by_one_factor():
     """``scale_uniform``: every element of a vector key times the same factor, uniform in
     [low, high] over the runs' seeds."""
-    from runtime.campaign import draw_values
     from runtime.scenario import read_scenario_data
+    from runtime.studies.campaign import draw_values
 
     base = read_scenario_data(__import__("pathlib").Path("scenarios/paper.toml"))
     spec = {"agents.common.uav.inertia_kg_m2": {"dist": "scale_uniform", "low": 0.8, "high": 1.2}}
@@ -183,8 +183,8 @@ def test_fly_returns_a_run_labelled_by_the_manifest(lib):
     """``fly`` (what every command flies through): the same metrics as the pieces called in
     turn, its labels the manifest's, a signal by name, an unknown name refused with the
     names it has; a team scenario on its own library."""
-    from runtime.flight import fly
-    from runtime.metrics import apply_stop_conditions
+    from runtime.analysis.flight import fly
+    from runtime.analysis.metrics import apply_stop_conditions
 
     sc = load_scenario("scenarios/paper_swing.toml")
     run = fly(sc, lib, 3.0)
@@ -207,7 +207,7 @@ def test_fly_returns_a_run_labelled_by_the_manifest(lib):
 def test_a_non_finite_payload_state_is_named_from_the_manifest(lib):
     """The first non-finite entry past the agents' blocks is the payload's, named by the
     manifest's ``state.payload`` (index 92 + 7: ``qx``); an agent's by ``state.agent``."""
-    from runtime.metrics import non_finite_report
+    from runtime.analysis.metrics import non_finite_report
 
     sc = load_scenario("scenarios/paper_swing.toml")
     res, _ = run_scenario(sc, lib, 0.5)

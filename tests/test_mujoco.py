@@ -1,4 +1,4 @@
-"""The swinging plant against MuJoCo, built from the same scenario (``runtime/mujoco_model.py``).
+"""The swinging plant against MuJoCo, built from the same scenario (``runtime/deploy/mujoco_model.py``).
 
 Kinematics first (end-effector and attachment points, 1e-12), then the response to the same
 inputs, open loop from rest, both integrated by RK4 (at 1 ms and at 0.25 ms: the difference
@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from runtime.flight import initial_state
-from runtime.mujoco_model import apply_inputs, mjcf, set_cable_dampers, set_state
+from runtime.analysis.flight import initial_state
+from runtime.deploy.mujoco_model import apply_inputs, mjcf, set_cable_dampers, set_state
 from runtime.scenario import load_scenario
 
 SWING = "scenarios/paper_swing.toml"

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from runtime import sil
-from runtime.library import GENERATED, ROOT
-from runtime.package import Package
+from runtime.core.library import GENERATED, ROOT
+from runtime.deploy import sil
+from runtime.deploy.package import Package
 from runtime.scenario import load_scenario
 
 PKG = GENERATED / "package" / "paper"
@@ -399,8 +399,8 @@ def test_scenario_parameters_in_c_are_the_runtimes(lib, tmp_path, scenario):
     and holds the runtime's packed values exactly (read back through ctypes)."""
     import ctypes
 
-    from runtime.library import ROOT
-    from runtime.package import c_parameters
+    from runtime.core.library import ROOT
+    from runtime.deploy.package import c_parameters
 
     sc = load_scenario(ROOT / scenario)
     kind = sc.controller

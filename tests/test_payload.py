@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from runtime.plant_params import PayloadParams
+from runtime.scenario.plant_params import PayloadParams
 from tests.random_model import anisotropic_inertia, vector
 
 G = 9.81

@@ -1,4 +1,4 @@
-"""A team's payload by kind (``runtime/team.py``), against computations not written there.
+"""A team's payload by kind (``runtime/scenario/team.py``), against computations not written there.
 
 * Each kind's principal moments against a numerical integration over its shape (a grid of
   cells over the solid, uniform density), with the perpendicular-axis identity for the
@@ -12,7 +12,7 @@
 import numpy as np
 import pytest
 
-from runtime.team import TeamPayloadTable, rest_state, static_tensions
+from runtime.scenario.team import TeamPayloadTable, rest_state, static_tensions
 
 G = 9.81
 

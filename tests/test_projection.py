@@ -10,7 +10,7 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from runtime.params import ControllerGains, ProjectionParams, pack
+from runtime.scenario.params import ControllerGains, ProjectionParams, pack
 from symbolic.projection import EstimateBounds, project_rate
 from tests.test_lyapunov import IDENTITY_TOL, design_record, matched_loop, random_design_case
 

@@ -11,8 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from runtime.campaign import draw_values
-from runtime.provenance import scenario_files
+from runtime.io.provenance import scenario_files
 from runtime.scenario import (
     ScenarioError,
     flatten_keys,
@@ -20,7 +19,8 @@ from runtime.scenario import (
     overrides_from_file,
     read_scenario_data,
 )
-from runtime.search import candidate_values, load_search, perturb
+from runtime.studies.campaign import draw_values
+from runtime.studies.search import candidate_values, load_search, perturb
 
 ROOT = Path(__file__).resolve().parent.parent
 SEARCHES = sorted((ROOT / "scenarios" / "search").glob("*.toml"))

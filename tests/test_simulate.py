@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from runtime.plots import FIGURES, SWING_FIGURE
+from runtime.viz.plots import FIGURES, SWING_FIGURE
 
 ROOT = Path(__file__).resolve().parent.parent
 R_SAFETY = 0.6
@@ -121,7 +121,7 @@ def test_paper_run_cables_pull_never_push(paper_run):
     """Along the whole paper run each end-effector is pulled towards its cable's end on the bar,
     and the cables keep their length to 1e-5 m (measured 1e-7 m: they hang nearly vertically;
     (7)-(8) are exact only for vertical cables or a level bar)."""
-    from runtime.params import LoadParams
+    from runtime.scenario.params import LoadParams
     from tests.test_balance import assert_cables_pull
 
     _, r, _ = paper_run

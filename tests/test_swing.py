@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from runtime.engine import ClosedLoop
-from runtime.flight import initial_state, run_scenario
-from runtime.metrics import compute_metrics
+from runtime.analysis.flight import initial_state, run_scenario
+from runtime.analysis.metrics import compute_metrics
+from runtime.core.engine import ClosedLoop
 from runtime.scenario import ScenarioError, load_scenario
 
 SWING = "scenarios/paper_swing.toml"

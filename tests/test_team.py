@@ -1,8 +1,8 @@
-"""Teams: N aerial manipulators and any rigid payload (``symbolic/team.py``, ``runtime/team.py``).
+"""Teams: N aerial manipulators and any rigid payload (``symbolic/team.py``, ``runtime/scenario/team.py``).
 
 Against what the team path does not contain: the paper's two-agent swinging plant (the same
 bar through the team's code, to 1e-12), the statics of a rigid body at rest, the energy of
-the undamped whole system, and MuJoCo built from the same scenario (``runtime/mujoco_model.py``).
+the undamped whole system, and MuJoCo built from the same scenario (``runtime/deploy/mujoco_model.py``).
 """
 
 import copy
@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from runtime.flight import initial_state, run_scenario
-from runtime.library import team_library
-from runtime.metrics import compute_metrics, evaluate_criterion
-from runtime.mujoco_model import apply_inputs, mjcf, set_state
+from runtime.analysis.flight import initial_state, run_scenario
+from runtime.analysis.metrics import compute_metrics, evaluate_criterion
+from runtime.core.library import team_library
+from runtime.deploy.mujoco_model import apply_inputs, mjcf, set_state
 from runtime.scenario import load_scenario, read_scenario_data, scenario_from_data
 from symbolic import payload as payload_sym
 from symbolic import team as team_sym
@@ -375,8 +375,8 @@ def test_team_run_writes_its_figures_replay_and_csv(tmp_path):
     import subprocess
     import sys
 
-    from runtime.animate import frames
-    from runtime.library import Library
+    from runtime.core.library import Library
+    from runtime.viz.animate import frames
 
     out = tmp_path / "box4"
     res = subprocess.run(

@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from runtime.trajectory import PROFILES, Waypoints
+from runtime.core.trajectory import PROFILES, Waypoints
 
 TRAJ = Waypoints(
     np.array([0.0, 5.0, 20.0, 35.0]),

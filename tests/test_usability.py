@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from runtime.campaign import METRICS, Campaign, run_campaign, status_line, summarize
-from runtime.provenance import default_folder, run_key
+from runtime.io.provenance import default_folder, run_key
 from runtime.scenario import load_scenario
+from runtime.studies.campaign import METRICS, Campaign, run_campaign, status_line, summarize
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "scenarios" / "paper.toml"
@@ -293,7 +293,7 @@ def test_the_robustness_campaign_checks_a_criterion_that_fits_its_window(tmp_pat
 def test_a_campaign_covers_the_obstacle_pass():
     """scenarios/campaigns/obstacle_pass.toml runs past the obstacle (UAV2's subtask is
     active from 13.3 s to 26.3 s in the paper run) and the mass step at 40 s."""
-    from runtime.campaign import load_campaign
+    from runtime.studies.campaign import load_campaign
 
     camp = load_campaign(ROOT / "scenarios" / "campaigns" / "obstacle_pass.toml")
     assert camp.duration_s >= 41 and "obstacle.position_m" in camp.parameters
@@ -361,7 +361,7 @@ def test_result_npz_matches_the_manifest_and_the_csv(tmp_path):
 def test_the_results_reference_is_current_and_its_example_runs():
     """docs/results.md's table is the manifest's (python -m runtime.export --write-doc), and
     its Python example runs as written."""
-    from runtime.export import TABLE_END, TABLE_START, results_table
+    from runtime.io.export import TABLE_END, TABLE_START, results_table
 
     doc = (ROOT / "docs" / "results.md").read_text()
     manifest = json.loads((ROOT / "generated" / "manifest.json").read_text())
@@ -391,7 +391,7 @@ def test_thrust_the_references_need_brackets_the_paper_runs_thrust():
     """The plausibility bound (own, arm and half the load's mass along the end-effector
     reference's acceleration) against the paper run's measured thrust 12.16-13.05 N: the
     bound's largest value, 12.76 N, lies inside that range."""
-    from runtime import plausibility
+    from runtime.scenario import plausibility
 
     sc = load_scenario(PAPER)
     t, acc = plausibility.end_effector_accelerations(sc)

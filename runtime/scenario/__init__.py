@@ -1,6 +1,6 @@
 """Scenario files (TOML) -> typed parameters, parameter arrays and the initial state.
 
-Every table maps onto a dataclass of ``runtime.params``; unknown keys, wrong types,
+Every table maps onto a dataclass of ``runtime.scenario.params``; unknown keys, wrong types,
 non-finite numbers and non-positive physical quantities are reported as one line naming
 the file and the key path (``ScenarioError``). The stages, each a module:
 
@@ -27,7 +27,12 @@ from runtime.scenario.keys import (
     parse_override,
     set_value,
 )
-from runtime.scenario.read import load_scenario, read_scenario_data, scenario_from_data
+from runtime.scenario.read import (
+    DEFAULT_SCENARIO,
+    load_scenario,
+    read_scenario_data,
+    scenario_from_data,
+)
 from runtime.scenario.tables import (
     PLANTS,
     AgentConfig,
@@ -43,6 +48,7 @@ from runtime.scenario.tables import (
 )
 
 __all__ = [
+    "DEFAULT_SCENARIO",
     "AgentConfig",
     "BAR_TABLES",
     "CONTROLLERS",

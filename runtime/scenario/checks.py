@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from runtime.scenario import plausibility
 from runtime.scenario.convert import CONTROLLERS, REFERENCE_CONTROLLERS, ZOH_KINDS
 from runtime.scenario.errors import _fail
 from runtime.scenario.keys import lookup
@@ -127,7 +128,6 @@ def _agent_key(data: dict, i: int, sub: str) -> str:
 
 def check_plausible(sc: Scenario, data: dict) -> list[str]:
     """Refuse what no aerial manipulator could fly; the warnings for what is unusual."""
-    from runtime import plausibility
 
     def fail(key, msg):
         _fail(sc.path, key, msg)

@@ -8,7 +8,9 @@ import re
 import tomllib
 from pathlib import Path
 
-from runtime.params import (
+from runtime.core.wind import WindParams
+from runtime.scenario.errors import ScenarioError
+from runtime.scenario.params import (
     ArmParams,
     ControllerGains,
     DesignTruthParams,
@@ -18,12 +20,11 @@ from runtime.params import (
     UavParams,
     WorldParams,
 )
-from runtime.plant_params import (
+from runtime.scenario.plant_params import (
     LimitsParams,
     LoadMeasurementTable,
     NoiseParams,
 )
-from runtime.scenario.errors import ScenarioError
 from runtime.scenario.tables import (
     CriterionParams,
     EventParams,
@@ -34,10 +35,9 @@ from runtime.scenario.tables import (
     PayloadTable,
     SimulationParams,
 )
-from runtime.team import (
+from runtime.scenario.team import (
     TeamPayloadTable,
 )
-from runtime.wind import WindParams
 
 #: The keys of ``[trajectory]``.
 TRAJECTORY_KEYS = ("times_s", "poses", "pace", "profile")

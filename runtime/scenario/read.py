@@ -10,7 +10,14 @@ from pathlib import Path
 
 import numpy as np
 
-from runtime.params import (
+from runtime.core.library import ROOT
+from runtime.core.trajectory import PROFILES, Waypoints
+from runtime.core.wind import WindParams
+from runtime.scenario.checks import BAR_TABLES, check_consistency, check_plausible
+from runtime.scenario.convert import MONITORED, _convert, build
+from runtime.scenario.errors import ScenarioError, _fail
+from runtime.scenario.keys import TOP_KEYS, TRAJECTORY_KEYS, _blame_override, apply_override
+from runtime.scenario.params import (
     ArmParams,
     ControllerGains,
     DesignTruthParams,
@@ -20,15 +27,11 @@ from runtime.params import (
     UavParams,
     WorldParams,
 )
-from runtime.plant_params import (
+from runtime.scenario.plant_params import (
     LimitsParams,
     LoadMeasurementTable,
     NoiseParams,
 )
-from runtime.scenario.checks import BAR_TABLES, check_consistency, check_plausible
-from runtime.scenario.convert import MONITORED, _convert, build
-from runtime.scenario.errors import ScenarioError, _fail
-from runtime.scenario.keys import TOP_KEYS, TRAJECTORY_KEYS, _blame_override, apply_override
 from runtime.scenario.tables import (
     PLANTS,
     AgentConfig,
@@ -42,27 +45,28 @@ from runtime.scenario.tables import (
     Scenario,
     SimulationParams,
 )
-from runtime.team import (
+from runtime.scenario.team import (
     MAX_AGENTS,
     MIN_AGENTS,
+    PAPER_AGENTS,
     PayloadError,
     TeamPayloadTable,
     static_tensions,
 )
-from runtime.trajectory import PROFILES, Waypoints
-from runtime.wind import WindParams
 
 
 def _agent_count(path: Path, plant: str, agents_table: dict) -> int:
     """``agents.count``: 2 to 8 agents in a team, the paper's two otherwise."""
     if "count" not in agents_table:
-        return 2
+        return PAPER_AGENTS
     count = agents_table["count"]
     if isinstance(count, bool) or not isinstance(count, int):
         _fail(path, "agents.count", f"expected an integer, got {count!r}")
-    if plant != "team" and count != 2:
+    if plant != "team" and count != PAPER_AGENTS:
         _fail(
-            path, "agents.count", f'the paper\'s plants fly 2 agents; plant = "team" flies {count}'
+            path,
+            "agents.count",
+            f'the paper\'s plants fly {PAPER_AGENTS} agents; plant = "team" flies {count}',
         )
     if not MIN_AGENTS <= count <= MAX_AGENTS:
         _fail(path, "agents.count", f"expected {MIN_AGENTS} to {MAX_AGENTS} agents, got {count}")
@@ -165,6 +169,8 @@ def load_scenario(
 
 
 #: Errors of these keys with --duration given are about the duration.
+#: the scenario a command flies when it is given none (the paper's)
+DEFAULT_SCENARIO = ROOT / "scenarios" / "paper.toml"
 _DURATION_KEYS = ("simulation.duration_s:", "trajectory.times_s: the trajectory ends at")
 
 
@@ -218,22 +224,8 @@ def scenario_from_data(data: dict, path: Path, duration_s: float | None = None) 
     plant = _convert(path, "plant", "plant", data["plant"], str)
     if plant not in PLANTS:
         _fail(path, "plant", f"expected one of {', '.join(PLANTS)}, got {plant!r}")
-    agents_table = data.get("agents", {})
-    if not isinstance(agents_table, dict):
-        _fail(path, "agents", "expected a table")
-    n_agents = _agent_count(path, plant, agents_table)
-    numbers = [str(i) for i in range(1, n_agents + 1)]
-    for key in agents_table:
-        if key not in ("common", "count", *numbers):
-            expected = f"common, count, 1 .. {n_agents}"
-            _fail(
-                path,
-                f"agents.{key}",
-                f"unknown key (expected {expected}; agents.count = {n_agents})",
-            )
-    common = agents_table.get("common", {})
-    _agent(path, common, "agents.common")  # so that an error in a shared value names its key
-    agents = [_agent(path, _merge(common, agents_table.get(i, {})), f"agents.{i}") for i in numbers]
+    agents = _agents(path, plant, data.get("agents", {}))
+    n_agents = len(agents)
     obstacle = build(ObstacleParams, data.get("obstacle", {}), path, "obstacle")
     monitor = build(MonitorParams, data.get("monitor", {}), path, "monitor")
     for i, name in enumerate(monitor.stop_on):
@@ -274,14 +266,7 @@ def scenario_from_data(data: dict, path: Path, duration_s: float | None = None) 
         ),
     )
     if plant == "team":
-        try:
-            sc.team_payload = sc.payload.params(n_agents)
-            pose = sc.trajectory.poses[0]  # held still at the start (runtime.team.rest_state)
-            static_tensions(sc.team_payload, pose[3], pose[4], sc.world.gravity_m_s2)
-        except PayloadError as e:
-            _fail(path, f"payload.{e.key}", e.msg)
-        if "events" not in data:  # no mass step unless the file asks for one
-            sc.events = EventParams(sc.team_payload.mass_kg, math.inf)
+        _team_payload(sc, n_agents, "events" in data)
     # pace k: the run's duration and the load-mass step come k times sooner too
     sc.simulation.duration_s /= pace
     sc.events.load_mass_step_time_s /= pace
@@ -290,3 +275,34 @@ def scenario_from_data(data: dict, path: Path, duration_s: float | None = None) 
     check_consistency(sc, data)
     sc.warnings = check_plausible(sc, data)
     return sc
+
+
+def _agents(path: Path, plant: str, agents_table) -> list[AgentConfig]:
+    """The ``[agents]`` table: ``common`` merged under each numbered agent's own values."""
+    if not isinstance(agents_table, dict):
+        _fail(path, "agents", "expected a table")
+    n_agents = _agent_count(path, plant, agents_table)
+    numbers = [str(i) for i in range(1, n_agents + 1)]
+    for key in agents_table:
+        if key not in ("common", "count", *numbers):
+            expected = f"common, count, 1 .. {n_agents}"
+            _fail(
+                path,
+                f"agents.{key}",
+                f"unknown key (expected {expected}; agents.count = {n_agents})",
+            )
+    common = agents_table.get("common", {})
+    _agent(path, common, "agents.common")  # so that an error in a shared value names its key
+    return [_agent(path, _merge(common, agents_table.get(i, {})), f"agents.{i}") for i in numbers]
+
+
+def _team_payload(sc: Scenario, n_agents: int, has_events: bool) -> None:
+    """A team's payload from its table, checked to hang at rest; no mass step unless asked."""
+    try:
+        sc.team_payload = sc.payload.params(n_agents)
+        pose = sc.trajectory.poses[0]  # held still at the start (team.rest_state)
+        static_tensions(sc.team_payload, pose[3], pose[4], sc.world.gravity_m_s2)
+    except PayloadError as e:
+        _fail(sc.path, f"payload.{e.key}", e.msg)
+    if not has_events:
+        sc.events = EventParams(sc.team_payload.mass_kg, math.inf)

@@ -8,7 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from runtime.params import (
+from runtime.core.trajectory import Waypoints
+from runtime.core.wind import WindParams
+from runtime.scenario.params import (
     ArmParams,
     ControllerGains,
     DesignTruthParams,
@@ -20,18 +22,16 @@ from runtime.params import (
     pack,
     pack_agents,
 )
-from runtime.plant_params import (
+from runtime.scenario.plant_params import (
     LimitsParams,
     LoadMeasurementTable,
     NoiseParams,
     PayloadParams,
 )
-from runtime.team import (
+from runtime.scenario.team import (
     TeamPayloadTable,
     reference_fields,
 )
-from runtime.trajectory import Waypoints
-from runtime.wind import WindParams
 
 #: The plants a scenario can fly (top-level ``plant``).
 PLANTS = ("paper", "design", "swing", "team")
@@ -323,7 +323,7 @@ class Scenario:
     monitor: MonitorParams = field(default_factory=MonitorParams)
     criterion: CriterionParams = field(default_factory=CriterionParams)
     payload: PayloadTable | TeamPayloadTable = field(default_factory=PayloadTable)
-    """The bar's table (``swing``), or a team's payload (``team``, ``runtime/team.py``)."""
+    """The bar's table (``swing``), or a team's payload (``team``, ``runtime/scenario/team.py``)."""
     team_payload: PayloadParams | None = None
     """A team's payload, resolved from ``payload`` (``plant = "team"``)."""
     controller: str = "paper"
@@ -334,7 +334,7 @@ class Scenario:
     geometric: GeometricTable = field(default_factory=GeometricTable)
     load_measurement: LoadMeasurementTable = field(default_factory=LoadMeasurementTable)
     warnings: list[str] = field(default_factory=list)
-    """What is merely unusual in the file (``runtime/plausibility.py``), one line each."""
+    """What is merely unusual in the file (``runtime/scenario/plausibility.py``), one line each."""
 
     @property
     def kind(self) -> str:

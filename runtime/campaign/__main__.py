@@ -1,7 +1,0 @@
-"""``python -m runtime.campaign``."""
-
-import sys
-
-from runtime.campaign.cli import main
-
-sys.exit(main())

@@ -1,0 +1,4 @@
+"""Many runs.
+
+Campaigns, the controller comparison, failure margins, gain searches, the sampled-data check.
+"""

@@ -1,0 +1,1 @@
+"""Pictures of a run: the figures, the video and the browser replay."""

@@ -1,0 +1,116 @@
+"""The planted bugs of the parameter wiring, the lanes and the package in ``codegen/``."""
+
+from tests.mutations.base import AGENT, BAL, LOAD, LYAP, MEAS, PKGT, SW, TEAM3, Mutation
+
+MUTATIONS = (
+    Mutation(
+        "package_yaw_unwrapped_the_wrong_way",
+        "codegen/templates/package.c",
+        "return turns != 0 ? measured + turns * two_pi : measured;",
+        "return turns != 0 ? measured - turns * two_pi : measured;",
+        (f"{PKGT}::test_yaw_readings_that_jump_by_two_pi_change_nothing",),
+        "the package's yaw unwrapping moving a jumped reading further away",
+    ),
+    Mutation(
+        "package_state_advanced_without_dt",
+        "codegen/templates/package.c",
+        "state->x[i] += dt * rate[i];",
+        "state->x[i] += rate[i] * (dt > 0);",
+        (f"{PKGT}::test_sil_reproduces_the_runtime_zero_order_hold_run_to_the_bit",),
+        "the package's forward-Euler step forgetting the period",
+    ),
+    Mutation(
+        "package_filter_starts_level",
+        "codegen/package.py",
+        "x0 = ca.vertcat(q[am.CONTROLLED], q[3], 0, q[4], 0, estimates)",
+        "x0 = ca.vertcat(q[am.CONTROLLED], 0, 0, 0, 0, estimates)",
+        (PKGT,),
+        "the package's command filter starting level whatever the measured attitude",
+    ),
+    Mutation(
+        "package_load_aware_filter_without_dt",
+        "codegen/templates/references_load_aware.c",
+        "state->filter[i] += dt * rate[i];",
+        "state->filter[i] += rate[i] * (dt > 0);",
+        (f"{PKGT}::test_load_aware_references_are_the_closed_loops",),
+        "the load-aware generator's filter advanced without the period",
+    ),
+    Mutation(
+        "package_cables_at_unstretched_length",
+        "codegen/package.py",
+        "length = measurement_model(vec, g).cable_length",
+        'length = LOAD_AWARE.get(vec, "cable_length", N_CABLES)',
+        (
+            f"{PKGT}::test_load_from_cables_puts_each_point_a_stretched_cable_below_its_end_effector",
+        ),
+        "the load from the cables at their unstretched length",
+    ),
+    Mutation(
+        "package_swing_rate_from_positions",
+        "codegen/package.py",
+        "load_ref, model, g, p_payload, v_payload, filt, feedback_gains(vec), vel",
+        "load_ref, model, g, p_payload, v_payload, filt, feedback_gains(vec), pos",
+        (f"{PKGT}::test_load_aware_references_are_the_closed_loops",),
+        "the package's swing rate from the attachment points' positions, not velocities",
+    ),
+    Mutation(
+        "quad_lane_offset",
+        "codegen/two_lane.py",
+        'f"arg[{i}] ? arg[{i}][{j + lane * lane_in[i]}] : 0" for lane in range(lanes)',
+        'f"arg[{i}] ? arg[{i}][{j + min(lane, 1) * lane_in[i]}] : 0" for lane in range(lanes)',
+        (
+            "tests/test_codegen.py::test_four_lane_quad_is_bit_identical_to_the_scalar_agent_four_times",
+        ),
+        "the quad's third and fourth lanes reading the second agent's inputs",
+        TEAM3,
+    ),
+    Mutation(
+        "payload_inertia_not_scaled",
+        "codegen/closed_loop/integrate.py",
+        "ca.repmat(payload[1:7], 1, n) * ca.repmat(ratio, 6, 1)",
+        "ca.repmat(payload[1:7], 1, n)",
+        (SW,),
+        "the load-mass step leaves the payload's inertia as it was",
+    ),
+    # the wiring from parameter vectors to the symbolic model (codegen/)
+    Mutation(
+        "unpack_c1_as_c2",
+        "codegen/unpack.py",
+        'c1=CTRL.get_xyz(ctrl, "c1")',
+        'c1=CTRL.get_xyz(ctrl, "c2")',
+        (LYAP,),
+        "the controller reads c2 for c1 from its parameter vector",
+    ),
+    Mutation(
+        "unpack_cable_1_as_2",
+        "codegen/unpack.py",
+        'cable_length_1=LOAD.get(vec, "cable_length_1")',
+        'cable_length_1=LOAD.get(vec, "cable_length_2")',
+        (LOAD, BAL),
+        "cable 1's length read from cable 2's field",
+    ),
+    Mutation(
+        "mass_step_inverted",
+        "codegen/closed_loop/integrate.py",
+        't >= events[EVENTS.index("load_mass_step_time")],\n        ca.repmat(events[EVENTS.index("load_mass_after")], 1, n)',
+        't < events[EVENTS.index("load_mass_step_time")],\n        ca.repmat(events[EVENTS.index("load_mass_after")], 1, n)',
+        (BAL,),
+        "the load-mass step in effect before its time instead of after",
+    ),
+    Mutation(
+        "cable_length_unstretched",
+        "codegen/unpack.py",
+        'share = LOAD_AWARE.get(vec, "mass") * g / N_CABLES',
+        "share = 0 * g",
+        (MEAS,),
+        "the cable-direction source at the unstretched length",
+    ),
+    Mutation(
+        "zoh_reference_filter_not_advanced",
+        "codegen/closed_loop/integrate.py",
+        "        xc_step[block] = c[4]\n",
+        "        xc_step[block] = 0 * c[4]\n",
+        (AGENT,),
+        "the sampled load-aware controller's correction filter left still",
+    ),
+)
