@@ -44,6 +44,7 @@ from symbolic.controller import (
     REFERENCE_NAMES,
     STATE_NAMES,
 )
+from symbolic.layout import COORDINATES
 
 SX = ca.SX
 TEMPLATES = Path(__file__).resolve().parent / "templates"
@@ -68,7 +69,8 @@ def agent_functions(prefix: str, load_aware: bool = False) -> list[ca.Function]:
     # filter at the measured roll and pitch (at rest, the raw command's), estimates as given
     estimates = SX.sym("estimates", len(ESTIMATE_NAMES))
     assert FILTER_NAMES == ("phi_f", "phi_f_dot", "theta_f", "theta_f_dot")
-    x0 = ca.vertcat(q[am.CONTROLLED], q[3], 0, q[4], 0, estimates)
+    roll, pitch = (q[COORDINATES.index("euler", k)] for k in (0, 1))
+    x0 = ca.vertcat(q[am.CONTROLLED], roll, 0, pitch, 0, estimates)
     initial = make(f"{prefix}_initial_state_fn", {"q": q, "estimates": estimates}, {"xc": x0})
     return [agent, initial, coordinates_function(prefix)]
 

@@ -9,6 +9,7 @@ from codegen.params import LOAD_AWARE, N_CABLES, PAYLOAD, WORLD
 from codegen.unpack import feedback_gains, gravity, nominal_payload, payload_model
 from symbolic import load_aware as la
 from symbolic import payload as pl
+from symbolic.layout import LOAD_POSE, PAYLOAD_STATE
 
 SX = ca.SX
 
@@ -44,7 +45,7 @@ def functions() -> list[ca.Function]:
                     "stretch": cables["stretch"],
                     "taut": cables["taut"],
                     "attach_pos": cables["attach_pos"],
-                    "rotation": pl.rotation_from_quaternion(x[6:10]),
+                    "rotation": pl.rotation_from_quaternion(x[PAYLOAD_STATE.slice("quaternion")]),
                     "kinetic_energy": energy["kinetic"],
                     "potential_energy": energy["potential"],
                     "cable_energy": energy["cable"],
@@ -81,7 +82,8 @@ def load_aware_references() -> ca.Function:
     model, g = nominal_payload(vec), gravity(p_world)
     lead = LOAD_AWARE.get(vec, "cable_lead")
     refs = la.feedforward_trajectory(load_ref, model, g, lead=lead)
-    levels = [load_ref[5 * k : 5 * k + 5] for k in range(3)]
+    n_pose = LOAD_POSE.size  # the pose, its rate and acceleration, level by level
+    levels = [load_ref[n_pose * k : n_pose * (k + 1)] for k in range(3)]
     built = la.bar_ee_references(levels, model, g, lead)
     return make(
         "load_aware_references",
@@ -107,7 +109,8 @@ def load_aware_feedback() -> ca.Function:
     model = nominal_payload(vec)
     _, attach_vel = pl.attachment_points(x, model)
     refs, rate = la.feedback_references(
-        load_ref, model, gravity(p_world), x[0:3], x[3:6], filt, feedback_gains(vec), attach_vel,
+        load_ref, model, gravity(p_world), x[PAYLOAD_STATE.slice("position")],
+        x[PAYLOAD_STATE.slice("velocity")], filt, feedback_gains(vec), attach_vel,
         lead=LOAD_AWARE.get(vec, "cable_lead"),
     )  # fmt: skip
     return make(

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from symbolic.layout import PAYLOAD_STATE
 from symbolic.linalg import symmetric_inverse_3x3
 from symbolic.rotations import skew
 
@@ -34,7 +35,8 @@ E3 = ca.DM([0.0, 0.0, 1.0])
 #: The state's entries and their units, in state order.
 STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "wx", "wy", "wz")
 STATE_UNITS = ("m",) * 3 + ("m/s",) * 3 + ("-",) * 4 + ("rad/s",) * 3
-N_STATE = len(STATE_NAMES)
+N_STATE = PAYLOAD_STATE.size
+assert len(STATE_NAMES) == len(STATE_UNITS) == N_STATE
 
 
 @dataclass(frozen=True)
@@ -72,7 +74,7 @@ class PayloadModel:
 
 def split_state(x: SX) -> tuple[SX, SX, SX, SX]:
     """``(p, v, quat, omega)`` of a 13-vector payload state."""
-    return x[0:3], x[3:6], x[6:10], x[10:13]
+    return tuple(x[PAYLOAD_STATE.slice(b)] for b, _, _ in PAYLOAD_STATE.blocks)
 
 
 def rotation_from_quaternion(quat: SX) -> SX:

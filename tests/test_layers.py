@@ -200,3 +200,39 @@ def test_the_agent_count_pattern_catches_what_it_names():
         assert AGENT_COUNT.search(bad), bad
     for fine in ("range(n)", "count != PAPER_AGENTS", "x ** 2", "n_agents=len(plants)"):
         assert not AGENT_COUNT.search(fine), fine
+
+
+#: A state, record or reference sliced by position: a numeric slice or index of a vector the
+#: manifest lays out (coordinates, payload state, load pose, rows of them).
+STATE_INDEX = re.compile(
+    r"\b(x|q|q_dot|xp|x0|x_payload|x_agent|rows|pose|load_ref|xc|xs|x_next|levels)"
+    r"(\[[^]\[]*\])?\[([^]\[]*?(-?[0-9]+ *:|: *-?[0-9]+)[^]\[]*| *[1-9][0-9]* *)\]"
+)
+
+
+def test_no_state_index_literal_in_runtime_or_codegen():
+    """States and references are sliced through the layouts (``symbolic/layout.py``, the
+    manifest's ``layouts``; ``runtime.core.layout`` reads them), never by position."""
+    hits = []
+    for path in _code_files(("runtime", "codegen")):
+        for k, line in enumerate(path.read_text().splitlines(), 1):
+            code = line.split("#", 1)[0] if path.suffix == ".py" else line
+            if STATE_INDEX.search(code):
+                hits.append(f"{path.relative_to(ROOT)}:{k}: {line.strip()}")
+    assert not hits, "\n".join(hits)
+
+
+def test_the_state_index_pattern_catches_what_it_names():
+    for bad in ("x[0:9]", "rows[:, 10:13]", "pose[3]", "xp[6:10]", "q[:3]", "load_ref[3:5]"):
+        assert STATE_INDEX.search(bad), bad
+    for fine in ("x[layout.block('coordinates', 'position')]", "q[euler]", "x[n_agent * i :]"):
+        assert not STATE_INDEX.search(fine), fine
+
+
+def _code_files(packages) -> list[Path]:
+    return [
+        p
+        for pkg in packages
+        for p in sorted((ROOT / pkg).rglob("*"))
+        if p.is_file() and p.suffix in (".py", ".c", ".h")
+    ]

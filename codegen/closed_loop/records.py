@@ -31,6 +31,7 @@ from symbolic import load_aware as la
 from symbolic import payload as payload_mod
 from symbolic import team
 from symbolic.controller import ESTIMATE_SLICE
+from symbolic.layout import CONTROLLED, COORDINATES, LOAD_POSE, PAYLOAD_STATE, level
 
 
 def record_layout(kind: str, n: int = PAPER_AGENTS) -> list[tuple[str, tuple[int, ...]]]:
@@ -126,16 +127,16 @@ def _record(plant: Plant, ex: dict) -> dict[str, SX]:
         "inertia_locked_arm": cols(lambda i: _locked_inertia(plant, agents[i][0], i)),
         "load_pos": pose["centre"],
         "load_att": ca.vertcat(pose["alpha"], pose["beta"]),
-        "load_pos_des": load_ref[0:3],
-        "load_att_des": load_ref[3:5],
-        "uav_pos": cols(lambda i: agents[i][0][0:3]),
-        "uav_pos_des": cols(lambda i: ctl[i]["q_cd"][0:3]),
-        "uav_euler": cols(lambda i: agents[i][0][3:6]),
+        "load_pos_des": load_ref[level(LOAD_POSE, "position", 0)],
+        "load_att_des": load_ref[level(LOAD_POSE, "attitude", 0)],
+        "uav_pos": cols(lambda i: agents[i][0][COORDINATES.slice("position")]),
+        "uav_pos_des": cols(lambda i: ctl[i]["q_cd"][CONTROLLED.slice("position")]),
+        "uav_euler": cols(lambda i: agents[i][0][COORDINATES.slice("euler")]),
         "uav_euler_des": cols(lambda i: ctl[i]["att_d"]),
         "ee_pos": cols(lambda i: ex["p_ee"][i]),
         "ee_pos_des": cols(lambda i: ex["refs"][i].get("ee_p", ex["refs"][i]["p"])),
-        "eta": cols(lambda i: agents[i][0][6:9]),
-        "eta_des": cols(lambda i: ctl[i]["q_cd"][4:7]),
+        "eta": cols(lambda i: agents[i][0][COORDINATES.slice("joints")]),
+        "eta_des": cols(lambda i: ctl[i]["q_cd"][CONTROLLED.slice("joints")]),
         "thrust": cols(lambda i: ctl[i]["applied_thrust"]),
         "torque": cols(lambda i: ctl[i]["applied_torque"]),
         "joint_torque": cols(lambda i: ctl[i]["applied_joint_torque"]),
@@ -244,7 +245,7 @@ def _swing_record(plant: Plant, ex: dict, cols) -> dict[str, SX]:
         rec["swing_residual"] = ca.sum2(actual - intended) / n
     rec.update(
         {
-            "payload_quat": x_payload[6:10],
+            "payload_quat": x_payload[PAYLOAD_STATE.slice("quaternion")],
             "cable_tension": cables["tension"].T,
             "cable_taut": cables["taut"].T,
             "cable_angle": cols(lambda i: ca.acos(cables["direction"][2, i])),

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from runtime.analysis.metrics import Status, apply_stop_conditions, compute_metrics
+from runtime.core import layout
 from runtime.core.engine import ClosedLoop, RunResult
 from runtime.core.initial import hover_state
 from runtime.core.library import Library, team_library
@@ -55,7 +56,7 @@ def _team_start(sc: Scenario, params: dict[str, np.ndarray]) -> np.ndarray:
     its loop).
     """
     model, f = Library(), sc.path
-    pose = sc.trajectory.evaluate([0.0])[0, :5]
+    pose = sc.trajectory.evaluate([0.0])[0, : layout.size("load_pose")]
     payload = sc.team_payload
     try:
         x_payload, rest_ee = team_mod.rest_state(payload, pose, sc.world.gravity_m_s2)
@@ -70,13 +71,14 @@ def _team_start(sc: Scenario, params: dict[str, np.ndarray]) -> np.ndarray:
         ee_targets=rest_ee,
     )  # fmt: skip
     kin, n_agent = model.function("ee_kinematics"), len(model.manifest["state"]["agent"])
+    n_q = layout.size("coordinates")
     n = sc.n_agents
     ee = np.column_stack(
-        [kin(q=x0[n_agent * i : n_agent * i + 9], arm=params["arm"][:, i])["ee"] for i in range(n)]
+        [kin(q=x0[n_agent * i :][:n_q], arm=params["arm"][:, i])["ee"] for i in range(n)]
     )
-    points = (
-        x_payload[:3, None] + team_mod.rotation(pose[3], pose[4]) @ np.array(payload.attach_m).T
-    )
+    alpha, beta = np.asarray(pose, float)[layout.block("load_pose", "attitude")]
+    centre = x_payload[layout.block("payload_state", "position")]
+    points = centre[:, None] + team_mod.rotation(alpha, beta) @ np.array(payload.attach_m).T
     length = np.array(payload.cable_length_m)
     stretch = np.linalg.norm(ee - points, axis=0) - length
     rest = np.linalg.norm(rest_ee - points, axis=0) - length
@@ -137,7 +139,7 @@ def _paper_start(sc: Scenario, lib: Library, params: dict[str, np.ndarray]) -> n
                 raise ScenarioError(f"{f}: agents.{i}.initial.offset_m: cable {i} starts slack")
     if sc.plant == "swing":  # the payload hangs at rest below the start pose
         rest = lib.function("payload_rest_state")(
-            load_pose=sc.trajectory.evaluate([0.0])[0, :5],
+            load_pose=sc.trajectory.evaluate([0.0])[0, : layout.size("load_pose")],
             payload=params["payload"],
             world=params["world"],
         )["x_payload"]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from runtime.core import layout
 from runtime.core.library import Library
 from runtime.core.trajectory import Waypoints
 
@@ -36,7 +37,7 @@ def hover_state(
     """
     if ee_targets is None:
         des = lib.function("ee_desired_from_load")(
-            load_pose=trajectory.evaluate([0.0])[0, :5], load=load
+            load_pose=trajectory.evaluate([0.0])[0, : layout.size("load_pose")], load=load
         )
         ee_targets = np.column_stack([des[f"ee_{i + 1}"] for i in range(len(eta))])
     kin = lib.function("arm_kinematics")

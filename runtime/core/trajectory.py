@@ -22,8 +22,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from runtime.core import layout
+
 #: Derivatives of the pose that ``evaluate`` can give.
 MAX_DERIVATIVES = 5
+#: One pose: the load's position and attitude (the manifest's ``load_pose`` layout).
+POSE = layout.size("load_pose")
 #: Timing laws of a segment.
 PROFILES = ("minimum_jerk", "minimum_crackle")
 
@@ -44,7 +48,7 @@ class Waypoints:
             raise ValueError(f"profile must be one of {PROFILES}, got {self.profile!r}")
         t = np.asarray(self.times_s, dtype=float)
         p = np.asarray(self.poses, dtype=float)
-        if t.ndim != 1 or p.shape != (t.size, 5):
+        if t.ndim != 1 or p.shape != (t.size, POSE):
             raise ValueError("waypoints need times (n,) and poses (n, 5)")
         if t.size < 1 or t[0] != 0.0 or np.any(np.diff(t) <= 0):
             raise ValueError("waypoint times must start at 0 and increase strictly")
@@ -54,7 +58,7 @@ class Waypoints:
         # block-diagonal matrix that maps them to the reference entries
         deltas = np.diff(p, axis=0)
         blocks = {
-            n: np.array([np.kron(np.eye(n), d) for d in deltas]).reshape(-1, n, 5 * n)
+            n: np.array([np.kron(np.eye(n), d) for d in deltas]).reshape(-1, n, POSE * n)
             for n in range(1, MAX_DERIVATIVES + 2)
         }
         object.__setattr__(self, "_blocks", blocks)
@@ -73,14 +77,14 @@ class Waypoints:
         """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         if out is not None:
-            derivatives = out.shape[1] // 5 - 1
+            derivatives = out.shape[1] // POSE - 1
         if not 0 <= derivatives <= MAX_DERIVATIVES:
             raise ValueError(f"derivatives must be 0 ... {MAX_DERIVATIVES}, got {derivatives}")
-        out = np.zeros((t.size, 5 * (derivatives + 1))) if out is None else out
+        out = np.zeros((t.size, POSE * (derivatives + 1))) if out is None else out
         times = self.times_s
         if times.size == 1:
-            out[:, 0:5] = self.poses[0]
-            out[:, 5:] = 0.0
+            out[:, :POSE] = self.poses[0]
+            out[:, POSE:] = 0.0
             return out
         if t.size > 1 and np.all(t[1:] >= t[:-1]):
             # sorted times (the simulation's case): segment by segment on contiguous runs,
@@ -104,7 +108,7 @@ class Waypoints:
         t0 = times[seg]
         dur = times[seg + 1] - t0
         tau = np.clip((t - t0) / dur, 0.0, 1.0)
-        n = out.shape[1] // 5
+        n = out.shape[1] // POSE
         profiles = np.empty((tau.size, n))
         p = profiles.T
         # t < 0 clips to tau = 0 of the first segment, t past the end to tau = 1 of the last:
@@ -144,10 +148,10 @@ class Waypoints:
             # bits are those of the products below; then the start pose, column by column
             # (a strided 2-D add costs three times more, measured)
             np.matmul(profiles, self._blocks[n][seg], out=block)
-            for j in range(5):
+            for j in range(POSE):
                 column = block[:, j]
                 column += start[j]
             return
         for k in range(n):
-            np.multiply(p[k][:, None], delta, out=block[:, 5 * k : 5 * k + 5])
-        block[:, 0:5] += start
+            np.multiply(p[k][:, None], delta, out=block[:, POSE * k : POSE * (k + 1)])
+        block[:, :POSE] += start

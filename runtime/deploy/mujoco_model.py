@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from runtime.core import layout
 from runtime.scenario import Scenario
 
 
@@ -147,13 +148,16 @@ def set_state(model, data, x: np.ndarray, n_agent: int) -> None:
     import mujoco
 
     n = n_agents(model)
+    n_q = layout.size("coordinates")
+    position, euler = (layout.block("coordinates", b) for b in ("position", "euler"))
     for i in range(n):
-        q, q_dot = x[n_agent * i : n_agent * i + 9], x[n_agent * i + 9 : n_agent * i + 18]
+        q = x[n_agent * i :][:n_q]
+        q_dot = x[n_agent * i + n_q :][:n_q]
         j = model.jnt_qposadr[model.body_jntadr[model.body(f"uav{i + 1}").id]]
         d = model.jnt_dofadr[model.body_jntadr[model.body(f"uav{i + 1}").id]]
-        data.qpos[j : j + 3] = q[:3]
-        data.qpos[j + 3 : j + 7] = zyx_quaternion(q[3:6])
-        phi, theta = q[3], q[4]
+        data.qpos[j : j + 3] = q[position]
+        data.qpos[j + 3 : j + 7] = zyx_quaternion(q[euler])
+        phi, theta = (q[layout.index("coordinates", "euler", k)] for k in (0, 1))
         w_mat = np.array(
             [
                 [1, 0, -np.sin(theta)],
@@ -161,17 +165,20 @@ def set_state(model, data, x: np.ndarray, n_agent: int) -> None:
                 [0, -np.sin(phi), np.cos(phi) * np.cos(theta)],
             ]
         )
-        data.qvel[d : d + 3] = q_dot[:3]
-        data.qvel[d + 3 : d + 6] = w_mat @ q_dot[3:6]  # body rates
+        data.qvel[d : d + 3] = q_dot[position]
+        data.qvel[d + 3 : d + 6] = w_mat @ q_dot[euler]  # body rates
         for k in range(3):
             jid = model.joint(f"eta{k + 1}_{i + 1}").id
-            data.qpos[model.jnt_qposadr[jid]] = q[6 + k]
-            data.qvel[model.jnt_dofadr[jid]] = q_dot[6 + k]
-    xp = x[n * n_agent : n * n_agent + 13]
+            data.qpos[model.jnt_qposadr[jid]] = q[layout.index("coordinates", "joints", k)]
+            data.qvel[model.jnt_dofadr[jid]] = q_dot[layout.index("coordinates", "joints", k)]
+    xp = x[n * n_agent :][: layout.size("payload_state")]
+    part = {b: xp[layout.block("payload_state", b)] for b in ("position", "velocity")}
+    quat = xp[layout.block("payload_state", "quaternion")]
+    omega = xp[layout.block("payload_state", "angular_velocity")]
     j = model.jnt_qposadr[model.body_jntadr[model.body("bar").id]]
     d = model.jnt_dofadr[model.body_jntadr[model.body("bar").id]]
-    data.qpos[j : j + 3], data.qpos[j + 3 : j + 7] = xp[0:3], xp[6:10] / np.linalg.norm(xp[6:10])
-    data.qvel[d : d + 3], data.qvel[d + 3 : d + 6] = xp[3:6], xp[10:13]
+    data.qpos[j : j + 3], data.qpos[j + 3 : j + 7] = part["position"], quat / np.linalg.norm(quat)
+    data.qvel[d : d + 3], data.qvel[d + 3 : d + 6] = part["velocity"], omega
     mujoco.mj_forward(model, data)
 
 

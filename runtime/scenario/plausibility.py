@@ -18,6 +18,7 @@ import typing
 
 import numpy as np
 
+from runtime.core import layout
 from runtime.core.geometry import bar_direction
 from runtime.scenario.team import rotation, static_tensions
 
@@ -87,8 +88,9 @@ def check_geometry(sc: Scenario, fail, agent_key) -> list[str]:
             _refuse(fail, key, value, "a mass", REFUSE["mass_kg"], "kg")
     far = REFUSE["position_m"]
     for k, pose in enumerate(sc.trajectory.poses):
-        if np.abs(pose[:3]).max() > far:
-            top = float(np.abs(pose[:3]).max())
+        position = np.asarray(pose)[layout.block("load_pose", "position")]
+        if np.abs(position).max() > far:
+            top = float(np.abs(position).max())
             _refuse(fail, f"trajectory.poses[{k}]", top, "a coordinate", far, "m")
     if np.abs(sc.obstacle.position_m).max() > far:
         top = float(np.abs(sc.obstacle.position_m).max())
@@ -122,12 +124,13 @@ def end_effector_accelerations(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
     t = np.linspace(0.0, end, n)
     rows = sc.trajectory.evaluate(t, derivatives=2)
     h = t[1] - t[0]
-    d = bar_direction(rows[:, 3:5])
+    attitude = layout.block("load_pose", "attitude")
+    d = bar_direction(rows[:, attitude])
     d_ddot = np.zeros_like(d)
     d_ddot[1:-1] = (d[2:] - 2 * d[1:-1] + d[:-2]) / h**2
-    a_load = rows[:, 10:13]
+    a_load = rows[:, layout.block("load_pose", "position", level=2)]
     if sc.plant == "team":
-        rot = np.array([rotation(a, b) for a, b in rows[:, 3:5]])  # (n, 3, 3)
+        rot = np.array([rotation(a, b) for a, b in rows[:, attitude]])  # (n, 3, 3)
         arms = rot @ np.array(sc.team_payload.attach_m).T  # (n, 3, N)
         arms_ddot = np.zeros_like(arms)
         arms_ddot[1:-1] = (arms[2:] - 2 * arms[1:-1] + arms[:-2]) / h**2

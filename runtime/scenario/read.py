@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from runtime.core import layout
 from runtime.core.library import ROOT
 from runtime.core.trajectory import PROFILES, Waypoints
 from runtime.core.wind import WindParams
@@ -301,7 +302,8 @@ def _team_payload(sc: Scenario, n_agents: int, has_events: bool) -> None:
     try:
         sc.team_payload = sc.payload.params(n_agents)
         pose = sc.trajectory.poses[0]  # held still at the start (team.rest_state)
-        static_tensions(sc.team_payload, pose[3], pose[4], sc.world.gravity_m_s2)
+        alpha, beta = np.asarray(pose, float)[layout.block("load_pose", "attitude")]
+        static_tensions(sc.team_payload, alpha, beta, sc.world.gravity_m_s2)
     except PayloadError as e:
         _fail(sc.path, f"payload.{e.key}", e.msg)
     if not has_events:

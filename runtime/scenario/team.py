@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from runtime.core import layout
 from runtime.scenario.plant_params import PayloadParams
 
 PAYLOAD_KINDS = ("bar", "triangle", "plate", "box", "custom")
@@ -272,10 +273,11 @@ def rest_state(
     above its attachment point at its cable's stretched length. For equal stiffness and
     centred points (the paper's bar) the end-effectors are at the rigid-body (6) targets.
     """
-    alpha, beta = float(pose[3]), float(pose[4])
+    pose = np.asarray(pose, float)
+    alpha, beta = pose[layout.block("load_pose", "attitude")]
     tensions = static_tensions(payload, alpha, beta, gravity)
     stretch = tensions / np.array(payload.stiffness_n_m)
-    centre = np.asarray(pose[:3], float) - np.array([0.0, 0.0, stretch.mean()])
+    centre = pose[layout.block("load_pose", "position")] - np.array([0.0, 0.0, stretch.mean()])
     arms = rotation(alpha, beta) @ np.array(payload.attach_m).T
     reach = np.array(payload.cable_length_m) + stretch
     ee = centre[:, None] + arms + np.outer([0.0, 0.0, 1.0], reach)

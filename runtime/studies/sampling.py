@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from runtime.core import layout
 from runtime.core.engine import ClosedLoop
 from runtime.core.library import Library, LibraryError
 from runtime.core.trajectory import Waypoints
@@ -59,13 +60,13 @@ def period_jacobian(sc: Scenario, lib: Library, x: np.ndarray, step: float = 1e-
     params = sc.param_arrays(lib.parameter_fields)
     fn = lib.function(f"{sc.kind}_zoh_period")
     shapes = {p.name: p for p in fn.inputs}
-    rows = shapes["load_ref_stages"].shape
-    ref = np.zeros(rows[0])
-    ref[:5] = sc.trajectory.poses[0]
+    n_ref, n_stages = shapes["load_ref_stages"].shape
+    ref = np.zeros(n_ref)
+    ref[: layout.size("load_pose")] = sc.trajectory.poses[0]  # at rest: no derivatives
     given = {
         "t": np.zeros(1),
         "dt": np.array([sc.simulation.dt_s]),
-        "load_ref_stages": np.asfortranarray(np.tile(ref[:, None], (1, rows[1]))),
+        "load_ref_stages": np.asfortranarray(np.tile(ref[:, None], (1, n_stages))),
         "wind_stages": shapes["wind_stages"].array(),
         "noise": shapes["noise"].array(),
         "events": np.array([sc.events.load_mass_after_kg, np.inf]),

@@ -6,6 +6,7 @@ import casadi as ca
 
 from symbolic import payload as payload_mod
 from symbolic.controller import N_STATE
+from symbolic.layout import COORDINATES
 
 SX = ca.SX
 
@@ -13,7 +14,8 @@ SX = ca.SX
 E3 = ca.DM([0.0, 0.0, 1.0])
 
 
-N_PLANT = 18
+#: An agent's plant state: its coordinates q and their rates.
+N_PLANT = 2 * COORDINATES.size
 
 
 N_AGENT = N_PLANT + N_STATE
@@ -33,7 +35,8 @@ def agent_slice(i: int) -> slice:
 
 def split_agent(x_agent: SX) -> tuple[SX, SX, SX]:
     """``(q, q_dot, xc)`` of one agent's state."""
-    return x_agent[0:9], x_agent[9:18], x_agent[18:N_AGENT]
+    n_q = COORDINATES.size
+    return x_agent[0:n_q], x_agent[n_q:N_PLANT], x_agent[N_PLANT:N_AGENT]
 
 
 def payload_slice(n_agents: int) -> slice:

@@ -22,7 +22,7 @@ MUTATIONS = (
     Mutation(
         "package_filter_starts_level",
         "codegen/package.py",
-        "x0 = ca.vertcat(q[am.CONTROLLED], q[3], 0, q[4], 0, estimates)",
+        "x0 = ca.vertcat(q[am.CONTROLLED], roll, 0, pitch, 0, estimates)",
         "x0 = ca.vertcat(q[am.CONTROLLED], 0, 0, 0, 0, estimates)",
         (PKGT,),
         "the package's command filter starting level whatever the measured attitude",

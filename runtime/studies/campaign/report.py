@@ -25,16 +25,13 @@ def summarize(
             [r["metrics"][name] for r in runs.values() if r["metrics"].get(name) is not None], float
         )
         if vals.size:
-            q = np.percentile(vals, [0, 5, 50, 95, 100])
+            levels = ("min", "p5", "median", "p95", "max")
+            quantiles = np.percentile(vals, [0, 5, 50, 95, 100])
             dist[name] = {
                 "n": int(vals.size),
                 "mean": float(vals.mean()),
                 "std": float(vals.std()),
-                "min": float(q[0]),
-                "p5": float(q[1]),
-                "median": float(q[2]),
-                "p95": float(q[3]),
-                "max": float(q[4]),
+                **{k: float(v) for k, v in zip(levels, quantiles, strict=True)},
             }
     worst = {}
     for name, larger_worse in METRICS.items():
