@@ -7,81 +7,23 @@ runtime (and anyone calling the C directly) can pack the vectors by name.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
 
-import casadi as ca
-
+from codegen.declare import Field, Key, ParamVector, _series, _xyz, key, key_series, key_xyz
 from symbolic.controller import ESTIMATE_NAMES
 
-
-@dataclass(frozen=True)
-class Field:
-    """One scalar parameter: its name, unit and meaning."""
-
-    name: str
-    unit: str
-    doc: str
-
-
-@dataclass(frozen=True)
-class ParamVector:
-    """An ordered vector of scalar parameters."""
-
-    name: str
-    doc: str
-    fields: tuple[Field, ...]
-
-    @property
-    def size(self) -> int:
-        """Number of scalar fields."""
-        return len(self.fields)
-
-    def symbol(self, name: str | None = None) -> ca.SX:
-        """A fresh column symbol of the vector's size."""
-        return ca.SX.sym(name or self.name, self.size)
-
-    def index(self, name: str) -> int:
-        """Position of field ``name``."""
-        for i, f in enumerate(self.fields):
-            if f.name == name:
-                return i
-        raise KeyError(f"{self.name} has no field {name!r}")
-
-    def get(self, vec: ca.SX, name: str, n: int | None = None) -> ca.SX:
-        """Field ``name`` of ``vec``, or fields ``name_1 .. name_n`` stacked."""
-        if n is None:
-            return vec[self.index(name)]
-        return ca.vertcat(*[vec[self.index(f"{name}_{k + 1}")] for k in range(n)])
-
-    def get_xyz(self, vec: ca.SX, name: str) -> ca.SX:
-        """Fields ``name_x, name_y, name_z`` of ``vec`` stacked."""
-        return ca.vertcat(*[vec[self.index(f"{name}_{a}")] for a in "xyz"])
-
-    def manifest(self) -> dict:
-        """The layout as written to the manifest."""
-        return {
-            "doc": self.doc,
-            "size": self.size,
-            "fields": [{"name": f.name, "unit": f.unit, "doc": f.doc} for f in self.fields],
-        }
-
-
-def _series(name: str, n: int, unit: str, doc: str) -> list[Field]:
-    return [Field(f"{name}_{k + 1}", unit, f"{doc} ({k + 1})") for k in range(n)]
-
-
-def _xyz(name: str, unit: str, doc: str) -> list[Field]:
-    return [Field(f"{name}_{a}", unit, f"{doc}, {a}") for a in "xyz"]
-
-
-UAV = ParamVector(
+UAV = ParamVector.declared(
     "uav",
     "Quadrotor body (Table I).",
+    "agents.N.uav",
     (
-        Field("mass", "kg", "quadrotor body mass, without the arm"),
-        *_xyz("inertia", "kg m^2", "principal inertia of the quadrotor body"),
+        key("mass_kg", 0.9, "mass", "kg", "quadrotor body mass, without the arm"),
+        key_xyz(
+            "inertia_kg_m2", (3.2e-3, 3.2e-3, 5e-3), "inertia", "kg m^2",
+            "principal inertia of the quadrotor body",
+        ),
     ),
-)
+)  # fmt: skip
 
 _LINK_INERTIA = [
     Field(f"link_{k + 1}_inertia_{a}", "kg m^2", f"inertia of link {k + 1} about its own {a}")
@@ -101,21 +43,28 @@ ARM = ParamVector(
     ),
 )
 
-LOAD = ParamVector(
+LOAD = ParamVector.declared(
     "load",
     "Cable-suspended bar (Table I).",
+    "load",
     (
-        Field("mass", "kg", "load mass m_L"),
-        Field("length", "m", "bar length L_L"),
-        Field("cable_length_1", "m", "cable length of agent 1, L_str,1"),
-        Field("cable_length_2", "m", "cable length of agent 2, L_str,2"),
+        key("mass_kg", 0.1, "mass", "kg", "load mass m_L"),
+        key("length_m", 2.0, "length", "m", "bar length L_L"),
+        Key(
+            "cable_length_m", (0.5, 0.5), "cable lengths L_str,1, L_str,2",
+            (
+                Field("cable_length_1", "m", "cable length of agent 1, L_str,1"),
+                Field("cable_length_2", "m", "cable length of agent 2, L_str,2"),
+            ),
+        ),
     ),
-)
+)  # fmt: skip
 
-WORLD = ParamVector(
+WORLD = ParamVector.declared(
     "world",
     "Environment.",
-    (Field("gravity", "m/s^2", "gravitational acceleration g"),),
+    "world",
+    (key("gravity_m_s2", 9.81, "gravity", "m/s^2", "gravitational acceleration g"),),
 )
 
 MODEL_VECTORS = (UAV, ARM, LOAD, WORLD)
@@ -208,17 +157,27 @@ OBSTACLE = ParamVector(
     ),
 )
 
-TRUTH = ParamVector(
+TRUTH = ParamVector.declared(
     "truth",
     "Constant unknowns of the design model (matched scenario), per agent.",
+    "agents.N.truth",
     (
-        Field("mass", "kg", "mass m of the translational design model"),
-        *_xyz("inertia", "kg m^2", "inertia of the attitude design model"),
-        *_xyz("force", "N", "constant disturbance force F_dis, world frame"),
-        *_xyz("torque", "N m", "constant disturbance torque tau_dis, body frame"),
-        Field("tip_load", "N", "constant downward pull on the end-effector"),
+        key("mass_kg", 1.2, "mass", "kg", "mass m of the translational design model"),
+        key_xyz(
+            "inertia_kg_m2", (3.2e-3, 3.2e-3, 5e-3), "inertia", "kg m^2",
+            "inertia of the attitude design model",
+        ),
+        key_xyz(
+            "force_n", (0.1, -0.05, -0.5), "force", "N",
+            "constant disturbance force F_dis, world frame",
+        ),
+        key_xyz(
+            "torque_n_m", (0.01, -0.02, 0.005), "torque", "N m",
+            "constant disturbance torque tau_dis, body frame",
+        ),
+        key("tip_load_n", 0.49, "tip_load", "N", "constant downward pull on the end-effector"),
     ),
-)
+)  # fmt: skip
 
 EVENTS = ParamVector(
     "events",
@@ -229,15 +188,22 @@ EVENTS = ParamVector(
     ),
 )
 
-LIMITS = ParamVector(
+LIMITS = ParamVector.declared(
     "limits",
     "Actuator limits of one agent; the paper plant saturates the commands (inf: none).",
+    "agents.N.limits",
     (
-        Field("thrust_max", "N", "largest thrust (thrust is also >= 0)"),
-        *_xyz("torque_max", "N m", "largest body torque magnitude per axis"),
-        *_series("joint_torque_max", 3, "N m", "largest joint torque magnitude"),
+        key("thrust_max_n", math.inf, "thrust_max", "N", "largest thrust (thrust is also >= 0)"),
+        key_xyz(
+            "torque_max_n_m", (math.inf,) * 3, "torque_max", "N m",
+            "largest body torque magnitude per axis",
+        ),
+        key_series(
+            "joint_torque_max_n_m", (math.inf,) * 3, "joint_torque_max", "N m",
+            "largest joint torque magnitude",
+        ),
     ),
-)
+)  # fmt: skip
 
 #: Cables of the rigid payload: the paper's bar (a team's N: closed_loop.team_functions).
 N_CABLES = 2
@@ -357,23 +323,54 @@ def team_reference_vector(n_agents: int) -> ParamVector:
     )
 
 
-GEOMETRIC = ParamVector(
+GEOMETRIC = ParamVector.declared(
     "geometric",
-    "The geometric baseline's loops (symbolic/geometric.py; beyond the paper).",
+    "The geometric baseline's loops (symbolic/geometric.py; beyond the paper). Its payload "
+    "model is the [load_aware] table's; natural frequencies nested from the payload "
+    "(slowest) to the attitude (fastest), all critically damped by default.",
+    "geometric",
     (
-        Field("payload_omega", "rad/s", "natural frequency of the payload's horizontal loop"),
-        Field(
-            "payload_vertical_omega", "rad/s", "natural frequency of the payload's vertical loop"
+        key(
+            "payload_omega_rad_s", 0.5, "payload_omega", "rad/s",
+            "natural frequency of the payload's horizontal loop (it acts through the "
+            "swinging cables)",
         ),
-        Field("payload_damping", "-", "damping ratio of the payload position and attitude loops"),
-        Field("payload_integral", "-", "integral gain of the payload loops, times omega^3"),
-        Field("payload_attitude_omega", "rad/s", "natural frequency of the payload attitude loop"),
-        Field("cable_omega", "rad/s", "natural frequency of each cable-direction loop"),
-        Field("cable_damping", "-", "damping ratio of each cable-direction loop"),
-        Field("attitude_omega", "rad/s", "natural frequency of each quadrotor's attitude loop"),
-        Field("attitude_damping", "-", "damping ratio of each quadrotor's attitude loop"),
+        key(
+            "payload_vertical_omega_rad_s", 3.0, "payload_vertical_omega", "rad/s",
+            "natural frequency of the payload's vertical loop (the vehicles move with it on "
+            "taut cables)",
+        ),
+        key(
+            "payload_damping", 1.0, "payload_damping", "-",
+            "damping ratio of the payload position and attitude loops",
+        ),
+        key(
+            "payload_integral", 0.5, "payload_integral", "-",
+            "integral gain of the payload loops, times omega^3 (a loop is stable below 2 z)",
+        ),
+        key(
+            "payload_attitude_omega_rad_s", 0.5, "payload_attitude_omega", "rad/s",
+            "natural frequency of the payload attitude loop",
+        ),
+        key(
+            "cable_omega_rad_s", 2.0, "cable_omega", "rad/s",
+            "natural frequency of each cable-direction loop (faster than the payload's, "
+            "slower than attitude)",
+        ),
+        key(
+            "cable_damping", 1.0, "cable_damping", "-",
+            "damping ratio of each cable-direction loop",
+        ),
+        key(
+            "attitude_omega_rad_s", 15.0, "attitude_omega", "rad/s",
+            "natural frequency of each quadrotor's attitude loop",
+        ),
+        key(
+            "attitude_damping", 1.0, "attitude_damping", "-",
+            "damping ratio of each quadrotor's attitude loop",
+        ),
     ),
-)
+)  # fmt: skip
 
 ALL_VECTORS = (
     UAV,

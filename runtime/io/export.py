@@ -18,6 +18,7 @@ import numpy as np
 
 from runtime.core.library import ROOT, Library, LibraryError
 from runtime.io.cli import no_run_in, run_folder_parser
+from runtime.scenario.declared import keys_table
 
 #: result.npz arrays beside the recorded signals: name -> (shape, unit, meaning).
 EXTRA_ARRAYS = {
@@ -136,12 +137,16 @@ def results_table(manifest: dict) -> str:
     return "\n".join(rows)
 
 
-def write_doc(manifest: dict, path: Path) -> None:
-    """Replace the table between its markers in ``path`` (docs/results.md)."""
+def write_doc(manifest: dict, path: Path, table: str | None = None) -> None:
+    """Replace the table between its markers in ``path`` (docs/results.md).
+
+    ``table``: that text instead of the results table (docs/scenarios.md's declared keys).
+    """
     text = path.read_text()
     head, rest = text.split(TABLE_START, 1)
     _, tail = rest.split(TABLE_END, 1)
-    path.write_text(f"{head}{TABLE_START}\n{results_table(manifest)}\n{TABLE_END}{tail}")
+    table = results_table(manifest) if table is None else table
+    path.write_text(f"{head}{TABLE_START}\n{table}\n{TABLE_END}{tail}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -150,14 +155,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--write-doc",
         action="store_true",
-        help="rewrite the table of docs/results.md from the manifest instead",
+        help="rewrite the tables of docs/results.md and docs/scenarios.md (the declared "
+        "keys) from the manifest instead",
     )
     args = parser.parse_args(argv)
     try:
         lib = Library()
         if args.write_doc:
             write_doc(lib.manifest, ROOT / "docs" / "results.md")
-            print("table written to docs/results.md")
+            write_doc(lib.manifest, ROOT / "docs" / "scenarios.md", keys_table())
+            print("tables written to docs/results.md and docs/scenarios.md")
             return 0
         if no_run_in(args.run_dir):
             return 2

@@ -10,6 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from runtime.scenario.declared import declared_table
+
 
 def _xyz(prefix: str, values) -> dict[str, float]:
     return {f"{prefix}_{a}": float(v) for a, v in zip("xyz", values, strict=True)}
@@ -19,18 +21,7 @@ def _series(prefix: str, values) -> dict[str, float]:
     return {f"{prefix}_{k + 1}": float(v) for k, v in enumerate(values)}
 
 
-@dataclass
-class UavParams:
-    """Quadrotor body (Table I)."""
-
-    mass_kg: float = 0.9
-    """Body mass without the arm [kg]."""
-    inertia_kg_m2: tuple[float, float, float] = (3.2e-3, 3.2e-3, 5e-3)
-    """Principal inertia ``(I_x, I_y, I_z)`` [kg m^2]."""
-
-    def fields(self) -> dict[str, float]:
-        """Values by manifest field name of the ``uav`` vector."""
-        return {"mass": float(self.mass_kg), **_xyz("inertia", self.inertia_kg_m2)}
+UavParams = declared_table("uav", "UavParams", __name__)
 
 
 @dataclass
@@ -65,37 +56,10 @@ class ArmParams:
         return out
 
 
-@dataclass
-class LoadParams:
-    """The bar and its cables (Table I)."""
-
-    mass_kg: float = 0.1
-    """Load mass ``m_L`` [kg]."""
-    length_m: float = 2.0
-    """Bar length ``L_L`` [m]."""
-    cable_length_m: tuple[float, float] = (0.5, 0.5)
-    """Cable lengths ``L_str,1``, ``L_str,2`` [m]."""
-
-    def fields(self) -> dict[str, float]:
-        """Values by manifest field name of the ``load`` vector."""
-        return {
-            "mass": float(self.mass_kg),
-            "length": float(self.length_m),
-            "cable_length_1": float(self.cable_length_m[0]),
-            "cable_length_2": float(self.cable_length_m[1]),
-        }
+LoadParams = declared_table("load", "LoadParams", __name__)
 
 
-@dataclass
-class WorldParams:
-    """Environment."""
-
-    gravity_m_s2: float = 9.81
-    """Gravitational acceleration [m/s^2]."""
-
-    def fields(self) -> dict[str, float]:
-        """Values by manifest field name of the ``world`` vector."""
-        return {"gravity": float(self.gravity_m_s2)}
+WorldParams = declared_table("world", "WorldParams", __name__)
 
 
 @dataclass
@@ -341,30 +305,7 @@ class ObstacleParams:
         }
 
 
-@dataclass
-class DesignTruthParams:
-    """Constant unknowns of the design model (matched scenario)."""
-
-    mass_kg: float = 1.2
-    """Mass of the translational design model [kg]."""
-    inertia_kg_m2: tuple[float, float, float] = (3.2e-3, 3.2e-3, 5e-3)
-    """Inertia of the attitude design model [kg m^2]."""
-    force_n: tuple[float, float, float] = (0.1, -0.05, -0.5)
-    """Constant disturbance force [N]."""
-    torque_n_m: tuple[float, float, float] = (0.01, -0.02, 0.005)
-    """Constant disturbance torque [N m]."""
-    tip_load_n: float = 0.49
-    """Constant downward pull on the end-effector [N]."""
-
-    def fields(self) -> dict[str, float]:
-        """Values by manifest field name of the ``truth`` vector."""
-        return {
-            "mass": float(self.mass_kg),
-            **_xyz("inertia", self.inertia_kg_m2),
-            **_xyz("force", self.force_n),
-            **_xyz("torque", self.torque_n_m),
-            "tip_load": float(self.tip_load_n),
-        }
+DesignTruthParams = declared_table("truth", "DesignTruthParams", __name__)
 
 
 def pack_agents(field_names: list[str], objs: list, vector: str) -> np.ndarray:

@@ -13,27 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from runtime.scenario.declared import declared_table
 from runtime.scenario.params import _series, _xyz
 
-
-@dataclass
-class LimitsParams:
-    """Actuator limits of one aerial manipulator (``inf``: no limit)."""
-
-    thrust_max_n: float = float("inf")
-    """Largest thrust [N]; the thrust is also never negative."""
-    torque_max_n_m: tuple[float, float, float] = (float("inf"),) * 3
-    """Largest body torque per axis [N m]."""
-    joint_torque_max_n_m: tuple[float, float, float] = (float("inf"),) * 3
-    """Largest joint torque per joint [N m]."""
-
-    def fields(self) -> dict[str, float]:
-        """Values by manifest field name of the ``limits`` vector."""
-        return {
-            "thrust_max": float(self.thrust_max_n),
-            **_xyz("torque_max", self.torque_max_n_m),
-            **_series("joint_torque_max", self.joint_torque_max_n_m),
-        }
+LimitsParams = declared_table("limits", "LimitsParams", __name__)
 
 
 @dataclass

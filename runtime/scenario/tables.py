@@ -10,6 +10,7 @@ import numpy as np
 
 from runtime.core.trajectory import Waypoints
 from runtime.core.wind import WindParams
+from runtime.scenario.declared import declared_table
 from runtime.scenario.params import (
     ArmParams,
     ControllerGains,
@@ -102,47 +103,9 @@ class PayloadTable:
         )  # fmt: skip
 
 
-@dataclass
-class GeometricTable:
-    """The geometric baseline's loops (``controller = "geometric"``, ``symbolic/geometric.py``).
-
-    Its payload model is the ``[load_aware]`` table's. Natural frequencies nested from the
-    payload (slowest) to the attitude (fastest), all critically damped by default.
-    """
-
-    payload_omega_rad_s: float = 0.5
-    """Payload horizontal position loop [rad/s]: it acts through the swinging cables."""
-    payload_vertical_omega_rad_s: float = 3.0
-    """Payload vertical position loop [rad/s]: the vehicles move with it on taut cables."""
-    payload_damping: float = 1.0
-    """Damping ratio of the payload position and attitude loops [-]."""
-    payload_integral: float = 0.5
-    """Integral gain of the payload position loops, in units of ``omega^3`` [-] (a loop is
-    stable below ``2 z``)."""
-    payload_attitude_omega_rad_s: float = 0.5
-    """Payload attitude loop [rad/s]."""
-    cable_omega_rad_s: float = 2.0
-    """Each cable-direction loop [rad/s]: faster than the payload's, slower than attitude."""
-    cable_damping: float = 1.0
-    """Damping ratio of the cable-direction loops [-]."""
-    attitude_omega_rad_s: float = 15.0
-    """Each quadrotor's attitude loop [rad/s]."""
-    attitude_damping: float = 1.0
-    """Damping ratio of the attitude loops [-]."""
-
-    def fields(self) -> dict[str, float]:
-        """Values by manifest field name of the ``geometric`` vector."""
-        return {
-            "payload_omega": self.payload_omega_rad_s,
-            "payload_vertical_omega": self.payload_vertical_omega_rad_s,
-            "payload_damping": self.payload_damping,
-            "payload_integral": self.payload_integral,
-            "payload_attitude_omega": self.payload_attitude_omega_rad_s,
-            "cable_omega": self.cable_omega_rad_s,
-            "cable_damping": self.cable_damping,
-            "attitude_omega": self.attitude_omega_rad_s,
-            "attitude_damping": self.attitude_damping,
-        }
+#: The geometric baseline's loops (``controller = "geometric"``, ``symbolic/geometric.py``);
+#: its payload model is the ``[load_aware]`` table's.
+GeometricTable = declared_table("geometric", "GeometricTable", __name__)
 
 
 @dataclass
