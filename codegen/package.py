@@ -217,21 +217,10 @@ def write_package(kind: str, out_dir: Path, header: str, digest: str) -> dict:
     assert _REAL in source
     source = strict_c(source.replace(_REAL, _REAL_SWITCH))
     sizes, defines = _defines(kind, upper, agent, references, vectors, digest)
-    # the agent's inputs after q, q_dot, xc: the reference, then the parameters
-    ref_fields = ["p", "v", "a"] + (["arm_v", "arm_a"] if kind == "load_aware" else [])
-    args = [f"reference->{f}" for f in ref_fields]
-    args += [f"params->{k}" for k in ("arm_nominal", "ctrl", "obstacle", "world")]
-    assert [agent.name_in(i) for i in range(3, agent.n_in())] == [f"{f}_d" for f in ref_fields] + [
-        "arm_nominal",
-        "ctrl",
-        "obstacle",
-        "world",
-    ]
+    info = _description(kind, prefix, digest, sizes, funcs)
     subs = {
         "@HEADER@": header.strip(),
         "@TITLE@": title,
-        "@AGENT_N_IN@": str(agent.n_in()),
-        "@AGENT_ARGS@": "\n".join(f"    arg[{3 + i}] = {a};" for i, a in enumerate(args)),
         "@REFERENCE_MORE@": REFERENCE_MORE if kind == "load_aware" else "",
         "@DEFINES@": "\n".join(defines),
         "@REFERENCES_H@": (TEMPLATES / f"{fragment}.h").read_text().strip(),
@@ -242,13 +231,52 @@ def write_package(kind: str, out_dir: Path, header: str, digest: str) -> dict:
         text = (TEMPLATES / template).read_text()
         for k, v in subs.items():
             text = text.replace(k, v)
+        text = render_calls(text, prefix, info["functions"])
         # the prefix last: the fragments use it too
         text = text.replace("@PU@", upper).replace("@P@", prefix)
         _write(out_dir / name, text)
     _write(out_dir / f"{prefix}_functions.c", header + source)
-    info = _description(kind, prefix, digest, sizes, funcs)
     _write(out_dir / "package.json", json.dumps(info, indent=1) + "\n")
     return info
+
+
+_MARKER = re.compile(r"^( *)@(DECLARE|CALL) (\w+)((?: [\w?]+=\S+)*)@$", re.M)
+
+
+def render_calls(text: str, prefix: str, functions: dict) -> str:
+    """The templates' calls of the generated functions, rendered from their description.
+
+    ``@DECLARE name@``: the ``arg``/``res`` pointer arrays of ``<prefix>_name``, sized by
+    its inputs and outputs. ``@CALL name in=expr ... out=expr ...@``: each input's and
+    output's pointer, bound by name and placed at the function's own position, then the
+    call. Every input and output needs a binding; a binding ``name?=expr`` is used only
+    when the function has that port (the load-aware agent's arm references); any other
+    binding the function does not have is an error.
+    """
+
+    def one(m: re.Match) -> str:
+        indent, what, short, bound = m.group(1), m.group(2), m.group(3), m.group(4).split()
+        fn = functions[f"{prefix}_{short}"]
+        ins, outs = [p[0] for p in fn["inputs"]], [p[0] for p in fn["outputs"]]
+        if what == "DECLARE":
+            return f"{indent}const acm_real *arg[{len(ins)}];\n{indent}acm_real *res[{len(outs)}];"
+        binding, optional = {}, set()
+        for b in bound:
+            port, expr = b.split("=", 1)
+            if port.endswith("?"):
+                port = port[:-1]
+                optional.add(port)
+            binding[port] = expr
+        missing = [p for p in ins + outs if p not in binding]
+        unknown = [p for p in binding if p not in ins + outs and p not in optional]
+        if missing or unknown:
+            raise ValueError(f"@CALL {short}: unbound ports {missing}, unknown ports {unknown}")
+        lines = [f"arg[{i}] = {binding[p]};" for i, p in enumerate(ins)]
+        lines += [f"res[{i}] = {binding[p]};" for i, p in enumerate(outs)]
+        lines.append(f"@P@_{short}(arg, res, 0, 0, 0);")
+        return "\n".join(indent + line for line in lines)
+
+    return _MARKER.sub(one, text)
 
 
 def _defines(kind, upper, agent, references, vectors, digest) -> tuple[dict, list[str]]:

@@ -428,3 +428,31 @@ def test_scenario_parameters_in_c_are_the_runtimes(lib, tmp_path, scenario):
     vec = np.asarray(p[ref], float).reshape(-1)
     got = (ctypes.c_double * vec.size).in_dll(dll, f"{pre}_scenario_{ref}")
     np.testing.assert_array_equal(np.array(got), vec)
+
+
+def test_the_templates_calls_are_rendered_from_the_functions_description():
+    """``@CALL``: each port bound by name lands at the function's own position; a port
+    without a binding, or a binding of a port the function lacks, is refused; ``name?=``
+    binds only a port the function has. ``@DECLARE`` sizes the pointer arrays."""
+    from codegen.package import render_calls
+
+    functions = {"acm_x_f": {"inputs": [["b", 3], ["a", 1]], "outputs": [["y", 2]]}}
+    text = "  @DECLARE f@\n  @CALL f a=A y=Y b=B extra?=E@"
+    out = render_calls(text, "acm_x", functions)
+    assert out == (
+        "  const acm_real *arg[2];\n  acm_real *res[1];\n"
+        "  arg[0] = B;\n  arg[1] = A;\n  res[0] = Y;\n  @P@_f(arg, res, 0, 0, 0);"
+    )
+    with pytest.raises(ValueError, match=r"unbound ports \['b'\]"):
+        render_calls("@CALL f a=A y=Y@", "acm_x", functions)
+    with pytest.raises(ValueError, match=r"unknown ports \['c'\]"):
+        render_calls("@CALL f a=A b=B y=Y c=C@", "acm_x", functions)
+
+
+def test_every_template_call_names_a_packaged_function():
+    """No hand-written ``arg[]``/``res[]`` block is left in the templates: each call of a
+    generated function is a ``@CALL`` marker."""
+    for path in sorted((ROOT / "codegen" / "templates").glob("*.c")):
+        text = path.read_text()
+        assert "arg[0]" not in text and "res[0]" not in text, path.name
+        assert text.count("@CALL ") == text.count("@DECLARE "), path.name

@@ -49,12 +49,8 @@ static acm_real unwrap(acm_real previous, acm_real measured)
 int @P@_init(@P@_state *state, const @P@_measurement *measured,
              const acm_real estimates[@PU@_N_ESTIMATES])
 {
-    const acm_real *arg[2];
-    acm_real *res[1];
-    arg[0] = measured->q;
-    arg[1] = estimates;
-    res[0] = state->x;
-    @P@_initial_state_fn(arg, res, 0, 0, 0);
+    @DECLARE initial_state_fn@
+    @CALL initial_state_fn q=measured->q estimates=estimates xc=state->x@
     state->yaw = measured->q[@PU@_Q_PSI];
     return all_finite(state->x, @PU@_N_STATE) && isfinite(state->yaw) ? @PU@_OK
                                                                         : @PU@_NOT_FINITE;
@@ -64,8 +60,7 @@ int @P@_step(@P@_state *state, const @P@_params *params, const @P@_measurement *
              const @P@_reference *reference, acm_real dt, @P@_command *command)
 {
     acm_real q[@PU@_N_Q], rate[@PU@_N_STATE];
-    const acm_real *arg[@AGENT_N_IN@];
-    acm_real *res[4];
+    @DECLARE agent_fn@
     int i;
     if (!(dt > 0)) {
         return @PU@_BAD_DT;
@@ -74,15 +69,7 @@ int @P@_step(@P@_state *state, const @P@_params *params, const @P@_measurement *
         q[i] = measured->q[i];
     }
     q[@PU@_Q_PSI] = unwrap(state->yaw, measured->q[@PU@_Q_PSI]);
-    arg[0] = q;
-    arg[1] = measured->q_dot;
-    arg[2] = state->x;
-@AGENT_ARGS@
-    res[0] = &command->thrust;
-    res[1] = command->torque;
-    res[2] = command->joint_torque;
-    res[3] = rate;
-    @P@_agent_fn(arg, res, 0, 0, 0);
+    @CALL agent_fn q=q q_dot=measured->q_dot xc=state->x p_d=reference->p v_d=reference->v a_d=reference->a arm_v_d?=reference->arm_v arm_a_d?=reference->arm_a arm_nominal=params->arm_nominal ctrl=params->ctrl obstacle=params->obstacle world=params->world thrust=&command->thrust torque=command->torque joint_torque=command->joint_torque xc_dot=rate@
     if (!all_finite(rate, @PU@_N_STATE) || !isfinite(command->thrust) ||
         !all_finite(command->torque, 3) || !all_finite(command->joint_torque, 3)) {
         return @PU@_NOT_FINITE;
@@ -102,15 +89,6 @@ void @P@_measurement_from_quaternion(const acm_real position[3], const acm_real 
                                      const acm_real joints[3], const acm_real joint_rates[3],
                                      @P@_measurement *measured)
 {
-    const acm_real *arg[6];
-    acm_real *res[2];
-    arg[0] = position;
-    arg[1] = velocity;
-    arg[2] = quat;
-    arg[3] = omega_body;
-    arg[4] = joints;
-    arg[5] = joint_rates;
-    res[0] = measured->q;
-    res[1] = measured->q_dot;
-    @P@_coordinates_fn(arg, res, 0, 0, 0);
+    @DECLARE coordinates_fn@
+    @CALL coordinates_fn position=position velocity=velocity quat=quat omega_body=omega_body joints=joints joint_rates=joint_rates q=measured->q q_dot=measured->q_dot@
 }

@@ -26,8 +26,7 @@ int @P@_references(@P@_reference_state *state, const @P@_params params[@PU@_N_AG
     /* the agents' measurements and parameters side by side, a column each */
     acm_real q[@PU@_N_Q * @PU@_N_AGENTS], q_dot[@PU@_N_Q * @PU@_N_AGENTS];
     acm_real arm[@PU@_N_ARM_NOMINAL * @PU@_N_AGENTS], ctrl[@PU@_N_CTRL * @PU@_N_AGENTS];
-    const acm_real *arg[10];
-    acm_real *res[6];
+    @DECLARE references_fn@
     int i, k;
     if (!(dt > 0)) {
         return @PU@_BAD_DT;
@@ -44,23 +43,7 @@ int @P@_references(@P@_reference_state *state, const @P@_params params[@PU@_N_AG
             ctrl[@PU@_N_CTRL * i + k] = params[i].ctrl[k];
         }
     }
-    arg[0] = load_ref;
-    arg[1] = measured->position;
-    arg[2] = measured->velocity;
-    arg[3] = state->filter;
-    arg[4] = load_aware;
-    arg[5] = world;
-    arg[6] = q;
-    arg[7] = q_dot;
-    arg[8] = arm;
-    arg[9] = ctrl;
-    res[0] = p;
-    res[1] = v;
-    res[2] = a;
-    res[3] = arm_v;
-    res[4] = arm_a;
-    res[5] = rate;
-    @P@_references_fn(arg, res, 0, 0, 0);
+    @CALL references_fn load_ref=load_ref attach_position=measured->position attach_velocity=measured->velocity filter=state->filter load_aware=load_aware world=world q=q q_dot=q_dot arm_nominal=arm ctrl=ctrl p=p v=v a=a arm_v=arm_v arm_a=arm_a filter_rate=rate@
     split_references(p, v, a, references);
     for (i = 0; i < @PU@_N_AGENTS; ++i) {
         for (k = 0; k < 3; ++k) {
@@ -87,28 +70,13 @@ void @P@_load_from_cables(const acm_real load_aware[@PU@_N_LOAD_AWARE],
                           const acm_real direction_rate[3 * @PU@_N_AGENTS],
                           @P@_load_measurement *measured)
 {
-    const acm_real *arg[6];
-    acm_real *res[2];
-    arg[0] = ee_position;
-    arg[1] = ee_velocity;
-    arg[2] = direction;
-    arg[3] = direction_rate;
-    arg[4] = load_aware;
-    arg[5] = world;
-    res[0] = measured->position;
-    res[1] = measured->velocity;
-    @P@_load_from_cables_fn(arg, res, 0, 0, 0);
+    @DECLARE load_from_cables_fn@
+    @CALL load_from_cables_fn ee_position=ee_position ee_velocity=ee_velocity direction=direction direction_rate=direction_rate load_aware=load_aware world=world position=measured->position velocity=measured->velocity@
 }
 
 void @P@_end_effector(const @P@_params *params, const @P@_measurement *measured,
                       acm_real position[3], acm_real velocity[3])
 {
-    const acm_real *arg[3];
-    acm_real *res[2];
-    arg[0] = measured->q;
-    arg[1] = measured->q_dot;
-    arg[2] = params->arm_nominal;
-    res[0] = position;
-    res[1] = velocity;
-    @P@_end_effector_fn(arg, res, 0, 0, 0);
+    @DECLARE end_effector_fn@
+    @CALL end_effector_fn q=measured->q q_dot=measured->q_dot arm_nominal=params->arm_nominal position=position velocity=velocity@
 }

@@ -5,14 +5,8 @@ int @P@_references(const acm_real load_ref[@PU@_N_LOAD_REF], const acm_real load
                    @P@_reference references[@PU@_N_AGENTS])
 {
     acm_real p[3 * @PU@_N_AGENTS], v[3 * @PU@_N_AGENTS], a[3 * @PU@_N_AGENTS];
-    const acm_real *arg[2];
-    acm_real *res[3];
-    arg[0] = load_ref;
-    arg[1] = load;
-    res[0] = p;
-    res[1] = v;
-    res[2] = a;
-    @P@_references_fn(arg, res, 0, 0, 0);
+    @DECLARE references_fn@
+    @CALL references_fn load_ref=load_ref load=load p=p v=v a=a@
     split_references(p, v, a, references);
     return all_finite(p, 3 * @PU@_N_AGENTS) && all_finite(v, 3 * @PU@_N_AGENTS) &&
                    all_finite(a, 3 * @PU@_N_AGENTS)

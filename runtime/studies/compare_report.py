@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from runtime.io.figures import save_figure
+
 #: The tuned gain sets (partial scenario files, each beside the search that produced it in
 #: scenarios/search/).
 
@@ -215,6 +217,4 @@ def figure(rows: list[Row], path: Path) -> None:
         ax.grid(True, which="major", alpha=0.3)
         ax.legend(fontsize=7)
     fig.suptitle("Load position error |p_L - p_L,d| of each controller (same scenarios)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)

@@ -12,6 +12,7 @@ import numpy as np  # noqa: E402
 
 from runtime.core.engine import RunResult  # noqa: E402
 from runtime.core.geometry import fitted_box, load_points, payload_name  # noqa: E402
+from runtime.io.figures import save_figure  # noqa: E402
 from runtime.scenario import Scenario  # noqa: E402
 from runtime.scenario.params import ESTIMATE_NAMES  # noqa: E402
 
@@ -103,8 +104,7 @@ def fig_paths(sc: Scenario, res: RunResult, path: Path):
     ax.set_title("Paths of the load, end-effectors and quadrotors (equal axis scales)")
     ax.legend(loc="upper left", fontsize=8, ncol=2)
     fig.subplots_adjust(left=0.0, right=1.0, bottom=0.0, top=0.95)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, tight=False)
 
 
 def fig_load(sc: Scenario, res: RunResult, path: Path):
@@ -142,9 +142,7 @@ def fig_load(sc: Scenario, res: RunResult, path: Path):
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     fig.suptitle("Load position and attitude (dotted line: load-mass step)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 #: Fig. 6's panels: a title and the estimates it draws (the manifest's names), labelled.
@@ -211,9 +209,7 @@ def fig_estimates(
         "interaction forces), inertia with the arm held (dotted), Table I values (fine dots)",
         fontsize=10,
     )
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def fig_distance(sc: Scenario, res: RunResult, path: Path):
@@ -247,9 +243,7 @@ def fig_distance(sc: Scenario, res: RunResult, path: Path):
     ax.set_ylabel("distance to obstacle [m]")
     ax.set_title("Distance between the quadrotors and the obstacle")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def fig_uav_errors(sc: Scenario, res: RunResult, path: Path):
@@ -272,9 +266,7 @@ def fig_uav_errors(sc: Scenario, res: RunResult, path: Path):
             ax.legend(fontsize=7)
             _mark_step(ax, sc)
     fig.suptitle("Quadrotor tracking errors (actual minus NSB reference)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def fig_joints(sc: Scenario, res: RunResult, path: Path):
@@ -307,9 +299,7 @@ def fig_joints(sc: Scenario, res: RunResult, path: Path):
         ax.set_xlabel("t [s]")
     fig.suptitle("End-effector tracking and arm joints, one row per agent "
                  "(dotted line: load-mass step)")  # fmt: skip
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def fig_lyapunov(sc: Scenario, res: RunResult, path: Path):
@@ -354,9 +344,7 @@ def fig_lyapunov(sc: Scenario, res: RunResult, path: Path):
         "loops feed forward jump, and V_dot with them); dotted: the load-mass step",
         fontsize=9,
     )
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def fig_swing(sc: Scenario, res: RunResult, path: Path):
@@ -387,9 +375,7 @@ def fig_swing(sc: Scenario, res: RunResult, path: Path):
         ax.legend(fontsize=7)
         _mark_step(ax, sc)
     fig.suptitle("Swinging payload: swing, cable angles, tensions")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def make_figures(

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from runtime.io.figures import save_figure
 from runtime.studies.campaign.file import METRICS, Campaign
 
 
@@ -157,8 +158,5 @@ def distributions_figure(runs: dict[int, dict], limits: dict[str, float] | None 
 
 def plot_summary(runs: dict[int, dict], path: Path, limits: dict[str, float] | None = None):
     """``distributions.png``: the histograms with the criterion's bounds."""
-    import matplotlib.pyplot as plt
-
     fig = distributions_figure(runs, limits)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_figure(fig, path, dpi=100, tight=False)
