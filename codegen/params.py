@@ -179,12 +179,16 @@ TRUTH = ParamVector.declared(
     ),
 )  # fmt: skip
 
-EVENTS = ParamVector(
+EVENTS = ParamVector.declared(
     "events",
-    "Plant changes at a given time, applied from the first step that starts at or after it.",
+    "Plant changes at a given time, applied from the first step that starts at or after it "
+    "(the paper's load-mass step, Section V).",
+    "events",
     (
-        Field("load_mass_after", "kg", "load mass after the step"),
-        Field("load_mass_step_time", "s", "time of the load-mass step"),
+        key("load_mass_after_kg", 0.2, "load_mass_after", "kg", "load mass after the step"),
+        key(
+            "load_mass_step_time_s", 40.0, "load_mass_step_time", "s", "time of the load-mass step"
+        ),
     ),
 )
 

@@ -19,7 +19,7 @@ from runtime.scenario import load_scenario
 from runtime.scenario.declared import declarations, keys_table
 from runtime.scenario.params import DesignTruthParams, LoadParams, UavParams, WorldParams
 from runtime.scenario.plant_params import LimitsParams
-from runtime.scenario.tables import GeometricTable
+from runtime.scenario.tables import EventParams, GeometricTable
 
 ROOT = Path(__file__).resolve().parent.parent
 TABLES = {
@@ -29,6 +29,7 @@ TABLES = {
     "truth": DesignTruthParams,
     "limits": LimitsParams,
     "geometric": GeometricTable,
+    "events": EventParams,
 }
 
 

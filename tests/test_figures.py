@@ -318,16 +318,20 @@ def test_browser_replay_plays_the_run_at_its_own_pace(paper60):
     time label show the same frame, and the picture on screen changed."""
     res = command("runtime.replay", str(paper60))
     assert res.returncode == 0, res.stderr
+    # the page's own clock, read with the simulated time it shows (the probes' wall times
+    # also hold the screenshot, seconds long on a busy machine)
     expression = ("typeof D === 'undefined' ? null : JSON.stringify({data: "
                   "document.body.dataset, slider: slider.value, title: plot.layout.title.text, "
-                  "label: label.textContent, t: D.t})")  # fmt: skip
+                  "label: label.textContent, t: D.t, now_ms: performance.now()})")  # fmt: skip
     url = (paper60 / "replay.html").as_uri() + "#play"
-    (w0, first, shot0), (w1, last, shot1) = _devtools(
+    (_, first, shot0), (_, last, shot1) = _devtools(
         url, expression, lambda v: "rate" in v["data"], 12.0
     )
+    wall = (last["now_ms"] - first["now_ms"]) / 1000.0
+    assert wall >= 12.0, wall
     advanced = float(last["data"]["time"]) - float(first["data"]["time"])
-    rate = advanced / (w1 - w0)
-    drawn = (int(last["data"]["drawn"]) - int(first["data"]["drawn"])) / (w1 - w0)
+    rate = advanced / wall
+    drawn = (int(last["data"]["drawn"]) - int(first["data"]["drawn"])) / wall
     print(f"replay: {rate:.3f} s simulated per s, {drawn:.1f} frames drawn per s")
     assert 0.9 <= rate <= 1.05, rate
     assert drawn >= 1.0, drawn  # measured 6.3 a second quiet, 1.5-2.1 with both cores busy

@@ -71,14 +71,7 @@ class MonitorParams:
     always stops the run."""
 
 
-@dataclass
-class EventParams:
-    """The load-mass step (paper Section V)."""
-
-    load_mass_after_kg: float = 0.2
-    """Load mass after the step [kg]."""
-    load_mass_step_time_s: float = 40.0
-    """Time of the step [s]."""
+EventParams = declared_table("events", "EventParams", __name__)
 
 
 @dataclass
@@ -350,10 +343,8 @@ class Scenario:
                 "load_aware",
             )
             out["geometric"] = pack(f("geometric"), self.geometric.fields(), "geometric")
-        if self.plant in ("paper", "swing", "team"):
-            out["events"] = np.array(
-                [self.events.load_mass_after_kg, self.events.load_mass_step_time_s]
-            )
-        else:  # no load in the design model: an event that never fires
-            out["events"] = np.array([self.load.mass_kg, math.inf])
+        events = self.events
+        if self.plant == "design":  # no load in the design model: an event that never fires
+            events = EventParams(self.load.mass_kg, math.inf)
+        out["events"] = pack(f("events"), events.fields(), "events")
         return out
