@@ -25,13 +25,10 @@ def declarations() -> dict[str, dict]:
     return {name: v for name, v in vectors.items() if "keys" in v}
 
 
-def _number(v) -> float:
-    return float(v) if not isinstance(v, str) else float(v)  # "inf" is written as a string
-
-
 def _default(entry: dict):
     d = entry["default"]
-    return tuple(_number(v) for v in d) if isinstance(d, list) else _number(d)
+    # float() reads the non-finite defaults, written as strings ("inf")
+    return tuple(float(v) for v in d) if isinstance(d, list) else float(d)
 
 
 def _fields(self) -> dict[str, float]:
