@@ -26,32 +26,47 @@ class Field:
 class Key:
     """One scenario key of a vector's table, declared once: name, unit, shape, default.
 
-    ``key``: the TOML name, its unit in the name; ``default``: a number, or a tuple of
-    numbers for a key of several fields; ``fields``: the vector's fields it fills, in order
-    (one per entry of a tuple). The runtime's table, the manifest, the package headers and
-    the docs' table of declared keys all follow from it.
+    ``key``: the TOML name, its unit in the name; ``default``: a number, a flag (its field
+    1 or 0), a name among ``choices`` (its field the chosen value), or a tuple of these, of
+    tuples for a matrix, one entry per field; ``fields``: the vector's fields it fills, in
+    order (the default's entries flattened row by row). The runtime's table, the manifest,
+    the package headers and the docs' table of declared keys all follow from it.
     """
 
     key: str
-    default: float | tuple[float, ...]
+    default: float | bool | str | tuple
     doc: str
     fields: tuple[Field, ...]
+    choices: tuple[tuple[str, float], ...] = ()
+
+    def __post_init__(self):
+        if len(_flat(self.default)) != len(self.fields):
+            raise ValueError(f"key {self.key!r}: {len(self.fields)} fields for its default")
 
     def manifest(self) -> dict:
         """The key as written to the manifest (a non-finite default as a string)."""
 
-        def number(v: float):
-            return v if math.isfinite(v) else str(v)
+        def entry(v):
+            if isinstance(v, tuple):
+                return [entry(e) for e in v]
+            if isinstance(v, bool | str) or math.isfinite(v):
+                return v
+            return str(v)
 
-        multi = isinstance(self.default, tuple)
-        default = [number(v) for v in self.default] if multi else number(self.default)
-        return {
+        out = {
             "key": self.key,
-            "default": default,
+            "default": entry(self.default),
             "unit": self.fields[0].unit,
             "doc": self.doc,
             "fields": [f.name for f in self.fields],
         }
+        if self.choices:
+            out["choices"] = dict(self.choices)
+        return out
+
+
+def _flat(v) -> list:
+    return [e for x in v for e in _flat(x)] if isinstance(v, tuple) else [v]
 
 
 def key(name: str, default: float, field: str, unit: str, doc: str) -> Key:
@@ -73,8 +88,10 @@ def key_series(name: str, default: tuple, field: str, unit: str, doc: str) -> Ke
 class ParamVector:
     """An ordered vector of scalar parameters.
 
-    A vector with ``keys`` is declared by them: its fields are theirs, in order, and its
-    scenario table (``table``) is built from them at run time (``runtime.scenario.declared``).
+    A vector with ``keys`` is declared by them: its fields are theirs, and its scenario
+    table (``table``) is built from them at run time (``runtime.scenario.declared``). Fields
+    no key fills are derived: the runtime computes them from other tables (a payload's
+    inertia from its shape, the estimates' bounds from their groups' boxes).
     """
 
     name: str
@@ -83,10 +100,20 @@ class ParamVector:
     table: str | None = None
     keys: tuple[Key, ...] = ()
 
+    def __post_init__(self):
+        names = [f.name for f in self.fields]
+        keyed = [f.name for k in self.keys for f in k.fields]
+        if len(set(names)) != len(names) or not set(keyed) <= set(names):
+            raise ValueError(f"vector {self.name!r}: fields repeated, or keys fill no field")
+        if len(set(keyed)) != len(keyed):
+            raise ValueError(f"vector {self.name!r}: a field filled by two keys")
+
     @classmethod
-    def declared(cls, name: str, doc: str, table: str, keys: tuple[Key, ...]) -> ParamVector:
-        """The vector of ``keys``' fields, with its scenario table."""
-        return cls(name, doc, tuple(f for k in keys for f in k.fields), table, keys)
+    def declared(
+        cls, name: str, doc: str, table: str, keys: tuple[Key, ...], derived: tuple = ()
+    ) -> ParamVector:
+        """The vector of ``keys``' fields, then the ``derived`` ones, with its scenario table."""
+        return cls(name, doc, (*(f for k in keys for f in k.fields), *derived), table, keys)
 
     @property
     def size(self) -> int:

@@ -22,7 +22,7 @@ import casadi as ca
 
 from codegen import controller
 from codegen.model import make
-from codegen.params import ARM, CTRL, LOAD, LOAD_AWARE, N_CABLES, OBSTACLE, WORLD, ParamVector
+from codegen.params import ARM, BAR_CABLES, CTRL, LOAD, LOAD_AWARE, OBSTACLE, WORLD, ParamVector
 from codegen.sources import strict_c
 from codegen.unpack import (
     arm_model,
@@ -98,7 +98,7 @@ def load_aware_reference_functions(prefix: str, suffix: str = "_fn") -> list[ca.
     velocity are the attachment points' mean, each cable's swing rate its attachment
     point's velocity; the correction filter's rate is returned for the caller to integrate.
     """
-    n = N_CABLES
+    n = BAR_CABLES
     vec, p_world = LOAD_AWARE.symbol(), WORLD.symbol()
     g = gravity(p_world)
     model = nominal_payload(vec)
@@ -282,7 +282,7 @@ def render_calls(text: str, prefix: str, functions: dict) -> str:
 def _defines(kind, upper, agent, references, vectors, digest) -> tuple[dict, list[str]]:
     """The package's sizes and its header's ``#define`` lines (sizes, indices, hash)."""
     sizes = {
-        "N_AGENTS": N_CABLES,
+        "N_AGENTS": BAR_CABLES,
         "N_Q": _size_of(agent, "q"),
         "N_STATE": _size_of(agent, "xc"),
         "N_ESTIMATES": len(ESTIMATE_NAMES),

@@ -11,6 +11,7 @@ import math
 
 from codegen.declare import Field, Key, ParamVector, _series, _xyz, key, key_series, key_xyz
 from symbolic.controller import ESTIMATE_NAMES
+from symbolic.load import BAR_CABLES
 
 UAV = ParamVector.declared(
     "uav",
@@ -25,23 +26,27 @@ UAV = ParamVector.declared(
     ),
 )  # fmt: skip
 
-_LINK_INERTIA = [
-    Field(f"link_{k + 1}_inertia_{a}", "kg m^2", f"inertia of link {k + 1} about its own {a}")
-    for k in range(3)
-    for a in "xyz"
-]
-
-ARM = ParamVector(
+ARM = ParamVector.declared(
     "arm",
     "3-DOF arm (Table I); geometry documented in symbolic/arm.py.",
+    "agents.N.arm",
     (
-        *_series("link_mass", 3, "kg", "link mass"),
-        *_series("link_length", 3, "m", "link length"),
-        *_series("com_fraction", 3, "1", "centre of mass along the link, from its proximal joint"),
-        *_LINK_INERTIA,
-        *_xyz("mount", "m", "position of joint 1 in the quadrotor body frame"),
+        key_series("link_mass_kg", (0.1,) * 3, "link_mass", "kg", "link mass"),
+        key_series("link_length_m", (0.4, 0.2, 0.2), "link_length", "m", "link length"),
+        Key("com_fraction", (0.5,) * 3,
+            "centre of mass of each link as a fraction of its length from its proximal joint",
+            tuple(_series("com_fraction", 3, "1",
+                          "centre of mass along the link, from its proximal joint"))),
+        Key("link_inertia_kg_m2", ((0.03,) * 3,) * 3,
+            "diagonal inertia of each link about its own x, y, z (Table I: 0.03)",
+            tuple(Field(f"link_{k + 1}_inertia_{a}", "kg m^2",
+                        f"inertia of link {k + 1} about its own {a}")
+                  for k in range(3) for a in "xyz")),
+        Key("mount_m", (0.0, 0.0, -0.1),
+            "joint 1 in the quadrotor body frame (not in the paper: 10 cm below the centre)",
+            tuple(_xyz("mount", "m", "position of joint 1 in the quadrotor body frame"))),
     ),
-)
+)  # fmt: skip
 
 LOAD = ParamVector.declared(
     "load",
@@ -79,65 +84,107 @@ _ESTIMATE_UNITS = tuple(
     )
 )
 
-CTRL = ParamVector(
+_G = "1/s"
+
+CTRL = ParamVector.declared(
     "ctrl",
     "One agent's controller: backstepping (17)-(20), NSB (16) with subtasks, arm, filter.",
+    "agents.N.controller",
     (
-        *_xyz("c1", "1/s", "backstepping gain c1"),
-        *_xyz("c2", "1/s", "backstepping gain c2"),
-        *[Field(f"c{k}", "1/s", f"backstepping gain c{k}") for k in range(3, 9)],
-        Field("gamma_m", "1", "adaptation rate of m_hat (19)"),
-        Field("gamma_Ix", "1", "adaptation rate of Ix_hat (19)"),
-        Field("gamma_Iy", "1", "adaptation rate of Iy_hat (19)"),
-        Field("gamma_Iz", "1", "adaptation rate of Iz_hat (19)"),
-        Field("gamma_Theta_phi", "1", "adaptation rate of Theta_phi_hat (19)"),
-        Field("gamma_Theta_theta", "1", "adaptation rate of Theta_theta_hat (19)"),
-        Field("gamma_Theta_psi", "1", "adaptation rate of Theta_psi_hat (19)"),
-        Field("gamma_Fx", "1", "adaptation rate of Fx_hat (20)"),
-        Field("gamma_Fy", "1", "adaptation rate of Fy_hat (20)"),
-        Field("gamma_Fz", "1", "adaptation rate of Fz_hat (20)"),
-        Field("gamma_tau_x", "1", "adaptation rate of tau_x_hat (20)"),
-        Field("gamma_tau_y", "1", "adaptation rate of tau_y_hat (20)"),
-        Field("gamma_tau_z", "1", "adaptation rate of tau_z_hat (20)"),
-        *_xyz("nsb_gain", "1/s", "Lambda_NSB of the main task (16)"),
-        Field("activation_radius", "m", "R: obstacle task active inside this distance"),
-        Field("blend_width", "m", "obstacle task fades in between R and R - blend_width"),
-        Field("obstacle_gain", "1/s", "gain of the obstacle task"),
-        Field("obstacle_above_main", "1", "0: tracking outranks avoidance (paper); 1: reverse"),
-        *_series("joint_lower", 3, "rad", "lower joint limit"),
-        *_series("joint_upper", 3, "rad", "upper joint limit"),
-        Field("joint_margin", "rad", "joint-limit task active within this margin"),
-        Field("joint_gain", "1/s", "gain of the joint-limit task"),
-        Field("rest_psi", "rad", "rest yaw"),
-        *_series("rest_eta", 3, "rad", "rest joint angle"),
-        Field("rest_gain", "1/s", "gain of the rest-posture task"),
-        Field("damping_max", "m", "largest damping of the pseudo-inverse"),
-        Field("damping_threshold", "m^3", "damping acts below this sqrt(det(Jc Jc^T))"),
-        Field("arm_lambda", "1/s", "Slotine-Li Lambda (Table I K_p)"),
-        Field("arm_kd", "N m s/rad", "Slotine-Li K_D (Table I K_d)"),
-        *_series("arm_gamma", 3, "1", "adaptation rate of the link mass estimate (Table I K_eta)"),
-        Field("arm_gamma_tip", "1", "adaptation rate of the tip-load estimate"),
-        Field("filter_omega", "rad/s", "natural frequency of the roll/pitch command filter"),
-        Field("filter_damping", "1", "damping ratio of the roll/pitch command filter"),
-        Field(
-            "arm_path_threshold",
-            "m^3",
-            "load-aware agent: the collocated path's inverse is damped below this "
+        Key("c1", (1.0,) * 3, "backstepping gain c1 per axis (Table I)",
+            tuple(_xyz("c1", _G, "backstepping gain c1"))),
+        Key("c2", (1.0,) * 3, "backstepping gain c2 per axis (Table I)",
+            tuple(_xyz("c2", _G, "backstepping gain c2"))),
+        Key("c_att", (5.0, 5.0, 10.0, 10.0, 1.0, 1.0), "attitude gains c3 .. c8 (Table I)",
+            tuple(Field(f"c{k}", _G, f"backstepping gain c{k}") for k in range(3, 9))),
+        key("gamma_m", 0.1, "gamma_m", "1", "adaptation rate of m_hat (19)"),
+        Key("gamma_inertia", (0.5, 1.0, 100.0), "rates of Ix_hat, Iy_hat, Iz_hat (19)",
+            tuple(Field(f"gamma_I{a}", "1", f"adaptation rate of I{a}_hat (19)") for a in "xyz")),
+        Key("gamma_theta", (1e5, 1e5, 1e6),
+            "rates of Theta_phi, Theta_theta, Theta_psi (19): Table I's subscript 1 (agent 1)",
+            tuple(Field(f"gamma_Theta_{a}", "1", f"adaptation rate of Theta_{a}_hat (19)")
+                  for a in ("phi", "theta", "psi"))),
+        Key("gamma_force", (1.0,) * 3, "rates of the force estimates (20)",
+            tuple(Field(f"gamma_F{a}", "1", f"adaptation rate of F{a}_hat (20)") for a in "xyz")),
+        Key("gamma_torque", (10.0, 10.0, 1.0), "rates of the torque estimates (20)",
+            tuple(Field(f"gamma_tau_{a}", "1", f"adaptation rate of tau_{a}_hat (20)")
+                  for a in "xyz")),
+        Key("nsb_gain", (1.0,) * 3, "Lambda_NSB (Table I)",
+            tuple(_xyz("nsb_gain", _G, "Lambda_NSB of the main task (16)"))),
+        Key("activation_radius_m", 0.9, "R of Table I: the obstacle task acts inside this "
+            "distance", (Field("activation_radius", "m", "R: obstacle task active inside this "
+                               "distance"),)),
+        Key("blend_width_m", 0.2, "the obstacle task fades in over this width inside R",
+            (Field("blend_width", "m", "obstacle task fades in between R and R - blend_width"),)),
+        Key("obstacle_gain", 10.0, "obstacle task gain (3-10; 10 keeps r with the arm's short "
+            "reach)", (Field("obstacle_gain", _G, "gain of the obstacle task"),)),
+        Key("obstacle_above_main", False, "put obstacle avoidance above end-effector tracking",
+            (Field("obstacle_above_main", "1", "0: tracking outranks avoidance (paper); 1: "
+                   "reverse"),)),
+        Key("joint_lower_rad", (-3.0, -1.5, -2.5), "lower joint limits",
+            tuple(_series("joint_lower", 3, "rad", "lower joint limit"))),
+        Key("joint_upper_rad", (3.0, 1.5, 2.5), "upper joint limits",
+            tuple(_series("joint_upper", 3, "rad", "upper joint limit"))),
+        Key("joint_margin_rad", 0.2, "joint-limit task margin",
+            (Field("joint_margin", "rad", "joint-limit task active within this margin"),)),
+        Key("joint_gain", 2.0, "joint-limit task gain",
+            (Field("joint_gain", _G, "gain of the joint-limit task"),)),
+        key("rest_psi_rad", 0.0, "rest_psi", "rad", "rest yaw"),
+        Key("rest_eta_rad", (0.0, -0.6, -0.3),
+            "rest joint angles: the arm reaching forward and down, the end-effector 0.27 m "
+            "ahead of the mount, so that joint 1 and yaw can move it sideways (on the joint-1 "
+            "axis the quadrotor could not side-step an obstacle in the null space)",
+            tuple(_series("rest_eta", 3, "rad", "rest joint angle"))),
+        Key("rest_gain", 1.0, "rest-posture task gain",
+            (Field("rest_gain", _G, "gain of the rest-posture task"),)),
+        Key("damping_max_m", 0.05, "largest pseudo-inverse damping",
+            (Field("damping_max", "m", "largest damping of the pseudo-inverse"),)),
+        Key("damping_threshold", 0.5, "damping acts below this sqrt(det(Jc Jc^T)) (Jc Jc^T >= I "
+            "here)", (Field("damping_threshold", "m^3", "damping acts below this "
+                            "sqrt(det(Jc Jc^T))"),)),
+        Key("arm_lambda", 1.0, "Slotine-Li Lambda = Table I K_p",
+            (Field("arm_lambda", _G, "Slotine-Li Lambda (Table I K_p)"),)),
+        Key("arm_kd", 1.0, "Slotine-Li K_D = Table I K_d",
+            (Field("arm_kd", "N m s/rad", "Slotine-Li K_D (Table I K_d)"),)),
+        Key("arm_gamma", (1.0,) * 3, "link-mass adaptation rates = Table I K_eta",
+            tuple(_series("arm_gamma", 3, "1", "adaptation rate of the link mass estimate "
+                          "(Table I K_eta)"))),
+        Key("arm_gamma_tip", 1.0, "tip-load adaptation rate (not in the paper)",
+            (Field("arm_gamma_tip", "1", "adaptation rate of the tip-load estimate"),)),
+        Key("filter_omega_rad_s", 30.0, "roll/pitch command-filter natural frequency",
+            (Field("filter_omega", "rad/s", "natural frequency of the roll/pitch command "
+                   "filter"),)),
+        Key("filter_damping", 1.0, "roll/pitch command-filter damping ratio",
+            (Field("filter_damping", "1", "damping ratio of the roll/pitch command filter"),)),
+        Key("arm_path_threshold_m3", 1e-2,
+            "load-aware agent (beyond the paper): the collocated path's inverse J_a^+ (the "
+            "joints and the vehicle's height, symbolic/nsb.py) is damped below this "
             "sqrt(det(J_a J_a^T))",
-        ),
-        Field(
-            "joint_reaction",
-            "1",
-            "load-aware agent: 1 adds the reactions of joints 1 and 2 to the body torque; 0 the "
-            "paper's",
-        ),
-        Field("dead_zone_position", "m/s", "load-aware agent: dead zone of m_hat, F_hat on |e2|"),
-        Field(
-            "dead_zone_attitude",
-            "rad/s",
-            "load-aware agent: dead zone of each axis's I, Theta, tau estimates on |e_att_rate|",
-        ),
-        Field("dead_zone_arm", "rad/s", "load-aware agent: dead zone of the arm estimates on |s|"),
+            (Field("arm_path_threshold", "m^3", "load-aware agent: the collocated path's "
+                   "inverse is damped below this sqrt(det(J_a J_a^T))"),)),
+        Key("joint_reaction", False,
+            "load-aware agent: add the reactions of the motors of joints 1 and 2 to the "
+            "commanded body torque (symbolic/controller.py: Extensions); the paper's "
+            "controller leaves them to its torque estimates",
+            (Field("joint_reaction", "1", "load-aware agent: 1 adds the reactions of joints "
+                   "1 and 2 to the body torque; 0 the paper's"),)),
+        Key("dead_zone_position_m_s", 0.0,
+            "load-aware agent: m_hat and F_hat adapt only while |e2| is above this (fully "
+            "from twice it; symbolic/controller.py: dead_zone_rates; 0: always)",
+            (Field("dead_zone_position", "m/s", "load-aware agent: dead zone of m_hat, F_hat "
+                   "on |e2|"),)),
+        Key("dead_zone_attitude_rad_s", 0.0,
+            "load-aware agent: each axis's inertia, Theta and torque estimates adapt only "
+            "while its e_att_rate is above this",
+            (Field("dead_zone_attitude", "rad/s", "load-aware agent: dead zone of each axis's "
+                   "I, Theta, tau estimates on |e_att_rate|"),)),
+        Key("dead_zone_arm_rad_s", 0.0,
+            "load-aware agent: the arm's estimates adapt only while |s| is above this",
+            (Field("dead_zone_arm", "rad/s", "load-aware agent: dead zone of the arm "
+                   "estimates on |s|"),)),
+    ),
+    # the projection's fields: from the [agents.N.projection] table's boxes, one per group
+    derived=(
         Field("projection", "1", "0: the paper's adaptive laws; 1: estimates projected"),
         Field("projection_layer", "1", "projection layer width, fraction of upper - lower"),
         *[
@@ -146,16 +193,21 @@ CTRL = ParamVector(
             for side in ("lower", "upper")
         ],
     ),
-)
+)  # fmt: skip
 
-OBSTACLE = ParamVector(
+OBSTACLE = ParamVector.declared(
     "obstacle",
     "The obstacle the quadrotors avoid.",
+    "obstacle",
     (
-        *_xyz("position", "m", "obstacle position (a point on the pole's axis for a pole)"),
-        Field("vertical_weight", "1", "1: point obstacle (3-D distance); 0: vertical pole"),
+        Key("position_m", (2.5, 1.0, 0.5), "obstacle position; for a pole, a point on its "
+            "vertical axis", tuple(_xyz("position", "m", "obstacle position (a point on the "
+                                        "pole's axis for a pole)"))),
+        Key("shape", "pole", "pole (vertical, infinite) or point",
+            (Field("vertical_weight", "1", "1: point obstacle (3-D distance); 0: vertical "
+                   "pole"),), (("pole", 0.0), ("point", 1.0))),
     ),
-)
+)  # fmt: skip
 
 TRUTH = ParamVector.declared(
     "truth",
@@ -209,10 +261,16 @@ LIMITS = ParamVector.declared(
     ),
 )  # fmt: skip
 
-#: Cables of the rigid payload: the paper's bar (a team's N: closed_loop.team_functions).
-N_CABLES = 2
-
 _INERTIA_ENTRIES = ("xx", "yy", "zz", "xy", "xz", "yz")
+
+
+def _cable_fields(i: int, stiffness_note: str) -> list[Field]:
+    """Cable ``i`` of a rigid payload: where it is attached, its length, its stiffness."""
+    return [
+        *_xyz(f"attach_{i}", "m", f"attachment point of cable {i}, body frame from the CoM"),
+        Field(f"cable_length_{i}", "m", f"unstretched length of cable {i}"),
+        Field(f"stiffness_{i}", "N/m", f"stiffness of cable {i} ({stiffness_note})"),
+    ]
 
 
 def payload_vector(n_cables: int) -> ParamVector:
@@ -220,9 +278,7 @@ def payload_vector(n_cables: int) -> ParamVector:
     per_cable = []
     for i in range(1, n_cables + 1):
         per_cable += [
-            *_xyz(f"attach_{i}", "m", f"attachment point of cable {i}, body frame from the CoM"),
-            Field(f"cable_length_{i}", "m", f"unstretched length of cable {i}"),
-            Field(f"stiffness_{i}", "N/m", f"stiffness of cable {i} (pulls only)"),
+            *_cable_fields(i, "pulls only"),
             Field(f"damping_{i}", "N s/m", f"damping of cable {i}, while taut"),
         ]
     return ParamVector(
@@ -239,47 +295,64 @@ def payload_vector(n_cables: int) -> ParamVector:
     )
 
 
-PAYLOAD = payload_vector(N_CABLES)
+PAYLOAD = payload_vector(BAR_CABLES)
 
-#: The swing feedback, its measurement and the references' options: the last fields of the
-#: bar's ``LOAD_AWARE`` and of a team's ``team_reference_vector``.
+#: The swing feedback and the references' options: the keys of the ``[load_aware]`` table,
+#: in the bar's ``LOAD_AWARE`` and a team's ``team_reference_vector``.
+_FEEDBACK_KEYS = (
+    key("feedback_position_per_s2", 0.0, "feedback_position", "1/s^2",
+        "swing feedback: payload position error gain"),
+    key("feedback_velocity_per_s", 0.0, "feedback_velocity", "1/s",
+        "swing feedback: payload velocity error gain"),
+    Key("feedback_swing_rate_per_s", 0.0,
+        "swing feedback: each end-effector accelerated along its cable's measured swing rate "
+        "(damping ratio k / (2 sqrt(g / L)) of the pendulum with ideal tracking)",
+        (Field("feedback_swing_rate", "1/s", "swing feedback: acceleration per swing rate"),)),
+    Key("feedback_swing_washout_rad_s", 0.5,
+        "washout of that correction: the end-effector returns to its path",
+        (Field("feedback_swing_washout", "rad/s", "swing feedback: washout of that "
+               "correction"),)),
+    key("filter_omega_rad_s", 10.0, "filter_omega", "rad/s",
+        "natural frequency of the correction's filter"),
+    key("filter_damping", 0.8, "filter_damping", "-", "damping ratio of the correction's filter"),
+    Key("tilt_feedforward", False,
+        "references for each vehicle at the tilt its feedforward thrust gives it (beyond (16), "
+        "which sees the vehicle level): the end-effector, 0.79 m below the rotors, then lands "
+        "on its target when the vehicle tilts to accelerate (load_aware.tilt_offsets)",
+        (Field("tilt_feedforward", "-", "1: references for the vehicle at its feedforward "
+               "tilt; 0: level, as (16)"),)),
+    Key("cable_lead", 1.0,
+        "each cable along the force that moves the payload on its path (1), or vertical as "
+        "the paper's (6) (0; in between, a blend); 0 with tilt_feedforward is the paper's "
+        "references made tilt-aware (load_aware.bar_ee_references)",
+        (Field("cable_lead", "-", "1: each cable along the force that moves the payload on "
+               "its path; 0: vertical, as (6)"),)),
+    Key("swing_arm_share", 0.0,
+        "fraction of the swing-damping correction the arm joints realise alone (0: the NSB's "
+        "minimum-norm split of (16), through the vehicle's translation too)",
+        (Field("swing_arm_share", "-", "fraction of the swing-damping correction the joints "
+               "realise alone"),)),
+    key("correction_arm_share", 0.0, "correction_arm_share", "-",
+        "fraction of the position/velocity correction the joints realise alone"),
+    Key("swing_rate_measured_top", False,
+        "take each cable's swing rate against its end-effector's measured velocity (vehicle "
+        "and arm, the vehicle level as (16) sees it, plus the feedforward tilt's rate) instead "
+        "of its reference velocity (which lets tracking errors into the swing feedback)",
+        (Field("swing_rate_measured_top", "-", "swing rate against 1: each end-effector's "
+               "measured velocity (vehicle level); 0: its reference velocity"),)),
+)  # fmt: skip
+
+#: The last fields of both: the feedback's, with its measurement's (the
+#: ``[load_measurement]`` table's) after the filter.
 _FEEDBACK_FIELDS = (
-    Field("feedback_position", "1/s^2", "swing feedback: payload position error gain"),
-    Field("feedback_velocity", "1/s", "swing feedback: payload velocity error gain"),
-    Field("feedback_swing_rate", "1/s", "swing feedback: acceleration per swing rate"),
-    Field("feedback_swing_washout", "rad/s", "swing feedback: washout of that correction"),
-    Field("filter_omega", "rad/s", "natural frequency of the correction's filter"),
-    Field("filter_damping", "-", "damping ratio of the correction's filter"),
+    *(f for k in _FEEDBACK_KEYS[:6] for f in k.fields),
     Field(
         "measurement_from_cables",
         "-",
         "swing feedback's source: 0 markers at the attachment points, 1 cable directions",
     ),
     Field("measurement_delay", "s", "swing feedback's measurement lag (0: none)"),
-    Field(
-        "tilt_feedforward",
-        "-",
-        "1: references for the vehicle at its feedforward tilt; 0: level, as (16)",
-    ),
-    Field(
-        "cable_lead",
-        "-",
-        "1: each cable along the force that moves the payload on its path; 0: vertical, as (6)",
-    ),
-    Field(
-        "swing_arm_share", "-", "fraction of the swing-damping correction the joints realise alone"
-    ),
-    Field(
-        "correction_arm_share",
-        "-",
-        "fraction of the position/velocity correction the joints realise alone",
-    ),
-    Field(
-        "swing_rate_measured_top",
-        "-",
-        "swing rate against 1: each end-effector's measured velocity (vehicle level); 0: its "
-        "reference velocity",
-    ),
+    *(f for k in _FEEDBACK_KEYS[6:] for f in k.fields),
 )
 
 LOAD_AWARE = ParamVector(
@@ -290,10 +363,14 @@ LOAD_AWARE = ParamVector(
         Field("mass", "kg", "payload mass"),
         Field("length", "m", "bar length, between the attachment points"),
         Field("radius", "m", "bar radius (axial inertia m r^2 / 2)"),
-        *_series("cable_length", N_CABLES, "m", "unstretched cable length"),
-        *_series("stiffness", N_CABLES, "N/m", "cable stiffness (the references add the stretch)"),
+        *_series("cable_length", BAR_CABLES, "m", "unstretched cable length"),
+        *_series(
+            "stiffness", BAR_CABLES, "N/m", "cable stiffness (the references add the stretch)"
+        ),
         *_FEEDBACK_FIELDS,
     ),
+    "load_aware",
+    _FEEDBACK_KEYS,
 )
 
 
@@ -304,13 +381,9 @@ def team_reference_vector(n_agents: int) -> ParamVector:
     tensor, attachment points, cable lengths and stiffness, then the swing feedback's
     gains and measurement). The paper's controller of a team reads only its geometry.
     """
-    per_cable = []
-    for i in range(1, n_agents + 1):
-        per_cable += [
-            *_xyz(f"attach_{i}", "m", f"attachment point of cable {i}, body frame from the CoM"),
-            Field(f"cable_length_{i}", "m", f"unstretched length of cable {i}"),
-            Field(f"stiffness_{i}", "N/m", f"stiffness of cable {i} (references add its stretch)"),
-        ]
+    per_cable = [
+        f for i in range(1, n_agents + 1) for f in _cable_fields(i, "references add its stretch")
+    ]
     return ParamVector(
         "load_aware",
         f"The references' model of a rigid payload on {n_agents} cables (nominal values, "
@@ -324,6 +397,8 @@ def team_reference_vector(n_agents: int) -> ParamVector:
             *per_cable,
             *_FEEDBACK_FIELDS,
         ),
+        "load_aware",
+        _FEEDBACK_KEYS,
     )
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import casadi as ca
 
 from codegen.model import make
-from codegen.params import LOAD_AWARE, N_CABLES, PAYLOAD, WORLD
+from codegen.params import BAR_CABLES, LOAD_AWARE, PAYLOAD, WORLD
 from codegen.unpack import feedback_gains, gravity, nominal_payload, payload_model
 from symbolic import load_aware as la
 from symbolic import payload as pl
@@ -20,10 +20,10 @@ def functions() -> list[ca.Function]:
     The first gives the payload's rate, its cables and its energy, end-effectors given.
     """
     x = SX.sym("x_payload", pl.N_STATE)
-    ee_pos = SX.sym("ee_pos", 3, N_CABLES)
-    ee_vel = SX.sym("ee_vel", 3, N_CABLES)
+    ee_pos = SX.sym("ee_pos", 3, BAR_CABLES)
+    ee_vel = SX.sym("ee_vel", 3, BAR_CABLES)
     p_payload, p_world = PAYLOAD.symbol(), WORLD.symbol()
-    model = payload_model(p_payload, N_CABLES)
+    model = payload_model(p_payload, BAR_CABLES)
     g = gravity(p_world)
     cables = pl.cable_tensions(x, ee_pos, ee_vel, model)
     energy = pl.energy(x, ee_pos, model, g)
@@ -61,7 +61,7 @@ def rest_functions() -> list[ca.Function]:
     """``payload_rest_state``: the bar hanging at rest at a load pose (the swing run's start)."""
     pose = SX.sym("load_pose", 5)
     p_payload, p_world = PAYLOAD.symbol(), WORLD.symbol()
-    model = payload_model(p_payload, N_CABLES)
+    model = payload_model(p_payload, BAR_CABLES)
     return [
         make(
             "payload_rest_state",
@@ -104,7 +104,7 @@ def load_aware_feedback() -> ca.Function:
     """
     load_ref = SX.sym("load_ref", la.N_REF)
     x = SX.sym("x_payload", pl.N_STATE)
-    filt = SX.sym("filter", la.FILTER_STATES_PER_CABLE * N_CABLES)
+    filt = SX.sym("filter", la.FILTER_STATES_PER_CABLE * BAR_CABLES)
     vec, p_world = LOAD_AWARE.symbol(), WORLD.symbol()
     model = nominal_payload(vec)
     _, attach_vel = pl.attachment_points(x, model)

@@ -6,11 +6,11 @@ import casadi as ca
 
 from codegen.params import (
     ARM,
+    BAR_CABLES,
     CTRL,
     GEOMETRIC,
     LOAD,
     LOAD_AWARE,
-    N_CABLES,
     OBSTACLE,
     PAYLOAD,
     TRUTH,
@@ -136,7 +136,7 @@ def design_truth(vec: SX) -> cl.DesignTruth:
 
 def payload_model(vec: SX, n_cables: int, mass: SX | None = None) -> PayloadModel:
     """A ``payload`` vector as a PayloadModel; with ``mass`` the inertia scales with it."""
-    layout = PAYLOAD if n_cables == PAYLOAD_CABLES else payload_vector(n_cables)
+    layout = PAYLOAD if n_cables == BAR_CABLES else payload_vector(n_cables)
     nominal = layout.get(vec, "mass")
     inertia = _inertia(layout, vec)
     if mass is not None:
@@ -149,9 +149,6 @@ def payload_model(vec: SX, n_cables: int, mass: SX | None = None) -> PayloadMode
         stiffness=layout.get(vec, "stiffness", n_cables),
         damping=layout.get(vec, "damping", n_cables),
     )
-
-
-PAYLOAD_CABLES = N_CABLES
 
 
 def _inertia(layout: ParamVector, vec: SX) -> SX:
@@ -201,8 +198,8 @@ def nominal_payload(vec: SX) -> PayloadModel:
     return la.bar_model(
         LOAD_AWARE.get(vec, "mass"),
         LOAD_AWARE.get(vec, "length"),
-        LOAD_AWARE.get(vec, "cable_length", N_CABLES),
-        LOAD_AWARE.get(vec, "stiffness", N_CABLES),
+        LOAD_AWARE.get(vec, "cable_length", BAR_CABLES),
+        LOAD_AWARE.get(vec, "stiffness", BAR_CABLES),
         LOAD_AWARE.get(vec, "radius"),
     )
 
@@ -253,9 +250,9 @@ def measurement_model(vec: SX, g: SX) -> lm.MeasurementModel:
 
     Each cable's length under its static share of the nominal weight (``load_measurement``).
     """
-    share = LOAD_AWARE.get(vec, "mass") * g / N_CABLES
-    stretched = LOAD_AWARE.get(vec, "cable_length", N_CABLES) + share / LOAD_AWARE.get(
-        vec, "stiffness", N_CABLES
+    share = LOAD_AWARE.get(vec, "mass") * g / BAR_CABLES
+    stretched = LOAD_AWARE.get(vec, "cable_length", BAR_CABLES) + share / LOAD_AWARE.get(
+        vec, "stiffness", BAR_CABLES
     )
     return lm.MeasurementModel(
         LOAD_AWARE.get(vec, "measurement_from_cables"),

@@ -11,6 +11,10 @@ import casadi as ca
 SX = ca.SX
 E3 = ca.DM([0.0, 0.0, 1.0])
 
+#: The bar hangs on two cables, one from each end-effector (7)-(10): the paper's families
+#: have as many agents (teams of N have their own payload, ``symbolic/payload.py``).
+BAR_CABLES = 2
+
 
 def bar_direction(alpha: SX, beta: SX) -> SX:
     """Unit vector from attach point 1 to attach point 2 for load attitude (alpha, beta)."""

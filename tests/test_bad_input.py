@@ -40,6 +40,45 @@ def test_bad_scenario_file(tmp_path, case, text, needle):
     assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == [f.name]
 
 
+#: The cases whose error is the start state's (``runtime.scenario.start``).
+START_CASES = [
+    c
+    for c in SCENARIO_CASES
+    if c[0]
+    in (
+        "team-cable-starts-slack",
+        "team-uavs-too-close",
+        "cables-cannot-reach",
+        "cables-too-close",
+        "obstacle-at-start",
+    )
+]
+
+
+@pytest.mark.parametrize("case, text, needle", START_CASES, ids=[c[0] for c in START_CASES])
+def test_a_start_the_scenario_cannot_have_is_an_error_of_loading(tmp_path, case, text, needle):
+    """``load_scenario`` raises it (no library of the run built, nothing flown); a scenario
+    built without the check still fails the flight with the same error."""
+    from runtime.analysis.flight import fly
+    from runtime.scenario import (
+        ScenarioError,
+        load_scenario,
+        read_scenario_data,
+        scenario_from_data,
+    )
+
+    f = tmp_path / f"{case}.toml"
+    f.write_text(text)
+    assert len(START_CASES) == 5
+    with pytest.raises(ScenarioError, match="start") as loading:
+        load_scenario(f)
+    assert needle in str(loading.value) and str(loading.value).startswith(str(f))
+    sc = scenario_from_data(read_scenario_data(f), f, check_start=False)
+    with pytest.raises(ScenarioError) as flying:
+        fly(sc, duration_s=0.01)
+    assert str(flying.value) == str(loading.value)
+
+
 CLI_CASES = [
     ("unknown-flag", ["--frobnicate"], "unrecognized arguments: --frobnicate"),
     (

@@ -15,40 +15,88 @@ import subprocess
 import sys
 from pathlib import Path
 
-from runtime.scenario import load_scenario
-from runtime.scenario.declared import declarations, keys_table
-from runtime.scenario.params import DesignTruthParams, LoadParams, UavParams, WorldParams
-from runtime.scenario.plant_params import LimitsParams
-from runtime.scenario.tables import EventParams, GeometricTable
+from runtime.scenario import ScenarioError, load_scenario
+from runtime.scenario.declared import declarations, keyed_fields, keys_table
+from runtime.scenario.params import (
+    ArmParams,
+    ControllerGains,
+    DesignTruthParams,
+    LoadParams,
+    ObstacleParams,
+    UavParams,
+    WorldParams,
+)
+from runtime.scenario.plant_params import LimitsParams, LoadMeasurementTable
+from runtime.scenario.tables import EventParams, GeometricTable, LoadAwareTable, PayloadTable
 
 ROOT = Path(__file__).resolve().parent.parent
+#: Each declared vector's table, and how the table fills the whole vector (derived fields
+#: included: the estimates' bounds of ``ctrl``, the payload model of ``load_aware``).
 TABLES = {
-    "uav": UavParams,
-    "load": LoadParams,
-    "world": WorldParams,
-    "truth": DesignTruthParams,
-    "limits": LimitsParams,
-    "geometric": GeometricTable,
-    "events": EventParams,
+    "uav": (UavParams, lambda t: t.fields()),
+    "arm": (ArmParams, lambda t: t.fields()),
+    "load": (LoadParams, lambda t: t.fields()),
+    "world": (WorldParams, lambda t: t.fields()),
+    "ctrl": (ControllerGains, lambda t: t.fields()),
+    "obstacle": (ObstacleParams, lambda t: t.fields()),
+    "truth": (DesignTruthParams, lambda t: t.fields()),
+    "limits": (LimitsParams, lambda t: t.fields()),
+    "geometric": (GeometricTable, lambda t: t.fields()),
+    "events": (EventParams, lambda t: t.fields()),
+    "load_aware": (
+        LoadAwareTable,
+        lambda t: t.fields(LoadParams(), PayloadTable(), LoadMeasurementTable()),
+    ),
 }
 
 
+def _flat(v) -> list:
+    return [e for x in v for e in _flat(x)] if isinstance(v, list | tuple) else [v]
+
+
 def test_every_declared_vector_has_its_table_and_the_tables_fill_the_vectors():
-    """Each table's ``fields()`` gives exactly the vector's fields, in the manifest's order,
-    from the declared defaults; a table attribute per key, typed by the key's shape."""
+    """Each table fills exactly its vector's fields; its keys fill theirs, in the manifest's
+    order, from the declared defaults (a flag as 1 or 0, a choice by its value); a table
+    attribute per key, first, typed by the key's shape."""
     manifest = json.loads((ROOT / "generated" / "manifest.json").read_text())
     assert set(declarations()) == set(TABLES)
-    for name, cls in TABLES.items():
+    for name, (cls, whole) in TABLES.items():
         vector = manifest["parameter_vectors"][name]
-        values = cls().fields()
-        assert list(values) == [f["name"] for f in vector["fields"]], name
+        names = [f["name"] for f in vector["fields"]]
+        assert sorted(whole(cls())) == sorted(names), name
+        values = keyed_fields(cls())
+        assert list(values) == [f for e in vector["keys"] for f in e["fields"]], name
+        assert set(values) <= set(names)
         for entry in vector["keys"]:
-            default = getattr(cls(), entry["key"])
-            wanted = entry["default"] if isinstance(entry["default"], list) else [entry["default"]]
-            got = list(default) if isinstance(default, tuple) else [default]
-            assert [float(v) for v in wanted] == got, (name, entry["key"])
-            assert [values[f] for f in entry["fields"]] == got
-        assert [f.name for f in dataclasses.fields(cls)] == [e["key"] for e in vector["keys"]]
+            got = _flat(getattr(cls(), entry["key"]))
+            wanted = [
+                v if isinstance(v, bool) or "choices" in entry else float(v)  # "inf" too
+                for v in _flat(entry["default"])
+            ]
+            assert got == wanted, (name, entry["key"])
+            if "choices" in entry:
+                got = [entry["choices"][v] for v in got]
+            assert [values[f] for f in entry["fields"]] == [float(v) for v in got]
+        keys = [e["key"] for e in vector["keys"]]
+        assert [f.name for f in dataclasses.fields(cls)][: len(keys)] == keys
+
+
+def test_flags_and_choices_of_declared_keys():
+    """A flag's field is 1 or 0; a choice's field its value, and an unknown name refused."""
+    sc = load_scenario(
+        ROOT / "scenarios" / "paper.toml",
+        ['obstacle.shape="point"', "agents.1.controller.joint_reaction=true"],
+    )
+    assert sc.obstacle.fields()["vertical_weight"] == 1.0
+    assert ObstacleParams().fields()["vertical_weight"] == 0.0
+    assert sc.agents[0].controller.fields()["joint_reaction"] == 1.0
+    assert sc.agents[1].controller.fields()["joint_reaction"] == 0.0
+    try:
+        load_scenario(ROOT / "scenarios" / "paper.toml", ['obstacle.shape="cube"'])
+    except ScenarioError as e:
+        assert "obstacle.shape: expected 'pole' or 'point', got 'cube'" in str(e)
+    else:
+        raise AssertionError("an unknown obstacle shape was accepted")
 
 
 def test_declared_values_reach_the_packed_vectors():
@@ -90,6 +138,8 @@ def test_the_docs_table_of_declared_keys_is_current():
 
 
 NEW_KEY = 'key("air_density_kg_m3", 1.225, "air_density", "kg/m^3", "density of the air"),'
+#: and a per-agent one, in the controller's vector, before its derived fields
+NEW_AGENT_KEY = 'key("yaw_damping_s", 0.2, "yaw_damping", "s", "yaw damping time"),'
 
 
 def test_a_key_declared_in_one_place_reaches_scenarios_manifest_headers_and_docs(tmp_path):
@@ -105,7 +155,10 @@ def test_a_key_declared_in_one_place_reaches_scenarios_manifest_headers_and_docs
     anchor = '(key("gravity_m_s2", 9.81, "gravity", "m/s^2", "gravitational acceleration g"),)'
     assert text.count(anchor) == 1
     added = anchor.replace('g"),)', f'g"), {NEW_KEY})')
-    params.write_text(text.replace(anchor, added))
+    text = text.replace(anchor, added)
+    agent_anchor = "    ),\n    # the projection's fields"
+    assert text.count(agent_anchor) == 1
+    params.write_text(text.replace(agent_anchor, f"        {NEW_AGENT_KEY}\n{agent_anchor}"))
     env = {"PYTHONPATH": str(copy), "PATH": "/usr/bin:/bin"}
     gen = subprocess.run(
         [sys.executable, "-m", "codegen", "--out", str(copy / "generated")],
@@ -120,16 +173,26 @@ m = json.loads((root / "generated" / "manifest.json").read_text())
 world = m["parameter_vectors"]["world"]
 assert [f["name"] for f in world["fields"]] == ["gravity", "air_density"], world
 assert world["keys"][1]["key"] == "air_density_kg_m3" and world["keys"][1]["default"] == 1.225
+ctrl = [f["name"] for f in m["parameter_vectors"]["ctrl"]["fields"]]
+at = ctrl.index("yaw_damping")
+assert ctrl[at - 1] == "dead_zone_arm" and ctrl[at + 1] == "projection", ctrl
 for kind in ("paper", "load_aware"):
     header = (root / "generated" / "package" / kind / f"acm_{{kind}}.h").read_text()
     assert f"ACM_{{kind.upper()}}_WORLD_AIR_DENSITY 1" in header, kind
+    assert f"ACM_{{kind.upper()}}_CTRL_YAW_DAMPING {{at}} " in header, kind
 from runtime.scenario.declared import keys_table
 assert "| `[world]` | `air_density_kg_m3` | 1.225 | kg/m^3 | density of the air |" in keys_table()
+assert "| `[agents.N.controller]` | `yaw_damping_s` | 0.2 | s | yaw damping time |" in keys_table()
 from runtime.scenario import ScenarioError, load_scenario
-sc = load_scenario(root / "scenarios" / "paper.toml", ["world.air_density_kg_m3=1.1"])
+sc = load_scenario(
+    root / "scenarios" / "paper.toml",
+    ["world.air_density_kg_m3=1.1", "agents.2.controller.yaw_damping_s=0.3"],
+)
 assert sc.world.air_density_kg_m3 == 1.1 and sc.world.fields()["air_density"] == 1.1
 fields = lambda v: [f["name"] for f in m["parameter_vectors"][v]["fields"]]
-assert list(sc.param_arrays(fields)["world"]) == [9.81, 1.1]
+p = sc.param_arrays(fields)
+assert list(p["world"]) == [9.81, 1.1]
+assert list(p["ctrl"][at]) == [0.2, 0.3], p["ctrl"][at]
 try:
     load_scenario(root / "scenarios" / "paper.toml", ["world.air_densty_kg_m3=1.1"])
 except ScenarioError as e:

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import casadi as ca
 
+from symbolic.load import BAR_CABLES
+
 SX = ca.SX
 
 
 #: Agents of the paper's families: the quasi-static bar (7)-(10) hangs from two end-effectors,
 #: and so do the design model's references (6). Teams of N are ``TEAM_KINDS``.
-PAPER_AGENTS = 2
+PAPER_AGENTS = BAR_CABLES
 
 
 #: Integration steps per call of a chunk function: Python runs once per chunk.

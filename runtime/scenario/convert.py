@@ -141,4 +141,8 @@ def build(cls, table, file: Path, prefix: str):
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             _fail(file, path, f"unknown key{hint}")
         kwargs[key] = _convert(file, path, key, value, hints[key])
+        choices = getattr(cls, "_choices", {}).get(key)
+        if choices and kwargs[key] not in choices:
+            named = " or ".join(repr(c) for c in choices)
+            _fail(file, path, f"expected {named}, got {kwargs[key]!r}")
     return cls(**kwargs)

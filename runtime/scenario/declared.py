@@ -26,42 +26,64 @@ def declarations() -> dict[str, dict]:
 
 
 def _default(entry: dict):
-    d = entry["default"]
-    # float() reads the non-finite defaults, written as strings ("inf")
-    return tuple(float(v) for v in d) if isinstance(d, list) else float(d)
+    return _value(entry["default"], "choices" in entry)
+
+
+def _value(d, named: bool):
+    """A manifest default as the table's value: a tuple for a list, a flag, a name, a float."""
+    if isinstance(d, list):
+        return tuple(_value(v, named) for v in d)
+    if isinstance(d, bool) or named:
+        return d
+    return float(d)  # float() reads the non-finite defaults, written as strings ("inf")
+
+
+def _hint(default):
+    if isinstance(default, tuple):
+        return tuple[tuple(_hint(v) for v in default)]
+    return type(default)
+
+
+def _flat(value) -> list:
+    return [e for v in value for e in _flat(v)] if isinstance(value, tuple) else [value]
 
 
 def _fields(self) -> dict[str, float]:
-    """Values by manifest field name of this table's vector."""
+    """Values by manifest field name of the fields this table's keys fill."""
     out = {}
     for entry in declarations()[self._vector]["keys"]:
-        value = getattr(self, entry["key"])
-        if isinstance(value, tuple):
-            out.update({f: float(v) for f, v in zip(entry["fields"], value, strict=True)})
-        else:
-            out[entry["fields"][0]] = float(value)
+        values = _flat(getattr(self, entry["key"]))
+        if "choices" in entry:
+            values = [entry["choices"][v] for v in values]
+        out.update({f: float(v) for f, v in zip(entry["fields"], values, strict=True)})
     return out
+
+
+def keyed_fields(table) -> dict[str, float]:
+    """The values of the fields ``table``'s declared keys fill, by field name."""
+    return _fields(table)
 
 
 def declared_table(vector: str, class_name: str, module: str) -> type:
     """The dataclass of the declared vector ``vector``'s scenario table.
 
-    One attribute per key, typed ``float`` or ``tuple[float, ...]`` of the key's fields'
-    count, with the declared default; ``fields()`` as the hand-written tables have it.
-    ``module``: where the class is bound (so that it pickles, for campaign workers).
+    One attribute per key, typed by its default (``float``, ``bool``, ``str``, or a tuple
+    of these of the default's shape), with the declared default; ``fields()`` gives the
+    values of the fields the keys fill, by field name (a table whose vector has derived
+    fields subclasses this one and adds them). ``_choices``: the names a key of choices
+    accepts (``convert.build`` checks them). ``module``: where the class is bound (so that
+    it pickles, for campaign workers).
     """
     decl = declarations()[vector]
-    specs = []
-    for entry in decl["keys"]:
-        default = _default(entry)
-        if isinstance(default, tuple):
-            hint = tuple[(float,) * len(default)]
-            specs.append((entry["key"], hint, dataclasses.field(default=default)))
-        else:
-            specs.append((entry["key"], float, dataclasses.field(default=default)))
+    specs = [
+        (e["key"], _hint(_default(e)), dataclasses.field(default=_default(e))) for e in decl["keys"]
+    ]
     keys = "; ".join(f"``{e['key']}`` [{e['unit']}]: {e['doc']}" for e in decl["keys"])
+    choices = {e["key"]: tuple(e["choices"]) for e in decl["keys"] if "choices" in e}
     cls = dataclasses.make_dataclass(
-        class_name, specs, namespace={"fields": _fields, "_vector": vector}
+        class_name,
+        specs,
+        namespace={"fields": _fields, "_vector": vector, "_choices": choices},
     )
     cls.__module__ = module
     cls.__doc__ = f"{decl['doc']} Declared keys (codegen/params.py): {keys}."
@@ -73,12 +95,9 @@ def keys_table() -> str:
     rows = ["| table | key | default | unit | meaning |", "| --- | --- | --- | --- | --- |"]
     for decl in declarations().values():
         for entry in decl["keys"]:
-            default = _default(entry)
-            shown = (
-                "[" + ", ".join(_shown(v) for v in default) + "]"
-                if isinstance(default, tuple)
-                else _shown(default)
-            )
+            shown = _shown(_default(entry))
+            if "choices" in entry:
+                shown += " (" + ", ".join(f'"{c}"' for c in entry["choices"]) + ")"
             rows.append(
                 f"| `[{decl['table']}]` | `{entry['key']}` | {shown} | {entry['unit']} "
                 f"| {entry['doc']} |"
@@ -86,5 +105,11 @@ def keys_table() -> str:
     return "\n".join(rows)
 
 
-def _shown(v: float) -> str:
+def _shown(v) -> str:
+    if isinstance(v, tuple):
+        return "[" + ", ".join(_shown(e) for e in v) + "]"
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return f'"{v}"'
     return "inf" if math.isinf(v) else f"{v:g}"

@@ -14,6 +14,7 @@ from runtime.core import layout
 from runtime.core.library import ROOT
 from runtime.core.trajectory import PROFILES, Waypoints
 from runtime.core.wind import WindParams
+from runtime.scenario import start
 from runtime.scenario.checks import BAR_TABLES, check_consistency, check_plausible
 from runtime.scenario.convert import MONITORED, _convert, build
 from runtime.scenario.errors import ScenarioError, _fail
@@ -207,10 +208,14 @@ def read_scenario_data(path: Path) -> dict:
     return data
 
 
-def scenario_from_data(data: dict, path: Path, duration_s: float | None = None) -> Scenario:
+def scenario_from_data(
+    data: dict, path: Path, duration_s: float | None = None, check_start: bool = True
+) -> Scenario:
     """Check parsed scenario data and build the Scenario (errors name ``path``).
 
-    ``duration_s``: the run's simulated time instead of the file's (after the pace).
+    ``duration_s``: the run's simulated time instead of the file's (after the pace);
+    ``check_start``: check the start state too (``start.check_start``; a caller whose flight
+    follows in the same ``try`` may leave it to the flight, which checks it again).
     """
     path = Path(path)
     for key in data:
@@ -236,8 +241,6 @@ def scenario_from_data(data: dict, path: Path, duration_s: float | None = None) 
                 f"monitor.stop_on[{i}]",
                 f"expected one of {', '.join(MONITORED)}, got {name!r}",
             )
-    if obstacle.shape not in ("pole", "point"):
-        _fail(path, "obstacle.shape", f"expected 'pole' or 'point', got {obstacle.shape!r}")
     trajectory, pace = _trajectory(path, data["trajectory"])
     sc = Scenario(
         name=name,
@@ -275,6 +278,8 @@ def scenario_from_data(data: dict, path: Path, duration_s: float | None = None) 
         sc.simulation.duration_s = float(duration_s)
     check_consistency(sc, data)
     sc.warnings = check_plausible(sc, data)
+    if check_start:
+        start.check_start(sc)
     return sc
 
 

@@ -102,12 +102,14 @@ GeometricTable = declared_table("geometric", "GeometricTable", __name__)
 
 
 @dataclass
-class LoadAwareTable:
+class LoadAwareTable(declared_table("load_aware", "_LoadAwareKeys", __name__)):
     """The controllers' payload model and the load-aware references' swing feedback.
 
-    Read by ``controller = "load_aware"`` and ``"geometric"``. What is not set is the
-    scenario's own: the mass from [load] (nominal, so the load-mass step does not change it),
-    the radius and the cables' stiffness from [payload].
+    Read by ``controller = "load_aware"`` and ``"geometric"``. The feedback's keys are
+    declared with the ``load_aware`` vector (``codegen/params.py``), its measurement is the
+    ``[load_measurement]`` table's. The model's keys not set are the scenario's own: the
+    mass from [load] (nominal, so the load-mass step does not change it), the radius and
+    the cables' stiffness from [payload].
     """
 
     mass_kg: float | None = None
@@ -116,36 +118,6 @@ class LoadAwareTable:
     """Bar radius [m] (its axial inertia; the references cannot use it on two cables)."""
     stiffness_n_m: float | None = None
     """Cable stiffness [N/m]: the references add the stretch ``|T| / k`` to each cable."""
-    feedback_position_per_s2: float = 0.0
-    """Swing feedback (swinging plant): gain on the payload's measured position error."""
-    feedback_velocity_per_s: float = 0.0
-    """Swing feedback: gain on the payload's measured velocity error."""
-    feedback_swing_rate_per_s: float = 0.0
-    """Swing feedback: each end-effector accelerated along its cable's measured swing rate
-    [1/s] (damping ratio ``k / (2 sqrt(g / L))`` of the pendulum with ideal tracking)."""
-    feedback_swing_washout_rad_s: float = 0.5
-    """Washout of that correction [rad/s]: the end-effector returns to its path."""
-    filter_omega_rad_s: float = 10.0
-    """Natural frequency of the feedback correction's second-order filter."""
-    filter_damping: float = 0.8
-    """Damping ratio of that filter."""
-    tilt_feedforward: bool = False
-    """References for each vehicle at the tilt its feedforward thrust gives it (beyond
-    (16), which sees the vehicle level): the end-effector, 0.79 m below the rotors, then
-    lands on its target when the vehicle tilts to accelerate (``load_aware.tilt_offsets``)."""
-    cable_lead: float = 1.0
-    """Each cable along the force that moves the payload on its path (1), or vertical as
-    the paper's (6) (0; in between, a blend) [-]: 0 with ``tilt_feedforward`` is the
-    paper's references made tilt-aware (``load_aware.bar_ee_references``)."""
-    swing_arm_share: float = 0.0
-    """Fraction of the swing-damping correction the arm joints realise alone [-] (0: the
-    NSB's minimum-norm split of (16), through the vehicle's translation too)."""
-    correction_arm_share: float = 0.0
-    """Fraction of the position/velocity correction the arm joints realise alone [-]."""
-    swing_rate_measured_top: bool = False
-    """Take each cable's swing rate against its end-effector's measured velocity (vehicle
-    and arm, the vehicle level as (16) sees it, plus the feedforward tilt's rate) instead
-    of its reference velocity (which lets tracking errors into the swing feedback)."""
 
     def fields(
         self, load: LoadParams, payload: PayloadTable, measurement: LoadMeasurementTable
@@ -166,19 +138,9 @@ class LoadAwareTable:
     def feedback_fields(self, measurement: LoadMeasurementTable) -> dict[str, float]:
         """The swing feedback's fields of the ``load_aware`` vector (the bar's or a team's)."""
         return {
-            "feedback_position": self.feedback_position_per_s2,
-            "feedback_velocity": self.feedback_velocity_per_s,
-            "feedback_swing_rate": self.feedback_swing_rate_per_s,
-            "feedback_swing_washout": self.feedback_swing_washout_rad_s,
-            "filter_omega": self.filter_omega_rad_s,
-            "filter_damping": self.filter_damping,
+            **super().fields(),
             "measurement_from_cables": float(measurement.source == "cables"),
             "measurement_delay": measurement.delay_s,
-            "tilt_feedforward": 1.0 if self.tilt_feedforward else 0.0,
-            "cable_lead": self.cable_lead,
-            "swing_arm_share": self.swing_arm_share,
-            "correction_arm_share": self.correction_arm_share,
-            "swing_rate_measured_top": 1.0 if self.swing_rate_measured_top else 0.0,
         }
 
 

@@ -39,7 +39,7 @@ MUTATIONS = (
         "package_cables_at_unstretched_length",
         "codegen/package.py",
         "length = measurement_model(vec, g).cable_length",
-        'length = LOAD_AWARE.get(vec, "cable_length", N_CABLES)',
+        'length = LOAD_AWARE.get(vec, "cable_length", BAR_CABLES)',
         (
             f"{PKGT}::test_load_from_cables_puts_each_point_a_stretched_cable_below_its_end_effector",
         ),
@@ -100,7 +100,7 @@ MUTATIONS = (
     Mutation(
         "cable_length_unstretched",
         "codegen/unpack.py",
-        'share = LOAD_AWARE.get(vec, "mass") * g / N_CABLES',
+        'share = LOAD_AWARE.get(vec, "mass") * g / BAR_CABLES',
         "share = 0 * g",
         (MEAS,),
         "the cable-direction source at the unstretched length",

@@ -68,7 +68,7 @@ def run_values(
     if record_every is not None:
         set_value(data, "simulation.record_every", record_every)
     try:
-        sc = scenario_from_data(data, Path(scenario))
+        sc = scenario_from_data(data, Path(scenario), check_start=False)  # fly checks it
         lib = _WORKER["lib"]
         if sc.team_size is not None:  # a team's own library, loaded once per worker
             key = (sc.kind, sc.team_size)
