@@ -184,9 +184,11 @@ from runtime.scenario.declared import keys_table
 assert "| `[world]` | `air_density_kg_m3` | 1.225 | kg/m^3 | density of the air |" in keys_table()
 assert "| `[agents.N.controller]` | `yaw_damping_s` | 0.2 | s | yaw damping time |" in keys_table()
 from runtime.scenario import ScenarioError, load_scenario
+# the copy has its C but no compiled library, which the start state's check needs
 sc = load_scenario(
     root / "scenarios" / "paper.toml",
     ["world.air_density_kg_m3=1.1", "agents.2.controller.yaw_damping_s=0.3"],
+    check_start=False,
 )
 assert sc.world.air_density_kg_m3 == 1.1 and sc.world.fields()["air_density"] == 1.1
 fields = lambda v: [f["name"] for f in m["parameter_vectors"][v]["fields"]]
@@ -194,7 +196,7 @@ p = sc.param_arrays(fields)
 assert list(p["world"]) == [9.81, 1.1]
 assert list(p["ctrl"][at]) == [0.2, 0.3], p["ctrl"][at]
 try:
-    load_scenario(root / "scenarios" / "paper.toml", ["world.air_densty_kg_m3=1.1"])
+    load_scenario(root / "scenarios" / "paper.toml", ["world.air_densty_kg_m3=1.1"], None, False)
 except ScenarioError as e:
     assert "air_density_kg_m3" in str(e), e  # the close match is suggested
 else:

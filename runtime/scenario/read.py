@@ -143,13 +143,17 @@ def _trajectory(file: Path, table) -> tuple[Waypoints, float]:
 
 
 def load_scenario(
-    path: Path, overrides: list[str] | None = None, duration_s: float | None = None
+    path: Path,
+    overrides: list[str] | None = None,
+    duration_s: float | None = None,
+    check_start: bool = True,
 ) -> Scenario:
     """Read and check a scenario file, with optional ``KEY=VALUE`` overrides.
 
     ``duration_s`` (the command line's ``--duration``) replaces the run's simulated time
     after the pace is applied, and goes through the same checks as
-    ``simulation.duration_s``; an error it causes names ``--duration``.
+    ``simulation.duration_s``; an error it causes names ``--duration``. ``check_start``:
+    check the start state (it needs the compiled main library).
     """
     path = Path(path)
     overrides = list(overrides or [])
@@ -162,7 +166,7 @@ def load_scenario(
         if duration_s <= 0:
             raise ScenarioError(f"--duration: must be > 0, got {duration_s}")
     try:
-        return scenario_from_data(data, path, duration_s)
+        return scenario_from_data(data, path, duration_s, check_start)
     except ScenarioError as exc:
         rest = str(exc).removeprefix(f"{path}: ")
         if duration_s is not None and rest.startswith(_DURATION_KEYS):
