@@ -89,9 +89,20 @@ def test_run_folder_commands_take_every_kind(runs, kind, capsys):
 
 @pytest.mark.parametrize("kind", KINDS)
 def test_scenario_commands_take_or_refuse_every_kind(kind, tmp_path):
-    """margin, sampling, package and sil: each runs the kind or refuses it in one line."""
+    """margin, campaign, sampling, package and sil: each runs the kind or refuses it in one
+    line."""
     path = short(tmp_path, kind)
     key = KINDS[kind][1]
+    campaign = tmp_path / "campaign.toml"
+    campaign.write_text(
+        f'name = "{kind}_campaign"\nscenario = "{path}"\nruns = 2\nseed = 1\nduration_s = 2.0\n'
+        f'[parameters]\n"{key}" = {{ dist = "uniform", low = 0.09, high = 0.11 }}\n'
+    )
+    res = run("-m", "runtime.campaign", str(campaign), "--workers", "1", "--no-plots", "--quiet",
+              "--out", str(tmp_path / "campaign"))  # fmt: skip
+    assert accepted_or_refused(res) == "ran", kind
+    records = (tmp_path / "campaign" / "runs.jsonl").read_text().splitlines()
+    assert sorted(json.loads(r)["status"] for r in records) == ["completed"] * 2, records
     margin = run("-m", "runtime.margin", str(path), key, "0.09", "0.11", "--iterations", "0")
     assert accepted_or_refused(margin) == "ran", kind  # every kind has a criterion to bisect
     assert json.loads(margin.stdout)["key"] == key
