@@ -2,6 +2,8 @@
 
 from tests.mutations.base import KINDS, METRIC, Mutation
 
+DECLARED, BAD = "tests/test_declared.py", "tests/test_bad_input.py"
+
 MUTATIONS = (
     Mutation(
         "metrics_recovery_at_first_exit",
@@ -170,5 +172,29 @@ MUTATIONS = (
         "reach = np.array(payload.cable_length_m) + stretch.mean()",
         (KINDS,),
         "every end-effector at the cables' mean stretch at rest",
+    ),
+    Mutation(
+        "declared_flag_read_as_number",
+        "runtime/scenario/declared.py",
+        "    if isinstance(d, bool) or named:\n",
+        "    if named:\n",
+        (DECLARED,),
+        "a declared flag's default read as a number, so its table types it float",
+    ),
+    Mutation(
+        "declared_choice_check_inverted",
+        "runtime/scenario/convert.py",
+        "if choices and kwargs[key] not in choices:",
+        "if choices and kwargs[key] in choices:",
+        (DECLARED,),
+        "a key of choices refusing the names it accepts and accepting the others",
+    ),
+    Mutation(
+        "start_pole_distance_in_3d",
+        "runtime/scenario/start.py",
+        'w = np.array([1.0, 1.0, 1.0 if sc.obstacle.shape == "point" else 0.0])',
+        'w = np.array([1.0, 1.0, 1.0 if sc.obstacle.shape == "pole" else 0.0])',
+        (BAD,),
+        "the start's distance to a pole measured in 3-D (to a point in the horizontal plane)",
     ),
 )
