@@ -26,7 +26,7 @@ from runtime.io.provenance import (
     provenance,
     run_key,
 )
-from runtime.io.results import check_writable, write_outputs
+from runtime.io.results import check_writable
 from runtime.io.summary import summary, warnings
 from runtime.scenario import DEFAULT_SCENARIO, Scenario, ScenarioError, load_scenario
 from runtime.studies.sampling import describe as describe_sampling
@@ -110,7 +110,7 @@ def parser() -> argparse.ArgumentParser:
 
 
 def _writers(args, sc: Scenario, res: RunResult, lib: Library) -> list:
-    """The optional files of a run, as ``write_outputs`` calls them with its folder."""
+    """The optional files of a run, as ``Run.write`` calls them with its folder."""
     writers = []
     if args.csv:
         from runtime.io.export import write_csv
@@ -159,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
         metrics["sampling"] = spectral_radius(sc, lib)
     metrics["provenance"] = provenance(sc.path, args.set, args.duration, lib)
     try:
-        kept = write_outputs(out_dir, sc, res, metrics, lib, _writers(args, sc, res, lib))
+        kept = run.write(out_dir, _writers(args, sc, res, lib))
     except OSError as exc:
         print(f"error: {out_dir}: cannot write output: {exc.strerror or exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

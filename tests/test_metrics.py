@@ -204,6 +204,29 @@ def test_fly_returns_a_run_labelled_by_the_manifest(lib):
     assert team.library is not lib and team["uav_pos"].shape[1] == 3
 
 
+def test_a_run_writes_itself(lib, tmp_path):
+    """``Run.write``: result.npz holds the run's signals and labels, metrics.json its
+    metrics; a file of the folder the run does not write is kept and named."""
+    import json
+
+    from runtime.analysis.flight import fly
+
+    run = fly(load_scenario("scenarios/paper.toml"), lib, 0.5)
+    (tmp_path / "notes.txt").write_text("mine")
+    kept = run.write(tmp_path, [lambda folder: (folder / "extra.txt").write_text("x")])
+    assert kept == ["notes.txt"] and (tmp_path / "notes.txt").read_text() == "mine"
+    data = np.load(tmp_path / "result.npz")
+    np.testing.assert_array_equal(data["load_pos"], run["load_pos"])
+    np.testing.assert_array_equal(data["t"], run.t)
+    assert list(data["state_names"]) == run.state_names
+    assert list(data["estimate_names"]) == run.estimate_names
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert (
+        metrics["load_position_error"] == json.loads(json.dumps(run.metrics))["load_position_error"]
+    )
+    assert (tmp_path / "extra.txt").read_text() == "x"
+
+
 def test_a_non_finite_payload_state_is_named_from_the_manifest(lib):
     """The first non-finite entry past the agents' blocks is the payload's, named by the
     manifest's ``state.payload`` (index 92 + 7: ``qx``); an agent's by ``state.agent``."""

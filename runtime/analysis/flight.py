@@ -11,11 +11,14 @@ state, the records and the estimates from the manifest.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from runtime.analysis.metrics import Status, apply_stop_conditions, compute_metrics
+from runtime.analysis.output import write_outputs
 from runtime.core.engine import ClosedLoop, RunResult
 from runtime.core.library import Library
 from runtime.scenario import Scenario
@@ -112,6 +115,16 @@ class Run:
     def signal_names(self) -> list[str]:
         """The recorded signals, by name."""
         return list(self.result.signals)
+
+    def write(self, out_dir: Path, writers: Sequence[Callable[[Path], object]] = ()) -> list[str]:
+        """Write ``result.npz``, ``metrics.json`` and the ``writers``' files into ``out_dir``.
+
+        Each file goes to a temporary folder first and is then moved in, ``metrics.json``
+        last (``runtime.analysis.output.write_outputs``); returns the names of the folder's
+        files this run did not write (kept, never deleted).
+        """
+        return write_outputs(out_dir, self.scenario, self.result, self.metrics, self.library,
+                             writers)  # fmt: skip
 
     def __getitem__(self, name: str) -> np.ndarray:
         """A recorded signal by name, time on axis 0 (``run["load_pos"]``)."""
