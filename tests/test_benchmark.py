@@ -68,3 +68,72 @@ def test_benchmark_short_run(tmp_path):
     for precision in ("double", "float"):
         assert len(package[precision]["step_us"]) == 1
         assert package[precision]["median_step_us"] > 0
+    # the machine it ran on, and the report compared with itself: every quotient 1
+    machine = report["machine"]
+    assert machine["cores"] == os.cpu_count() and machine["cpu_model"]
+    assert machine["date"].count("-") == 2 and "sse2" in machine["vector_flags"]
+    again = subprocess.run(
+        [sys.executable, "-m", "runtime.benchmark", "--compare", str(out), "--against", str(out)],
+        cwd=ROOT, capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert again.returncode == 0, again.stderr
+    table = [line.split() for line in again.stdout.splitlines() if line.startswith("  ")][1:]
+    assert {row[-1] for row in table} == {"1.000"} and len(table) == 4 + 2  # (a)-(e), teams
+
+
+def _report(bare_s: float, loop_s: float, team_bare_s: float, team_loop_s: float) -> dict:
+    """A report of the benchmark's shape: each loop's median time over a 10 s horizon."""
+
+    def row(median_s):
+        return {"horizon_s": 10.0, "median_s": median_s}
+
+    return {
+        "machine": {"cpu_model": "test CPU", "cores": 2, "date": "2026-01-01"},
+        "rows": {
+            "a_simulate_loop": row(loop_s),
+            "b_bare_c_loop": row(bare_s),
+            "e_swing_simulate_loop": row(2 * loop_s),
+            "f_swing_bare_c_loop": row(2 * bare_s),
+        },
+        "teams": {"4": {"simulate_loop": row(team_loop_s), "bare_c_loop": row(team_bare_s)}},
+    }
+
+
+def test_a_slower_machine_cancels_and_a_slower_project_shows():
+    """The comparison divides each loop by its own bare loop: a machine twice as slow
+    (every time doubled) changes nothing; a project loop 25 % slower around the same bare
+    loop shows as 0.8."""
+    from runtime.bench.history import compare
+
+    old = _report(bare_s=0.1, loop_s=0.125, team_bare_s=0.2, team_loop_s=0.4)
+    slow_machine = _report(bare_s=0.2, loop_s=0.25, team_bare_s=0.4, team_loop_s=0.8)
+    by_loop = {r["loop"]: r for r in compare(old, slow_machine)}
+    assert set(by_loop) == {"a_simulate_loop", "e_swing_simulate_loop", "teams N = 4"}
+    for r in by_loop.values():
+        assert abs(r["change"] - 1.0) < 1e-12
+    assert abs(by_loop["a_simulate_loop"]["old"] - 0.8) < 1e-12
+    assert abs(by_loop["teams N = 4"]["old"] - 0.5) < 1e-12
+    slow_project = _report(bare_s=0.1, loop_s=0.125 / 0.8, team_bare_s=0.2, team_loop_s=0.4)
+    by_loop = {r["loop"]: r for r in compare(old, slow_project)}
+    assert abs(by_loop["a_simulate_loop"]["change"] - 0.8) < 1e-12
+    assert abs(by_loop["e_swing_simulate_loop"]["change"] - 0.8) < 1e-12
+    assert abs(by_loop["teams N = 4"]["change"] - 1.0) < 1e-12
+
+
+def test_a_bad_report_is_one_line_and_exit_2(tmp_path):
+    from runtime.bench.benchmark import main
+
+    bad = tmp_path / "old.json"
+    bad.write_text('{"rows": ')
+    for args, needle in (
+        (["--compare", str(bad), "--against", str(bad)], f"{bad}: not JSON"),
+        (["--compare", str(tmp_path / "none.json")], "none.json: cannot read"),
+    ):
+        res = subprocess.run(
+            [sys.executable, "-m", "runtime.benchmark", *args],
+            cwd=ROOT, capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
+        assert res.returncode == 2 and needle in res.stderr, res.stderr
+        assert len(res.stderr.strip().splitlines()) == 1
+    bad.write_text('{"scenario": "x"}')
+    assert main(["--compare", str(bad), "--against", str(bad)]) == 2

@@ -37,6 +37,7 @@ import numpy as np
 
 from runtime.analysis.flight import initial_state
 from runtime.bench.bench_loop import bare_c_driver, interleaved, median, step_inputs, step_name
+from runtime.bench.history import ReportError, comparison_lines, machine, read_report
 from runtime.core.library import GENERATED, ROOT, Library, team_library
 from runtime.core.wind import stacked
 from runtime.io.cli import CommandParser
@@ -271,6 +272,20 @@ def parser() -> argparse.ArgumentParser:
         default=ROOT / "out" / "benchmark.json",
         help="report file, JSON (default: out/benchmark.json)",
     )
+    parser.add_argument(
+        "--compare",
+        type=Path,
+        default=None,
+        metavar="OLD.json",
+        help="after the run, each loop's speed against its bare loop here and in OLD.json",
+    )
+    parser.add_argument(
+        "--against",
+        type=Path,
+        default=None,
+        metavar="NEW.json",
+        help="with --compare: compare OLD.json with this report instead of running",
+    )
     return parser
 
 
@@ -399,7 +414,19 @@ def _print_report(report: dict, rows: dict, args, sc) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
-    args = parser().parse_args(argv)
+    p = parser()
+    args = p.parse_args(argv)
+    if args.against is not None and args.compare is None:
+        p.error("--against needs --compare OLD.json")
+    try:
+        old = read_report(args.compare) if args.compare else None
+        if args.against is not None:
+            new = read_report(args.against)
+            print("\n".join(comparison_lines(old, new, args.compare, args.against)))
+            return 0
+    except ReportError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     # first, before this process grows: a forked child's peak RSS counts the parent's pages
     print("measuring the peak memory of a full run ...", flush=True)
     memory_mb = peak_memory_mb(args.scenario)
@@ -412,6 +439,7 @@ def main(argv: list[str] | None = None) -> int:
     rows, teams, package, t_gen, t_cc = _loops(args, lib, sc, params, x0, horizon, n_steps)
     _ratios(rows)
     report = {
+        "machine": machine(),
         "scenario": str(sc.path),
         "swing_scenario": str(args.swing_scenario),
         "step_function": step_name(sc),
@@ -441,6 +469,8 @@ def main(argv: list[str] | None = None) -> int:
     args.out.write_text(json.dumps(report, indent=2) + "\n")
     _print_report(report, rows, args, sc)
     print(f"written to {args.out}")
+    if old is not None:
+        print("\n".join(comparison_lines(old, report, args.compare, args.out)))
     return 0
 
 
