@@ -13,7 +13,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from codegen import chunk, closed_loop, controller, model, package, payload, two_lane
+from codegen import chunk, closed_loop, controller, lanes, model, package, payload
 from codegen.params import ALL_VECTORS, payload_vector, team_reference_vector
 from codegen.record_docs import RECORD_DOCS, npz_shape
 from codegen.sources import HASHED_DIRS, hashed_files, source_hash, strict_c
@@ -38,9 +38,9 @@ def _exact(f: ca.Function) -> bool:
     )
 
 
-def team_groups(kind: str, n: int) -> dict[str, list[ca.Function]]:
-    """C files of the team library of family ``kind`` and ``n`` agents."""
-    loop = closed_loop.team_functions(kind, n)
+def team_groups(kind: str, n: int, widest: int = 4) -> dict[str, list[ca.Function]]:
+    """C files of the team library of family ``kind`` and ``n`` agents, ``widest`` lanes."""
+    loop = closed_loop.team_functions(kind, n, widest)
     # the records and the plant alone (for the tests) are off the hot loop: one file,
     # compiled at -O0 (the Makefile's OPT_TEAM_RECORDS)
     cold = (f"{kind}_record", f"{kind}_plant_rhs")
@@ -152,17 +152,30 @@ def write_if_changed(path: Path, text: str) -> None:
         path.write_text(text)
 
 
-def generate(out_dir: Path, team: int | None = None, kind: str = "team_load_aware") -> dict:
+def team_lanes(widest: int | None) -> tuple[int, str]:
+    """A team library's widest lanes and why: ``widest`` if given, else the compiler's."""
+    return (widest, "python -m codegen --lanes") if widest else lanes.widest_lanes()
+
+
+def generate(
+    out_dir: Path, team: int | None = None, kind: str = "team_load_aware", widest: int | None = None
+) -> dict:
     """Write the C files and the manifest into ``out_dir``; return the manifest.
 
     ``team``: the library of family ``kind`` (``closed_loop.TEAM_KINDS``) for that many
-    agents instead of the main one (one family per library: each compiles in half the time).
+    agents instead of the main one (one family per library: each compiles in half the time),
+    its agents in up to ``widest`` SIMD lanes (default: the widest the compiler's target
+    holds, ``lanes.widest_lanes``; the main library's two agents are one pair).
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     files = hashed_files(ROOT)
     digest = source_hash(ROOT, files)
     entries = []
-    groups_ = groups() if team is None else team_groups(kind, team)
+    if team is None:
+        widest, why = 2, "the paper's two agents fill one pair"
+    else:
+        widest, why = team_lanes(widest)
+    groups_ = groups() if team is None else team_groups(kind, team, widest)
     kinds = closed_loop.KINDS if team is None else {kind: closed_loop.TEAM_KINDS[kind]}
     n = closed_loop.PAPER_AGENTS if team is None else team
     for file, funcs in groups_.items():
@@ -177,7 +190,7 @@ def generate(out_dir: Path, team: int | None = None, kind: str = "team_load_awar
                 loops.append(chunk.chunk_c(f, by_name[step_name], k))
             else:
                 cg.add(f)
-        source = two_lane.install(cg.dump()) + "".join(loops)
+        source = lanes.install(cg.dump()) + "".join(loops)
         write_if_changed(out_dir / f"{PREFIX}_{file}.c", HEADER + strict_c(source))
     # exported explicitly: the library is compiled with -fvisibility=hidden (Makefile)
     export = '__attribute__((visibility("default"))) '
@@ -206,6 +219,11 @@ def generate(out_dir: Path, team: int | None = None, kind: str = "team_load_awar
         "hashed_dirs": list(HASHED_DIRS),
         "hashed_files": files,
         "team": None if team is None else {"agents": team, "kind": kind},
+        "lanes": {
+            "widest": widest,
+            "chosen_by": why,
+            "groups": closed_loop.lane_groups(team or closed_loop.PAPER_AGENTS, widest),
+        },
         "parameter_vectors": param_vectors() if team is None else team_vectors(team),
         "state": {
             **state_layout(n),
@@ -245,12 +263,13 @@ def write_interpreted(out_dir: Path, groups_: dict[str, list[ca.Function]]) -> d
     return files
 
 
-def up_to_date(out_dir: Path, team: int | None, kind: str) -> bool:
+def up_to_date(out_dir: Path, team: int | None, kind: str, widest: int | None = None) -> bool:
     """Whether ``out_dir`` already holds what ``generate`` would write.
 
     That is: the manifest of the same family with the current sources' hash, and every file
-    it names. The generated text is a function of the sources alone (tested: a fresh run
-    equals the committed files), so the hash decides. A missing file does not pass; a
+    it names, and for a team the lanes ``generate`` would choose. The generated text is a
+    function of the sources alone (tested: a fresh run equals the committed files), and a
+    team's of the lanes too, so the hash and the lanes decide. A missing file does not pass; a
     generated file edited by hand is not looked at (``python -m codegen`` rewrites it, and
     the tests compare the committed files with a fresh run).
     """
@@ -267,6 +286,7 @@ def up_to_date(out_dir: Path, team: int | None, kind: str) -> bool:
         manifest.get("source_hash") != source_hash(ROOT, files)
         or manifest.get("hashed_files") != files
         or manifest.get("team") != want_team
+        or (team is not None and manifest.get("lanes", {}).get("widest") != team_lanes(widest)[0])
     ):
         return False
     named = {f["file"] for f in manifest["functions"]} | {f"{PREFIX}_meta.c"}
@@ -304,14 +324,22 @@ def main(argv: list[str] | None = None) -> int:
         help="do nothing when the folder's manifest already holds the sources' hash and "
         "every file it names exists (what make codegen runs)",
     )
+    parser.add_argument(
+        "--lanes",
+        type=int,
+        choices=lanes.LANE_COUNTS,
+        default=None,
+        help="a team library's widest SIMD lanes (default: the widest the compiler's target "
+        "holds in one register: 8 with AVX-512, 4 with AVX, else 2)",
+    )
     args = parser.parse_args(argv)
     if args.agents is not None and not 2 <= args.agents <= closed_loop.MAX_AGENTS:
         parser.error(f"--agents: expected 2 to {closed_loop.MAX_AGENTS}, got {args.agents}")
-    if args.if_stale and up_to_date(args.out, args.agents, args.kind):
+    if args.if_stale and up_to_date(args.out, args.agents, args.kind, args.lanes):
         print(f"codegen: {args.out} is up to date with symbolic/ and codegen/")
         return 0
     start = time.perf_counter()
-    manifest = generate(args.out, args.agents, args.kind)
+    manifest = generate(args.out, args.agents, args.kind, args.lanes)
     n = len(manifest["functions"])
     print(f"codegen: {n} functions -> {args.out} in {time.perf_counter() - start:.1f} s")
     return 0

@@ -9,7 +9,7 @@
 #endif
 
 #include <math.h>
-/* Two-lane (both agents) arithmetic, see codegen/two_lane.py */
+/* 2-lane arithmetic (one agent a lane), see codegen/lanes.py */
 typedef double acm_v2d __attribute__((vector_size(16)));
 typedef long long acm_v2i __attribute__((vector_size(16)));
 #define ACM_V_LE(x, y) __builtin_convertvector(-((x) <= (y)), acm_v2d)

@@ -207,25 +207,31 @@ def test_merging_commuted_operands_is_exact():
     assert finite > 100  # the comparison ran on real numbers, not only on NaN
 
 
-def test_two_lane_fmin_fmax_match_libm(tmp_path):
-    """The vector fmin/fmax of codegen/two_lane.py give libm's bits, NaN, inf and +-0 too."""
-    from codegen.two_lane import PRELUDE
+@pytest.mark.parametrize("lanes", [2, 4, 8])
+def test_lanes_fmin_fmax_match_libm(tmp_path, lanes):
+    """The vector fmin/fmax of codegen/lanes.py give libm's bits, NaN, inf and +-0 too, in
+    every lane of every width."""
+    from codegen.lanes import _MACRO, prelude
 
+    m, v = _MACRO[lanes], f"acm_v{lanes}d"
     program = (
         "#include <math.h>\n#include <stdio.h>\n#include <string.h>\n"
-        + PRELUDE
+        + prelude(lanes)
+        + f"#define LANES {lanes}\ntypedef {v} vec;\n#define VMIN {m}_FMIN\n#define VMAX {m}_FMAX\n"
         + r"""
 int main(void) {
   double v[] = {0.0, -0.0, 1.0, -1.0, NAN, INFINITY, -INFINITY, 1e-300, -2.5};
   int bad = 0, n = 9;
   for (int i = 0; i < n; ++i) for (int j = 0; j < n; ++j) {
-    acm_v2d x = {v[i], v[j]}, y = {v[j], v[i]};
-    acm_v2d lo = ACM_V_FMIN(x, y), hi = ACM_V_FMAX(x, y);
-    double want[4] = {fmin(v[i], v[j]), fmin(v[j], v[i]), fmax(v[i], v[j]), fmax(v[j], v[i])};
-    double got[4] = {lo[0], lo[1], hi[0], hi[1]};
-    for (int k = 0; k < 4; ++k) {
-      if (isnan(want[k]) && isnan(got[k])) continue;
-      if (memcmp(&want[k], &got[k], sizeof(double)) != 0) ++bad;
+    vec x, y;
+    for (int k = 0; k < LANES; ++k) { x[k] = v[(i + k) % n]; y[k] = v[(j + 2 * k) % n]; }
+    vec lo = VMIN(x, y), hi = VMAX(x, y);
+    for (int k = 0; k < LANES; ++k) {
+      double want[2] = {fmin(x[k], y[k]), fmax(x[k], y[k])}, got[2] = {lo[k], hi[k]};
+      for (int e = 0; e < 2; ++e) {
+        if (isnan(want[e]) && isnan(got[e])) continue;
+        if (memcmp(&want[e], &got[e], sizeof(double)) != 0) ++bad;
+      }
     }
   }
   printf("%d\n", bad);
@@ -277,7 +283,7 @@ def test_two_lane_rhs_equals_the_whole_closed_loop(name, lib, vectors, rng):
     assert worst <= REL_TOL
 
 
-def _compile_shared(tmp_path, name: str, source: str):
+def _compile_shared(tmp_path, name: str, source: str, flags: tuple[str, ...] = ()):
     import ctypes
 
     c = tmp_path / f"{name}.c"
@@ -291,6 +297,7 @@ def _compile_shared(tmp_path, name: str, source: str):
             "-fPIC",
             "-shared",
             "-ffp-contract=off",
+            *flags,
             str(c),
             "-o",
             str(so),
@@ -320,7 +327,7 @@ def _call(lib, name: str, inputs: list[np.ndarray], n_out: list[int]) -> list[np
 
 
 def test_two_lane_pair_is_bit_identical_to_the_scalar_agent_twice(tmp_path, vectors, rng):
-    """The central claim of codegen/two_lane.py: each lane does the scalar operations.
+    """The central claim of codegen/lanes.py: each lane does the scalar operations.
 
     The one-agent Function compiled as CasADi emits it, called once per agent, against the
     rewritten two-lane pair called once: every output bit equal (NaN payloads aside), on
@@ -328,17 +335,17 @@ def test_two_lane_pair_is_bit_identical_to_the_scalar_agent_twice(tmp_path, vect
     """
     import casadi as ca
 
-    from codegen import two_lane
+    from codegen import lanes
 
     all_functions()  # builds and registers the pairs
-    single = two_lane.single_of("paper_agent_pair")
+    single = lanes.single_of("paper_agent_pair")
     cg = ca.CodeGenerator("one.c", {"with_header": False})
     cg.add(single)
     one = _compile_shared(tmp_path, "one", cg.dump())
     pair_fn = next(f for f in all_functions() if f.name() == "paper_agent_pair")
     cg = ca.CodeGenerator("two.c", {"with_header": False})
     cg.add(pair_fn)
-    two = _compile_shared(tmp_path, "two", two_lane.install(cg.dump()))
+    two = _compile_shared(tmp_path, "two", lanes.install(cg.dump()))
     shared = {"world", "obstacle"}
     n_x = single.sparsity_out(0).nnz()
     finite = 0
@@ -372,28 +379,40 @@ def test_two_lane_pair_is_bit_identical_to_the_scalar_agent_twice(tmp_path, vect
     assert finite >= 20  # most cases compared real numbers
 
 
-def test_four_lane_quad_is_bit_identical_to_the_scalar_agent_four_times(tmp_path, vectors, rng):
-    """The teams' quad (four agents in the lanes of one 32-byte vector): each lane does the
-    scalar agent's operations, every output bit equal to four scalar calls, on plausible
-    and on extreme inputs, with the measured-state agent (its projection's selects)."""
+#: The targets each width is compiled for: the baseline x86-64 (SSE2: every vector split
+#: into pairs) and this machine's (``-march=native``: AVX or AVX-512 where it has them).
+TARGETS = {"baseline": (), "native": ("-march=native",)}
+
+
+@pytest.mark.parametrize("target", TARGETS)
+@pytest.mark.parametrize("width", [4, 8])
+def test_team_lanes_are_bit_identical_to_the_scalar_agent_per_lane(
+    tmp_path, vectors, rng, width, target
+):
+    """The teams' quad and octet (four or eight agents in the lanes of one 32- or 64-byte
+    vector): each lane does the scalar agent's operations, every output bit equal to one
+    scalar call per lane, on plausible and on extreme inputs, with the measured-state agent
+    (its projection's selects); compiled for the baseline target and for this machine's, so
+    both widths are checked whatever vector registers the machine has."""
     import casadi as ca
 
-    from codegen import closed_loop, two_lane
+    from codegen import closed_loop, lanes
 
-    quad_fn = closed_loop._agent_pair(True, 4)
-    single = two_lane.single_of("paper_noisy_agent_quad")
-    cg = ca.CodeGenerator("one4.c", {"with_header": False})
+    group = closed_loop.GROUP_NAMES[width]
+    lanes_fn = closed_loop._agent_pair(True, width)
+    single = lanes.single_of(f"paper_noisy_agent_{group}")
+    cg = ca.CodeGenerator("one.c", {"with_header": False})
     cg.add(single)
-    one = _compile_shared(tmp_path, "one4", cg.dump())
-    cg = ca.CodeGenerator("four.c", {"with_header": False})
-    cg.add(quad_fn)
-    four = _compile_shared(tmp_path, "four", two_lane.install(cg.dump()))
+    one = _compile_shared(tmp_path, "one", cg.dump(), TARGETS[target])
+    cg = ca.CodeGenerator("wide.c", {"with_header": False})
+    cg.add(lanes_fn)
+    wide = _compile_shared(tmp_path, "wide", lanes.install(cg.dump()), TARGETS[target])
     shared = {"world", "obstacle"}
     n_x = single.sparsity_out(0).nnz()
     finite = 0
     for case in range(20):
-        lanes = []
-        for _ in range(4):
+        per_lane = []
+        for _ in range(width):
             args = random_inputs(single, vectors, rng)
             flat = [
                 np.asarray(args[single.name_in(i)], float).ravel(order="F")
@@ -402,19 +421,21 @@ def test_four_lane_quad_is_bit_identical_to_the_scalar_agent_four_times(tmp_path
             if case % 10 == 9:
                 for a in flat:
                     a[rng.integers(a.size)] = rng.choice([np.nan, np.inf, -np.inf, 0.0, -0.0])
-            lanes.append(flat)
+            per_lane.append(flat)
         for i in range(single.n_in()):
             if single.name_in(i) in shared:
-                for k in range(1, 4):
-                    lanes[k][i] = lanes[0][i]
-        scalar = np.concatenate([_call(one, single.name(), lanes[k], [n_x])[0] for k in range(4)])
-        quad_in = [
-            lanes[0][i]
+                for k in range(1, width):
+                    per_lane[k][i] = per_lane[0][i]
+        scalar = np.concatenate(
+            [_call(one, single.name(), per_lane[k], [n_x])[0] for k in range(width)]
+        )
+        wide_in = [
+            per_lane[0][i]
             if single.name_in(i) in shared
-            else np.concatenate([lanes[k][i] for k in range(4)])
+            else np.concatenate([per_lane[k][i] for k in range(width)])
             for i in range(single.n_in())
         ]
-        got = _call(four, "paper_noisy_agent_quad", quad_in, [4 * n_x])[0]
+        got = _call(wide, f"paper_noisy_agent_{group}", wide_in, [width * n_x])[0]
         finite += int(np.isfinite(got).all())
         assert np.array_equal(got.view(np.uint64), scalar.view(np.uint64)) or (
             np.array_equal(got, scalar, equal_nan=True)
@@ -422,16 +443,54 @@ def test_four_lane_quad_is_bit_identical_to_the_scalar_agent_four_times(tmp_path
     assert finite >= 14
 
 
+def test_lane_groups_fill_the_widest_lanes_more_than_half():
+    """Each group is one call of a width's Function; every agent in exactly one lane, a
+    padded lane repeating its group's last agent; a width is used only more than half full."""
+    from codegen.closed_loop import lane_groups
+
+    assert lane_groups(2, 8) == [[0, 1]]
+    assert lane_groups(4, 4) == [[0, 1, 2, 3]]
+    assert lane_groups(4, 8) == [[0, 1, 2, 3]]
+    assert lane_groups(6, 4) == [[0, 1, 2, 3], [4, 5]]
+    assert lane_groups(6, 8) == [[0, 1, 2, 3, 4, 5, 5, 5]]
+    assert lane_groups(3, 2) == [[0, 1], [2, 2]]
+    for widest in (2, 4, 8):
+        for n in range(2, 9):
+            groups = lane_groups(n, widest)
+            assert [a for g in groups for a in dict.fromkeys(g)] == list(range(n))
+            for g in groups:
+                assert len(g) in (2, 4, 8) and len(g) <= widest
+                assert len(set(g)) > len(g) // 2 or len(g) == 2
+                assert g[len(set(g)) :] == [g[len(set(g)) - 1]] * (len(g) - len(set(g)))
+
+
+def test_the_widest_lanes_follow_the_compiler_target(tmp_path):
+    """``widest_lanes`` reads the compiler's macros: a compiler that defines __AVX512F__
+    gives 8 lanes, __AVX__ 4, neither 2; and what it says names the macro."""
+    from codegen.lanes import widest_lanes
+
+    for macros, want in (("__AVX512F__ __AVX__", 8), ("__AVX__", 4), ("__SSE2__", 2)):
+        fake = tmp_path / f"cc{want}"
+        defines = "".join(f"echo '#define {m} 1'; " for m in macros.split())
+        fake.write_text(f"#!/bin/sh\n{defines}\n")
+        fake.chmod(0o755)
+        lanes, why = widest_lanes(str(fake))
+        assert lanes == want, why
+        assert (macros.split()[0] in why) == (want > 2)
+    lanes, why = widest_lanes("gcc")
+    assert lanes in (2, 4, 8) and "gcc" in why
+
+
 def test_two_lane_rewrite_refuses_an_unknown_statement():
     """A C statement form the rewrite does not know stops code generation (here ``<``)."""
     import casadi as ca
 
-    from codegen import two_lane
+    from codegen import lanes
 
     x, y = ca.SX.sym("x"), ca.SX.sym("y")
     one = ca.Function("probe_one", [x, y], [ca.if_else(x < y, x * y, x + y)], ["x", "y"], ["z"])
-    pair = two_lane.pair_function(one, "probe_pair", set())
+    pair = lanes.pair_function(one, "probe_pair", set())
     cg = ca.CodeGenerator("probe.c", {"with_header": False})
     cg.add(pair)
     with pytest.raises(ValueError, match="unknown C statement"):
-        two_lane.install(cg.dump())
+        lanes.install(cg.dump())

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from codegen.closed_loop.agents import _agent_pair, _coupling, _two_lane_rhs, lane_groups
+from codegen.closed_loop.agents import GROUP_NAMES, _agent_pair, _coupling, _lanes_rhs, lane_groups
 from codegen.closed_loop.integrate import _chunk, _step, zoh_functions
 from codegen.closed_loop.kinds import (
     _EMITS_AGENTS,
@@ -57,6 +57,7 @@ __all__ = [
     "ZOH_SUBSTEPS",
     "functions",
     "lane_groups",
+    "GROUP_NAMES",
     "record_layout",
     "state_blocks",
     "team_functions",
@@ -76,32 +77,40 @@ def functions() -> list[ca.Function]:
     return out
 
 
-def team_functions(kind: str, n: int) -> list[ca.Function]:
-    """The family ``kind`` of ``TEAM_KINDS`` for ``n`` agents, with the agent pair it calls."""
-    widths = sorted({len(g) for g in lane_groups(n)})
+def team_functions(kind: str, n: int, widest: int = 4) -> list[ca.Function]:
+    """The family ``kind`` of ``TEAM_KINDS`` for ``n`` agents, with the Functions it calls.
+
+    The agents go in ``widest`` SIMD lanes at most (``lane_groups``).
+    """
+    widths = sorted({len(g) for g in lane_groups(n, widest)})
     # the measured-state agents only: no exact-measurement loop (a team's library compiles
     # in about half the time; that loop would be about 9 % faster)
     plant = Plant(kind, n)
     agents = {True: {w: _agent_pair(True, w, plant.agent_variant) for w in widths}}
-    return [*agents[True].values(), *_family(plant, {plant.agent_variant: agents})]
+    family = _family(plant, {plant.agent_variant: agents}, widest)
+    return [*agents[True].values(), *family]
 
 
-def _family(plant: Plant, pairs: dict[bool, dict[int, ca.Function]]) -> list[ca.Function]:
+def _family(
+    plant: Plant, pairs: dict[bool, dict[int, ca.Function]], widest: int = 4
+) -> list[ca.Function]:
     """Every Function of one family (``plant.kind``): rhs, record, step, chunks, ..."""
     kind = plant.kind
     x, exo = plant.x, plant.exo
-    # multibody plants flying the paper's controller: the agents in two SIMD lanes
-    two_lanes = plant.plant in MULTIBODY and plant.has_lyapunov
-    ex_fast = plant.build(with_lyapunov=False) if not two_lanes or kind in ZOH_KINDS else None
+    # multibody plants flying the paper's controller: the agents in SIMD lanes
+    in_lanes = plant.plant in MULTIBODY and plant.has_lyapunov
+    ex_fast = plant.build(with_lyapunov=False) if not in_lanes or kind in ZOH_KINDS else None
     base = {"x": x, "load_ref": exo.load_ref, "wind": exo.wind, "noise": exo.noise}
-    if two_lanes:
-        # two agents in one pass of two SIMD lanes (codegen/two_lane.py)
+    if in_lanes:
+        # the agents in one pass of SIMD lanes (codegen/lanes.py)
         variant = plant.agent_variant
         agents = pairs[variant]
         coupling = _coupling(plant)
-        rhs = _two_lane_rhs(plant, coupling, agents[True], noisy=True)
+        rhs = _lanes_rhs(plant, coupling, agents[True], noisy=True, widest=widest)
         rhs_exact = (
-            _two_lane_rhs(plant, coupling, agents[False], noisy=False) if False in agents else None
+            _lanes_rhs(plant, coupling, agents[False], noisy=False, widest=widest)
+            if False in agents
+            else None
         )
         pair_parts = [coupling]
         if _EMITS_AGENTS[variant] == kind:
@@ -116,7 +125,7 @@ def _family(plant: Plant, pairs: dict[bool, dict[int, ca.Function]]) -> list[ca.
     # Exact measurement: with the noise structurally zero the controllers and the plant
     # share their trigonometry, rotations and arm kinematics (a seventh of the C).
     quiet = {k: v for k, v in base.items() if k != "noise"}
-    if not two_lanes:
+    if not in_lanes:
         x_dot_exact = ca.substitute(ex_fast["x_dot"], exo.noise, SX.zeros(exo.noise.shape))
         pair_parts = []
         rhs_exact = make(f"{kind}_noiseless_rhs", {**quiet, **plant.inputs}, {"x_dot": x_dot_exact})

@@ -1,4 +1,4 @@
-"""The agents in SIMD lanes: the coupling that ties them, the agent pair or quad, its rhs."""
+"""The agents in SIMD lanes: the coupling that ties them, the agents' lanes Function, its rhs."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from dataclasses import replace
 
 import casadi as ca
 
-from codegen import two_lane
+from codegen import lanes as simd
 from codegen.closed_loop.integrate import _mx_params
 from codegen.closed_loop.kinds import SWINGING, SX
 from codegen.closed_loop.plant import Plant, _agent_models
@@ -28,21 +28,27 @@ from codegen.unpack import (
 from symbolic import closed_loop as cl
 
 
-def lane_groups(n: int) -> list[list[int]]:
-    """The agents' groups, each one call of the pair (2 lanes) or of the quad (4 lanes).
+def lane_groups(n: int, widest: int = 4) -> list[list[int]]:
+    """The agents' groups, each one call of the agents' Function of its width (lanes).
 
-    Four at a time while four are left; then three go in a quad and one lane is dropped,
-    two in a pair, one in a pair whose second lane is dropped (a padded lane repeats the
-    group's last agent). Two agents are one pair, as the paper's two.
+    ``widest`` lanes at a time while more than half of them are filled, then half as
+    wide, down to a pair: with 8 lanes, 5 to 8 agents in one call, 3 or 4 in a quad, 1 or
+    2 in a pair (a padded lane repeats the group's last agent, its result dropped). Two
+    agents are one pair, as the paper's two.
     """
     groups, first = [], 0
     while first < n:
-        left = n - first
-        width = 4 if left >= 3 else 2
+        left, width = n - first, widest
+        while width > 2 and left <= width // 2:
+            width //= 2
         take = min(width, left)
         groups.append([first + k for k in range(take)] + [first + take - 1] * (width - take))
         first += take
     return groups
+
+
+#: The agents' Function of each lane count is ``<variant>_[noisy_]agent_<group>``.
+GROUP_NAMES = {2: "pair", 4: "quad", 8: "octet"}
 
 
 def _coupling(plant: Plant) -> ca.Function:
@@ -150,17 +156,24 @@ def _agent_pair(noisy: bool, lanes: int = 2, variant: str = "paper") -> ca.Funct
     one = make(f"{variant}_agent", single, {"x_dot": agent["x_dot"]})
     # the coupling already takes sine and cosine of every attitude and joint angle
     one = trigonometry_as_input(one, "x", ANGLES, "trig")
-    group = "pair" if lanes == 2 else "quad"
+    group = GROUP_NAMES[lanes]
     pair_name = f"{variant}_noisy_agent_{group}" if noisy else f"{variant}_agent_{group}"
-    return two_lane.pair_function(one, pair_name, {"world", "obstacle"}, lanes)
+    return simd.pair_function(one, pair_name, {"world", "obstacle"}, lanes)
 
 
-def _two_lane_rhs(plant: Plant, coupling: ca.Function, pair: dict[int, ca.Function], noisy: bool):
+def _lanes_rhs(
+    plant: Plant,
+    coupling: ca.Function,
+    pair: dict[int, ca.Function],
+    noisy: bool,
+    widest: int = 4,
+):
     """``<kind>_rhs`` (``<kind>_noiseless_rhs``): the coupling, then the agents in lanes.
 
     The load ties the agents together only through ``coupling`` (small); the rest is the
-    agent Function of each group of ``lane_groups`` (``pair[lanes]``: two lanes, or four
-    for a team). For a swinging payload the coupling also gives its rate, appended.
+    agents' Function of each group of ``lane_groups(n, widest)`` (``pair[lanes]``: two
+    lanes, or up to ``widest`` for a team). For a swinging payload the coupling also gives
+    its rate, appended.
     """
     n = plant.n
     ins = {
@@ -184,7 +197,7 @@ def _two_lane_rhs(plant: Plant, coupling: ca.Function, pair: dict[int, ca.Functi
         "trig": c["trig"],
     }
     parts = []
-    for group in lane_groups(n):
+    for group in lane_groups(n, widest):
         args = {k: v[:, group] for k, v in per_agent.items()}
         args.update({"world": ins["world"], "obstacle": ins["obstacle"]})
         out = pair[len(group)](**args)["x_dot"]

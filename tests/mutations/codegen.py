@@ -55,13 +55,11 @@ MUTATIONS = (
     ),
     Mutation(
         "quad_lane_offset",
-        "codegen/two_lane.py",
+        "codegen/lanes.py",
         'f"arg[{i}] ? arg[{i}][{j + lane * lane_in[i]}] : 0" for lane in range(lanes)',
         'f"arg[{i}] ? arg[{i}][{j + min(lane, 1) * lane_in[i]}] : 0" for lane in range(lanes)',
-        (
-            "tests/test_codegen.py::test_four_lane_quad_is_bit_identical_to_the_scalar_agent_four_times",
-        ),
-        "the quad's third and fourth lanes reading the second agent's inputs",
+        ("tests/test_codegen.py::test_team_lanes_are_bit_identical_to_the_scalar_agent_per_lane",),
+        "the lanes past the second reading the second agent's inputs",
         TEAM3,
     ),
     Mutation(

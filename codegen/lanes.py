@@ -1,27 +1,31 @@
-"""Both agents in one pass: the C of one agent's closed loop, rewritten to two SIMD lanes.
+"""Agents in SIMD lanes: the C of one agent's closed loop, rewritten to 2, 4 or 8 lanes.
 
-The two aerial manipulators run the same expression graph on different data. CasADi's C
+The aerial manipulators run the same expression graph on different data. CasADi's C
 for one agent is a list of single-operation statements (``a7=(a3*a5);``, ``a8=sin(a7);``,
-reads of ``arg``, writes of ``res``); here every temporary becomes a pair of doubles
-(a GCC vector, ``__attribute__((vector_size(16)))``), lane 0 holding agent 1 and lane 1
-agent 2. ``+ - * /``, negation, ``fmin`` and ``fmax`` act on both lanes at once (the last
-two as selects with libm's rules for NaN and signed zeros, tested against libm); ``sin``,
+reads of ``arg``, writes of ``res``); here every temporary becomes a vector of doubles
+(a GCC vector, ``__attribute__((vector_size(8 * lanes)))``), lane k holding agent k + 1.
+``+ - * /``, negation, ``fmin`` and ``fmax`` act on every lane at once (the last two as
+selects with libm's rules for NaN and signed zeros, tested against libm); ``sin``,
 ``sqrt`` and the like are called once per lane, and comparisons give 0 or 1 per lane, as in
 the scalar code. Every lane therefore performs exactly the scalar operations, so the result
-is bit-identical to evaluating the agent twice, in about half the time (docs/performance.md).
+is bit-identical to evaluating the agent once per lane (docs/performance.md).
 
-``pair_function`` builds the two-agent Function as CasADi sees it (each per-agent input and
-output gets a second column); ``install`` replaces its generated body by the two-lane one.
-``lanes=4`` does the same with four agents in the lanes of a 32-byte vector (AVX's width;
-a team's agents four at a time, ``codegen/closed_loop.py``), with the same rules.
-The C-versus-CasADi test of every generated function then checks the rewrite. A statement
-form this module does not know stops code generation, so a CasADi upgrade cannot silently
-change the arithmetic.
+``pair_function`` builds the agents' Function as CasADi sees it (each per-agent input and
+output gets one column per lane); ``install`` replaces its generated body by the lanes'.
+Two lanes (16 bytes, SSE2) carry the paper's two agents; a team's agents go four (32
+bytes, AVX) or eight (64 bytes, AVX-512) at a time, the widest the compiler's target has
+(``widest_lanes``; ``codegen/closed_loop/agents.py: lane_groups``). GCC's vector extensions
+compile at every width on any x86-64, splitting a vector the target lacks, so each width
+is tested on every machine. The C-versus-CasADi test of every generated function then
+checks the rewrite. A statement form this module does not know stops code generation, so
+a CasADi upgrade cannot silently change the arithmetic.
 """
 
 from __future__ import annotations
 
+import os
 import re
+import subprocess
 
 import casadi as ca
 
@@ -33,37 +37,70 @@ _PAIRS: dict[str, tuple[ca.Function, frozenset[str], int]] = {}
 #: Scalar functions of the same files whose sine-cosine pairs share a call.
 SINCOS_SCALAR = frozenset({"paper_coupling"})
 
-#: Names of the vector type and macros per lane count (two lanes: the original names).
+#: The lane counts, and the prefixes of their vector type and macros (two lanes: the
+#: original names).
+LANE_COUNTS = (2, 4, 8)
+_MACRO = {2: "ACM_V", 4: "ACM_Q", 8: "ACM_O"}
 _NAMES = {
-    2: {"v": "acm_v2d", "i": "acm_v2i", "le": "ACM_V_LE", "pick": "ACM_V_PICK",
-        "fmin": "ACM_V_FMIN", "fmax": "ACM_V_FMAX", "f1": "ACM_V1", "f2": "ACM_V2"},
-    4: {"v": "acm_v4d", "i": "acm_v4i", "le": "ACM_Q_LE", "pick": "ACM_Q_PICK",
-        "fmin": "ACM_Q_FMIN", "fmax": "ACM_Q_FMAX", "f1": "ACM_Q1", "f2": "ACM_Q2"},
+    lanes: {
+        "v": f"acm_v{lanes}d", "i": f"acm_v{lanes}i", "le": f"{_MACRO[lanes]}_LE",
+        "pick": f"{_MACRO[lanes]}_PICK", "fmin": f"{_MACRO[lanes]}_FMIN",
+        "fmax": f"{_MACRO[lanes]}_FMAX", "f1": f"{_MACRO[lanes]}1", "f2": f"{_MACRO[lanes]}2",
+    }
+    for lanes in LANE_COUNTS
 }  # fmt: skip
 
-PRELUDE = """/* Two-lane (both agents) arithmetic, see codegen/two_lane.py */
-typedef double acm_v2d __attribute__((vector_size(16)));
-typedef long long acm_v2i __attribute__((vector_size(16)));
-#define ACM_V_LE(x, y) __builtin_convertvector(-((x) <= (y)), acm_v2d)
-#define ACM_V_PICK(m, x, y) ((acm_v2d)(((acm_v2i)(x) & (m)) | ((acm_v2i)(y) & ~(m))))
+
+def prelude(lanes: int) -> str:
+    """The vector type and macros of ``lanes``-lane arithmetic, as C."""
+    n, m = _NAMES[lanes], _MACRO[lanes]
+    v, i = n["v"], n["i"]
+    one = ", ".join(f"f((x)[{k}])" for k in range(lanes))
+    two = ", ".join(f"f((x)[{k}], (y)[{k}])" for k in range(lanes))
+    return f"""/* {lanes}-lane arithmetic (one agent a lane), see codegen/lanes.py */
+typedef double {v} __attribute__((vector_size({8 * lanes})));
+typedef long long {i} __attribute__((vector_size({8 * lanes})));
+#define {m}_LE(x, y) __builtin_convertvector(-((x) <= (y)), {v})
+#define {m}_PICK(m, x, y) (({v})((({i})(x) & (m)) | (({i})(y) & ~(m))))
 /* libm's fmin/fmax: the other argument if one is NaN, the second on a tie (+0, -0) */
-#define ACM_V_FMIN(x, y) ACM_V_PICK(((x) < (y)) | ((y) != (y)), x, y)
-#define ACM_V_FMAX(x, y) ACM_V_PICK(((x) > (y)) | ((y) != (y)), x, y)
-#define ACM_V1(f, x) ((acm_v2d){f((x)[0]), f((x)[1])})
-#define ACM_V2(f, x, y) ((acm_v2d){f((x)[0], (y)[0]), f((x)[1], (y)[1])})
+#define {m}_FMIN(x, y) {m}_PICK(((x) < (y)) | ((y) != (y)), x, y)
+#define {m}_FMAX(x, y) {m}_PICK(((x) > (y)) | ((y) != (y)), x, y)
+#define {m}1(f, x) (({v}){{{one}}})
+#define {m}2(f, x, y) (({v}){{{two}}})
 """
 
-PRELUDE_4 = """/* Four-lane (four agents) arithmetic, see codegen/two_lane.py */
-typedef double acm_v4d __attribute__((vector_size(32)));
-typedef long long acm_v4i __attribute__((vector_size(32)));
-#define ACM_Q_LE(x, y) __builtin_convertvector(-((x) <= (y)), acm_v4d)
-#define ACM_Q_PICK(m, x, y) ((acm_v4d)(((acm_v4i)(x) & (m)) | ((acm_v4i)(y) & ~(m))))
-#define ACM_Q_FMIN(x, y) ACM_Q_PICK(((x) < (y)) | ((y) != (y)), x, y)
-#define ACM_Q_FMAX(x, y) ACM_Q_PICK(((x) > (y)) | ((y) != (y)), x, y)
-#define ACM_Q1(f, x) ((acm_v4d){f((x)[0]), f((x)[1]), f((x)[2]), f((x)[3])})
-#define ACM_Q2(f, x, y) ((acm_v4d){f((x)[0], (y)[0]), f((x)[1], (y)[1]), \\
-                                   f((x)[2], (y)[2]), f((x)[3], (y)[3])})
-"""
+
+#: The two-lane prelude (the paper's agents).
+PRELUDE = prelude(2)
+
+#: Compiler macros of the vector extensions, widest first, and the lanes each fills.
+_TARGETS = (("__AVX512F__", 8), ("__AVX__", 4))
+
+
+def widest_lanes(cc: str | None = None) -> tuple[int, str]:
+    """The widest lane count the C compiler's target holds in one register, and why.
+
+    Asks ``cc`` (``$CC``, default ``gcc``) for its predefined macros with the Makefile's
+    ``-march=native`` (without it if the compiler refuses it): ``__AVX512F__`` gives 8 lanes,
+    ``__AVX__`` 4, anything else 2. Returns the count and the macro that decided it.
+    """
+    cc = cc or os.environ.get("CC", "gcc")
+    for flags in (["-march=native"], []):
+        try:
+            out = subprocess.run(
+                [cc, *flags, "-dM", "-E", "-x", "c", os.devnull],
+                capture_output=True, text=True, timeout=30,
+            )  # fmt: skip
+        except (OSError, subprocess.TimeoutExpired):
+            break
+        if out.returncode == 0:
+            macros = {line.split()[1] for line in out.stdout.splitlines() if line.count(" ") >= 1}
+            for macro, lanes in _TARGETS:
+                if macro in macros:
+                    return lanes, f"{cc} {' '.join(flags)} defines {macro}".replace("  ", " ")
+            return 2, f"{cc} {' '.join(flags)} defines neither __AVX__ nor __AVX512F__"
+    return 2, f"{cc} gave no predefined macros"
+
 
 _A = r"(a\d+)"
 _NUM = r"([-+0-9.eE]+|-?inf|nan)"
@@ -100,10 +137,10 @@ _DECL = re.compile(r"^  casadi_real (a\d+(?:, a\d+)*);$")
 
 
 def pair_function(agent: ca.Function, name: str, shared: set[str], lanes: int = 2) -> ca.Function:
-    """The two-agent Function: ``agent`` on column 0 and on column 1 of each input.
+    """The agents' Function: ``agent`` on each column of each input, one column per lane.
 
     Inputs named in ``shared`` keep their shape and go to both agents; every other input
-    and every output gets two columns (agent 1, agent 2), or ``lanes`` columns (2 or 4).
+    and every output gets one column per lane (``lanes``: 2, 4 or 8).
     Registered for ``install``.
     """
     ins, names = [], []
@@ -154,7 +191,7 @@ def _sincos_pairs(lines: list[str], lanes: int = 2) -> tuple[dict[int, str], int
     assignment to it in between. The first statement of a pair computes both (glibc's
     ``sincos`` gives the values of ``sin`` and ``cos``, which GCC itself relies on when it
     merges them) into fresh temporaries ``acm_sinK``, ``acm_cosK``; both statements then
-    read those. ``lanes``: 2 for the two-lane code, 1 for scalar CasADi code. Returns the
+    read those. ``lanes``: the lanes of the rewritten code, 1 for scalar CasADi code. Returns the
     replacement statements by line and the number of pairs (temporaries to declare).
     """
     version: dict[str, int] = {}
@@ -172,13 +209,7 @@ def _sincos_pairs(lines: list[str], lanes: int = 2) -> tuple[dict[int, str], int
     for i, ((arg, _), fn) in enumerate(pairs):
         (k_sin, t_sin), (k_cos, t_cos) = fn["sin"], fn["cos"]
         first, second = sorted([(k_sin, t_sin, "sin"), (k_cos, t_cos, "cos")])
-        if lanes == 2:
-            both = (
-                f"{{ double s0, c0, s1, c1; __builtin_sincos({arg}[0], &s0, &c0); "
-                f"__builtin_sincos({arg}[1], &s1, &c1); acm_sin{i}=(acm_v2d){{s0, s1}}; "
-                f"acm_cos{i}=(acm_v2d){{c0, c1}}; }}"
-            )
-        elif lanes > 2:
+        if lanes >= 2:
             ls = range(lanes)
             decl = ", ".join(f"s{k}, c{k}" for k in ls)
             calls = " ".join(f"__builtin_sincos({arg}[{k}], &s{k}, &c{k});" for k in ls)
@@ -215,7 +246,7 @@ def share_sincos(source: str, public: str) -> str:
     return source[:start] + "\n".join(out) + "\n" + source[end:]
 
 
-def _two_lane_body(agent: ca.Function, shared: frozenset[str], fname: str, lanes: int = 2) -> str:
+def _lanes_body(agent: ca.Function, shared: frozenset[str], fname: str, lanes: int = 2) -> str:
     """The ``lanes``-lane C of ``agent``'s body, as a function ``fname`` with the pair's layout."""
     cg = ca.CodeGenerator(f"{agent.name()}_one_lane.c", {"with_header": False})
     cg.add(agent)
@@ -259,12 +290,12 @@ def _two_lane_body(agent: ca.Function, shared: frozenset[str], fname: str, lanes
                     out.append(f"  {rewrite(m)}")
                     break
             else:
-                raise ValueError(f"two_lane: unknown C statement in {agent.name()}: {line!r}")
+                raise ValueError(f"lanes: unknown C statement in {agent.name()}: {line!r}")
     return "\n".join(out) + "\n"
 
 
 def install(source: str) -> str:
-    """Replace the body of every registered pair Function in ``source`` by its two lanes."""
+    """Replace the body of every registered lanes Function in ``source`` by its lanes' C."""
     present = [name for name in sorted(_PAIRS) if f"int {name}(" in source]
     if not present:
         return source
@@ -277,8 +308,7 @@ def install(source: str) -> str:
         widths.add(lanes)
         start, end, block = _function_body(source, name)
         fname = re.match(r"static int (casadi_f\d+)\(", block)[1]
-        source = source[:start] + _two_lane_body(agent, shared, fname, lanes) + source[end:]
+        source = source[:start] + _lanes_body(agent, shared, fname, lanes) + source[end:]
     include = "#include <math.h>\n"
     at = source.index(include) + len(include)
-    prelude = (PRELUDE if 2 in widths else "") + (PRELUDE_4 if 4 in widths else "")
-    return source[:at] + prelude + source[at:]
+    return source[:at] + "".join(prelude(w) for w in sorted(widths)) + source[at:]
