@@ -157,27 +157,9 @@ def team_lanes(widest: int | None) -> tuple[int, str]:
     return (widest, "python -m codegen --lanes") if widest else lanes.widest_lanes()
 
 
-def generate(
-    out_dir: Path, team: int | None = None, kind: str = "team_load_aware", widest: int | None = None
-) -> dict:
-    """Write the C files and the manifest into ``out_dir``; return the manifest.
-
-    ``team``: the library of family ``kind`` (``closed_loop.TEAM_KINDS``) for that many
-    agents instead of the main one (one family per library: each compiles in half the time),
-    its agents in up to ``widest`` SIMD lanes (default: the widest the compiler's target
-    holds, ``lanes.widest_lanes``; the main library's two agents are one pair).
-    """
-    out_dir.mkdir(parents=True, exist_ok=True)
-    files = hashed_files(ROOT)
-    digest = source_hash(ROOT, files)
+def _write_sources(out_dir: Path, groups_: dict[str, list[ca.Function]], digest: str) -> list:
+    """The C file of each group and the meta file; returns the functions' descriptions."""
     entries = []
-    if team is None:
-        widest, why = 2, "the paper's two agents fill one pair"
-    else:
-        widest, why = team_lanes(widest)
-    groups_ = groups() if team is None else team_groups(kind, team, widest)
-    kinds = closed_loop.KINDS if team is None else {kind: closed_loop.TEAM_KINDS[kind]}
-    n = closed_loop.PAPER_AGENTS if team is None else team
     for file, funcs in groups_.items():
         opts = {"with_header": False, "verbose": False, **CODEGEN_OPTIONS.get(file, {})}
         cg = ca.CodeGenerator(f"{PREFIX}_{file}.c", opts)
@@ -207,6 +189,30 @@ def generate(
     for stale in sorted(out_dir.glob(f"{PREFIX}_*.c")):
         if stale.name not in written:
             stale.unlink()
+    return entries
+
+
+def generate(
+    out_dir: Path, team: int | None = None, kind: str = "team_load_aware", widest: int | None = None
+) -> dict:
+    """Write the C files and the manifest into ``out_dir``; return the manifest.
+
+    ``team``: the library of family ``kind`` (``closed_loop.TEAM_KINDS``) for that many
+    agents instead of the main one (one family per library: each compiles in half the time),
+    its agents in up to ``widest`` SIMD lanes (default: the widest the compiler's target
+    holds, ``lanes.widest_lanes``; the main library's two agents are one pair).
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    files = hashed_files(ROOT)
+    digest = source_hash(ROOT, files)
+    if team is None:
+        widest, why = 2, "the paper's two agents fill one pair"
+    else:
+        widest, why = team_lanes(widest)
+    groups_ = groups() if team is None else team_groups(kind, team, widest)
+    kinds = closed_loop.KINDS if team is None else {kind: closed_loop.TEAM_KINDS[kind]}
+    n = closed_loop.PAPER_AGENTS if team is None else team
+    entries = _write_sources(out_dir, groups_, digest)
     manifest = {
         "generated_by": "make codegen",
         "casadi_version": ca.__version__,
