@@ -205,7 +205,7 @@ def test_the_agent_count_pattern_catches_what_it_names():
 #: A state, record or reference sliced by position: a numeric slice or index of a vector the
 #: manifest lays out (coordinates, payload state, load pose, rows of them).
 STATE_INDEX = re.compile(
-    r"\b(x|q|q_dot|xp|x0|x_payload|x_agent|rows|pose|load_ref|xc|xs|x_next|levels)"
+    r"\b(x|q|q_dot|xp|x0|x_payload|x_agent|rows|pose|load_ref|xc|xs|x_next|levels|payload|load)"
     r"(\[[^]\[]*\])?\[([^]\[]*?(-?[0-9]+ *:|: *-?[0-9]+)[^]\[]*| *[1-9][0-9]* *)\]"
 )
 

@@ -26,6 +26,7 @@ from codegen.unpack import (
     load_params,
 )
 from symbolic import closed_loop as cl
+from symbolic.layout import COORDINATES
 
 
 def lane_groups(n: int, widest: int = 4) -> list[list[int]]:
@@ -213,8 +214,8 @@ def _lanes_rhs(
 
 
 #: Entries of an agent's state whose sine and cosine the dynamics use: roll, pitch, yaw
-#: and the three joints.
-ANGLES = [3, 4, 5, 6, 7, 8]
+#: and the three joints (the coordinates' ``euler`` and ``joints`` blocks, adjacent).
+ANGLES = list(range(COORDINATES.slice("euler").start, COORDINATES.slice("joints").stop))
 
 
 def _trig(x_agent: SX) -> SX:

@@ -223,11 +223,13 @@ def _event_payload(payload: ca.MX, events: ca.MX, t: ca.MX) -> ca.MX:
         ca.repmat(events[EVENTS.index("load_mass_after")] / mass, 1, n),
         ca.DM.ones(1, n),
     )
-    inertia = [PAYLOAD.index(f"inertia_{e}") for e in ("xx", "yy", "zz", "xy", "xz", "yz")]
-    assert inertia == list(range(1, 7))  # mass, then the six inertia entries
+    # the vector's mass, then its six inertia entries, then the cables (``payload_vector``)
+    entries = [PAYLOAD.index(f"inertia_{e}") for e in ("xx", "yy", "zz", "xy", "xz", "yz")]
+    inertia = slice(entries[0], entries[-1] + 1)
+    assert PAYLOAD.index("mass") == 0 and entries == list(range(inertia.start, inertia.stop))
     return ca.vertcat(
-        mass * ratio, ca.repmat(payload[1:7], 1, n) * ca.repmat(ratio, 6, 1),
-        ca.repmat(payload[7:], 1, n),
+        mass * ratio, ca.repmat(payload[inertia], 1, n) * ca.repmat(ratio, len(entries), 1),
+        ca.repmat(payload[inertia.stop :], 1, n),
     )  # fmt: skip
 
 
@@ -242,5 +244,8 @@ def _event_load(load: ca.MX, events: ca.MX, t: ca.MX) -> ca.MX:
         ca.repmat(events[EVENTS.index("load_mass_after")], 1, n),
         ca.repmat(load[LOAD.index("mass")], 1, n),
     )
-    rest = ca.repmat(load[1:], 1, n)
+    # the mass is the vector's first field; the others do not change
+    others = slice(LOAD.index("mass") + 1, LOAD.size)
+    assert others.start == 1
+    rest = ca.repmat(load[others], 1, n)
     return ca.vertcat(mass, rest)

@@ -65,8 +65,8 @@ MUTATIONS = (
     Mutation(
         "payload_inertia_not_scaled",
         "codegen/closed_loop/integrate.py",
-        "ca.repmat(payload[1:7], 1, n) * ca.repmat(ratio, 6, 1)",
-        "ca.repmat(payload[1:7], 1, n)",
+        "ca.repmat(payload[inertia], 1, n) * ca.repmat(ratio, len(entries), 1)",
+        "ca.repmat(payload[inertia], 1, n)",
         (SW,),
         "the load-mass step leaves the payload's inertia as it was",
     ),

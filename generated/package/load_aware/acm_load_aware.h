@@ -29,7 +29,7 @@ typedef double acm_real;
 #define ACM_LOAD_AWARE_N_LOAD_REF 30
 #define ACM_LOAD_AWARE_N_FILTER 24
 #define ACM_LOAD_AWARE_Q_PSI 5 /* the yaw's index in q */
-#define ACM_LOAD_AWARE_SOURCE_HASH "ef35ba7a22d45a610a59829e07544c6106fd01bca73d091ce024132e8f3619b7"
+#define ACM_LOAD_AWARE_SOURCE_HASH "eda64cf1b63c4df7a62e226100fd31b3ece4f87e11afebdedfaca570bb877344"
 #define ACM_LOAD_AWARE_N_ARM_NOMINAL 21 /* 3-DOF arm (Table I); geometry documented in symbolic/arm.py. */
 #define ACM_LOAD_AWARE_ARM_NOMINAL_LINK_MASS_1 0 /* [kg] link mass (1) */
 #define ACM_LOAD_AWARE_ARM_NOMINAL_LINK_MASS_2 1 /* [kg] link mass (2) */
