@@ -192,26 +192,55 @@ def _write_sources(out_dir: Path, groups_: dict[str, list[ca.Function]], digest:
     return entries
 
 
+def _target(team: int | None, kind: str, widest: int | None, runs: int | None) -> dict:
+    """What a library holds: its C files' Functions, families, agents per run, lanes."""
+    if runs is not None:  # several runs of a main family in one loop
+        widest, why = team_lanes(widest)
+        return {
+            "groups": {"batch_loop": closed_loop.batch_functions(kind, runs, widest)},
+            "kinds": {kind: closed_loop.KINDS[kind]},
+            "n": closed_loop.PAPER_AGENTS,
+            "lane_agents": closed_loop.PAPER_AGENTS * runs,
+            "lanes": (widest, why),
+        }
+    if team is None:
+        groups_, kinds, n, lanes_ = groups(), closed_loop.KINDS, closed_loop.PAPER_AGENTS, None
+    else:
+        kinds = {kind: closed_loop.TEAM_KINDS[kind]}
+        lanes_, n = team_lanes(widest), team
+        groups_ = team_groups(kind, team, lanes_[0])
+    return {
+        "groups": groups_,
+        "kinds": kinds,
+        "n": n,
+        "lane_agents": n,
+        "lanes": lanes_ or (2, "the paper's two agents fill one pair"),
+    }
+
+
 def generate(
-    out_dir: Path, team: int | None = None, kind: str = "team_load_aware", widest: int | None = None
+    out_dir: Path,
+    team: int | None = None,
+    kind: str = "team_load_aware",
+    widest: int | None = None,
+    runs: int | None = None,
 ) -> dict:
     """Write the C files and the manifest into ``out_dir``; return the manifest.
 
     ``team``: the library of family ``kind`` (``closed_loop.TEAM_KINDS``) for that many
     agents instead of the main one (one family per library: each compiles in half the time),
     its agents in up to ``widest`` SIMD lanes (default: the widest the compiler's target
-    holds, ``lanes.widest_lanes``; the main library's two agents are one pair).
+    holds, ``lanes.widest_lanes``; the main library's two agents are one pair). ``runs``:
+    instead, ``runs`` runs of the main family ``kind`` (``closed_loop.BATCH_KINDS``) in one
+    loop, their agents sharing the lanes (``closed_loop.batch``).
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     files = hashed_files(ROOT)
     digest = source_hash(ROOT, files)
-    if team is None:
-        widest, why = 2, "the paper's two agents fill one pair"
-    else:
-        widest, why = team_lanes(widest)
-    groups_ = groups() if team is None else team_groups(kind, team, widest)
-    kinds = closed_loop.KINDS if team is None else {kind: closed_loop.TEAM_KINDS[kind]}
-    n = closed_loop.PAPER_AGENTS if team is None else team
+    target = _target(team, kind, widest, runs)
+    groups_, kinds, n = target["groups"], target["kinds"], target["n"]
+    widest, why = target["lanes"]
+    main_library = team is None and runs is None
     entries = _write_sources(out_dir, groups_, digest)
     manifest = {
         "generated_by": "make codegen",
@@ -225,10 +254,11 @@ def generate(
         "hashed_dirs": list(HASHED_DIRS),
         "hashed_files": files,
         "team": None if team is None else {"agents": team, "kind": kind},
+        "batch": None if runs is None else {"runs": runs, "kind": kind},
         "lanes": {
             "widest": widest,
             "chosen_by": why,
-            "groups": closed_loop.lane_groups(team or closed_loop.PAPER_AGENTS, widest),
+            "groups": closed_loop.lane_groups(target["lane_agents"], widest),
         },
         "parameter_vectors": param_vectors() if team is None else team_vectors(team),
         "state": {
@@ -242,9 +272,9 @@ def generate(
         "zoh_substeps": closed_loop.ZOH_SUBSTEPS,
         "functions": entries,
     }
-    if team is None:
+    if main_library:
         manifest["interpreted"] = write_interpreted(out_dir, groups_)
-    if team is None:  # the controller as a C package (codegen/package.py)
+    if main_library:  # the controller as a C package (codegen/package.py)
         manifest["packages"] = {
             kind: package.write_package(kind, out_dir / "package" / kind, HEADER, digest)
             for kind in package.KINDS
@@ -269,7 +299,9 @@ def write_interpreted(out_dir: Path, groups_: dict[str, list[ca.Function]]) -> d
     return files
 
 
-def up_to_date(out_dir: Path, team: int | None, kind: str, widest: int | None = None) -> bool:
+def up_to_date(
+    out_dir: Path, team: int | None, kind: str, widest: int | None = None, runs: int | None = None
+) -> bool:
     """Whether ``out_dir`` already holds what ``generate`` would write.
 
     That is: the manifest of the same family with the current sources' hash, and every file
@@ -288,11 +320,14 @@ def up_to_date(out_dir: Path, team: int | None, kind: str, widest: int | None = 
         return False
     files = hashed_files(ROOT)
     want_team = None if team is None else {"agents": team, "kind": kind}
+    want_batch = None if runs is None else {"runs": runs, "kind": kind}
+    chosen = team is not None or runs is not None
     if (
         manifest.get("source_hash") != source_hash(ROOT, files)
         or manifest.get("hashed_files") != files
         or manifest.get("team") != want_team
-        or (team is not None and manifest.get("lanes", {}).get("widest") != team_lanes(widest)[0])
+        or manifest.get("batch") != want_batch
+        or (chosen and manifest.get("lanes", {}).get("widest") != team_lanes(widest)[0])
     ):
         return False
     named = {f["file"] for f in manifest["functions"]} | {f"{PREFIX}_meta.c"}
@@ -320,9 +355,17 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument(
         "--kind",
-        choices=list(closed_loop.TEAM_KINDS),
-        default="team_load_aware",
-        help="the team library's family (default: team_load_aware)",
+        choices=[*closed_loop.TEAM_KINDS, *closed_loop.BATCH_KINDS],
+        default=None,
+        help="the team library's family (default: team_load_aware), or the batch's (--runs)",
+    )
+    parser.add_argument(
+        "--runs",
+        type=int,
+        default=None,
+        metavar="R",
+        help="a batch library: R runs of the family --kind (paper or swing) in one loop, "
+        "their agents in shared SIMD lanes (2 to 8)",
     )
     parser.add_argument(
         "--if-stale",
@@ -341,11 +384,24 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.agents is not None and not 2 <= args.agents <= closed_loop.MAX_AGENTS:
         parser.error(f"--agents: expected 2 to {closed_loop.MAX_AGENTS}, got {args.agents}")
-    if args.if_stale and up_to_date(args.out, args.agents, args.kind, args.lanes):
+    if args.runs is not None:
+        if args.agents is not None or args.kind not in closed_loop.BATCH_KINDS:
+            parser.error(
+                f"--runs: needs --kind {' or '.join(closed_loop.BATCH_KINDS)}, no --agents"
+            )
+        if not 2 <= args.runs <= closed_loop.MAX_AGENTS:
+            parser.error(f"--runs: expected 2 to {closed_loop.MAX_AGENTS}, got {args.runs}")
+    elif args.kind is None:
+        args.kind = "team_load_aware"
+    elif args.kind not in closed_loop.TEAM_KINDS:
+        parser.error(
+            f"--kind {args.kind}: a team's family is one of {', '.join(closed_loop.TEAM_KINDS)}"
+        )
+    if args.if_stale and up_to_date(args.out, args.agents, args.kind, args.lanes, args.runs):
         print(f"codegen: {args.out} is up to date with symbolic/ and codegen/")
         return 0
     start = time.perf_counter()
-    manifest = generate(args.out, args.agents, args.kind, args.lanes)
+    manifest = generate(args.out, args.agents, args.kind, args.lanes, args.runs)
     n = len(manifest["functions"])
     print(f"codegen: {n} functions -> {args.out} in {time.perf_counter() - start:.1f} s")
     return 0

@@ -12,6 +12,7 @@ from __future__ import annotations
 import casadi as ca
 
 from codegen.closed_loop.agents import GROUP_NAMES, _agent_pair, _coupling, _lanes_rhs, lane_groups
+from codegen.closed_loop.batch import BATCH_KINDS, batch_functions
 from codegen.closed_loop.integrate import _chunk, _step, zoh_functions
 from codegen.closed_loop.kinds import (
     _EMITS_AGENTS,
@@ -40,6 +41,7 @@ from codegen.model import make
 __all__ = [
     "AGENT_VARIANTS",
     "ALL_KINDS",
+    "BATCH_KINDS",
     "CHUNKS",
     "CHUNK_STEPS",
     "KINDS",
@@ -55,6 +57,7 @@ __all__ = [
     "TEAM_KINDS",
     "ZOH_KINDS",
     "ZOH_SUBSTEPS",
+    "batch_functions",
     "functions",
     "lane_groups",
     "GROUP_NAMES",

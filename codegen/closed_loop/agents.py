@@ -108,7 +108,13 @@ def _arm_references(refs: list[dict[str, SX]]) -> dict[str, SX]:
     return {f"arm_{k}_d": ca.horzcat(*[r.get(f"arm_{k}", SX.zeros(3)) for r in refs]) for k in "va"}
 
 
-def _agent_pair(noisy: bool, lanes: int = 2, variant: str = "paper") -> ca.Function:
+#: The inputs the agents of one run share (the lanes Function takes them once).
+SHARED = ("world", "obstacle")
+
+
+def _agent_pair(
+    noisy: bool, lanes: int = 2, variant: str = "paper", shared: tuple[str, ...] = SHARED
+) -> ca.Function:
     """One agent's closed loop (``agent_closed_loop``), run for both agents as two SIMD lanes.
 
     With ``noisy`` each agent's controller sees its state plus its column of ``noise``. The
@@ -116,7 +122,8 @@ def _agent_pair(noisy: bool, lanes: int = 2, variant: str = "paper") -> ca.Funct
     coupling differs. Without ``noisy`` the estimates are not projected (the paper's laws;
     9 % fewer instructions in the pair, measured): a run that projects uses the noisy pair
     with zero noise (``runtime.engine``). The load-aware agent also takes ``arm_v_d``,
-    ``arm_a_d`` (``_arm_references``).
+    ``arm_a_d`` (``_arm_references``). ``shared``: the inputs every lane reads once (empty:
+    each lane its own, ``..._unshared``: lanes of different runs, ``closed_loop.batch``).
     """
     load_aware = variant == "load_aware"
     arm_refs = {"arm_v_d": SX.sym("arm_v_d", 3), "arm_a_d": SX.sym("arm_a_d", 3)}
@@ -159,7 +166,9 @@ def _agent_pair(noisy: bool, lanes: int = 2, variant: str = "paper") -> ca.Funct
     one = trigonometry_as_input(one, "x", ANGLES, "trig")
     group = GROUP_NAMES[lanes]
     pair_name = f"{variant}_noisy_agent_{group}" if noisy else f"{variant}_agent_{group}"
-    return simd.pair_function(one, pair_name, {"world", "obstacle"}, lanes)
+    if tuple(shared) != SHARED:
+        pair_name += "_unshared" if not shared else "_sharing_" + "_".join(shared)
+    return simd.pair_function(one, pair_name, set(shared), lanes)
 
 
 def _lanes_rhs(

@@ -1,0 +1,99 @@
+"""Several runs in one loop (``codegen/closed_loop/batch.py``): each run bit-identical alone.
+
+A batch library of the paper family holds four runs' states side by side, their eight
+agents in shared SIMD lanes (one octet where the compiler has AVX-512, else quads, or
+forced to quads here). Four runs that differ in what a campaign draws (vehicle mass,
+obstacle position, cable lengths, gains, wind, measurement noise, the load-mass step's
+time) integrate 1000 steps in one call of the batch's chunk; each run's block of the result
+must equal, bit for bit, the main library's chunk flown with that run alone.
+"""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from runtime.analysis.flight import initial_state, measurement_noise
+from runtime.core.library import Library
+from runtime.core.wind import stacked
+from runtime.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+RUNS = 4
+
+#: What differs between the runs (all of them things a campaign draws).
+DRAWS = [
+    ["agents.common.uav.mass_kg=0.85", "agents.1.noise.position_std_m=0.002",
+     "agents.1.noise.seed=3"],
+    ["obstacle.position_m=[2.4, 1.1, 0.5]", "load.cable_length_m=[0.47, 0.52]",
+     "agents.2.wind.constant_n=[0.05, -0.02, 0.0]"],
+    ["agents.2.controller.c1=[1.2, 0.9, 1.1]", "events.load_mass_step_time_s=0.4",
+     "agents.2.noise.angle_std_rad=0.001", "agents.2.noise.seed=8"],
+    ["agents.1.uav.inertia_kg_m2=[0.0035, 0.003, 0.0052]", "world.gravity_m_s2=9.8",
+     "agents.common.arm.link_mass_kg=[0.11, 0.09, 0.1]"],
+]  # fmt: skip
+
+
+def _build(folder: Path, lanes: int | None) -> Library:
+    cmd = [sys.executable, "-m", "codegen", "--kind", "paper", "--runs", str(RUNS)]
+    cmd += ["--out", str(folder)] + ([] if lanes is None else ["--lanes", str(lanes)])
+    subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True)
+    subprocess.run(["make", "-s", "lib", f"GEN={folder}"], cwd=ROOT, check=True,
+                   capture_output=True)  # fmt: skip
+    return Library(folder)
+
+
+def _chunk_inputs(sc, lib: Library, k: int) -> dict[str, np.ndarray]:
+    """One run's inputs of ``paper_chunk`` for its first ``k`` steps (as the engine fills them)."""
+    dt = sc.simulation.dt_s
+    params = sc.param_arrays(lib.parameter_fields)
+    t_half = np.arange(2 * k + 1) * (dt / 2)
+    noise = measurement_noise(sc, k)
+    return {
+        "x0": initial_state(sc, lib, params),
+        "t": (np.arange(k) * dt)[None, :],
+        "dt": np.array([dt]),
+        "load_ref_half_steps": sc.trajectory.evaluate(t_half).T,
+        "wind_half_steps": stacked([a.wind for a in sc.agents], t_half, rate=False)[0].T,
+        "noise": np.zeros((18, k)) if noise is None else noise.T,
+        **params,
+    }
+
+
+@pytest.mark.parametrize("lanes", [None, 4])
+def test_each_run_of_a_batch_is_bit_identical_to_the_run_alone(tmp_path, lanes):
+    lib = Library()
+    single = lib.function("paper_chunk")
+    k = single.inputs[1].shape[1]
+    runs = [_chunk_inputs(load_scenario(ROOT / "scenarios" / "paper.toml", d), lib, k)
+            for d in DRAWS]  # fmt: skip
+    batch_lib = _build(tmp_path / "batch", lanes)
+    groups = batch_lib.manifest["lanes"]["groups"]
+    assert sorted(a for g in groups for a in dict.fromkeys(g)) == list(range(2 * RUNS))
+    if lanes == 4:
+        assert groups == [[0, 1, 2, 3], [4, 5, 6, 7]]
+    batch = batch_lib.function(f"paper_batch{RUNS}_chunk")
+    stacked_in = {}
+    for port in batch.inputs:
+        values = [r[port.name] for r in runs]
+        if port.name in ("t", "dt"):
+            assert all(np.array_equal(v, values[0]) for v in values)
+            stacked_in[port.name] = values[0]
+        elif port.name in ("x0", "load_ref_half_steps", "wind_half_steps", "noise"):
+            stacked_in[port.name] = np.concatenate([np.asarray(v).reshape(-1, *np.shape(v)[1:])
+                                                    for v in values])  # fmt: skip
+        else:  # parameter vectors and events: one column per agent or per run
+            stacked_in[port.name] = np.hstack(
+                [np.asarray(v).reshape(v.shape[0], -1) for v in values]
+            )
+    got = batch(**stacked_in)["x"]
+    n_x = single.inputs[0].size
+    for r, run in enumerate(runs):
+        alone = single(**{p.name: run[p.name] for p in single.inputs})["x"]
+        assert np.isfinite(alone).all()
+        block = got[n_x * r : n_x * (r + 1)]
+        assert np.array_equal(block.view(np.uint64), alone.view(np.uint64)), f"run {r + 1}"
+    # the runs differ: a batch that repeated one run would not pass
+    assert not np.array_equal(got[:n_x], got[n_x : 2 * n_x])
