@@ -28,7 +28,7 @@ FLAGS_STAMP := $(BUILD)/.flags
 FLAGS_LINE := $(CC) $(CFLAGS) $(OPT) (and $(OPT_COLD) for $(notdir $(COLD)))
 
 
-.PHONY: help venv codegen team team-build lib check-cc test run animate bench compare docs-compare main-lib lint mutate clean FORCE \
+.PHONY: help venv codegen team team-build batch-build lib check-cc test run animate bench compare docs-compare main-lib lint mutate clean FORCE \
 	sil sil-build mcu mcu-toolchain
 
 help:
@@ -87,6 +87,14 @@ team-build:
 	@echo "generating $(KIND) for $(AGENTS) agents ..."
 	@$(PY) -m codegen --if-stale --agents $(AGENTS) --kind $(KIND) --out $(GEN)/team/$(KIND)-n$(AGENTS)
 	@$(MAKE) --no-print-directory lib GEN=$(GEN)/team/$(KIND)-n$(AGENTS) OPT_COLD=$(OPT_TEAM_RECORDS)
+
+# several runs of a main family in one loop (runtime/core/batch.py), built on first use
+RUNS ?= 4
+FAMILY ?= paper
+batch-build:
+	@echo "generating $(RUNS) runs of $(FAMILY) in one loop ..."
+	@$(PY) -m codegen --if-stale --runs $(RUNS) --kind $(FAMILY) --out $(GEN)/batch/$(FAMILY)-r$(RUNS)
+	@$(MAKE) --no-print-directory lib GEN=$(GEN)/batch/$(FAMILY)-r$(RUNS)
 
 lib: check-cc $(GEN)/libacm.so
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from runtime.analysis.flight import initial_state, measurement_noise
+from runtime.analysis.flight import fly, fly_batch, initial_state, measurement_noise
 from runtime.core.library import Library
 from runtime.core.wind import stacked
 from runtime.scenario import load_scenario
@@ -97,3 +97,50 @@ def test_each_run_of_a_batch_is_bit_identical_to_the_run_alone(tmp_path, lanes):
         assert np.array_equal(block.view(np.uint64), alone.view(np.uint64)), f"run {r + 1}"
     # the runs differ: a batch that repeated one run would not pass
     assert not np.array_equal(got[:n_x], got[n_x : 2 * n_x])
+
+
+@pytest.fixture(scope="module")
+def batch_lib(tmp_path_factory) -> Library:
+    return _build(tmp_path_factory.mktemp("batch"), None)
+
+
+#: Every run measured with errors (a batch flies all noisy or all exact), the fourth one
+#: diverging within its first 100 steps (its c2 far too high).
+NOISY = [
+    [*d, "agents.common.noise.angle_std_rad=0.0005", f"agents.common.noise.seed={i}"]
+    for i, d in enumerate(DRAWS[:3])
+] + [["agents.1.controller.c2=[400.0, 400.0, 400.0]", "agents.common.noise.seed=9",
+      "agents.common.noise.angle_std_rad=0.0005"]]  # fmt: skip
+
+
+def test_fly_batch_gives_each_run_as_flown_alone(batch_lib):
+    """``fly_batch``: every run's states, records and metrics those of ``fly`` alone (wall
+    time aside); the diverging run cut at the same step, the other three flown to the end."""
+    scenarios = [
+        load_scenario(ROOT / "scenarios" / "paper.toml", [*d, "simulation.duration_s=2.5"])
+        for d in NOISY
+    ]
+    batch = fly_batch(scenarios, batch_lib)
+    timing = {"wall_time_s", "real_time_factor"}
+    for r, (sc, got) in enumerate(zip(scenarios, batch, strict=True)):
+        alone = fly(sc)
+        assert np.array_equal(got.result.x, alone.result.x), f"run {r + 1}"
+        assert np.array_equal(got.t, alone.t)
+        for name, v in alone.result.signals.items():
+            assert np.array_equal(got[name], v, equal_nan=True), (r, name)
+        assert got.result.first_non_finite == alone.result.first_non_finite
+        assert {k: v for k, v in got.metrics.items() if k not in timing} == {
+            k: v for k, v in alone.metrics.items() if k not in timing
+        }
+        assert got.result.stopped_early == (r == 3)
+    assert batch[3].result.first_non_finite[0] < 100  # diverged in the first chunk
+    assert [b.t[-1] for b in batch[:3]] == [2.5] * 3  # the others flew on to the end
+
+
+def test_a_batch_refuses_runs_of_another_structure(batch_lib):
+    paper = ROOT / "scenarios" / "paper.toml"
+    noisy = [load_scenario(paper, d) for d in NOISY[:3]]
+    with pytest.raises(ValueError, match="all measured with errors, or all exactly"):
+        fly_batch([*noisy, load_scenario(paper)], batch_lib, duration_s=0.01)
+    with pytest.raises(ValueError, match="differs from the batch's"):
+        fly_batch([*noisy, load_scenario(paper, ["simulation.dt_s=0.002", *NOISY[3]])], batch_lib)

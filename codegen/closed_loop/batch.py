@@ -51,15 +51,26 @@ def _run_params(plant: Plant, params: dict[str, ca.MX], r: int) -> dict[str, ca.
     }
 
 
-def _batch_rhs(plant: Plant, coupling: ca.Function, lanes: dict, runs: int, widest: int):
-    """``<kind>_batch<runs>_rhs``: each run's coupling, then all runs' agents in the lanes."""
+def _name(plant: Plant, runs: int, noisy: bool) -> str:
+    """``<kind>_batch<runs>``, or ``<kind>_noiseless_batch<runs>`` (exact measurement)."""
+    return f"{plant.kind}_batch{runs}" if noisy else f"{plant.kind}_noiseless_batch{runs}"
+
+
+def _batch_rhs(
+    plant: Plant, coupling: ca.Function, lanes: dict, runs: int, widest: int, noisy: bool
+):
+    """``<name>_rhs``: each run's coupling, then all runs' agents in the lanes.
+
+    Without ``noisy`` the exact-measurement agents (``_agent_pair(False, ...)``), as the
+    family's ``<kind>_noiseless_rhs``.
+    """
     n, n_x = plant.n, plant.x.shape[0]
     params = _batch_params(plant, runs)
     ins = {
         "x": ca.MX.sym("x", n_x * runs),
         "load_ref": ca.MX.sym("load_ref", plant.load_ref.shape[0], runs),
         "wind": ca.MX.sym("wind", 3, n * runs),
-        "noise": ca.MX.sym("noise", plant.noise_rows, n * runs),
+        **({"noise": ca.MX.sym("noise", plant.noise_rows, n * runs)} if noisy else {}),
         **params,
     }
     per_agent_keys = ("x", "tension", "p_d", "v_d", "a_d", "arm_v_d", "arm_a_d", "trig")
@@ -71,7 +82,7 @@ def _batch_rhs(plant: Plant, coupling: ca.Function, lanes: dict, runs: int, wide
             "load_ref": ins["load_ref"][:, r],
             **_run_params(plant, params, r),
         }
-        noise = ins["noise"][:, n * r : n * (r + 1)]
+        noise = ins["noise"][:, n * r : n * (r + 1)] if noisy else ca.MX(plant.noise_rows, n)
         if plant.cable_noise is not None:  # the payload measurement's errors
             run["cable_noise"], run["agent_noise"] = noise[cl.N_NOISE :, :], noise[: cl.N_NOISE, :]
         c = coupling(**{k: run[k] for k in coupling.name_in()})
@@ -80,7 +91,7 @@ def _batch_rhs(plant: Plant, coupling: ca.Function, lanes: dict, runs: int, wide
             **{k: c[k] for k in per_agent_keys[1:] if k in c},
             **{k: run[k] for k in ("uav", "limits", "arm", "arm_nominal", "ctrl")},
             "wind": ins["wind"][:, n * r : n * (r + 1)],
-            "noise": noise[: cl.N_NOISE, :],
+            **({"noise": noise[: cl.N_NOISE, :]} if noisy else {}),
             # each lane its own run's: repeated for the run's agents
             **{k: ca.repmat(run[k], 1, n) for k in ("world", "obstacle")},
         }
@@ -102,12 +113,12 @@ def _batch_rhs(plant: Plant, coupling: ca.Function, lanes: dict, runs: int, wide
     x_dot = ca.vertcat(
         *[ca.vertcat(ca.vec(agents[:, n * r : n * (r + 1)]), *extras[r]) for r in range(runs)]
     )
-    name = f"{plant.kind}_batch{runs}_rhs"
+    name = f"{_name(plant, runs, noisy)}_rhs"
     return ca.Function(name, list(ins.values()), [x_dot], list(ins), ["x_dot"])
 
 
-def _batch_step(rhs: ca.Function, plant: Plant, runs: int) -> ca.Function:
-    """``<kind>_batch<runs>_step``: one RK4 step of every run, as the family's ``_step``.
+def _batch_step(rhs: ca.Function, plant: Plant, runs: int, noisy: bool) -> ca.Function:
+    """``<name>_step``: one RK4 step of every run, as the family's ``_step``.
 
     Each run's load-mass event applies from its own ``events`` column.
     """
@@ -116,22 +127,23 @@ def _batch_step(rhs: ca.Function, plant: Plant, runs: int) -> ca.Function:
     exo = {
         "load_ref_stages": ca.MX.sym("load_ref_stages", n_ref * runs, 3),
         "wind_stages": ca.MX.sym("wind_stages", 3 * n * runs, 3),
-        "noise": ca.MX.sym("noise", plant.noise_rows * n * runs),
+        **({"noise": ca.MX.sym("noise", plant.noise_rows * n * runs)} if noisy else {}),
     }
     events = ca.MX.sym("events", EVENTS.size, runs)
     params = _batch_params(plant, runs)
     at_t = [_with_events(plant.plant, _run_params(plant, params, r), events[:, r], t)
             for r in range(runs)]  # fmt: skip
     args = {k: ca.horzcat(*[a[k] for a in at_t]) for k in params}
-    noise = ca.reshape(exo["noise"], plant.noise_rows, n * runs)
+    if noisy:
+        args["noise"] = ca.reshape(exo["noise"], plant.noise_rows, n * runs)
 
     def f(xx, k):
         load_ref = ca.reshape(exo["load_ref_stages"][:, k], n_ref, runs)
         wind = ca.reshape(exo["wind_stages"][:, k], 3, n * runs)
-        return rhs(x=xx, load_ref=load_ref, wind=wind, noise=noise, **args)["x_dot"]
+        return rhs(x=xx, load_ref=load_ref, wind=wind, **args)["x_dot"]
 
     ins = {"x": x, "t": t, "dt": h, **exo, **params, "events": events}
-    name = f"{plant.kind}_batch{runs}_step"
+    name = f"{_name(plant, runs, noisy)}_step"
     return ca.Function(name, list(ins.values()), [_rk4(f, x, h, 1)], list(ins), ["x_next"])
 
 
@@ -139,17 +151,21 @@ def batch_functions(kind: str, runs: int, widest: int = 8) -> list[ca.Function]:
     """The family ``kind`` (``BATCH_KINDS``) for ``runs`` runs in one loop.
 
     The lanes Functions (each lane its own run's ``world`` and ``obstacle``), the family's
-    coupling, the batch's rhs, RK4 step and chunk. The records are the family's own, per
-    run (the runtime calls the main library's on each run's states).
+    coupling, the batch's rhs, RK4 step and chunk, with measurement errors
+    (``<kind>_batch<runs>_*``) and exact (``<kind>_noiseless_batch<runs>_*``), as the
+    family's loops. The records are the family's own, per run (the runtime calls the main
+    library's on each run's states).
     """
     if kind not in BATCH_KINDS:
         raise ValueError(f"{kind}: a batch is generated for {', '.join(BATCH_KINDS)}")
     plant = Plant(kind, PAPER_AGENTS)
     assert plant.plant in MULTIBODY and plant.has_lyapunov
     widths = sorted({len(g) for g in lane_groups(plant.n * runs, widest)})
-    lanes = {w: _agent_pair(True, w, plant.agent_variant, shared=()) for w in widths}
     coupling = _coupling(plant)
-    rhs = _batch_rhs(plant, coupling, lanes, runs, widest)
-    step = _batch_step(rhs, plant, runs)
-    chunk = _chunk(step, f"{kind}_batch{runs}", CHUNK_STEPS)
-    return [*lanes.values(), coupling, rhs, step, chunk]
+    out = [coupling]
+    for noisy in (True, False):
+        lanes = {w: _agent_pair(noisy, w, plant.agent_variant, shared=()) for w in widths}
+        rhs = _batch_rhs(plant, coupling, lanes, runs, widest, noisy)
+        step = _batch_step(rhs, plant, runs, noisy)
+        out += [*lanes.values(), rhs, step, _chunk(step, _name(plant, runs, noisy), CHUNK_STEPS)]
+    return out

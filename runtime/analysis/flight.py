@@ -19,12 +19,21 @@ import numpy as np
 
 from runtime.analysis.metrics import Status, apply_stop_conditions, compute_metrics
 from runtime.analysis.output import write_outputs
+from runtime.core.batch import BatchLoop, BatchRun
 from runtime.core.engine import ClosedLoop, RunResult
 from runtime.core.library import Library
 from runtime.scenario import Scenario
 from runtime.scenario.start import initial_state, scenario_library
 
-__all__ = ["Run", "fly", "initial_state", "measurement_noise", "run_scenario", "scenario_library"]
+__all__ = [
+    "Run",
+    "fly",
+    "fly_batch",
+    "initial_state",
+    "measurement_noise",
+    "run_scenario",
+    "scenario_library",
+]
 
 
 def measurement_noise(sc: Scenario, n_steps: int, rows: int = 9) -> np.ndarray | None:
@@ -133,6 +142,57 @@ class Run:
         except KeyError:
             raise KeyError(f"{name!r} is not a recorded signal of this run "
                            f"(one of {', '.join(self.signal_names)})") from None  # fmt: skip
+
+
+def fly_batch(
+    scenarios: list[Scenario],
+    batch: Library,
+    lib: Library | None = None,
+    duration_s: float | None = None,
+) -> list[Run]:
+    """Fly several scenarios of one family in one loop of the batch library ``batch``.
+
+    Each ``Run`` is the one ``fly`` gives for its scenario alone (bit for bit, but the wall
+    time: the batch's, shared out), a non-finite run cut without stopping the others. The
+    scenarios share the family, time step, horizon and recording, are continuous-time, and
+    are all measured with errors or all exactly (``runtime.core.batch``); ``lib``: the main
+    library (default: loaded).
+    """
+    lib = lib or Library()
+    first = scenarios[0]
+
+    def structure(sc: Scenario) -> tuple:
+        s = sc.simulation
+        return (sc.kind, s.dt_s, s.duration_s, s.record_every, s.controller,
+                s.lyapunov_every_step)  # fmt: skip
+
+    for sc in scenarios[1:]:
+        if structure(sc) != structure(first):
+            raise ValueError(f"{sc.path}: {structure(sc)} differs from the batch's "
+                             f"{structure(first)} (family, step, horizon, recording)")  # fmt: skip
+    if first.simulation.controller != "continuous" or first.simulation.lyapunov_every_step:
+        raise ValueError(f"{first.path}: a batch flies continuous-time runs recorded as usual")
+    horizon = first.simulation.duration_s if duration_s is None else duration_s
+    dt = first.simulation.dt_s
+    n_macro = int(round(horizon / dt)) + 1
+    runs = []
+    for sc in scenarios:
+        params = sc.param_arrays(lib.parameter_fields)
+        x0 = initial_state(sc, lib, params)
+        noise = measurement_noise(sc, n_macro)
+        runs.append(BatchRun(params, sc.trajectory, [a.wind for a in sc.agents], x0, noise))
+    start = time.perf_counter()
+    results = BatchLoop(batch, lib, first.kind, runs, dt).run(
+        horizon, first.simulation.record_every
+    )
+    wall = (time.perf_counter() - start) / len(scenarios)
+    out = []
+    state = lib.manifest["state"]
+    for sc, res in zip(scenarios, results, strict=True):
+        res, stop, flags = apply_stop_conditions(sc, res)
+        metrics = compute_metrics(sc, res, wall, stop, flags, state["agent"], state.get("payload"))
+        out.append(Run(sc, lib, res, stop, flags, metrics, wall))
+    return out
 
 
 def fly(sc: Scenario, lib: Library | None = None, duration_s: float | None = None) -> Run:

@@ -271,3 +271,32 @@ def team_library(kind: str, n_agents: int, build: bool = True) -> Library:
         tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or ["no output"]
         raise LibraryError(f"building {folder} failed ({' '.join(cmd)}): {tail[0]}")
     return Library(folder)
+
+
+def batch_directory(kind: str, runs: int, generated: Path = GENERATED) -> Path:
+    """The folder of the batch library of family ``kind`` for ``runs`` runs in one loop."""
+    return generated / "batch" / f"{kind}-r{runs}"
+
+
+def batch_library(kind: str, runs: int, build: bool = True) -> Library:
+    """The library of ``runs`` runs of family ``kind`` in one loop, built on first use.
+
+    As ``team_library``: generated and compiled here once into its own hash-stamped folder
+    (``make batch-build FAMILY=kind RUNS=runs``); ``build=False`` raises LibraryError.
+    """
+    folder = batch_directory(kind, runs)
+    try:
+        return Library(folder)
+    except LibraryError as exc:
+        if not build:
+            raise LibraryError(f"{exc} (make batch-build FAMILY={kind} RUNS={runs})") from None
+    print(f"building {runs} runs of {kind} in one loop into {folder} (once) ...",
+          file=sys.stderr, flush=True)  # fmt: skip
+    cmd = ["make", "-s", "-j2", "--no-print-directory", "batch-build", f"FAMILY={kind}"]
+    cmd += [f"RUNS={runs}", f"PY={sys.executable}"]
+    env = {**os.environ, "MAKEFLAGS": ""}
+    done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
+    if done.returncode != 0:
+        tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or ["no output"]
+        raise LibraryError(f"building {folder} failed ({' '.join(cmd)}): {tail[0]}")
+    return Library(folder)
