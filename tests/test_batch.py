@@ -144,3 +144,21 @@ def test_a_batch_refuses_runs_of_another_structure(batch_lib):
         fly_batch([*noisy, load_scenario(paper)], batch_lib, duration_s=0.01)
     with pytest.raises(ValueError, match="differs from the batch's"):
         fly_batch([*noisy, load_scenario(paper, ["simulation.dt_s=0.002", *NOISY[3]])], batch_lib)
+
+
+def test_the_runtime_knows_the_families_a_batch_is_generated_for():
+    from codegen.closed_loop import BATCH_KINDS as generated
+    from runtime.core.batch import BATCH_KINDS
+
+    assert BATCH_KINDS == generated
+
+
+def test_a_campaign_batch_out_of_range_is_one_line_and_exit_2(tmp_path):
+    campaign = ROOT / "scenarios" / "campaigns" / "robustness.toml"
+    res = subprocess.run(
+        [sys.executable, "-m", "runtime.campaign", str(campaign), "--batch", "9",
+         "--out", str(tmp_path / "c")],
+        cwd=ROOT, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert res.returncode == 2 and "--batch: expected 1 to 8 runs, got 9" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and not (tmp_path / "c").exists()

@@ -22,10 +22,13 @@ def small(runs=6, duration=1.0) -> Campaign:
 
 
 def comparable(runs: dict) -> dict:
-    return {i: (r["values"], r["metrics"], r["status"]) for i, r in runs.items()}
+    """A run's record without its wall time."""
+    return {i: {k: v for k, v in r.items() if k != "wall_time_s"} for i, r in runs.items()}
 
 
 def test_same_seed_same_metrics_serial_local_and_dask(tmp_path):
+    """The same runs in serial, on local workers, on Dask, and in batches of four runs a
+    loop (``--batch 4``: a batch of four and a padded one of two) locally and on Dask."""
     import dask
     from distributed import LocalCluster
 
@@ -48,13 +51,16 @@ def test_same_seed_same_metrics_serial_local_and_dask(tmp_path):
         run_campaign(
             camp, tmp_path / "dask", workers=1, scheduler=cluster.scheduler_address, progress=False
         )
+        run_campaign(camp, tmp_path / "dask_batch", workers=1,
+                     scheduler=cluster.scheduler_address, progress=False, batch=4)  # fmt: skip
+    run_campaign(camp, tmp_path / "batch", workers=2, progress=False, batch=4)
     ref = comparable(read_runs(tmp_path / "serial" / "runs.jsonl"))
     assert sorted(ref) == list(range(6))
-    assert all(s == "completed" for _, _, s in ref.values())
-    for name in ("again", "local", "dask"):
+    assert all(r["status"] == "completed" for r in ref.values())
+    for name in ("again", "local", "dask", "batch", "dask_batch"):
         assert comparable(read_runs(tmp_path / name / "runs.jsonl")) == ref, name
     # different runs really draw different values
-    assert len({json.dumps(v[0], sort_keys=True) for v in ref.values()}) == 6
+    assert len({json.dumps(r["values"], sort_keys=True) for r in ref.values()}) == 6
 
 
 def test_killed_campaign_resumes_to_the_same_runs(tmp_path):

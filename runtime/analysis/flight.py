@@ -19,7 +19,7 @@ import numpy as np
 
 from runtime.analysis.metrics import Status, apply_stop_conditions, compute_metrics
 from runtime.analysis.output import write_outputs
-from runtime.core.batch import BatchLoop, BatchRun
+from runtime.core.batch import BATCH_KINDS, BatchLoop, BatchRun
 from runtime.core.engine import ClosedLoop, RunResult
 from runtime.core.library import Library
 from runtime.scenario import Scenario
@@ -27,6 +27,7 @@ from runtime.scenario.start import initial_state, scenario_library
 
 __all__ = [
     "Run",
+    "batch_key",
     "fly",
     "fly_batch",
     "initial_state",
@@ -142,6 +143,21 @@ class Run:
         except KeyError:
             raise KeyError(f"{name!r} is not a recorded signal of this run "
                            f"(one of {', '.join(self.signal_names)})") from None  # fmt: skip
+
+
+def batch_key(sc: Scenario, duration_s: float | None = None) -> tuple | None:
+    """What scenarios must share to fly in one batch (``fly_batch``); None: not batchable.
+
+    The family (``runtime.core.batch.BATCH_KINDS``, continuous-time, not recorded at every
+    step), time step, horizon, recording, and whether measured with errors (noise, or
+    projection, which takes the measured-state loop).
+    """
+    s = sc.simulation
+    if sc.kind not in BATCH_KINDS or s.controller != "continuous" or s.lyapunov_every_step:
+        return None
+    noisy = measurement_noise(sc, 1) is not None or any(a.projection.enabled for a in sc.agents)
+    horizon = s.duration_s if duration_s is None else duration_s
+    return (sc.kind, s.dt_s, horizon, s.record_every, noisy)
 
 
 def fly_batch(

@@ -244,6 +244,14 @@ def parser() -> argparse.ArgumentParser:
         help="also time a campaign of N runs of 10 s on 2 workers (0: none)",
     )
     parser.add_argument(
+        "--campaign-batch",
+        type=int,
+        default=4,
+        metavar="R",
+        help="with --campaign-runs, also the campaign with R runs a loop (campaign --batch; "
+        "1: not)",
+    )
+    parser.add_argument(
         "--swing-scenario",
         type=Path,
         default=ROOT / "scenarios" / "paper_swing.toml",
@@ -385,12 +393,14 @@ def _print_report(report: dict, rows: dict, args, sc) -> None:
     else:
         print(f"  codegen {t_gen:.1f} s, compile {t_cc:.1f} s (2 jobs, {library_cflags()})")
     print(f"  peak memory of a full run: {report['peak_memory_mb_full_run']:.0f} MB")
-    if "campaign" in report:
-        c = report["campaign"]
-        print(
-            f"  campaign: {c['runs']} runs of {c['duration_s']} s on {c['workers']} workers: "
-            f"{c['runs_per_s']:.1f} runs/s"
-        )
+    for name in ("campaign", "campaign_batch"):
+        if name in report:
+            c = report[name]
+            print(
+                f"  {name}: {c['runs']} runs of {c['duration_s']} s on {c['workers']} workers, "
+                f"{c['batch']} a loop: {c['runs_per_s']:.1f} runs/s, "
+                f"{c['vs_two_single_loops']:.2f} of two single-run loops"
+            )
     if teams:
         print(
             f"  (g) teams, {args.team_horizon:g} s: x real time (loop, bare), us per step and agent"
@@ -459,6 +469,17 @@ def main(argv: list[str] | None = None) -> int:
 
         print(f"campaign: {args.campaign_runs} runs of 10 s on 2 workers ...", flush=True)
         report["campaign"] = benchmark_campaign(args.campaign_runs)
+        if args.campaign_batch > 1:
+            print(f"campaign: the same, {args.campaign_batch} runs a loop ...", flush=True)
+            report["campaign_batch"] = benchmark_campaign(
+                args.campaign_runs, batch=args.campaign_batch
+            )
+        # against two single-run loops on the two workers: runs/s x 10 s / (2 x (a)'s speed)
+        single = rows["a_simulate_loop"]["real_time_factor"]
+        for name in ("campaign", "campaign_batch"):
+            if name in report:
+                c = report[name]
+                c["vs_two_single_loops"] = c["runs_per_s"] * c["duration_s"] / (2 * single)
     if args.team_campaign_runs:
         from runtime.studies.campaign import benchmark_campaign
 

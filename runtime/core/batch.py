@@ -21,6 +21,10 @@ from runtime.core.records import unpack
 from runtime.core.trajectory import Waypoints
 from runtime.core.wind import WindParams, stacked
 
+#: The families a batch library is generated for (``codegen/closed_loop/batch.py``, tested
+#: to be the same).
+BATCH_KINDS = ("paper", "swing")
+
 
 @dataclass
 class BatchRun:

@@ -11,16 +11,12 @@ and a figure of the distributions.
 
 from runtime.studies.campaign.cli import main
 from runtime.studies.campaign.execute import (
-    _WORKER,
     benchmark_campaign,
     campaign_provenance,
     criterion_limits,
     execute,
     read_runs,
     run_campaign,
-    run_one,
-    run_values,
-    scenario_data,
 )
 from runtime.studies.campaign.file import (
     CAMPAIGN_KEYS,
@@ -44,6 +40,7 @@ from runtime.studies.campaign.report import (
     summarize,
     toml_value,
 )
+from runtime.studies.campaign.runs import _WORKER, run_one, run_values, scenario_data
 
 __all__ = [
     "BOUNDS",

@@ -16,8 +16,8 @@ from runtime.studies.campaign.file import METRICS, Campaign, CampaignError, load
 from runtime.studies.campaign.report import criterion_summary, plot_summary, status_line
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Command-line entry point."""
+def parser() -> CommandParser:
+    """The command line (``--help``)."""
     parser = CommandParser(
         "python -m runtime.campaign",
         __doc__,
@@ -44,9 +44,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--runs", type=int, default=None, help="number of runs instead of the file's runs"
     )
+    parser.add_argument(
+        "--batch",
+        type=int,
+        default=1,
+        metavar="R",
+        help="fly R runs at once in one loop, their agents in shared SIMD lanes, where they "
+        "share a structure (the paper and swinging families; 2 to 8; 1: each alone). Each "
+        "run's record is the one it has alone, but its wall time",
+    )
     parser.add_argument("--no-plots", action="store_true", help="skip the distributions figure")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point."""
+    args = parser().parse_args(argv)
     try:
         camp = load_campaign(args.campaign)
         if args.runs is not None:
@@ -55,6 +69,8 @@ def main(argv: list[str] | None = None) -> int:
             camp = Campaign(**{**camp.__dict__, "runs": args.runs})
         if args.workers < 1:
             raise CampaignError(f"--workers: expected a positive integer, got {args.workers}")
+        if not 1 <= args.batch <= 8:
+            raise CampaignError(f"--batch: expected 1 to 8 runs, got {args.batch}")
         Library()
     except (ScenarioError, LibraryError) as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -66,7 +82,9 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    summary = run_campaign(camp, out, args.workers, args.scheduler, args.resume, not args.quiet)
+    summary = run_campaign(
+        camp, out, args.workers, args.scheduler, args.resume, not args.quiet, args.batch
+    )
     if not args.no_plots:
         plot_summary(read_runs(out / "runs.jsonl"), out / "distributions.png",
                      summary["criterion"].get("limits"))  # fmt: skip

@@ -13,101 +13,18 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import fields
 from pathlib import Path
 
-import numpy as np
-
-from runtime.core.library import ROOT, Library, team_library
+from runtime.analysis.flight import batch_key
+from runtime.core.library import ROOT, Library, batch_library, team_library
 from runtime.scenario import (
     CriterionParams,
-    ScenarioError,
     read_scenario_data,
     scenario_from_data,
     set_value,
 )
-from runtime.studies.campaign.file import Campaign, draw, load_campaign
+from runtime.studies.campaign.batch import run_batch
+from runtime.studies.campaign.file import Campaign, load_campaign
 from runtime.studies.campaign.report import summarize
-
-_WORKER: dict = {}
-
-
-def run_one(campaign: Campaign, index: int) -> dict:
-    """Run ``index`` of the campaign; never raises for a bad draw or a diverged run."""
-    values = draw(campaign, scenario_data(campaign.scenario), index)
-    record = {"index": index, "seed": [campaign.seed, index], "values": values}
-    return record | run_values(
-        campaign.scenario,
-        values | campaign.fixed_values(),
-        campaign.duration_s,
-        campaign.record_every,
-    )
-
-
-def scenario_data(path: str) -> dict:
-    """A scenario file's data with its bases merged, parsed once per worker process."""
-    if "base" not in _WORKER:
-        _WORKER["base"] = {}
-    if path not in _WORKER["base"]:
-        _WORKER["base"][path] = read_scenario_data(Path(path))
-    return _WORKER["base"][path]
-
-
-def run_values(
-    scenario: str, values: dict, duration_s: float | None, record_every: int | None
-) -> dict:
-    """Fly ``scenario`` with ``values`` (dotted key -> value); status and flat metrics.
-
-    Never raises for bad values (status ``invalid``) or a diverged run.
-    """
-    from runtime.analysis.flight import fly
-
-    if "lib" not in _WORKER:
-        _WORKER["lib"] = Library()
-        _WORKER["teams"] = {}
-    data = copy.deepcopy(scenario_data(scenario))
-    for key, v in values.items():
-        set_value(data, key, v)
-    if record_every is not None:
-        set_value(data, "simulation.record_every", record_every)
-    try:
-        sc = scenario_from_data(data, Path(scenario), check_start=False)  # fly checks it
-        lib = _WORKER["lib"]
-        if sc.team_size is not None:  # a team's own library, loaded once per worker
-            key = (sc.kind, sc.team_size)
-            if key not in _WORKER["teams"]:
-                _WORKER["teams"][key] = team_library(*key)
-            lib = _WORKER["teams"][key]
-        run = fly(sc, lib, duration_s)
-    except ScenarioError as exc:
-        return {"status": "invalid", "error": str(exc), "metrics": {}}
-    m, wall = run.metrics, run.wall_s
-    lp = m["load_position_error"]
-    flat = {
-        "load_rms_m": lp["after_settle"]["rms_m"],
-        "load_max_m": lp["after_settle"]["max_m"],
-        "load_max_after_step_m": lp.get("after_mass_step", {}).get("max_m"),
-        "recovery_time_s": lp.get("recovery_time_s"),
-        "min_obstacle_distance_m": min(m["obstacle"]["min_distance_m"]),
-        "max_roll_pitch_rad": m["max_roll_pitch_rad"],
-        "thrust_max_n": m["thrust_range_n"][1],
-        "tension_z_min_n": m["tension_z_min_n"],
-        "estimates_max_abs": m["estimates"]["max_abs"],
-    }
-    swing = m.get("swing")
-    flat.update(
-        {
-            "swing_rms_m": swing and swing["rms_after_settle_m"],
-            "swing_residual_rms_m": swing and swing["residual_rms_after_settle_m"],
-            "slack_events": swing and sum(swing["slack_events"]),
-            "min_cable_tension_n": swing and min(swing["min_tension_n"]),
-        }
-    )
-    flat = {k: (None if v is None or not np.isfinite(v) else float(v)) for k, v in flat.items()}
-    return {
-        "status": m["status"],
-        "criterion_passed": m["criterion"]["passed"],
-        "criterion_checks": m["criterion"]["checks"],
-        "metrics": flat,
-        "wall_time_s": wall,
-    }
+from runtime.studies.campaign.runs import _WORKER, run_one, scenario_data
 
 
 def read_runs(path: Path) -> dict[int, dict]:
@@ -123,26 +40,38 @@ def read_runs(path: Path) -> dict[int, dict]:
     return runs
 
 
-def execute(campaign: Campaign, indices: list[int], workers: int, scheduler: str | None):
-    """Yield run results as they finish, on Dask, local processes, or in this process."""
+def execute(
+    campaign: Campaign, indices: list[int], workers: int, scheduler: str | None, batch: int = 1
+):
+    """Yield run results as they finish, on Dask, local processes, or in this process.
+
+    ``batch`` > 1: the unit of work is ``batch`` runs, flown in one loop where they share a
+    structure (``runtime.studies.campaign.batch.run_batch``).
+    """
+    if batch > 1:
+        units = [indices[k : k + batch] for k in range(0, len(indices), batch)]
+        work, args = run_batch, [(campaign, u, batch) for u in units]
+    else:
+        work, args = run_one, [(campaign, i) for i in indices]
+    many = batch > 1
     if scheduler:
         from distributed import Client
         from distributed import as_completed as dask_completed
 
         with Client(scheduler, timeout="30s") as client:
-            futures = client.map(run_one, [campaign] * len(indices), indices, pure=False)
+            futures = client.map(work, *zip(*args, strict=True), pure=False)
             for fut in dask_completed(futures):
-                yield fut.result()
+                yield from (fut.result() if many else [fut.result()])
         return
     if workers <= 1:
-        for i in indices:
-            yield run_one(campaign, i)
+        for a in args:
+            yield from (work(*a) if many else [work(*a)])
         return
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futures = [pool.submit(run_one, campaign, i) for i in indices]
+        futures = [pool.submit(work, *a) for a in args]
         for fut in as_completed(futures):
-            yield fut.result()
+            yield from (fut.result() if many else [fut.result()])
 
 
 def run_campaign(
@@ -152,8 +81,12 @@ def run_campaign(
     scheduler: str | None = None,
     resume: bool = False,
     progress: bool = True,
+    batch: int = 1,
 ) -> dict:
-    """Run every missing run of the campaign into ``out_dir``; returns the summary."""
+    """Run every missing run of the campaign into ``out_dir``; returns the summary.
+
+    ``batch``: runs flown together in one loop where they share a structure (1: alone).
+    """
     from tqdm import tqdm
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -168,6 +101,8 @@ def run_campaign(
     sc = scenario_from_data(read_scenario_data(Path(campaign.scenario)), Path(campaign.scenario))
     if sc.team_size is not None:  # built here once if missing, not by each worker at once
         team_library(sc.kind, sc.team_size)
+    if batch > 1 and batch_key(sc) is not None:
+        batch_library(sc.kind, batch)
     start = time.perf_counter()
     bar = tqdm(
         total=campaign.runs,
@@ -178,7 +113,7 @@ def run_campaign(
         dynamic_ncols=True,
     )
     with open(runs_path, "a") as f:
-        for rec in execute(campaign, todo, workers, scheduler):
+        for rec in execute(campaign, todo, workers, scheduler, batch):
             f.write(json.dumps(rec) + "\n")
             f.flush()
             done[rec["index"]] = rec
@@ -203,16 +138,19 @@ def criterion_limits(campaign: Campaign) -> dict[str, float]:
     return {f.name: float(getattr(sc.criterion, f.name)) for f in fields(CriterionParams)}
 
 
-def benchmark_campaign(n_runs: int, workers: int = 2, name: str = "robustness") -> dict:
+def benchmark_campaign(
+    n_runs: int, workers: int = 2, name: str = "robustness", batch: int = 1
+) -> dict:
     """Throughput of ``n_runs`` runs of 10 s of campaign ``name`` on local workers."""
     import tempfile
 
     camp = load_campaign(ROOT / "scenarios" / "campaigns" / f"{name}.toml")
     camp = Campaign(**{**camp.__dict__, "runs": n_runs, "duration_s": 10.0})
     with tempfile.TemporaryDirectory() as tmp:
-        s = run_campaign(camp, Path(tmp), workers, progress=False)
+        s = run_campaign(camp, Path(tmp), workers, progress=False, batch=batch)
     return {
         "campaign": name,
+        "batch": batch,
         "runs": n_runs,
         "duration_s": 10.0,
         "workers": workers,
