@@ -71,8 +71,8 @@ class BatchLoop:
         """
         n_macro = int(round(duration / self.dt))
         n_pad = -(-n_macro // self.k) * self.k
-        padded = [s._step_noise(b.noise, n_macro, n_pad) for s, b in zip(self.singles, self.runs,
-                                                                         strict=True)]  # fmt: skip
+        pairs = zip(self.singles, self.runs, strict=True)
+        padded = [single._step_noise(b.noise, n_macro, n_pad) for single, b in pairs]
         noisy = {flag for _, flag in padded}
         if len(noisy) != 1:
             raise ValueError("a batch's runs are all measured with errors, or all exactly")
@@ -80,6 +80,8 @@ class BatchLoop:
         name = f"{self.kind}_batch{len(self.runs)}" if noisy else (
             f"{self.kind}_noiseless_batch{len(self.runs)}")  # fmt: skip
         chunk = self.batch.function(f"{name}_chunk")
+        if chunk.inputs[1].shape[1] != self.k:  # the noise is padded to the runs' chunks
+            raise ValueError(f"{chunk.name}: {chunk.inputs[1].shape[1]} steps, not {self.k}")
         buf = {
             p.name: p.array()
             for p in chunk.inputs
