@@ -251,26 +251,12 @@ def team_library(kind: str, n_agents: int, build: bool = True) -> Library:
     minute) into its own hash-stamped folder: a stale library is never used. ``build=False``
     raises LibraryError instead.
     """
-    folder = team_directory(kind, n_agents)
-    try:
-        return Library(folder)
-    except LibraryError as exc:
-        if not build:
-            raise LibraryError(f"{exc} (make team KIND={kind} AGENTS={n_agents})") from None
-    print(
-        f"building {kind} for {n_agents} agents into {folder} (once; up to a minute) ...",
-        file=sys.stderr,
-        flush=True,
+    return _built_on_first_use(
+        team_directory(kind, n_agents),
+        ["team", "team-build", f"KIND={kind}", f"AGENTS={n_agents}"],
+        f"{kind} for {n_agents} agents",
+        build,
     )
-    cmd = ["make", "-s", "-j2", "--no-print-directory", "team-build", f"KIND={kind}"]
-    cmd.append(f"AGENTS={n_agents}")
-    cmd.append(f"PY={sys.executable}")
-    env = {**os.environ, "MAKEFLAGS": ""}
-    done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
-    if done.returncode != 0:
-        tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or ["no output"]
-        raise LibraryError(f"building {folder} failed ({' '.join(cmd)}): {tail[0]}")
-    return Library(folder)
 
 
 def batch_directory(kind: str, runs: int, generated: Path = GENERATED) -> Path:
@@ -284,16 +270,28 @@ def batch_library(kind: str, runs: int, build: bool = True) -> Library:
     As ``team_library``: generated and compiled here once into its own hash-stamped folder
     (``make batch-build FAMILY=kind RUNS=runs``); ``build=False`` raises LibraryError.
     """
-    folder = batch_directory(kind, runs)
+    return _built_on_first_use(
+        batch_directory(kind, runs),
+        ["batch-build", "batch-build", f"FAMILY={kind}", f"RUNS={runs}"],
+        f"{runs} runs of {kind} in one loop",
+        build,
+    )
+
+
+def _built_on_first_use(folder: Path, make: list[str], what: str, build: bool) -> Library:
+    """The library in ``folder``, or built there once by ``make`` and then loaded.
+
+    ``make``: the make target a user runs, the target this runs, and their variables.
+    """
+    user_target, target, *variables = make
     try:
         return Library(folder)
     except LibraryError as exc:
         if not build:
-            raise LibraryError(f"{exc} (make batch-build FAMILY={kind} RUNS={runs})") from None
-    print(f"building {runs} runs of {kind} in one loop into {folder} (once) ...",
-          file=sys.stderr, flush=True)  # fmt: skip
-    cmd = ["make", "-s", "-j2", "--no-print-directory", "batch-build", f"FAMILY={kind}"]
-    cmd += [f"RUNS={runs}", f"PY={sys.executable}"]
+            raise LibraryError(f"{exc} (make {user_target} {' '.join(variables)})") from None
+    print(f"building {what} into {folder} (once; up to a minute) ...", file=sys.stderr, flush=True)
+    cmd = ["make", "-s", "-j2", "--no-print-directory", target, *variables]
+    cmd.append(f"PY={sys.executable}")
     env = {**os.environ, "MAKEFLAGS": ""}
     done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
     if done.returncode != 0:
