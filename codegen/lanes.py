@@ -70,9 +70,6 @@ typedef long long {i} __attribute__((vector_size({8 * lanes})));
 """
 
 
-#: The two-lane prelude (the paper's agents).
-PRELUDE = prelude(2)
-
 #: Compiler macros of the vector extensions, widest first, and the lanes each fills.
 _TARGETS = (("__AVX512F__", 8), ("__AVX__", 4))
 
