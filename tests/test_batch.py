@@ -36,8 +36,8 @@ DRAWS = [
 ]  # fmt: skip
 
 
-def _build(folder: Path, lanes: int | None) -> Library:
-    cmd = [sys.executable, "-m", "codegen", "--kind", "paper", "--runs", str(RUNS)]
+def _build(folder: Path, lanes: int | None, kind: str = "paper") -> Library:
+    cmd = [sys.executable, "-m", "codegen", "--kind", kind, "--runs", str(RUNS)]
     cmd += ["--out", str(folder)] + ([] if lanes is None else ["--lanes", str(lanes)])
     subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True)
     subprocess.run(["make", "-s", "lib", f"GEN={folder}"], cwd=ROOT, check=True,
@@ -45,8 +45,15 @@ def _build(folder: Path, lanes: int | None) -> Library:
     return Library(folder)
 
 
-def _chunk_inputs(sc, lib: Library, k: int) -> dict[str, np.ndarray]:
-    """One run's inputs of ``paper_chunk`` for its first ``k`` steps (as the engine fills them)."""
+def noise_rows(chunk) -> int:
+    """The rows of a chunk's noise input (0 for an exact-measurement chunk)."""
+    ports = {q.name: q for q in chunk.inputs}
+    return ports["noise"].shape[0] if "noise" in ports else 0
+
+
+def _chunk_inputs(sc, lib: Library, chunk) -> dict[str, np.ndarray]:
+    """One run's inputs of its family's ``chunk`` (as the engine fills them)."""
+    k = chunk.inputs[1].shape[1]
     dt = sc.simulation.dt_s
     params = sc.param_arrays(lib.parameter_fields)
     t_half = np.arange(2 * k + 1) * (dt / 2)
@@ -57,24 +64,36 @@ def _chunk_inputs(sc, lib: Library, k: int) -> dict[str, np.ndarray]:
         "dt": np.array([dt]),
         "load_ref_half_steps": sc.trajectory.evaluate(t_half).T,
         "wind_half_steps": stacked([a.wind for a in sc.agents], t_half, rate=False)[0].T,
-        "noise": np.zeros((18, k)) if noise is None else noise.T,
+        "noise": np.zeros((noise_rows(chunk), k)) if noise is None else noise.T,
         **params,
     }
 
 
-@pytest.mark.parametrize("lanes", [None, 4])
-def test_each_run_of_a_batch_is_bit_identical_to_the_run_alone(tmp_path, lanes):
+#: family, its scenario, measured with errors, lanes (None: the widest the machine has)
+CASES = [
+    ("paper", "paper.toml", True, None),
+    ("paper", "paper.toml", True, 4),
+    ("paper", "paper.toml", False, None),  # the state is the agents' alone: passed whole
+    ("swing", "paper_swing.toml", True, None),  # the payload's states between the runs'
+]
+
+
+@pytest.mark.parametrize(("kind", "scenario", "noisy", "lanes"), CASES)
+def test_each_run_of_a_batch_is_bit_identical_to_the_run_alone(
+    tmp_path, kind, scenario, noisy, lanes
+):
     lib = Library()
-    single = lib.function("paper_chunk")
-    k = single.inputs[1].shape[1]
-    runs = [_chunk_inputs(load_scenario(ROOT / "scenarios" / "paper.toml", d), lib, k)
+    name = kind if noisy else f"{kind}_noiseless"
+    single = lib.function(f"{name}_chunk")
+    assert ("noise" in [q.name for q in single.inputs]) == noisy
+    runs = [_chunk_inputs(load_scenario(ROOT / "scenarios" / scenario, d), lib, single)
             for d in DRAWS]  # fmt: skip
-    batch_lib = _build(tmp_path / "batch", lanes)
+    batch_lib = _build(tmp_path / "batch", lanes, kind)
     groups = batch_lib.manifest["lanes"]["groups"]
     assert sorted(a for g in groups for a in dict.fromkeys(g)) == list(range(2 * RUNS))
     if lanes == 4:
         assert groups == [[0, 1, 2, 3], [4, 5, 6, 7]]
-    batch = batch_lib.function(f"paper_batch{RUNS}_chunk")
+    batch = batch_lib.function(f"{name}_batch{RUNS}_chunk")
     stacked_in = {}
     for port in batch.inputs:
         values = [r[port.name] for r in runs]

@@ -89,9 +89,6 @@ def _batch_rhs(
         given = {
             "x": ca.reshape(run["x"][: cl.N_AGENT * n], cl.N_AGENT, n),
             **{k: c[k] for k in per_agent_keys[1:] if k in c},
-            **{k: run[k] for k in ("uav", "limits", "arm", "arm_nominal", "ctrl")},
-            "wind": ins["wind"][:, n * r : n * (r + 1)],
-            **({"noise": noise[: cl.N_NOISE, :]} if noisy else {}),
             # each lane its own run's: repeated for the run's agents
             **{k: ca.repmat(run[k], 1, n) for k in ("world", "obstacle")},
         }
@@ -104,15 +101,29 @@ def _batch_rhs(
             tail.append(c["filter_rate"])
         extras.append(tail)
     per_agent = {k: ca.horzcat(*v) for k, v in columns.items()}
+    # already one column per agent of every run, run-major: handed on whole, as slicing
+    # them by run and joining the slices again costs a copy of each (the controller's 96
+    # gains per agent) in every stage, measured
+    per_agent.update({k: ins[k] for k in ("uav", "limits", "arm", "arm_nominal", "ctrl")})
+    agents_only = n_x == cl.N_AGENT * n  # no payload or filter states: x is the agents'
+    if agents_only:
+        per_agent["x"] = ca.reshape(ins["x"], cl.N_AGENT, n * runs)
+    per_agent["wind"] = ins["wind"]
+    if noisy:
+        rows = ins["noise"]
+        per_agent["noise"] = rows if plant.noise_rows == cl.N_NOISE else rows[: cl.N_NOISE, :]
     parts = []
     for group in lane_groups(n * runs, widest):
-        out = lanes[len(group)](**{k: v[:, group] for k, v in per_agent.items()})["x_dot"]
+        whole = group == list(range(n * runs))
+        out = lanes[len(group)](
+            **{k: v if whole else v[:, group] for k, v in per_agent.items()}
+        )["x_dot"]
         kept = len(dict.fromkeys(group))
         parts.append(out if kept == len(group) else out[:, :kept])
     agents = ca.horzcat(*parts)
-    x_dot = ca.vertcat(
+    x_dot = ca.vec(agents) if agents_only else ca.vertcat(
         *[ca.vertcat(ca.vec(agents[:, n * r : n * (r + 1)]), *extras[r]) for r in range(runs)]
-    )
+    )  # fmt: skip
     name = f"{_name(plant, runs, noisy)}_rhs"
     return ca.Function(name, list(ins.values()), [x_dot], list(ins), ["x_dot"])
 
@@ -131,9 +142,11 @@ def _batch_step(rhs: ca.Function, plant: Plant, runs: int, noisy: bool) -> ca.Fu
     }
     events = ca.MX.sym("events", EVENTS.size, runs)
     params = _batch_params(plant, runs)
-    at_t = [_with_events(plant.plant, _run_params(plant, params, r), events[:, r], t)
-            for r in range(runs)]  # fmt: skip
-    args = {k: ca.horzcat(*[a[k] for a in at_t]) for k in params}
+    by_run = [_run_params(plant, params, r) for r in range(runs)]
+    at_t = [_with_events(plant.plant, p, events[:, r], t) for r, p in enumerate(by_run)]
+    # the parameters an event does not change are handed on whole (no copy per step)
+    args = {k: params[k] if all(a[k] is p[k] for a, p in zip(at_t, by_run, strict=True))
+            else ca.horzcat(*[a[k] for a in at_t]) for k in params}  # fmt: skip
     if noisy:
         args["noise"] = ca.reshape(exo["noise"], plant.noise_rows, n * runs)
 

@@ -119,10 +119,15 @@ class BatchLoop:
         t_half = np.arange(2 * first, 2 * (first + k) + 1) * (self.dt / 2)
         buf["t"].reshape(-1)[:] = np.arange(first, first + k) * self.dt
         n_ref = buf["load_ref_half_steps"].shape[0] // len(self.runs)
+        refs = buf["load_ref_half_steps"]
+        done = {}  # a trajectory shared by runs (a campaign's) is evaluated once
         for r, b in enumerate(self.runs):
-            b.trajectory.evaluate(
-                t_half, out=buf["load_ref_half_steps"][n_ref * r : n_ref * (r + 1)].T
-            )
+            rows = refs[n_ref * r : n_ref * (r + 1)]
+            if id(b.trajectory) in done:
+                rows[:] = done[id(b.trajectory)]
+            else:
+                b.trajectory.evaluate(t_half, out=rows.T)
+                done[id(b.trajectory)] = rows
         winds = [w for b in self.runs for w in b.winds]
         stacked(winds, t_half, rate=False, out=buf["wind_half_steps"].T)
         if noises is not None:

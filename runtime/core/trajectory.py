@@ -52,6 +52,9 @@ class Waypoints:
             raise ValueError("waypoints need times (n,) and poses (n, 5)")
         if t.size < 1 or t[0] != 0.0 or np.any(np.diff(t) <= 0):
             raise ValueError("waypoint times must start at 0 and increase strictly")
+        # read-only: one Waypoints is shared by the scenarios built from the same table
+        t, p = t.copy(), p.copy()
+        t.flags.writeable = p.flags.writeable = False
         object.__setattr__(self, "times_s", t)
         object.__setattr__(self, "poses", p)
         # per number n of profiles (pose, rate, acceleration, ...) and segment, the (n, 5 n)

@@ -76,28 +76,53 @@ def _check_number(file: Path, key: str, value, name: str, kind: type):
         _fail(file, key, f"expected a number, got {_kind_of(value)} {value!r}")
     if kind is int and not isinstance(value, int):
         _fail(file, key, f"expected an integer, got {value!r}")
-    unbounded_ok = name.endswith(("_max_n", "_max_n_m", "_max_m", "_max_abs"))  # limits
+    unbounded_ok, positive, non_negative = _sign_rules(name)
     if math.isnan(value) or value == -math.inf or (value == math.inf and not unbounded_ok):
         _fail(file, key, f"must be finite, got {value!r}")
-    if "_hat" not in name and "products" not in name:  # estimates, products of inertia: free
-        if any(p in name for p in _POSITIVE) and value <= 0:
-            _fail(file, key, f"must be > 0, got {value!r}")
-        if any(p in name for p in _NON_NEGATIVE) and value < 0:
-            _fail(file, key, f"must be >= 0, got {value!r}")
+    if positive and value <= 0:
+        _fail(file, key, f"must be > 0, got {value!r}")
+    if non_negative and value < 0:
+        _fail(file, key, f"must be >= 0, got {value!r}")
     return kind(value)
 
 
-def _convert(file: Path, key: str, name: str, value, hint):
+@functools.cache
+def _sign_rules(name: str) -> tuple[bool, bool, bool]:
+    """A number key's rules from its name: may be +inf, must be > 0, must be >= 0.
+
+    Once per name (a campaign checks every key of a scenario per run).
+    """
+    unbounded_ok = name.endswith(("_max_n", "_max_n_m", "_max_m", "_max_abs"))  # limits
+    free = "_hat" in name or "products" in name  # estimates, products of inertia: free
+    positive = not free and any(p in name for p in _POSITIVE)
+    non_negative = not free and any(p in name for p in _NON_NEGATIVE)
+    return unbounded_ok, positive, non_negative
+
+
+@functools.cache
+def _hint_parts(hint) -> tuple:
+    """``typing``'s view of a field's type, once per type.
+
+    Its origin, its arguments, and the one non-None argument of an optional that is not a
+    dataclass (else None).
+    """
     origin = typing.get_origin(hint)
-    optional = [a for a in typing.get_args(hint) if a is not type(None)]
-    if (
+    args = typing.get_args(hint)
+    optional = [a for a in args if a is not type(None)]
+    plain = (
         origin in (typing.Union, types.UnionType)
         and len(optional) == 1
         and not (dataclasses.is_dataclass(optional[0]))
-    ):  # ``float | None``: unset means "the scenario's own value"; TOML has no None
-        return _convert(file, key, name, value, optional[0])
+    )
+    return origin, args, optional[0] if plain else None
+
+
+def _convert(file: Path, key: str, name: str, value, hint):
+    origin, args, optional = _hint_parts(hint)
+    if optional is not None:
+        # ``float | None``: unset means "the scenario's own value"; TOML has no None
+        return _convert(file, key, name, value, optional)
     if origin is tuple:
-        args = typing.get_args(hint)
         if not isinstance(value, list):
             _fail(file, key, f"expected a list, got {value!r}")
         if len(args) == 2 and args[1] is Ellipsis:
@@ -127,12 +152,18 @@ def _type_hints(cls) -> dict:
     return typing.get_type_hints(cls)
 
 
+@functools.cache
+def _field_names(cls) -> tuple[str, ...]:
+    """The dataclass's field names, once per class."""
+    return tuple(f.name for f in dataclasses.fields(cls))
+
+
 def build(cls, table, file: Path, prefix: str):
     """A dataclass ``cls`` from a TOML table, checking every key."""
     if not isinstance(table, dict):
         _fail(file, prefix, f"expected a table, got {table!r}")
     hints = _type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls)}
+    fields = _field_names(cls)
     kwargs = {}
     for key, value in table.items():
         path = f"{prefix}.{key}" if prefix else key

@@ -112,8 +112,31 @@ def check_geometry(sc: Scenario, fail, agent_key) -> list[str]:
     return warnings
 
 
+#: ``end_effector_accelerations`` by what it reads: a campaign's runs draw masses and gains,
+#: rarely the path, and its 1-2 ms (measured) are then spent once
+_ACCELERATIONS: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
 def end_effector_accelerations(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
-    """Times (n,) and each end-effector reference's acceleration (n, N, 3) from (6).
+    """Times (n,) and each end-effector reference's acceleration (n, N, 3) from (6), read-only.
+
+    Kept by what it reads (the path, the horizon, the bar's length or the attachments).
+    """
+    tr = sc.trajectory
+    shape = tuple(map(tuple, sc.team_payload.attach_m)) if sc.plant == "team" else sc.load.length_m
+    key = (tr.times_s.tobytes(), tr.poses.tobytes(), tr.profile, sc.simulation.duration_s,
+           sc.plant, shape)  # fmt: skip
+    if key not in _ACCELERATIONS:
+        if len(_ACCELERATIONS) >= 64:
+            _ACCELERATIONS.clear()
+        t, acc = _end_effector_accelerations(sc)
+        t.flags.writeable = acc.flags.writeable = False
+        _ACCELERATIONS[key] = (t, acc)
+    return _ACCELERATIONS[key]
+
+
+def _end_effector_accelerations(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """``end_effector_accelerations``, computed.
 
     ``e_i = p -/+ (l / 2) d(alpha, beta) + const``: the load centre's acceleration plus
     the bar's end's, the latter by central differences of ``d`` on the sample grid. A

@@ -24,12 +24,11 @@ from __future__ import annotations
 
 import json
 import math
-import multiprocessing
 import os
 import sys
 import time
 import tomllib
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -56,6 +55,7 @@ from runtime.studies.campaign import (
     run_values,
     scenario_data,
 )
+from runtime.studies.pool import worker_pool
 
 SEARCH_KEYS = ("name", "description", "runs", "seed", "scenarios", "fixed", "parameters",
                "objective", "constraints", "record_every", "refine")  # fmt: skip
@@ -304,8 +304,7 @@ def _execute(search: Search, indices: list[int], workers: int, around: dict | No
         for i in indices:
             yield evaluate(search, i, around)
         return
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    with worker_pool(workers) as pool:
         futures = [pool.submit(evaluate, search, i, around) for i in indices]
         for fut in as_completed(futures):
             yield fut.result()

@@ -7,9 +7,8 @@ from __future__ import annotations
 
 import copy
 import json
-import multiprocessing
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import fields
 from pathlib import Path
 
@@ -25,6 +24,7 @@ from runtime.studies.campaign.batch import run_batch
 from runtime.studies.campaign.file import Campaign, load_campaign
 from runtime.studies.campaign.report import summarize
 from runtime.studies.campaign.runs import _WORKER, run_one, scenario_data
+from runtime.studies.pool import worker_pool
 
 
 def read_runs(path: Path) -> dict[int, dict]:
@@ -67,8 +67,7 @@ def execute(
         for a in args:
             yield from (work(*a) if many else [work(*a)])
         return
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    with worker_pool(workers) as pool:
         futures = [pool.submit(work, *a) for a in args]
         for fut in as_completed(futures):
             yield from (fut.result() if many else [fut.result()])
