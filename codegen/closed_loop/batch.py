@@ -115,9 +115,9 @@ def _batch_rhs(
     parts = []
     for group in lane_groups(n * runs, widest):
         whole = group == list(range(n * runs))
-        out = lanes[len(group)](
-            **{k: v if whole else v[:, group] for k, v in per_agent.items()}
-        )["x_dot"]
+        out = lanes[len(group)](**{k: v if whole else v[:, group] for k, v in per_agent.items()})[
+            "x_dot"
+        ]
         kept = len(dict.fromkeys(group))
         parts.append(out if kept == len(group) else out[:, :kept])
     agents = ca.horzcat(*parts)
