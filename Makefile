@@ -71,9 +71,10 @@ RUN_MINUTES := 2
 TEAMS ?= team_load_aware-3 team_load_aware-4 team_load_aware-6 team_load_aware-2 team-2
 AGENTS ?= 3
 KIND ?= team_load_aware
-# a team's records (one file of 1-3 MB) at -O0: 3x faster to compile than at -O1, and no
-# slower runs or campaigns, measured (the records run beside the loop, every 10th step)
-OPT_TEAM_RECORDS ?= -O0
+# a team's records (one file of 1-3 MB) at -O1, as the main library's: at -O0 they compile
+# in half the time (5 s against 12 s for four agents) but took 21 % of a four-agent run's
+# samples against 10 % (perf), and a campaign of the four-agent box ran 15 % slower, measured
+OPT_TEAM_RECORDS ?= -O1
 team: $(VENV)/.installed
 	@$(MAKE) --no-print-directory -j2 team-build
 
