@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -62,6 +64,11 @@ def test_benchmark_short_run(tmp_path):
         assert row["final_state_max_diff"] <= 1e-12
         assert row["bare_c_loop"]["us_per_step_per_agent"] > 0
     assert teams["2"]["bare_c_loop"]["cost_per_agent_vs_first"] == 1.0
+    # against the paper loops of the same run: (b)'s time per step and agent
+    steps = round(rows["b_bare_c_loop"]["horizon_s"] / report["dt_s"])
+    paper = 1e6 * rows["b_bare_c_loop"]["median_s"] / steps / 2
+    b3 = teams["3"]["bare_c_loop"]
+    assert b3["cost_per_agent_vs_paper"] == pytest.approx(b3["us_per_step_per_agent"] / paper)
     # (h): the package's step timed in the software-in-the-loop program, both precisions
     package = report["package"]
     assert package["agent_steps_per_repetition"] == 24000

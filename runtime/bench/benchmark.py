@@ -7,7 +7,7 @@ On the paper scenario, in one process, the median of ``--reps`` repetitions of
 (c) the same step evaluated by CasADi's interpreter, called from Python per step;
 (d) ``scipy.integrate.solve_ivp`` (RK45) over the generated right-hand side;
 (e), (f): (a) and (b) on the swinging plant (``--swing-scenario``);
-(g): (a) and (b) for teams of N agents (``--team-sizes``, ``team_scenario``), a plate or
+(g): (a) and (b) for teams of N agents (``--team-sizes``, ``teams.team_scenario``), a plate or
      a triangle of the same load per agent, and the cost per agent and step;
 (h): one agent's step of the controller package (``generated/package/paper``) in double
      and in single precision, timed in C inside the software-in-the-loop program
@@ -38,10 +38,11 @@ import numpy as np
 from runtime.analysis.flight import initial_state
 from runtime.bench.bench_loop import bare_c_driver, interleaved, median, step_inputs, step_name
 from runtime.bench.history import ReportError, comparison_lines, machine, read_report
-from runtime.core.library import GENERATED, ROOT, Library, team_library
+from runtime.bench.teams import bench_teams, per_agent_vs_paper
+from runtime.core.library import GENERATED, ROOT, Library
 from runtime.core.wind import stacked
 from runtime.io.cli import CommandParser
-from runtime.scenario import DEFAULT_SCENARIO, load_scenario, read_scenario_data, scenario_from_data
+from runtime.scenario import DEFAULT_SCENARIO, load_scenario
 
 
 #: flags of the small driver of (b); the library it links is the one `make codegen` built
@@ -103,55 +104,6 @@ def bench_solve_ivp(lib, sc, params, x0, horizon, reps) -> tuple[list[float], in
         times.append(time.perf_counter() - start)
         nfev = int(sol.nfev)
     return times, nfev
-
-
-def team_scenario(n: int, horizon: float):
-    """The benchmark's team of ``n``: ``scenarios/team/six.toml`` with ``n`` agents.
-
-    A bar (2), a triangle (3) or a 2 m x 1.2 m plate (4, 6, 8), 0.1 kg per agent, so each
-    agent carries what it carries in the team scenarios; the load-aware references.
-    """
-    path = ROOT / "scenarios" / "team" / "six.toml"
-    data = read_scenario_data(path)
-    data["agents"]["count"] = n
-    shapes = {2: {"kind": "bar", "length_m": 2.0}, 3: {"kind": "triangle", "side_m": 1.6}}
-    payload = {k: v for k, v in data["payload"].items() if k not in ("kind", "size_m")}
-    payload.update(shapes.get(n, {"kind": "plate", "size_m": [2.0, 1.2]}))
-    payload["mass_kg"] = 0.1 * n
-    data["payload"] = payload
-    data["events"] = {"load_mass_after_kg": 0.15 * n, "load_mass_step_time_s": 40.0}
-    return scenario_from_data(data, path, horizon)
-
-
-def bench_teams(sizes: list[int], horizon: float, reps: int, work: Path) -> dict:
-    """(g): the simulate loop and the bare C loop for each team size, interleaved."""
-    out = {}
-    for n in sizes:
-        sc = team_scenario(n, horizon)
-        lib = team_library(sc.kind, n)
-        params = sc.param_arrays(lib.parameter_fields)
-        x0 = initial_state(sc, lib, params)
-        n_steps = int(round(horizon / sc.simulation.dt_s))
-        driver, _ = bare_c_driver(lib, sc, params, x0, n_steps, work)
-        print(f"(g): a team of {n}, {reps + 1} repetitions of {horizon:g} s ...", flush=True)
-        ta, tb, res, xb = interleaved(sc, lib, horizon, driver, reps)
-        row = {"agents": n, "horizon_s": horizon, "steps": n_steps}
-        for name, times in (("simulate_loop", ta), ("bare_c_loop", tb)):
-            med = median(times)
-            row[name] = {
-                "times_s": times,
-                "median_s": med,
-                "real_time_factor": horizon / med,
-                "us_per_step_per_agent": 1e6 * med / n_steps / n,
-            }
-        row["final_state_max_diff"] = float(np.abs(xb - res.x[-1]).max())
-        out[str(n)] = row
-    first = out[str(sizes[0])]
-    for row in out.values():
-        for name in ("simulate_loop", "bare_c_loop"):
-            cost, ref = row[name]["us_per_step_per_agent"], first[name]["us_per_step_per_agent"]
-            row[name]["cost_per_agent_vs_first"] = cost / ref
-    return out
 
 
 def bench_package(reps: int) -> dict:
@@ -411,7 +363,8 @@ def _print_report(report: dict, rows: dict, args, sc) -> None:
                 f"    N = {n}: {a['real_time_factor']:7.1f}x {b['real_time_factor']:7.1f}x   "
                 f"{a['us_per_step_per_agent']:6.2f} {b['us_per_step_per_agent']:6.2f}   "
                 f"(vs N = {sizes[0]}: {a['cost_per_agent_vs_first']:.2f}, "
-                f"{b['cost_per_agent_vs_first']:.2f})"
+                f"{b['cost_per_agent_vs_first']:.2f}; vs the paper loop: "
+                f"{a['cost_per_agent_vs_paper']:.2f}, {b['cost_per_agent_vs_paper']:.2f})"
             )
     print(
         f"  (h) package step, one agent: double {package['double']['median_step_us']:.3f} us, "
@@ -448,6 +401,7 @@ def main(argv: list[str] | None = None) -> int:
     n_steps = int(round(horizon / sc.simulation.dt_s))
     rows, teams, package, t_gen, t_cc = _loops(args, lib, sc, params, x0, horizon, n_steps)
     _ratios(rows)
+    per_agent_vs_paper(teams, rows, n_steps, len(sc.agents))
     report = {
         "machine": machine(),
         "scenario": str(sc.path),
