@@ -28,7 +28,7 @@ FLAGS_STAMP := $(BUILD)/.flags
 FLAGS_LINE := $(CC) $(CFLAGS) $(OPT) (and $(OPT_COLD) for $(notdir $(COLD)))
 
 
-.PHONY: help venv codegen team team-build batch-build lib check-cc test run animate bench compare docs-compare main-lib lint mutate clean FORCE \
+.PHONY: help venv codegen team team-build batch-build adjoint-build lib check-cc test run animate bench compare docs-compare main-lib lint mutate clean FORCE \
 	sil sil-build mcu mcu-toolchain
 
 help:
@@ -96,6 +96,12 @@ batch-build:
 	@echo "generating $(RUNS) runs of $(FAMILY) in one loop ..."
 	@$(PY) -m codegen --if-stale --runs $(RUNS) --kind $(FAMILY) --out $(GEN)/batch/$(FAMILY)-r$(RUNS)
 	@$(MAKE) --no-print-directory lib GEN=$(GEN)/batch/$(FAMILY)-r$(RUNS)
+
+# the gradient of a run's cost for a main family (runtime/core/adjoint.py), built on first use
+adjoint-build:
+	@echo "generating the gradient of $(FAMILY)'s runs ..."
+	@$(PY) -m codegen --if-stale --adjoint --kind $(FAMILY) --out $(GEN)/adjoint/$(FAMILY)
+	@$(MAKE) --no-print-directory lib GEN=$(GEN)/adjoint/$(FAMILY)
 
 lib: check-cc $(GEN)/libacm.so
 

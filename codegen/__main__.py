@@ -192,8 +192,18 @@ def _write_sources(out_dir: Path, groups_: dict[str, list[ca.Function]], digest:
     return entries
 
 
-def _target(team: int | None, kind: str, widest: int | None, runs: int | None) -> dict:
+def _target(
+    team: int | None, kind: str, widest: int | None, runs: int | None, adjoint: bool = False
+) -> dict:
     """What a library holds: its C files' Functions, families, agents per run, lanes."""
+    if adjoint:  # the gradient of a run's cost (closed_loop.adjoint)
+        return {
+            "groups": {"adjoint_loop": closed_loop.adjoint_functions(kind)},
+            "kinds": {kind: closed_loop.KINDS[kind]},
+            "n": closed_loop.PAPER_AGENTS,
+            "lane_agents": closed_loop.PAPER_AGENTS,
+            "lanes": (2, "the paper's two agents fill one pair"),
+        }
     if runs is not None:  # several runs of a main family in one loop
         widest, why = team_lanes(widest)
         return {
@@ -224,6 +234,7 @@ def generate(
     kind: str = "team_load_aware",
     widest: int | None = None,
     runs: int | None = None,
+    adjoint: bool = False,
 ) -> dict:
     """Write the C files and the manifest into ``out_dir``; return the manifest.
 
@@ -232,15 +243,16 @@ def generate(
     its agents in up to ``widest`` SIMD lanes (default: the widest the compiler's target
     holds, ``lanes.widest_lanes``; the main library's two agents are one pair). ``runs``:
     instead, ``runs`` runs of the main family ``kind`` (``closed_loop.BATCH_KINDS``) in one
-    loop, their agents sharing the lanes (``closed_loop.batch``).
+    loop, their agents sharing the lanes (``closed_loop.batch``). ``adjoint``: instead, the
+    gradient of a run's cost for the main family ``kind`` (``closed_loop.adjoint``).
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     files = hashed_files(ROOT)
     digest = source_hash(ROOT, files)
-    target = _target(team, kind, widest, runs)
+    target = _target(team, kind, widest, runs, adjoint)
     groups_, kinds, n = target["groups"], target["kinds"], target["n"]
     widest, why = target["lanes"]
-    main_library = team is None and runs is None
+    main_library = team is None and runs is None and not adjoint
     entries = _write_sources(out_dir, groups_, digest)
     manifest = {
         "generated_by": "make codegen",
@@ -255,6 +267,7 @@ def generate(
         "hashed_files": files,
         "team": None if team is None else {"agents": team, "kind": kind},
         "batch": None if runs is None else {"runs": runs, "kind": kind},
+        "adjoint": {"kind": kind} if adjoint else None,
         "lanes": {
             "widest": widest,
             "chosen_by": why,
@@ -300,7 +313,12 @@ def write_interpreted(out_dir: Path, groups_: dict[str, list[ca.Function]]) -> d
 
 
 def up_to_date(
-    out_dir: Path, team: int | None, kind: str, widest: int | None = None, runs: int | None = None
+    out_dir: Path,
+    team: int | None,
+    kind: str,
+    widest: int | None = None,
+    runs: int | None = None,
+    adjoint: bool = False,
 ) -> bool:
     """Whether ``out_dir`` already holds what ``generate`` would write.
 
@@ -327,6 +345,7 @@ def up_to_date(
         or manifest.get("hashed_files") != files
         or manifest.get("team") != want_team
         or manifest.get("batch") != want_batch
+        or manifest.get("adjoint") != ({"kind": kind} if adjoint else None)
         or (chosen and manifest.get("lanes", {}).get("widest") != team_lanes(widest)[0])
     ):
         return False
@@ -337,8 +356,8 @@ def up_to_date(
     return all((out_dir / name).exists() for name in named)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Command-line entry point."""
+def _parser() -> argparse.ArgumentParser:
+    """The command line's options."""
     parser = argparse.ArgumentParser(prog="python -m codegen", description=__doc__)
     parser.add_argument(
         "--out",
@@ -368,6 +387,12 @@ def main(argv: list[str] | None = None) -> int:
         "their agents in shared SIMD lanes (2 to 8)",
     )
     parser.add_argument(
+        "--adjoint",
+        action="store_true",
+        help="a gradient library: the cost of a run of the family --kind (paper or swing) "
+        "and its reverse-mode derivative, chunk by chunk",
+    )
+    parser.add_argument(
         "--if-stale",
         action="store_true",
         help="do nothing when the folder's manifest already holds the sources' hash and "
@@ -381,10 +406,26 @@ def main(argv: list[str] | None = None) -> int:
         help="a team library's widest SIMD lanes (default: the widest the compiler's target "
         "holds in one register: 8 with AVX-512, 4 with AVX, else 2)",
     )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point."""
+    parser = _parser()
     args = parser.parse_args(argv)
     if args.agents is not None and not 2 <= args.agents <= closed_loop.MAX_AGENTS:
         parser.error(f"--agents: expected 2 to {closed_loop.MAX_AGENTS}, got {args.agents}")
-    if args.runs is not None:
+    if args.adjoint:
+        if (
+            args.agents is not None
+            or args.runs is not None
+            or (args.kind not in closed_loop.ADJOINT_KINDS)
+        ):
+            parser.error(
+                f"--adjoint: needs --kind {' or '.join(closed_loop.ADJOINT_KINDS)}, "
+                "no --agents or --runs"
+            )
+    elif args.runs is not None:
         if args.agents is not None or args.kind not in closed_loop.BATCH_KINDS:
             parser.error(
                 f"--runs: needs --kind {' or '.join(closed_loop.BATCH_KINDS)}, no --agents"
@@ -397,11 +438,12 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(
             f"--kind {args.kind}: a team's family is one of {', '.join(closed_loop.TEAM_KINDS)}"
         )
-    if args.if_stale and up_to_date(args.out, args.agents, args.kind, args.lanes, args.runs):
+    chosen = (args.out, args.agents, args.kind, args.lanes, args.runs, args.adjoint)
+    if args.if_stale and up_to_date(*chosen):
         print(f"codegen: {args.out} is up to date with symbolic/ and codegen/")
         return 0
     start = time.perf_counter()
-    manifest = generate(args.out, args.agents, args.kind, args.lanes, args.runs)
+    manifest = generate(*chosen)
     n = len(manifest["functions"])
     print(f"codegen: {n} functions -> {args.out} in {time.perf_counter() - start:.1f} s")
     return 0

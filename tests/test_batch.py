@@ -17,6 +17,7 @@ import pytest
 
 from runtime.analysis.flight import fly, fly_batch, initial_state, measurement_noise
 from runtime.core.library import Library
+from runtime.core.trajectory import Waypoints
 from runtime.core.wind import stacked
 from runtime.scenario import load_scenario
 
@@ -139,6 +140,11 @@ def test_fly_batch_gives_each_run_as_flown_alone(batch_lib):
         load_scenario(ROOT / "scenarios" / "paper.toml", [*d, "simulation.duration_s=2.5"])
         for d in NOISY
     ]
+    # runs 1, 3 and 4 share one trajectory (as a campaign's runs: sampled once); run 2 has
+    # its own, the waypoints 0.1 m further along y
+    tr = scenarios[1].trajectory
+    assert all(sc.trajectory is tr for sc in scenarios)
+    scenarios[1].trajectory = Waypoints(tr.times_s, tr.poses + [0, 0.1, 0, 0, 0], tr.profile)
     batch = fly_batch(scenarios, batch_lib)
     timing = {"wall_time_s", "real_time_factor"}
     for r, (sc, got) in enumerate(zip(scenarios, batch, strict=True)):

@@ -68,3 +68,24 @@ def test_minimum_crackle_jerk_and_snap_are_continuous_at_the_waypoints():
             smooth = np.subtract(*smooth_traj.evaluate([t + eps, t - eps], derivatives=4)[:, cols])
             assert np.abs(jump).max() > 1e-3
             assert np.abs(smooth).max() <= 1e-2 * np.abs(jump).max()
+
+
+def test_a_table_is_built_once_and_its_waypoints_cannot_be_written():
+    """The scenario reader keeps the Waypoints of a trajectory table it has built (a
+    campaign's runs share one); a table that differs in its pace or its profile is its own."""
+    from pathlib import Path
+
+    from runtime.scenario.read import _trajectory
+
+    table = {"times_s": [0.0, 2.0, 5.0], "poses": [[0, 0, 1, 0, 0], [1, 0, 1, 0, 0.1],
+                                                   [1, 2, 1.5, 0.1, 0]]}  # fmt: skip
+    file = Path("trajectory.toml")
+    first, pace = _trajectory(file, table)
+    assert _trajectory(file, dict(table))[0] is first and pace == 1.0
+    fast, pace = _trajectory(file, table | {"pace": 2.0})
+    assert pace == 2.0 and fast.end_s == first.end_s / 2
+    smooth, _ = _trajectory(file, table | {"profile": "minimum_crackle"})
+    assert smooth.profile == "minimum_crackle" and first.profile == "minimum_jerk"
+    for array in (first.times_s, first.poses):
+        with pytest.raises(ValueError, match="read-only"):
+            array[0] = 1.0

@@ -402,6 +402,22 @@ def test_thrust_the_references_need_brackets_the_paper_runs_thrust():
     assert np.isclose(need[0, 0], (0.9 + 0.3 + 0.05) * 9.81)  # at rest: the weight
 
 
+def test_end_effector_accelerations_are_kept_by_what_they_read():
+    """Kept once per path, horizon and bar (a campaign's runs share them): a longer bar or
+    a shorter horizon gets its own, equal to a fresh computation, and none can be written."""
+    from runtime.scenario import plausibility
+
+    first = plausibility.end_effector_accelerations(load_scenario(PAPER))
+    for change in (["load.length_m=1.4"], ["simulation.duration_s=20"], []):
+        sc = load_scenario(PAPER, change)
+        t, acc = plausibility.end_effector_accelerations(sc)
+        t_new, acc_new = plausibility._end_effector_accelerations(sc)
+        assert np.array_equal(t, t_new) and np.array_equal(acc, acc_new), change
+        assert (acc is first[1]) == (not change), change
+        with pytest.raises(ValueError, match="read-only"):
+            acc[0, 0, 0] = 1.0
+
+
 def test_make_mcu_says_what_it_installs_and_asks_first(tmp_path):
     """Without the cross compiler and without INSTALL=yes, make mcu names the packages it
     needs and stops (exit 2) instead of installing them."""

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import casadi as ca
 
+from codegen.closed_loop.adjoint import ADJOINT_KINDS, adjoint_functions
 from codegen.closed_loop.agents import GROUP_NAMES, _agent_pair, _coupling, _lanes_rhs, lane_groups
 from codegen.closed_loop.batch import BATCH_KINDS, batch_functions
 from codegen.closed_loop.integrate import _chunk, _step, zoh_functions
@@ -39,6 +40,7 @@ from codegen.closed_loop.records import _flatten, _record, _record_map, record_l
 from codegen.model import make
 
 __all__ = [
+    "ADJOINT_KINDS",
     "AGENT_VARIANTS",
     "ALL_KINDS",
     "BATCH_KINDS",
@@ -57,6 +59,7 @@ __all__ = [
     "TEAM_KINDS",
     "ZOH_KINDS",
     "ZOH_SUBSTEPS",
+    "adjoint_functions",
     "batch_functions",
     "functions",
     "lane_groups",

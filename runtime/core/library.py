@@ -278,6 +278,25 @@ def batch_library(kind: str, runs: int, build: bool = True) -> Library:
     )
 
 
+def adjoint_directory(kind: str, generated: Path = GENERATED) -> Path:
+    """The folder of the gradient library of family ``kind``."""
+    return generated / "adjoint" / kind
+
+
+def adjoint_library(kind: str, build: bool = True) -> Library:
+    """The gradient of family ``kind``'s runs (``runtime.core.adjoint``), built on first use.
+
+    As ``team_library`` (``make adjoint-build FAMILY=kind``); ``build=False`` raises
+    LibraryError.
+    """
+    return _built_on_first_use(
+        adjoint_directory(kind),
+        ["adjoint-build", "adjoint-build", f"FAMILY={kind}"],
+        f"the gradient of {kind}'s runs",
+        build,
+    )
+
+
 def _built_on_first_use(folder: Path, make: list[str], what: str, build: bool) -> Library:
     """The library in ``folder``, or built there once by ``make`` and then loaded.
 

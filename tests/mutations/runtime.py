@@ -3,6 +3,8 @@
 from tests.mutations.base import KINDS, METRIC, Mutation
 
 DECLARED, BAD = "tests/test_declared.py", "tests/test_bad_input.py"
+USE, TRAJ, BATCH = "tests/test_usability.py", "tests/test_trajectory.py", "tests/test_batch.py"
+ADJ = "tests/test_adjoint.py"
 
 MUTATIONS = (
     Mutation(
@@ -196,5 +198,45 @@ MUTATIONS = (
         'w = np.array([1.0, 1.0, 1.0 if sc.obstacle.shape == "pole" else 0.0])',
         (BAD,),
         "the start's distance to a pole measured in 3-D (to a point in the horizontal plane)",
+    ),
+    Mutation(
+        "accelerations_kept_without_the_bar",
+        "runtime/scenario/plausibility.py",
+        "           sc.plant, shape)  # fmt: skip",
+        "           sc.plant, None)  # fmt: skip",
+        (f"{USE}::test_end_effector_accelerations_are_kept_by_what_they_read",),
+        "the end-effector accelerations kept without the bar's length: another bar reads them",
+    ),
+    Mutation(
+        "trajectory_kept_by_its_times",
+        "runtime/scenario/read.py",
+        "    text = repr(table)\n",
+        '    text = repr(table.get("times_s"))\n',
+        (f"{TRAJ}::test_a_table_is_built_once_and_its_waypoints_cannot_be_written",),
+        "a trajectory table kept by its times alone: another pace or profile reads the first",
+    ),
+    Mutation(
+        "batch_runs_share_the_first_trajectory",
+        "runtime/core/batch.py",
+        "            if id(b.trajectory) in done:\n                rows[:] = done[id(b.trajectory)]\n",
+        "            if done:\n                rows[:] = next(iter(done.values()))\n",
+        (f"{BATCH}::test_fly_batch_gives_each_run_as_flown_alone",),
+        "every run of a batch after the first flying the first run's trajectory",
+    ),
+    Mutation(
+        "adjoint_chunks_not_chained",
+        "runtime/core/adjoint.py",
+        'abuf["lam_end"][:] = grads["x0"].reshape(-1)',
+        'abuf["lam_end"][:] = 0.0 * grads["x0"].reshape(-1)',
+        (ADJ,),
+        "each chunk's gradient without the rest of the run: the adjoints not chained back",
+    ),
+    Mutation(
+        "adjoint_counts_steps_past_the_end",
+        "runtime/core/adjoint.py",
+        "counted = min(self.k, n_steps - c * self.k)",
+        "counted = self.k",
+        (ADJ,),
+        "the cost of a last partial chunk counted over its whole length, past the run's end",
     ),
 )
