@@ -67,7 +67,7 @@ codegen: $(VENV)/.installed
 # scenarios in scenarios/team/ fly, and N = 2 for the tests against the paper's swinging
 # plant. Another is built on first use by the runtime (runtime/core/library.py: team_library).
 #: a fresh clone's make run, measured (README: Set up)
-RUN_MINUTES := 2
+RUN_SECONDS := 90
 TEAMS ?= team_load_aware-3 team_load_aware-4 team_load_aware-6 team_load_aware-2 team-2
 AGENTS ?= 3
 KIND ?= team_load_aware
@@ -138,7 +138,7 @@ main-lib: $(VENV)/.installed
 	@$(MAKE) --no-print-directory -j2 lib
 
 run:
-	@test -f $(GEN)/libacm.so || echo "make run: about $(RUN_MINUTES) min on a fresh clone (install, generate and compile the library, fly 60 s with figures); seconds once built"
+	@test -f $(GEN)/libacm.so || echo "make run: about $(RUN_SECONDS) s on a fresh clone (install; compile the main library, no team or batch library; fly 60 s with figures); seconds once built"
 	@$(MAKE) --no-print-directory main-lib
 	$(PY) -m runtime.simulate --replay
 

@@ -441,5 +441,6 @@ def test_make_run_builds_only_the_main_library_and_says_how_long():
     assert "runtime.simulate --replay" in run.stdout and "-m codegen --if-stale" in run.stdout
     assert "--agents" not in run.stdout and "generated/team/" not in run.stdout
     assert "--agents" in full.stdout  # the team libraries: make codegen
-    minutes = re.search(r"make run: about (\d+) min on a fresh clone", run.stdout)
-    assert minutes and 1 <= int(minutes.group(1)) <= 5
+    seconds = re.search(r"make run: about (\d+) s on a fresh clone", run.stdout)
+    assert seconds and 30 <= int(seconds.group(1)) <= 300
+    assert "no team or batch library" in run.stdout  # what it builds
