@@ -442,5 +442,5 @@ def test_make_run_builds_only_the_main_library_and_says_how_long():
     assert "--agents" not in run.stdout and "generated/team/" not in run.stdout
     assert "--agents" in full.stdout  # the team libraries: make codegen
     seconds = re.search(r"make run: about (\d+) s on a fresh clone", run.stdout)
-    assert seconds and 30 <= int(seconds.group(1)) <= 300
+    assert seconds and 60 <= int(seconds.group(1)) <= 300
     assert "no team or batch library" in run.stdout  # what it builds

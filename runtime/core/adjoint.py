@@ -91,8 +91,10 @@ class RunGradient:
         abuf["lam_end"] = np.zeros(x0.size)
         outs = [p.array() for p in self.adjoint.outputs]
         backward = _bind(self.adjoint, abuf, self.params, outs)
-        grads = {name: np.zeros(self.adjoint.outputs[i + 1].shape) for i, name in
-                 enumerate(self.wrt)}  # fmt: skip
+        # outputs: J, then d_<name> for each of ``wrt`` (x0: the adjoint of the chunk's start)
+        params = dict(zip(self.wrt, outs[1:], strict=True))
+        start = params.pop("x0")
+        grads = {name: np.zeros(out.shape) for name, out in params.items()}
         cost = 0.0
         for c in reversed(range(n_chunks)):
             abuf["x0"][:] = checkpoints[c]
@@ -102,9 +104,8 @@ class RunGradient:
             abuf["step_weights"][0, :counted] = self.dt
             backward()
             cost += float(outs[0].reshape(-1)[0])
-            for i, name in enumerate(self.wrt):
-                grads[name] += outs[i + 1].reshape(grads[name].shape)
-            abuf["lam_end"][:] = grads["x0"].reshape(-1)  # the adjoint of this chunk's start
-            grads["x0"][:] = 0.0
+            for name, out in params.items():
+                grads[name] += out
+            abuf["lam_end"][:] = start.reshape(-1)  # the previous chunk's end adjoint
         grads["x0"] = abuf["lam_end"].copy()
         return Gradient(cost, grads, n_steps, n_chunks)

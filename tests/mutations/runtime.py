@@ -226,8 +226,8 @@ MUTATIONS = (
     Mutation(
         "adjoint_chunks_not_chained",
         "runtime/core/adjoint.py",
-        'abuf["lam_end"][:] = grads["x0"].reshape(-1)',
-        'abuf["lam_end"][:] = 0.0 * grads["x0"].reshape(-1)',
+        'abuf["lam_end"][:] = start.reshape(-1)',
+        'abuf["lam_end"][:] = 0.0 * start.reshape(-1)',
         (ADJ,),
         "each chunk's gradient without the rest of the run: the adjoints not chained back",
     ),
