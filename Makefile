@@ -34,7 +34,8 @@ FLAGS_LINE := $(CC) $(CFLAGS) $(OPT) (and $(OPT_COLD) for $(notdir $(COLD)))
 help:
 	@echo "make venv     create $(VENV) and install the project with its test tools"
 	@echo "make codegen  regenerate generated/*.c + manifest.json and compile generated/libacm.so"
-	@echo "              (and the team libraries generated/team/KIND-nN/ listed in TEAMS)"
+	@echo "              (and the team libraries generated/team/KIND-nN/ listed in TEAMS, and the"
+	@echo "              gradient libraries generated/adjoint/FAMILY/ listed in ADJOINTS)"
 	@echo "make team AGENTS=N KIND=team_load_aware|team  a team library of N agents (2 to 8)"
 	@echo "make test     run the test suite (after codegen)"
 	@echo "make run      the paper scenario end to end; figures and replay.html in out/paper/"
@@ -61,7 +62,7 @@ venv: $(VENV)/.installed
 codegen: $(VENV)/.installed
 	@echo "generating the C from symbolic/ (about 20 s; nothing to do when it is up to date) ..."
 	$(PY) -m codegen --if-stale
-	@$(MAKE) --no-print-directory -j2 lib $(addprefix teamlib-,$(TEAMS))
+	@$(MAKE) --no-print-directory -j2 lib $(addprefix teamlib-,$(TEAMS)) $(addprefix adjointlib-,$(ADJOINTS))
 
 # The team libraries (N agents, any rigid payload), one folder per family and size: those the
 # scenarios in scenarios/team/ fly, and N = 2 for the tests against the paper's swinging
@@ -97,7 +98,13 @@ batch-build:
 	@$(PY) -m codegen --if-stale --runs $(RUNS) --kind $(FAMILY) --out $(GEN)/batch/$(FAMILY)-r$(RUNS)
 	@$(MAKE) --no-print-directory lib GEN=$(GEN)/batch/$(FAMILY)-r$(RUNS)
 
-# the gradient of a run's cost for a main family (runtime/core/adjoint.py), built on first use
+# the gradient of a run's cost for a main family (runtime/core/adjoint.py): make codegen
+# builds every family's (python -m runtime.tune and its tests use them), the runtime any
+# stale one on first use
+ADJOINTS ?= paper swing swing_load_aware swing_geometric
+adjointlib-%:
+	@$(MAKE) --no-print-directory adjoint-build FAMILY=$*
+
 adjoint-build:
 	@echo "generating the gradient of $(FAMILY)'s runs ..."
 	@$(PY) -m codegen --if-stale --adjoint --kind $(FAMILY) --out $(GEN)/adjoint/$(FAMILY)

@@ -374,7 +374,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--kind",
-        choices=[*closed_loop.TEAM_KINDS, *closed_loop.BATCH_KINDS],
+        choices=sorted(
+            {*closed_loop.TEAM_KINDS, *closed_loop.BATCH_KINDS, *closed_loop.ADJOINT_KINDS}
+        ),
         default=None,
         help="the team library's family (default: team_load_aware), or the batch's (--runs)",
     )
@@ -389,7 +391,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--adjoint",
         action="store_true",
-        help="a gradient library: the cost of a run of the family --kind (paper or swing) "
+        help="a gradient library: the cost of a run of the family --kind ("
+        + ", ".join(closed_loop.ADJOINT_KINDS)
+        + ") "
         "and its reverse-mode derivative, chunk by chunk",
     )
     parser.add_argument(
@@ -422,7 +426,7 @@ def main(argv: list[str] | None = None) -> int:
             or (args.kind not in closed_loop.ADJOINT_KINDS)
         ):
             parser.error(
-                f"--adjoint: needs --kind {' or '.join(closed_loop.ADJOINT_KINDS)}, "
+                f"--adjoint: needs --kind {', '.join(closed_loop.ADJOINT_KINDS)}, "
                 "no --agents or --runs"
             )
     elif args.runs is not None:

@@ -26,7 +26,9 @@ import mujoco_cosim  # noqa: E402
 #: The paper's controller on the swinging plant; the tuned load-aware one (swing feedback
 #: from the cables, read exactly and at once, as the example reads them).
 BEST = ROOT / "scenarios" / "load_aware" / "best.toml"
-CASES = {"paper": (mujoco_cosim.DEFAULT, []), "load_aware": (BEST, [])}
+TUNED = ROOT / "scenarios" / "load_aware" / "tuned.toml"
+CASES = {"paper": (mujoco_cosim.DEFAULT, []), "load_aware": (BEST, []),
+         "load_aware_tuned": (TUNED, [])}  # fmt: skip
 
 
 @pytest.fixture(scope="module", params=list(CASES))

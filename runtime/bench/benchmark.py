@@ -37,6 +37,7 @@ import numpy as np
 
 from runtime.analysis.flight import initial_state
 from runtime.bench.bench_loop import bare_c_driver, interleaved, median, step_inputs, step_name
+from runtime.bench.gradient import bench_gradient
 from runtime.bench.history import ReportError, comparison_lines, machine, read_report
 from runtime.bench.teams import bench_teams, per_agent_vs_paper
 from runtime.core.library import GENERATED, ROOT, Library
@@ -418,6 +419,8 @@ def main(argv: list[str] | None = None) -> int:
         "teams": teams,
         "package": package,
     }
+    print("(i): the gradient of a whole run against the run ...", flush=True)
+    report["gradient"] = bench_gradient(args.reps, lib)
     if args.campaign_runs:
         from runtime.studies.campaign import benchmark_campaign
 
@@ -443,6 +446,11 @@ def main(argv: list[str] | None = None) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=2) + "\n")
     _print_report(report, rows, args, sc)
+    for kind, g in report["gradient"].items():
+        print(f"(i) gradient of {g['duration_s']:g} s of {kind} over {g['parameters']} "
+              f"parameters: {min(g['gradient_s']):.2f}-{max(g['gradient_s']):.2f} s, "
+              f"{min(g['ratio']):.1f}-{max(g['ratio']):.1f}x the run, "
+              f"peak {g['peak_memory_mb']:.0f} MB")  # fmt: skip
     print(f"written to {args.out}")
     if old is not None:
         print("\n".join(comparison_lines(old, report, args.compare, args.out)))

@@ -72,7 +72,7 @@ class BatchLoop:
         n_macro = int(round(duration / self.dt))
         n_pad = -(-n_macro // self.k) * self.k
         pairs = zip(self.singles, self.runs, strict=True)
-        padded = [single._step_noise(b.noise, n_macro, n_pad) for single, b in pairs]
+        padded = [single.step_noise(b.noise, n_macro, n_pad) for single, b in pairs]
         noisy = {flag for _, flag in padded}
         if len(noisy) != 1:
             raise ValueError("a batch's runs are all measured with errors, or all exactly")

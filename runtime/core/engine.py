@@ -115,7 +115,7 @@ class ClosedLoop:
         # the noiseless functions are generated without parameter projection (the paper's
         # laws: its fast path); a run that projects takes the measured-state ones
         fields = lib.parameter_fields("ctrl")
-        self._projected = bool(np.any(np.asarray(params["ctrl"])[fields.index("projection")]))
+        self.projected = bool(np.any(np.asarray(params["ctrl"])[fields.index("projection")]))
         # exact measurement: the noiseless functions share work between plant and controller
         exact = f"{kind}_noiseless"
         quiet = not zoh and f"{exact}_chunk" in lib.function_names
@@ -157,7 +157,7 @@ class ClosedLoop:
             "step": _bind(step, st, params, [x_next]),
         }
 
-    def _fill_stages(
+    def fill_stages(
         self, buf: dict[str, np.ndarray], first: int, n: int, noise: np.ndarray | None
     ) -> None:
         """Inputs of ``n`` macro steps from macro step ``first`` into a chunk's or step's buffers.
@@ -247,7 +247,7 @@ class ClosedLoop:
         # a last partial chunk runs as a whole chunk whose extra steps are dropped: its inputs
         # are the trajectory's samples past the end and the last step's noise, held (which is
         # also the noise recorded with the final state)
-        noise, noisy = self._step_noise(noise, n_macro, -(-n_macro // self.k) * self.k)
+        noise, noisy = self.step_noise(noise, n_macro, -(-n_macro // self.k) * self.k)
         rec_macro, kr = record_every // sub, self.k_rec
         t_rec, rec_in, rows = self._record_buffers(record_every, n_macro, noise if noisy else None)
         xs = rec_in["x"]
@@ -311,7 +311,7 @@ class ClosedLoop:
         k = self.k
         n_chunks = -(-n_macro // k) if n_macro % k == 0 or n_macro % k >= k // 4 else n_macro // k
         fills = [
-            (later if j else _done_now)(self._fill_stages, loop["sets"][j], j * k, k, n_noise)
+            (later if j else _done_now)(self.fill_stages, loop["sets"][j], j * k, k, n_noise)
             for j in range(min(2, n_chunks))
         ]
         return n_chunks, fills
@@ -336,7 +336,7 @@ class ClosedLoop:
         rec_in["x"] = np.zeros((n_rec_pad, self.n_x))
         return t_rec, rec_in, np.zeros((n_rec_pad, self._n_record))
 
-    def _step_noise(self, noise, n_macro: int, n_pad: int) -> tuple[np.ndarray | None, bool]:
+    def step_noise(self, noise, n_macro: int, n_pad: int) -> tuple[np.ndarray | None, bool]:
         """Each controller sample's measurement error, padded to whole chunks; noisy or not.
 
         A last partial chunk's extra steps hold the last error (also the one recorded with
@@ -349,7 +349,7 @@ class ClosedLoop:
             noise = np.zeros((n_pad + 1, self.n_noise))
             noise[: given.shape[0]] = given
             noise[given.shape[0] :] = given[-1]
-        elif self._projected:
+        elif self.projected:
             noise, noisy = np.zeros((n_pad + 1, self.n_noise)), True
         return noise, noisy
 
@@ -362,7 +362,7 @@ class ClosedLoop:
         k = self.k
         j = done // k
         if j >= n_chunks:
-            self._fill_stages(loop["s"], done, 1, n_noise)
+            self.fill_stages(loop["s"], done, 1, n_noise)
             loop["s"]["x"][:] = x
             loop["step"]()
             return loop["x_next"][:, None]
@@ -371,7 +371,7 @@ class ClosedLoop:
         c["x0"][:] = x
         loop["chunks"][j % 2]()
         if j + 2 < n_chunks:  # the buffers just read now take chunk j + 2
-            fills.append(later(self._fill_stages, c, (j + 2) * k, k, n_noise))
+            fills.append(later(self.fill_stages, c, (j + 2) * k, k, n_noise))
         return loop["xs"][:, : min(k, n_macro - done)]
 
     def _cut_non_finite(self, block: np.ndarray, done: int) -> tuple[np.ndarray, bool]:

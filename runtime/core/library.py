@@ -13,6 +13,7 @@ Arrays follow CasADi's column-major storage: an ``(r, c)`` input or output is an
 from __future__ import annotations
 
 import ctypes
+import fcntl
 import hashlib
 import json
 import os
@@ -308,6 +309,18 @@ def _built_on_first_use(folder: Path, make: list[str], what: str, build: bool) -
     except LibraryError as exc:
         if not build:
             raise LibraryError(f"{exc} (make {user_target} {' '.join(variables)})") from None
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    # one build at a time per folder: processes that need the same library (test workers,
+    # study workers) wait for the first one's, then load it
+    with open(folder.parent / f".{folder.name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            return Library(folder)
+        except LibraryError:
+            return _build(folder, target, variables, what)
+
+
+def _build(folder: Path, target: str, variables: list[str], what: str) -> Library:
     print(f"building {what} into {folder} (once; up to a minute) ...", file=sys.stderr, flush=True)
     cmd = ["make", "-s", "-j2", "--no-print-directory", target, *variables]
     cmd.append(f"PY={sys.executable}")

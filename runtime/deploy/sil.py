@@ -118,7 +118,7 @@ def write_input(path: Path, sc: Scenario, lib: Library, n_periods: int) -> np.nd
     plant = lib.function(plant_name)
     ports = {p.name: p for p in plant.inputs}
     n = len(sc.agents)
-    t_half = np.arange(2 * sub * n_periods + 1) * (dt / 2)  # as ClosedLoop._fill_stages
+    t_half = np.arange(2 * sub * n_periods + 1) * (dt / 2)  # as ClosedLoop.fill_stages
     refs = np.zeros((ports["load_ref_stages"].shape[0], t_half.size), order="F")
     sc.trajectory.evaluate(t_half, out=refs.T)
     wind = np.zeros((ports["wind_stages"].shape[0], t_half.size), order="F")

@@ -53,6 +53,11 @@ CONTROLLERS: dict[str, tuple[list[str], Path | None]] = {
     # the load-aware controller as tuned (scenarios/gains/load_aware.toml)
     "load_aware_best": (['controller="load_aware"'], GAINS / "load_aware.toml"),
     "geometric": (['controller="geometric"'], GAINS / "geometric.toml"),
+    # each of the three tuned by the gradient of whole runs from its search's best
+    # (python -m runtime.tune scenarios/tuning/<name>.toml: the same scenarios and budget)
+    "paper_gradient": ([], GAINS / "paper_gradient.toml"),
+    "load_aware_gradient": (['controller="load_aware"'], GAINS / "load_aware_gradient.toml"),
+    "geometric_gradient": (['controller="geometric"'], GAINS / "geometric_gradient.toml"),
 }
 #: The override that switches off the obstacle task of the NSB's controllers (``NSB``).
 NO_OBSTACLE = "agents.common.controller.obstacle_gain=0"

@@ -13,7 +13,15 @@ from runtime.io.figures import save_figure
 #: scenarios/search/).
 
 #: Controllers whose obstacle task can be switched off (the NSB's subtask).
-NSB = ("paper", "paper_tilt", "paper_tuned", "load_aware", "load_aware_best")
+NSB = (
+    "paper",
+    "paper_tilt",
+    "paper_tuned",
+    "load_aware",
+    "load_aware_best",
+    "paper_gradient",
+    "load_aware_gradient",
+)
 
 
 @dataclass
@@ -127,7 +135,12 @@ def markdown(
         "  (tilt-aware references, swing feedback, the joints' reactions cancelled, dead zones\n"
         "  on the adaptive laws, estimates projected into boxes);\n"
         "* `geometric`: the Lee-Sreenath-Kumar controller (`symbolic/geometric.py`) with the\n"
-        "  gains of `scenarios/gains/geometric.toml`; it has no obstacle avoidance.\n\n"
+        "  gains of `scenarios/gains/geometric.toml`; it has no obstacle avoidance;\n"
+        "* `paper_gradient`, `load_aware_gradient`, `geometric_gradient`: `paper_tuned`,\n"
+        "  `load_aware_best` and `geometric` tuned further by the gradient of whole runs\n"
+        "  (`python -m runtime.tune scenarios/tuning/<name>.toml`: the same scenarios, 1x, 2x\n"
+        "  and 3x on the swinging plant, objective, penalties and budget for all three;\n"
+        "  `scenarios/gains/<name>_gradient.toml`).\n\n"
         "Each tuned set is the best of the same random search (`scenarios/search/`: 300\n"
         "candidates, then 100 around the best; the same scenarios, objective and budget;\n"
         'docs/model.md, "Tuning"). Load RMS: the load position error after the settle time\n'
@@ -203,6 +216,9 @@ def figure(rows: list[Row], path: Path) -> None:
         "paper_tuned": "tab:cyan",
         "load_aware": "tab:orange",
         "load_aware_best": "tab:red",
+        "paper_gradient": "tab:gray",
+        "load_aware_gradient": "tab:brown",
+        "geometric_gradient": "tab:olive",
         "geometric": "tab:green",
     }
     for r in pace_rows:

@@ -127,7 +127,7 @@ def load_search(path: Path) -> Search:
     record_every = data.get("record_every")
     if record_every is not None and _positive_int(path, "record_every", record_every) < 1:
         _fail(path, "record_every", "expected a positive integer")
-    scenarios = _scenarios(path, data["scenarios"])
+    scenarios = scenario_entries(path, data["scenarios"])
     fixed = flatten_keys(data.get("fixed", {}))
     datas = {file: read_scenario_data(Path(file)) for file, _, _ in scenarios}
     for key in fixed:
@@ -153,7 +153,7 @@ def load_search(path: Path) -> Search:
     )  # fmt: skip
 
 
-def _scenarios(path: Path, entries) -> list[tuple[str, float, dict]]:
+def scenario_entries(path: Path, entries) -> list[tuple[str, float, dict]]:
     """The ``[[scenarios]]``: each file, weight and own overrides, each scenario checked."""
     scenarios = []
     if not isinstance(entries, list) or not entries:

@@ -4,7 +4,7 @@ from tests.mutations.base import KINDS, METRIC, Mutation
 
 DECLARED, BAD = "tests/test_declared.py", "tests/test_bad_input.py"
 USE, TRAJ, BATCH = "tests/test_usability.py", "tests/test_trajectory.py", "tests/test_batch.py"
-ADJ = "tests/test_adjoint.py"
+ADJ, TUNE = "tests/test_adjoint.py", "tests/test_tune.py"
 
 MUTATIONS = (
     Mutation(
@@ -234,9 +234,41 @@ MUTATIONS = (
     Mutation(
         "adjoint_counts_steps_past_the_end",
         "runtime/core/adjoint.py",
-        "counted = min(self.k, n_steps - c * self.k)",
-        "counted = self.k",
+        "np.arange(c * self.k, (c + 1) * self.k) < n_macro",
+        "np.arange(c * self.k, (c + 1) * self.k) >= 0",
         (ADJ,),
         "the cost of a last partial chunk counted over its whole length, past the run's end",
+    ),
+    Mutation(
+        "adjoint_settle_time_ignored",
+        "runtime/core/adjoint.py",
+        "(ends >= self.settle_s - 1e-9 * self.step_s)",
+        "(ends >= 0.0)",
+        (TUNE,),
+        "the tuning's figures counted from the start, not from the settle time",
+    ),
+    Mutation(
+        "tune_reading_drops_the_start_state",
+        "runtime/studies/tuning/objective.py",
+        'd = float(g["x0"] @ (x_up - x_down))',
+        "d = 0.0",
+        (TUNE,),
+        "a tuned key's effect through the start state left out of the chain",
+    ),
+    Mutation(
+        "tune_rms_root_not_differentiated",
+        "runtime/studies/tuning/objective.py",
+        "weights[OBJECTIVE[f]] = a / (2.0 * counted_s * fig[f])",
+        "weights[OBJECTIVE[f]] = a / counted_s",
+        (TUNE,),
+        "an RMS figure's gradient taken as its mean square's",
+    ),
+    Mutation(
+        "tune_resume_forgets_the_log",
+        "runtime/studies/tuning/run.py",
+        'self.known[_key(np.asarray(rec["u"]))] = rec',
+        "pass",
+        (TUNE,),
+        "a resumed tuning evaluating every point again instead of reading its log",
     ),
 )

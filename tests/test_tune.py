@@ -1,0 +1,256 @@
+"""Tuning by the gradient of whole runs (python -m runtime.tune): the tuning file, the
+variables, the objective's gradient through the scenario's reading, a short tuning by each
+optimiser, its results and its resume, and the shipped tuning files' fairness."""
+
+import json
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from runtime.scenario import effective_value, flatten_keys, load_scenario, read_scenario_data
+from runtime.studies.tuning import load_tuning, main
+from runtime.studies.tuning.objective import scenario_objective
+
+ROOT = Path(__file__).resolve().parent.parent
+TUNINGS = sorted((ROOT / "scenarios" / "tuning").glob("*.toml"))
+
+
+def _short_tuning(tmp_path: Path, optimizer: str = "lbfgsb", extra: str = "") -> Path:
+    """A tuning over 3 s of the load-aware configuration on the swinging plant (1x and 2x),
+    a tied, a per-element, a linear, a load-aware key and one of the start state (the
+    inertia estimates'), every penalty."""
+    (tmp_path / "short.toml").write_text(
+        f'base = "{ROOT / "scenarios" / "load_aware" / "best.toml"}"\nname = "short"\n'
+        "[simulation]\nduration_s = 3.0\nsettle_time_s = 1.0\nrecord_every = 1\n"
+    )
+    path = tmp_path / "tuning.toml"
+    path.write_text(
+        f'name = "short"\noptimizer = "{optimizer}"\niterations = 3\n'
+        '[[scenarios]]\nfile = "short.toml"\nweight = 2.0\n'
+        '[[scenarios]]\nfile = "short.toml"\nweight = 1.0\nset = { "trajectory.pace" = 2.0 }\n'
+        '[[held_out]]\nfile = "short.toml"\nset = { "simulation.controller" = "zoh", "simulation.record_every" = 5 }\n'
+        '[fixed]\n"agents.common.controller.gamma_m" = 0.2\n'
+        # the dead zones off: their ramps make the run's cost rough at 1e-6 (measured)
+        '"agents.common.controller.dead_zone_position_m_s" = 0.0\n'
+        '"agents.common.controller.dead_zone_attitude_rad_s" = 0.0\n'
+        '"agents.common.controller.dead_zone_arm_rad_s" = 0.0\n'
+        "[parameters]\n"
+        '"agents.common.controller.c1" = { low = 0.5, high = 8.0, tie = true }\n'
+        '"agents.common.controller.c2" = { low = 0.5, high = 8.0 }\n'
+        '"agents.common.controller.filter_omega_rad_s" = { low = 10.0, high = 30.0, scale = "linear" }\n'
+        '"load_aware.feedback_velocity_per_s" = { low = 0.0, high = 2.0, scale = "linear" }\n'
+        '"agents.common.initial.inertia_hat_kg_m2" = { low = [0.1, 0.05, 0.002], '
+        "high = [0.3, 0.15, 0.01] }\n"
+        "[objective]\nload_rms_m = 1.0\nswing_residual_rms_m = 1.0\neffort_rms_n_m = 0.001\n"
+        "[penalties]\ntilt_max_rad = { limit = 0.0005, weight = 1.0 }\n"
+        "tension_min_n = { limit = 0.1, weight = 1.0 }\n"
+        "clearance_min_m = { limit = 0.6, weight = 1.0 }\n" + extra
+    )
+    return path
+
+
+def test_the_variables_read_back_the_values_within_their_bounds(tmp_path):
+    tuning = load_tuning(_short_tuning(tmp_path))
+    assert tuning.n_vars == 1 + 3 + 1 + 1 + 3  # c1 tied, c2 and the estimates per axis
+    u = tuning.start()
+    values = tuning.decode(u)
+    assert values["agents.common.controller.c1"] == pytest.approx([3.808988563341081] * 3)
+    assert np.array_equal(tuning.encode(values), u)
+    lo, hi = tuning.bounds()
+    assert np.all(lo <= u) and np.all(u <= hi)
+    # log scale: a variable is the value's logarithm; linear: the value over the range
+    assert u[0] == pytest.approx(np.log(3.808988563341081))
+    moved = tuning.decode(u + 0.1)
+    assert moved["agents.common.controller.c1"][0] == pytest.approx(3.808988563341081 * np.exp(0.1))
+    assert moved["agents.common.controller.filter_omega_rad_s"] == pytest.approx(30.0 + 0.1 * 20)
+    assert "agents.common.controller.gamma_m" in tuning.fixed
+
+
+def test_the_objective_s_gradient_agrees_with_central_differences_in_the_variables(tmp_path):
+    """Relative 1e-6 for every variable, through the scenario's reading (the chain from
+    keys to vectors and start state) and the RMS figures' roots, the tilt penalty active:
+    Richardson-extrapolated central differences of the objective at steps 2e-4, 1e-4."""
+    tuning = load_tuning(_short_tuning(tmp_path))
+    u = tuning.start() * 0.97  # off the search's point, inside the bounds
+    got = scenario_objective(tuning, 1, list(u))
+    fig = got["figures"]
+    assert all(fig[k] > 0 for k in ("load_rms_m", "swing_residual_rms_m", "effort_rms_n_m"))
+    assert fig["tilt_max_rad"] > 0 and fig["tension_min_n"] == fig["clearance_min_m"] == 0
+    grad = np.asarray(got["gradient"])
+
+    def value(v) -> float:
+        return scenario_objective(tuning, 1, list(v), gradient=False)["value"]
+
+    def central(j, h):
+        e = np.zeros(u.size)
+        e[j] = h
+        return (value(u + e) - value(u - e)) / (2 * h)
+
+    for j in range(u.size):
+        want = (4 * central(j, 1e-4) - central(j, 2e-4)) / 3
+        assert abs(grad[j] - want) <= 1e-6 * abs(want), (j, grad[j], want)
+
+
+def _run(args: list[str], capsys) -> tuple[int, str, str]:
+    code = main(args)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.mark.parametrize("optimizer", ["lbfgsb", "ipopt"])
+def test_a_short_tuning_lowers_its_objective_and_writes_its_results(tmp_path, capsys, optimizer):
+    path = _short_tuning(tmp_path, optimizer)
+    out = tmp_path / "out"
+    code, stdout, err = _run([str(path), "--out", str(out), "--quiet", "--workers", "1"], capsys)
+    assert code == 0, err
+    report = json.loads((out / "report.json").read_text())
+    assert report["objective_tuned"] < report["objective_start"]
+    history = [h["value"] for h in report["history"]]
+    assert 1 <= len(history) <= 3 and history[-1] <= history[0]
+    assert [r["group"] for r in report["after"]] == ["tuned", "tuned", "held out"]
+    # the objective's figures are the flown metrics (every step recorded, after the settle
+    # time): the load and swing RMS of the tuned point, flown by the main library
+    tuned_point = json.loads((out / "evaluations.jsonl").read_text().splitlines()[-1])
+    for fig, flown in zip(tuned_point["scenarios"], report["after"][:2], strict=True):
+        for key in ("load_rms_m", "swing_residual_rms_m"):
+            assert fig["figures"][key] == pytest.approx(flown["metrics"][key], rel=1e-9), key
+    assert all(r["status"] == "completed" for r in report["after"])
+    for name in ("evaluations.jsonl", "report.md", "report.png", "tuned.toml"):
+        assert (out / name).stat().st_size > 0
+    # tuned.toml, laid over the scenario, flies the tuned values
+    tuned = flatten_keys(tomllib.loads((out / "tuned.toml").read_text()))
+    assert tuned["agents.common.controller.gamma_m"] == 0.2  # the fixed values with them
+    (tmp_path / "flown.toml").write_text(
+        f'base = ["short.toml", "{out / "tuned.toml"}"]\nname = "flown"\n'
+    )
+    sc = load_scenario(tmp_path / "flown.toml")
+    c2 = report["values_tuned"]["agents.common.controller.c2"]
+    assert list(sc.agents[0].controller.c2) == c2 and c2 != [3.52137333467129] * 3
+    # a second run into the same folder must be asked to resume; resumed, it replays
+    code, _, err = _run([str(path), "--out", str(out), "--quiet"], capsys)
+    assert code == 2 and "--resume" in err
+    code, _, err = _run([str(path), "--out", str(out), "--quiet", "--resume", "--workers", "1"],
+                        capsys)  # fmt: skip
+    assert code == 0, err
+    again = json.loads((out / "report.json").read_text())
+    assert again["replayed"] == again["evaluations"]  # every point read from the log
+    assert again["values_tuned"] == report["values_tuned"]
+
+
+BAD = [
+    ('optimizer = "newton"\n', "optimizer", "lbfgsb"),
+    ("iterations = 0\n", "iterations", None),
+    ("colour = 1\n", "colour", "unknown key"),
+]
+BAD_PARAMETERS = [
+    ('"agents.common.controller.c1" = { low = 0.5 }', "parameters.agents.common.controller.c1",
+     "low and high"),
+    ('"agents.common.controller.c1" = { low = 4.0, high = 8.0 }',
+     "parameters.agents.common.controller.c1", "outside"),
+    ('"agents.common.controller.c1" = { low = 0.0, high = 8.0 }',
+     "parameters.agents.common.controller.c1.low", "> 0"),
+    ('"agents.common.controller.joint_reaction" = { low = 0.0, high = 1.0, scale = "linear" }',
+     "parameters.agents.common.controller.joint_reaction", "numbers"),
+    ('"agents.common.controller.c9" = { low = 0.5, high = 8.0 }',
+     "parameters.agents.common.controller.c9", "not a key"),
+    ('"agents.common.controller.c1" = { low = 0.5, high = 8.0, scale = "cubic" }',
+     "parameters.agents.common.controller.c1.scale", "log"),
+]  # fmt: skip
+
+
+def _replace_parameters(text: str, line: str) -> str:
+    head, rest = text.split("[parameters]\n")
+    return head + "[parameters]\n" + line + "\n[objective]" + rest.split("[objective]", 1)[1]
+
+
+@pytest.mark.parametrize("case", range(len(BAD) + len(BAD_PARAMETERS) + 3))
+def test_a_bad_tuning_file_is_one_line_naming_the_file_and_key_and_exit_2(tmp_path, capsys, case):
+    path = _short_tuning(tmp_path)
+    text = path.read_text()
+    if case < len(BAD):
+        line, key, words = BAD[case]
+        text = line + text if not line.startswith(("optimizer", "iterations")) else text.replace(
+            text.split("\n")[1 if line.startswith("optimizer") else 2], line.strip())  # fmt: skip
+    elif case < len(BAD) + len(BAD_PARAMETERS):
+        line, key, words = BAD_PARAMETERS[case - len(BAD)]
+        text = _replace_parameters(text, line)
+    elif case == len(BAD) + len(BAD_PARAMETERS):
+        text, key, words = (
+            text.replace("load_rms_m = 1.0", "load_peak_m = 1.0"),
+            "objective.load_peak_m",
+            "load_rms_m",
+        )
+    elif case == len(BAD) + len(BAD_PARAMETERS) + 1:
+        text, key, words = (
+            text.replace("{ limit = 0.0005, weight = 1.0 }", "{ limit = 0.02 }"),
+            "penalties.tilt_max_rad",
+            "limit and weight",
+        )
+    else:
+        text, key, words = (
+            text.replace('file = "short.toml"\nweight = 2.0', 'file = "gone.toml"'),
+            "scenarios[0].file",
+            "no such",
+        )
+    path.write_text(text)
+    code, _, err = _run([str(path), "--out", str(tmp_path / "out")], capsys)
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and str(path) in err and key in err, err
+    if words:
+        assert words in err, err
+    assert not (tmp_path / "out").exists()  # nothing written
+
+
+def test_a_missing_tuning_file_is_exit_2(tmp_path, capsys):
+    code, _, err = _run([str(tmp_path / "none.toml")], capsys)
+    assert code == 2 and "no such tuning file" in err
+
+
+@pytest.mark.parametrize("path", TUNINGS, ids=lambda p: p.stem)
+def test_shipped_tunings_share_their_scenarios_budget_objective_and_ranges(path):
+    """Every controller is tuned on the same scenarios (the paper's path on the swinging
+    plant at 1x, 2x and 3x), weights, objective, penalties, optimiser and budget, the
+    ranges of the keys they share being the same: the comparison's fairness."""
+    ref, t = load_tuning(TUNINGS[0]), load_tuning(path)
+    same = ("optimizer", "iterations", "objective", "penalties")
+    assert [getattr(t, k) for k in same] == [getattr(ref, k) for k in same]
+    paces = [own.get("trajectory.pace") or effective_value(read_scenario_data(Path(f)),
+             "trajectory.pace") or 1.0 for f, _, own in t.scenarios]  # fmt: skip
+    assert paces == [1.0, 2.0, 3.0]
+    plants = {load_scenario(Path(f)).plant for f, _, _ in t.scenarios}
+    assert plants == {"swing"}
+    assert [w for _, w, _ in t.scenarios] == [w for _, w, _ in ref.scenarios]
+    assert [own for _, _, own in t.held_out] == [own for _, _, own in ref.held_out]
+    ranges = {p.key: (p.low, p.high, p.log) for p in ref.tuned}
+    for p in t.tuned:
+        if p.key in ranges:
+            assert (p.low, p.high, p.log) == ranges[p.key], p.key
+
+
+GAINS = ROOT / "scenarios" / "gains"
+
+
+@pytest.mark.parametrize(
+    ("name", "kind"), [("paper_gradient", "design"), ("load_aware_gradient", "design_load_aware")]
+)
+def test_gradient_tuned_gains_keep_the_design_model_s_certificate(lib, vectors, rng, name, kind):
+    """The tuned gains are positive (log-scaled keys stay inside positive bounds), so the
+    certificate's conditions hold: on the matched design model with these controllers'
+    parameter vectors, V_dot <= 1e-9 (1 + V) at every step of 5 s and V falls."""
+    from tests.test_lyapunov import matched_loop
+
+    tuned = load_tuning(ROOT / "scenarios" / "tuning" / f"{name.removesuffix('_gradient')}.toml")
+    values = flatten_keys(tomllib.loads((GAINS / f"{name}.toml").read_text()))
+    for t in tuned.tuned:
+        assert np.all(np.asarray(values[t.key]) > 0) or not t.log, t.key
+    overrides = [f"{k}={json.dumps(v)}" for k, v in values.items() if k.startswith("agents.")]
+    sc = load_scenario(ROOT / "scenarios" / "matched.toml", overrides)
+    ctrl = sc.param_arrays(lib.parameter_fields)["ctrl"]
+    loop, x0 = matched_loop(lib, vectors, rng, table=True, kind=kind, ctrl=ctrl)
+    res = loop.run(x0, 5.0, record_every=1)
+    assert not res.stopped_early
+    v, v_dot = res.signals["V"], res.signals["Vdot"]
+    assert np.all(v_dot <= 1e-9 * (1 + v))
+    assert np.all(v[-1] < v[0])
