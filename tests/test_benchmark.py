@@ -69,6 +69,12 @@ def test_benchmark_short_run(tmp_path):
     paper = 1e6 * rows["b_bare_c_loop"]["median_s"] / steps / 2
     b3 = teams["3"]["bare_c_loop"]
     assert b3["cost_per_agent_vs_paper"] == pytest.approx(b3["us_per_step_per_agent"] / paper)
+    # (i): the gradient of each family's run against the run, over the same horizon
+    for kind in ("paper", "swing_load_aware"):
+        g = report["gradient"][kind]
+        assert g["duration_s"] == 0.5 and g["checkpoints"] == 1 and g["parameters"] > 300
+        assert g["ratio"][0] == pytest.approx(g["gradient_s"][0] / g["run_s"][0])
+        assert g["peak_memory_mb"] > 0
     # (h): the package's step timed in the software-in-the-loop program, both precisions
     package = report["package"]
     assert package["agent_steps_per_repetition"] == 24000

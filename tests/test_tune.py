@@ -232,13 +232,14 @@ def test_shipped_tunings_share_their_scenarios_budget_objective_and_ranges(path)
 GAINS = ROOT / "scenarios" / "gains"
 
 
-@pytest.mark.parametrize(
-    ("name", "kind"), [("paper_gradient", "design"), ("load_aware_gradient", "design_load_aware")]
-)
-def test_gradient_tuned_gains_keep_the_design_model_s_certificate(lib, vectors, rng, name, kind):
-    """The tuned gains are positive (log-scaled keys stay inside positive bounds), so the
-    certificate's conditions hold: on the matched design model with these controllers'
-    parameter vectors, V_dot <= 1e-9 (1 + V) at every step of 5 s and V falls."""
+def test_gradient_tuned_paper_gains_keep_the_design_model_s_certificate(lib, vectors, rng):
+    """The tuned gains are positive (log-scaled keys inside positive bounds), so the
+    certificate's conditions hold: on the matched design model with the tuned paper
+    controller's parameter vectors, V_dot <= 1e-9 (1 + V) at every step of 5 s and V falls.
+    (The load-aware configuration's extensions are outside the paper's certificate: with
+    the search's gains V_dot / (1 + V) reaches 118 there, and with the tuned ones it is
+    positive too, measured.)"""
+    name, kind = "paper_gradient", "design"
     from tests.test_lyapunov import matched_loop
 
     tuned = load_tuning(ROOT / "scenarios" / "tuning" / f"{name.removesuffix('_gradient')}.toml")

@@ -420,7 +420,7 @@ def main(argv: list[str] | None = None) -> int:
         "package": package,
     }
     print("(i): the gradient of a whole run against the run ...", flush=True)
-    report["gradient"] = bench_gradient(args.reps, lib)
+    report["gradient"] = bench_gradient(args.reps, lib, args.horizon)
     if args.campaign_runs:
         from runtime.studies.campaign import benchmark_campaign
 

@@ -44,13 +44,16 @@ def _setup(path, lib: Library):
     return sc, x0, loop, rg, noise
 
 
-def bench_gradient(reps: int, lib: Library | None = None) -> dict:
-    """Per family: the run's and the gradient's times [s], their ratios, the peak memory."""
+def bench_gradient(reps: int, lib: Library | None = None, duration_s: float | None = None) -> dict:
+    """Per family: the run's and the gradient's times [s], their ratios, the peak memory.
+
+    ``duration_s``: the runs' length instead of the scenarios' (their whole 60 s).
+    """
     lib = lib or Library()
     out = {}
     for kind, path in GRADIENT_SCENARIOS.items():
         sc, x0, loop, rg, noise = _setup(path, lib)
-        duration = sc.simulation.duration_s
+        duration = sc.simulation.duration_s if duration_s is None else duration_s
         run_s, grad_s = [], []
         for _ in range(reps):
             t = time.perf_counter()
@@ -68,18 +71,18 @@ def bench_gradient(reps: int, lib: Library | None = None) -> dict:
             "ratio": [b / a for a, b in zip(run_s, grad_s, strict=True)],
             "checkpoints": g.checkpoints,
             "parameters": n_params,
-            "peak_memory_mb": gradient_peak_memory_mb(kind),
+            "peak_memory_mb": gradient_peak_memory_mb(kind, duration),
         }
     return out
 
 
-def gradient_peak_memory_mb(kind: str) -> float:
+def gradient_peak_memory_mb(kind: str, duration_s: float) -> float:
     """Peak resident memory [MB] of a fresh process computing family ``kind``'s gradient."""
     code = (
         "import resource, sys; from runtime.bench.gradient import GRADIENT_SCENARIOS, WEIGHTS, "
         "_setup; from runtime.core.library import Library; "
         f"sc, x0, loop, rg, noise = _setup(GRADIENT_SCENARIOS[{kind!r}], Library()); "
-        "rg.run(x0, sc.simulation.duration_s, WEIGHTS, noise); "
+        f"rg.run(x0, {duration_s!r}, WEIGHTS, noise); "
         "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)"
     )
     res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,

@@ -119,7 +119,22 @@ FAULTS = sorted((ROOT / "scenarios" / "faults").glob("*.toml"))
 #: Controllers that fly their own version of each fault scenario (the same fault and
 #: criterion on the tuned configuration, its estimates' boxes moved with the fault's
 #: mismatch): the file of the same name in this folder.
-OWN_FAULTS = {"load_aware_best": ROOT / "scenarios" / "load_aware" / "faults"}
+OWN_FAULTS = {
+    "load_aware_best": ROOT / "scenarios" / "load_aware" / "faults",
+    "load_aware_gradient": ROOT / "scenarios" / "load_aware" / "faults",
+}
+#: Controllers tuned from another's gains: over that one's own fault files they lay the
+#: values their tuning changed (the faults' own boxes and start values are not tuned).
+TUNED_FROM = {"load_aware_gradient": "load_aware_best"}
+
+
+def tuned_overrides(name: str) -> list[str]:
+    """The overrides of controller ``name``'s gains that differ from those it was tuned from."""
+    mine = dict(o.split("=", 1) for o in overrides_from_file(CONTROLLERS[name][1]))
+    base = dict(o.split("=", 1) for o in overrides_from_file(CONTROLLERS[TUNED_FROM[name]][1]))
+    return [f"{k}={v}" for k, v in mine.items() if base.get(k) != v]
+
+
 #: The trajectory every controller flies.
 PROFILE = 'trajectory.profile="minimum_crackle"'
 
@@ -192,7 +207,8 @@ def run_all(lib: Library, controllers: list[str], paces, faults, log) -> list[Ro
             overrides = [PROFILE, *controller_overrides(ctl), *extra, *off]
             flown, own = path, OWN_FAULTS.get(ctl)
             if case.startswith("fault") and own is not None and (own / path.name).exists():
-                flown, overrides = own / path.name, []
+                flown = own / path.name
+                overrides = tuned_overrides(ctl) if ctl in TUNED_FROM else []
             m, t, err = fly(flown, overrides, lib)
             rows.append(Row(case, ctl, m, t=t, load_error=err))
             log(
