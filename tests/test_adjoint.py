@@ -258,7 +258,7 @@ def test_the_paper_gradient_agrees_with_central_differences_of_the_records(lib, 
 
 #: Each family's own parameters checked beside the shared ones: (vector, field, column).
 OWN = {
-    "swing": [("payload", "mass", 0), ("load", "mass", 0)],
+    "swing": [("payload", "mass", 0), ("payload", "attach_1_x", 0)],
     "swing_load_aware": [("load_aware", "feedback_velocity", 0),
                          ("load_aware", "feedback_swing_rate", 0), ("payload", "mass", 0)],
     "paper": [("load", "mass", 0)],
@@ -301,8 +301,8 @@ def _checked(sc) -> list[tuple[str, str, int]]:
 
 @pytest.mark.parametrize("case", [c for c in CASES if c != "paper"])
 def test_every_term_s_gradient_agrees_with_extrapolated_central_differences(lib, case):
-    """Relative 1e-6 (``BOUND``; measured: 1e-10 .. 7e-7 in the smooth cases), the load's
-    error, its swing, the effort and the tilt penalty (active) weighted together.
+    """Relative 1e-6 (``BOUND``; measured: up to 5e-7, and 8e-7 with noise and dead
+    zones), the load's error, its swing, the effort and the tilt penalty (active) together.
 
     The differences are of the forward pass (checked against the records above), at steps
     of 2e-4 and 1e-4 of each value combined by Richardson's rule: a plain central
@@ -328,20 +328,29 @@ def test_every_term_s_gradient_agrees_with_extrapolated_central_differences(lib,
 @pytest.mark.parametrize("term", ["tension_deficit_n2", "clearance_deficit_m2"])
 def test_the_tension_and_clearance_penalties_agree_with_central_differences(lib, case, term):
     """Relative 3e-3 for the penalties on tension below 0.6 N and on the obstacle closer
-    than 2.1 m, each alone, at the step 1e-3: their central differences themselves spread by
-    up to 2e-3 between steps of 1e-3 and 2e-4 (the stiff cables' tension; the closest of the
-    agent's points to the obstacle changing; measured), where the other terms' agree to
-    1e-7; at the parameters whose gradient is largest they agree to 2e-5 and 3e-6."""
+    than 2.1 m, each alone, against Richardson-extrapolated differences at steps 1e-3 and
+    5e-4 (measured: 2e-10 .. 5e-4), at the parameters that move the term by at least 1e-6
+    of itself for a change of 100 % (three or more here). The terms' own noise sets both:
+    their differences at 2e-4 and below spread by up to 2e-3 (the stiff cables' tension;
+    the closest of the agent's points to the obstacle changing), and by up to 3e-2 at a
+    parameter below that threshold (a vehicle's mass on the tension: 4e-7 of it; measured).
+    """
     sc, params, x0 = _case(case, lib, 2)
     rg = _gradient(lib, sc, params)
     noise = _noise_of(sc, rg.loop)
     weights = {term: 1.0}
-    grads = rg.run(x0, HORIZON_S, weights, noise).grads
+    g = rg.run(x0, HORIZON_S, weights, noise)
     central = _differences(lib, sc, params, x0, noise, weights)
+    checked = 0
     for vector, field, col in _checked(sc):
         step = {vector: _field_step(lib, params, vector, field, col)}
-        want, got = central(step, 1e-3), _along(grads, step)
+        got = _along(g.grads, step)
+        if abs(got) < 1e-6 * g.terms[term]:
+            continue
+        checked += 1
+        want = (4 * central(step, 5e-4) - central(step, 1e-3)) / 3
         assert abs(got - want) <= 3e-3 * abs(want), (case, term, vector, field, col, got, want)
+    assert checked >= 3
 
 
 def test_a_gradient_library_of_another_family_is_refused(lib):

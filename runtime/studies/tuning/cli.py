@@ -148,6 +148,34 @@ def header(tuning: Tuning, result: dict, digest: str) -> str:
     return "".join(f"# {line}\n" for line in lines)
 
 
+def write_results(tuning: Tuning, result: dict, out: Path) -> tuple[list[dict], list[dict]]:
+    """The scenarios flown before and after; ``report.*`` and ``tuned.toml`` into ``out``."""
+    start_values = tuning.decode(tuning.start())
+    before, after = flown(tuning, start_values), flown(tuning, result["tuned"]["values"])
+    digest = hashlib.sha256(Path(tuning.path).read_bytes()).hexdigest()
+    kept = ("iterations", "evaluations", "replayed", "message", "elapsed_s", "history")
+    report = {
+        "tuning": tuning.name,
+        "file": _shown(tuning.path),
+        "sha256": digest,
+        "optimizer": tuning.optimizer,
+        **{k: result[k] for k in kept},
+        "objective_start": result["start"]["value"],
+        "objective_tuned": result["tuned"]["value"],
+        "values_start": start_values,
+        "values_tuned": result["tuned"]["values"],
+        "before": before,
+        "after": after,
+    }
+    (out / "report.json").write_text(json.dumps(report, indent=1) + "\n")
+    (out / "report.md").write_text(markdown(tuning, result, before, after))
+    figure(result, before, after, out / "report.png")
+    (out / "tuned.toml").write_text(
+        header(tuning, result, digest) + overlay({**tuning.fixed, **result["tuned"]["values"]})
+    )
+    return before, after
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
     parser = CommandParser(
@@ -194,31 +222,7 @@ def main(argv: list[str] | None = None) -> int:
     except RuntimeError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
-    start_values = tuning.decode(tuning.start())
-    before, after = flown(tuning, start_values), flown(tuning, result["tuned"]["values"])
-    digest = hashlib.sha256(Path(tuning.path).read_bytes()).hexdigest()
-    report = {
-        "tuning": tuning.name,
-        "file": _shown(tuning.path),
-        "sha256": digest,
-        "optimizer": tuning.optimizer,
-        **{
-            k: result[k]
-            for k in ("iterations", "evaluations", "replayed", "message", "elapsed_s", "history")
-        },
-        "objective_start": result["start"]["value"],
-        "objective_tuned": result["tuned"]["value"],
-        "values_start": start_values,
-        "values_tuned": result["tuned"]["values"],
-        "before": before,
-        "after": after,
-    }
-    (out / "report.json").write_text(json.dumps(report, indent=1) + "\n")
-    (out / "report.md").write_text(markdown(tuning, result, before, after))
-    figure(result, before, after, out / "report.png")
-    (out / "tuned.toml").write_text(
-        header(tuning, result, digest) + overlay({**tuning.fixed, **result["tuned"]["values"]})
-    )
+    before, after = write_results(tuning, result, out)
     print(
         f"tuning {tuning.name}: objective {result['start']['value']:.6g} -> "
         f"{result['tuned']['value']:.6g} in {result['iterations']} iterations, "

@@ -222,6 +222,27 @@ def _start(path: Path, start) -> dict:
     return values
 
 
+def _objective(path: Path, objective, given) -> tuple[dict, dict]:
+    """The ``[objective]`` figures' weights and the ``[penalties]`` (limit, weight), checked."""
+    if not isinstance(objective, dict) or not objective:
+        _fail(path, "objective", "expected a table of figure weights")
+    for key, w in objective.items():
+        if key not in OBJECTIVE:
+            _fail(path, f"objective.{key}", f"expected one of {', '.join(OBJECTIVE)}")
+        _number(path, f"objective.{key}", w)
+    penalties = {}
+    for key, spec in given.items():
+        if key not in PENALTIES:
+            _fail(path, f"penalties.{key}", f"expected one of {', '.join(PENALTIES)}")
+        if not isinstance(spec, dict) or set(spec) != {"limit", "weight"}:
+            _fail(path, f"penalties.{key}", "expected a table with limit and weight")
+        penalties[key] = (
+            _number(path, f"penalties.{key}.limit", spec["limit"]),
+            _number(path, f"penalties.{key}.weight", spec["weight"]),
+        )
+    return {k: float(v) for k, v in objective.items()}, penalties
+
+
 def load_tuning(path: Path) -> Tuning:
     """Read and check a tuning file (its scenarios are checked too)."""
     path = Path(path)
@@ -274,23 +295,7 @@ def load_tuning(path: Path) -> Tuning:
     if overlap:
         _fail(path, f"fixed.{overlap[0]}", "also in [parameters]: a key is fixed or tuned")
     fixed = {k: v for k, v in fixed.items() if k not in names}  # tuned from its start value
-    objective = data["objective"]
-    if not isinstance(objective, dict) or not objective:
-        _fail(path, "objective", "expected a table of figure weights")
-    for key, w in objective.items():
-        if key not in OBJECTIVE:
-            _fail(path, f"objective.{key}", f"expected one of {', '.join(OBJECTIVE)}")
-        _number(path, f"objective.{key}", w)
-    penalties = {}
-    for key, spec in data.get("penalties", {}).items():
-        if key not in PENALTIES:
-            _fail(path, f"penalties.{key}", f"expected one of {', '.join(PENALTIES)}")
-        if not isinstance(spec, dict) or set(spec) != {"limit", "weight"}:
-            _fail(path, f"penalties.{key}", "expected a table with limit and weight")
-        penalties[key] = (
-            _number(path, f"penalties.{key}.limit", spec["limit"]),
-            _number(path, f"penalties.{key}.weight", spec["weight"]),
-        )
+    objective, penalties = _objective(path, data["objective"], data.get("penalties", {}))
     return Tuning(
         str(data["name"]),
         str(path),
@@ -300,6 +305,6 @@ def load_tuning(path: Path) -> Tuning:
         held_out,
         fixed,
         tuned,
-        {k: float(v) for k, v in objective.items()},
+        objective,
         penalties,
     )

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable
+from contextlib import nullcontext
 from pathlib import Path
 
 import numpy as np
@@ -50,7 +51,7 @@ class Objective:
                     rec = json.loads(line)
                     self.known[_key(np.asarray(rec["u"]))] = rec
         elif log.exists():
-            log.unlink()  # this run's own log, started again
+            raise FileExistsError(f"{log} exists: resume it, or write elsewhere")
         self.evaluations = 0
         self.replayed = 0
         self.reference: float | None = None
@@ -123,101 +124,9 @@ def _lbfgsb(objective: Objective, u0, bounds, iterations: int, on_iteration) -> 
 
 
 def _ipopt(objective: Objective, u0, bounds, iterations: int, on_iteration) -> dict:
-    import casadi as ca
+    from runtime.studies.tuning.ipopt import minimize_ipopt
 
-    class Gradient(ca.Callback):
-        def __init__(self):
-            ca.Callback.__init__(self)
-            self.construct("tuning_gradient", {})
-
-        def get_n_in(self):
-            return 2
-
-        def get_n_out(self):
-            return 1
-
-        def get_sparsity_in(self, i):
-            return ca.Sparsity.dense(len(u0), 1) if i == 0 else ca.Sparsity.dense(1, 1)
-
-        def get_sparsity_out(self, i):
-            return ca.Sparsity.dense(1, len(u0))
-
-        def eval(self, arg):
-            return [ca.DM(objective(np.asarray(arg[0]).ravel())[1]).T]
-
-    class Value(ca.Callback):
-        def __init__(self):
-            ca.Callback.__init__(self)
-            self.grad = Gradient()
-            self.construct("tuning_objective", {})
-
-        def get_n_in(self):
-            return 1
-
-        def get_n_out(self):
-            return 1
-
-        def get_sparsity_in(self, i):
-            return ca.Sparsity.dense(len(u0), 1)
-
-        def has_jacobian(self):
-            return True
-
-        def get_jacobian(self, name, inames, onames, opts):
-            return self.grad
-
-        def eval(self, arg):
-            return [objective(np.asarray(arg[0]).ravel())[0]]
-
-    class Iterations(ca.Callback):
-        def __init__(self, n):
-            ca.Callback.__init__(self)
-            self.n, self.calls = n, 0
-            self.construct("tuning_iterations", {})
-
-        def get_n_in(self):
-            return ca.nlpsol_n_out()
-
-        def get_n_out(self):
-            return 1
-
-        def get_name_in(self, i):
-            return ca.nlpsol_out(i)
-
-        def get_sparsity_in(self, i):
-            n = ca.nlpsol_out(i)
-            return (
-                ca.Sparsity.dense(self.n, 1)
-                if n in ("x", "lam_x")
-                else (ca.Sparsity.dense(1, 1) if n == "f" else ca.Sparsity(0, 0))
-            )
-
-        def eval(self, arg):
-            self.calls += 1
-            if self.calls > 1:  # IPOPT's iteration 0 is the start
-                on_iteration(np.asarray(arg[0]).ravel())
-            return [0]
-
-    value, steps = Value(), Iterations(len(u0))
-    x = ca.MX.sym("u", len(u0))
-    opts = {
-        "ipopt": {
-            "max_iter": iterations,
-            "hessian_approximation": "limited-memory",
-            "print_level": 0,
-            "sb": "yes",
-        },
-        "print_time": False,
-        "iteration_callback": steps,
-    }
-    solver = ca.nlpsol("tuning", "ipopt", {"x": x, "f": value(x)}, opts)
-    sol = solver(x0=u0, lbx=bounds[0], ubx=bounds[1])
-    stats = solver.stats()
-    return {
-        "u": np.asarray(sol["x"]).ravel(),
-        "message": str(stats["return_status"]),
-        "iterations": int(stats["iter_count"]),
-    }
+    return minimize_ipopt(objective, u0, bounds, iterations, on_iteration)
 
 
 OPTIMISE = {"lbfgsb": _lbfgsb, "ipopt": _ipopt}
@@ -241,7 +150,8 @@ def tune(
         total=budget, unit="iteration", disable=not progress, desc=tuning.name, dynamic_ncols=True
     )
     start = time.perf_counter()
-    with worker_pool(min(workers, len(tuning.scenarios))) if workers > 1 else _no_pool() as pool:
+    processes = worker_pool(min(workers, len(tuning.scenarios))) if workers > 1 else nullcontext()
+    with processes as pool:
         objective = Objective(tuning, out / "evaluations.jsonl", pool, resume)
 
         def on_iteration(u: np.ndarray) -> None:
@@ -266,8 +176,8 @@ def tune(
             raise RuntimeError(f"the scenarios as written cannot be tuned: {why}")
         objective.evaluations = objective.replayed = 0  # the optimiser's own from here
         result = OPTIMISE[tuning.optimizer](objective, u0, tuning.bounds(), budget, on_iteration)
+        best = objective.known.get(_key(result["u"])) or objective.evaluate(result["u"])
     bar.close()
-    best = objective.known.get(_key(result["u"])) or objective.evaluate(result["u"])
     return {
         "start": first,
         "tuned": best,
@@ -278,11 +188,3 @@ def tune(
         "replayed": objective.replayed,
         "elapsed_s": time.perf_counter() - start,
     }
-
-
-class _no_pool:
-    def __enter__(self):
-        return None
-
-    def __exit__(self, *exc):
-        return False
