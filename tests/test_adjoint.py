@@ -161,8 +161,11 @@ def test_every_cost_term_is_its_recorded_signal_summed(lib, case):
     sc, params, x0 = _case(case, lib, 1)
     rg = _gradient(lib, sc, params)
     fwd = rg.forward(x0, HORIZON_S, _noise_of(sc, rg.loop))
+    assert fwd.steps * rg.loop.sub == 2500  # the run's steps, in controller samples
     assert fwd.checkpoints.shape[0] == 3  # one start state kept per chunk
     want = _recorded_terms(lib, sc, params, x0)
+    if sc.kind == "paper":  # the start offset gives the load an error to follow
+        assert want["load_error_m2"] > 1e-5
     for term in COST_TERMS:
         if term == "swing_residual_m2" and sc.kind == "paper":
             assert fwd.terms[term] == 0.0  # the quasi-static bar does not swing

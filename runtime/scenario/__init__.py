@@ -25,6 +25,8 @@ from runtime.scenario.keys import (
     lookup,
     overrides_from_file,
     parse_override,
+    read_study_file,
+    read_toml,
     set_value,
 )
 from runtime.scenario.read import (
@@ -78,6 +80,8 @@ __all__ = [
     "load_scenario",
     "lookup",
     "overrides_from_file",
+    "read_study_file",
+    "read_toml",
     "parse_override",
     "read_scenario_data",
     "scenario_from_data",

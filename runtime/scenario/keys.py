@@ -157,27 +157,50 @@ def effective_value(data: dict, dotted: str):
     return list(default) if isinstance(default, tuple) else default
 
 
-def flatten_keys(table: dict, prefix: str = "") -> dict:
-    """``{"a": {"b": 1}}`` and ``{"a.b": 1}`` alike as ``{"a.b": 1}`` (TOML's dotted keys)."""
+def flatten_keys(table: dict, prefix: str = "", leaf=None) -> dict:
+    """``{"a": {"b": 1}}`` and ``{"a.b": 1}`` alike as ``{"a.b": 1}`` (TOML's dotted keys).
+
+    ``leaf(table) -> bool``: a nested table it accepts is a value, not more keys.
+    """
     out = {}
     for key, value in table.items():
         dotted = f"{prefix}{key}"
-        if isinstance(value, dict):
-            out.update(flatten_keys(value, f"{dotted}."))
+        if isinstance(value, dict) and not (leaf is not None and leaf(value)):
+            out.update(flatten_keys(value, f"{dotted}.", leaf))
         else:
             out[dotted] = value
     return out
 
 
+def read_toml(path: Path, what: str = "file", error: type = ScenarioError) -> dict:
+    """A TOML file's data; ``error`` (one line naming the file) when missing or malformed."""
+    try:
+        return tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise error(f"{path}: no such {what}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: malformed TOML: {exc}") from None
+
+
+def read_study_file(path: Path, what: str, keys, required, error: type) -> dict:
+    """A study's TOML file (campaign, search, tuning), its top-level keys checked.
+
+    Every key among ``keys``, the ``required`` ones there; else ``error`` naming the file
+    and the key.
+    """
+    data = read_toml(path, what, error)
+    for key in data:
+        if key not in keys:
+            raise error(f"{path}: {key}: unknown key (expected one of {', '.join(keys)})")
+    for key in required:
+        if key not in data:
+            raise error(f"{path}: {key}: missing required key")
+    return data
+
+
 def overrides_from_file(path: Path) -> list[str]:
     """A partial scenario file (a set of gains, say) as ``--set`` overrides, one per value."""
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
+    data = read_toml(Path(path))
     return [f"{k}={json.dumps(v)}" for k, v in flatten_keys(data).items()]
 
 

@@ -27,7 +27,6 @@ import math
 import os
 import sys
 import time
-import tomllib
 from concurrent.futures import as_completed
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,6 +41,7 @@ from runtime.scenario import (
     flatten_keys,
     is_key,
     read_scenario_data,
+    read_study_file,
     scenario_from_data,
     set_value,
 )
@@ -108,18 +108,8 @@ def _positive_int(path, key, value) -> int:
 def load_search(path: Path) -> Search:
     """Read and check a search file (its scenarios are checked too)."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise SearchError(f"{path}: no such search file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SearchError(f"{path}: malformed TOML: {exc}") from None
-    for key in data:
-        if key not in SEARCH_KEYS:
-            _fail(path, key, f"unknown key (expected one of {', '.join(SEARCH_KEYS)})")
-    for key in ("name", "runs", "seed", "scenarios", "parameters", "objective"):
-        if key not in data:
-            _fail(path, key, "missing required key")
+    required = ("name", "runs", "seed", "scenarios", "parameters", "objective")
+    data = read_study_file(path, "search file", SEARCH_KEYS, required, SearchError)
     runs = _positive_int(path, "runs", data["runs"])
     if runs < 1:
         _fail(path, "runs", "expected at least 1")

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import copy
 import math
-import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
@@ -19,6 +18,7 @@ from runtime.scenario import (
     ScenarioError,
     effective_value,
     read_scenario_data,
+    read_study_file,
     scenario_from_data,
 )
 
@@ -92,18 +92,8 @@ def _fail(path, key, msg):
 def load_campaign(path: Path) -> Campaign:
     """Read and check a campaign file (its scenario is checked too)."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise CampaignError(f"{path}: no such campaign file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise CampaignError(f"{path}: malformed TOML: {exc}") from None
-    for key in data:
-        if key not in CAMPAIGN_KEYS:
-            _fail(path, key, f"unknown key (expected one of {', '.join(CAMPAIGN_KEYS)})")
-    for key in ("name", "scenario", "runs", "seed"):
-        if key not in data:
-            _fail(path, key, "missing required key")
+    required = ("name", "scenario", "runs", "seed")
+    data = read_study_file(path, "campaign file", CAMPAIGN_KEYS, required, CampaignError)
     if not isinstance(data["runs"], int) or isinstance(data["runs"], bool) or data["runs"] < 1:
         _fail(path, "runs", f"expected a positive integer, got {data['runs']!r}")
     if not isinstance(data["seed"], int) or isinstance(data["seed"], bool) or data["seed"] < 0:

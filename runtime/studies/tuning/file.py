@@ -16,7 +16,14 @@ from pathlib import Path
 import numpy as np
 
 from runtime.core.adjoint import ADJOINT_KINDS
-from runtime.scenario import ScenarioError, effective_value, flatten_keys, is_key, set_value
+from runtime.scenario import (
+    ScenarioError,
+    effective_value,
+    flatten_keys,
+    is_key,
+    read_study_file,
+    set_value,
+)
 from runtime.studies.campaign.runs import drawn_scenario, scenario_data
 from runtime.studies.search import scenario_entries
 
@@ -190,17 +197,6 @@ def _tuned(path: Path, key: str, spec, base: dict, datas: dict) -> Tuned:
     )
 
 
-def _key_tables(table: dict, prefix: str = "") -> dict:
-    """``[parameters]`` by dotted key: nested tables down to the ones with ``low``."""
-    out = {}
-    for key, value in table.items():
-        if isinstance(value, dict) and "low" not in value and "high" not in value:
-            out.update(_key_tables(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
-
-
 def _start(path: Path, start) -> dict:
     """The values of ``start``, a partial scenario file the tuning starts from (key -> value).
 
@@ -246,18 +242,8 @@ def _objective(path: Path, objective, given) -> tuple[dict, dict]:
 def load_tuning(path: Path) -> Tuning:
     """Read and check a tuning file (its scenarios are checked too)."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise TuningError(f"{path}: no such tuning file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise TuningError(f"{path}: malformed TOML: {exc}") from None
-    for key in data:
-        if key not in TUNING_KEYS:
-            _fail(path, key, f"unknown key (expected one of {', '.join(TUNING_KEYS)})")
-    for key in ("name", "scenarios", "parameters", "objective"):
-        if key not in data:
-            _fail(path, key, "missing required key")
+    required = ("name", "scenarios", "parameters", "objective")
+    data = read_study_file(path, "tuning file", TUNING_KEYS, required, TuningError)
     optimizer = data.get("optimizer", "lbfgsb")
     if optimizer not in OPTIMIZERS:
         _fail(path, "optimizer", f"expected one of {', '.join(OPTIMIZERS)}, got {optimizer!r}")
@@ -285,7 +271,8 @@ def load_tuning(path: Path) -> Tuning:
     params = data["parameters"]
     if not isinstance(params, dict) or not params:
         _fail(path, "parameters", "expected a non-empty table of tuned keys")
-    params = _key_tables(params)
+    # by dotted key: nested tables down to the ones with bounds
+    params = flatten_keys(params, leaf=lambda t: "low" in t or "high" in t)
     base = copy.deepcopy(scenario_data(scenarios[0][0]))
     for key, value in fixed.items():  # the start: the first scenario with the fixed values
         set_value(base, key, value)
