@@ -14,6 +14,7 @@ from pathlib import Path
 import casadi as ca
 
 from codegen import chunk, closed_loop, controller, lanes, model, package, payload
+from codegen.closed_loop.gradient import GRAD_CHUNKS
 from codegen.params import ALL_VECTORS, payload_vector, team_reference_vector
 from codegen.record_docs import RECORD_DOCS, npz_shape
 from codegen.sources import HASHED_DIRS, hashed_files, source_hash, strict_c
@@ -170,6 +171,10 @@ def _write_sources(out_dir: Path, groups_: dict[str, list[ca.Function]], digest:
             if f.name() in closed_loop.CHUNKS:  # written as a plain loop over its step
                 step_name, k = closed_loop.CHUNKS[f.name()]
                 loops.append(chunk.chunk_c(f, by_name[step_name], k))
+            elif f.name() in GRAD_CHUNKS:  # the gradient's loops, forwards and backwards
+                step_name, k, direction, _ = GRAD_CHUNKS[f.name()]
+                write = chunk.grad_forward_c if direction == "forward" else chunk.grad_reverse_c
+                loops.append(write(f, by_name[step_name], k))
             else:
                 cg.add(f)
         source = lanes.install(cg.dump()) + "".join(loops)
@@ -378,7 +383,8 @@ def _parser() -> argparse.ArgumentParser:
             {*closed_loop.TEAM_KINDS, *closed_loop.BATCH_KINDS, *closed_loop.ADJOINT_KINDS}
         ),
         default=None,
-        help="the team library's family (default: team_load_aware), or the batch's (--runs)",
+        help="the team library's family (default: team_load_aware), the batch's (--runs) "
+        "or the gradient's (--adjoint)",
     )
     parser.add_argument(
         "--runs",
@@ -394,7 +400,7 @@ def _parser() -> argparse.ArgumentParser:
         help="a gradient library: the cost of a run of the family --kind ("
         + ", ".join(closed_loop.ADJOINT_KINDS)
         + ") "
-        "and its reverse-mode derivative, chunk by chunk",
+        "and its reverse-mode derivative, chunk by chunk (codegen/closed_loop/gradient.py)",
     )
     parser.add_argument(
         "--if-stale",

@@ -119,6 +119,8 @@ def _rules(lanes: int) -> list:
          lambda m: f"{m[1]}={n[m[2]]}({m[3]},{m[4]});"),
         (rf"{_A}=(sin|cos|tan|sqrt|asin|acos|atan|exp|log|fabs)\({_A}\);",
          lambda m: f"{m[1]}={n['f1']}({m[2]},{m[3]});"),
+        # CasADi's own sign function (of reverse-mode derivatives), called once per lane
+        (rf"{_A}=casadi_sign\({_A}\);", lambda m: f"{m[1]}={n['f1']}(casadi_sign,{m[2]});"),
         # CasADi's casadi_fabs is libm's fabs in C99 (the library's standard)
         (rf"{_A}=casadi_fabs\({_A}\);", lambda m: f"{m[1]}={n['f1']}(fabs,{m[2]});"),
         (rf"{_A}=atan2\({_A},{_A}\);", lambda m: f"{m[1]}={n['f2']}(atan2,{m[2]},{m[3]});"),
@@ -160,6 +162,11 @@ def pair_function(agent: ca.Function, name: str, shared: set[str], lanes: int = 
 def single_of(pair_name: str) -> ca.Function:
     """The one-agent Function a registered pair was built from."""
     return _PAIRS[pair_name][0]
+
+
+def registered(pair_name: str) -> tuple[ca.Function, frozenset[str], int]:
+    """A registered pair's one-agent Function, shared inputs and lanes (``pair_function``)."""
+    return _PAIRS[pair_name]
 
 
 def _function_body(source: str, public: str) -> tuple[int, int, str]:

@@ -77,7 +77,8 @@ def _noise(std: float) -> list[str]:
 
 
 #: (case, family, scenario file, overrides): the families on their plants, continuous and
-#: with the hold, exact and noisy, projected (the load-aware configuration) and not.
+#: with the hold, exact (the noiseless chunks) and noisy, projected (the load-aware
+#: configuration) and not.
 CASES = {
     "paper": ("paper", "paper.toml", []),
     "paper, 200 Hz hold, noise": (
@@ -86,6 +87,8 @@ CASES = {
         ['simulation.controller="zoh"', *_noise(1e-3)],
     ),
     "swing": ("swing", "paper_swing.toml", []),
+    # continuous: projecting, it flies the measured-state chunk with zero error
+    "load-aware, projected": ("swing_load_aware", "load_aware/best.toml", []),
     "load-aware, projected, 200 Hz hold, noise": (
         "swing_load_aware",
         "load_aware/best.toml",
@@ -174,6 +177,26 @@ def test_every_cost_term_is_its_recorded_signal_summed(lib, case):
         assert abs(fwd.terms[term] - want[term]) <= 1e-12 * want[term], (case, term)
     g = rg.backward(fwd, WEIGHTS)
     assert g.cost == pytest.approx(sum(WEIGHTS[t] * fwd.terms[t] for t in COST_TERMS), rel=1e-15)
+
+
+@pytest.mark.parametrize("case", ["paper", "load-aware, projected, 200 Hz hold, noise"])
+def test_chunks_integrated_again_give_the_kept_columns_gradient(lib, case):
+    """Past the memory for the forward pass's columns (``keep_mb``) a chunk is integrated
+    again backwards from its checkpoint: the same gradient, bit for bit, with every chunk
+    kept, one of the three, or none."""
+    sc, params, x0 = _case(case, lib, 2)
+    rg = _gradient(lib, sc, params)
+    noise = _noise_of(sc, rg.loop)
+    kept = rg.run(x0, HORIZON_S, WEIGHTS, noise)
+    chunk_mb = rg.forward_fn.outputs[0].size * 8 / 2**20
+    for keep_mb, again in ((1.5 * chunk_mb, 2), (0.0, 3)):
+        rg.keep_mb = keep_mb
+        g = rg.run(x0, HORIZON_S, WEIGHTS, noise)
+        assert (kept.integrated_again, g.integrated_again) == (0, again)
+        assert g.cost == kept.cost
+        for name, value in kept.grads.items():
+            assert np.array_equal(g.grads[name], value), (case, keep_mb, name)
+    assert np.count_nonzero(kept.grads["x0"]) > 0
 
 
 def _load_cost(lib, sc, params, x0) -> float:

@@ -93,6 +93,30 @@ def test_the_objective_s_gradient_agrees_with_central_differences_in_the_variabl
         assert abs(grad[j] - want) <= 1e-6 * abs(want), (j, grad[j], want)
 
 
+def test_a_variable_on_its_bound_is_differenced_inside_its_range(tmp_path):
+    """The swing feedback's velocity gain on its lower bound (0: below it the key does not
+    read): the reading's difference is one-sided there, and the gradient agrees with
+    one-sided Richardson differences of the objective at steps 1e-4, 2e-4 (1e-6)."""
+    tuning = load_tuning(_short_tuning(tmp_path))
+    low, _ = tuning.bounds()
+    j = [t.key for t in tuning.tuned].index("load_aware.feedback_velocity_per_s")
+    j = sum(t.n_vars for t in tuning.tuned[:j])
+    u = tuning.start() * 0.97
+    u[j] = low[j]
+    assert low[j] == 0.0
+    grad = np.asarray(scenario_objective(tuning, 1, list(u))["gradient"])
+
+    def value(v) -> float:
+        return scenario_objective(tuning, 1, list(v), gradient=False)["value"]
+
+    e = np.zeros(u.size)
+    e[j] = 1.0
+    at = value(u)
+    forward = {h: (value(u + h * e) - at) / h for h in (1e-4, 2e-4)}
+    want = 2 * forward[1e-4] - forward[2e-4]
+    assert abs(grad[j] - want) <= 1e-6 * abs(want), (grad[j], want)
+
+
 def _run(args: list[str], capsys) -> tuple[int, str, str]:
     code = main(args)
     out = capsys.readouterr()
@@ -211,14 +235,17 @@ def test_a_missing_tuning_file_is_exit_2(tmp_path, capsys):
 @pytest.mark.parametrize("path", TUNINGS, ids=lambda p: p.stem)
 def test_shipped_tunings_share_their_scenarios_budget_objective_and_ranges(path):
     """Every controller is tuned on the same scenarios (the paper's path on the swinging
-    plant at 1x, 2x and 3x), weights, objective, penalties, optimiser and budget, the
-    ranges of the keys they share being the same: the comparison's fairness."""
+    plant at 1x, 2x and 3x, and at 1x sampled at 200 Hz with noise), weights, objective,
+    penalties, optimiser and budget, the ranges of the keys they share being the same: the
+    comparison's fairness."""
     ref, t = load_tuning(TUNINGS[0]), load_tuning(path)
     same = ("optimizer", "iterations", "objective", "penalties")
     assert [getattr(t, k) for k in same] == [getattr(ref, k) for k in same]
     paces = [own.get("trajectory.pace") or effective_value(read_scenario_data(Path(f)),
              "trajectory.pace") or 1.0 for f, _, own in t.scenarios]  # fmt: skip
-    assert paces == [1.0, 2.0, 3.0]
+    assert paces == [1.0, 2.0, 3.0, 1.0]
+    assert [own for _, _, own in t.scenarios] == [own for _, _, own in ref.scenarios]
+    assert t.scenarios[-1][2]["simulation.controller"] == "zoh"
     plants = {load_scenario(Path(f)).plant for f, _, _ in t.scenarios}
     assert plants == {"swing"}
     assert [w for _, w, _ in t.scenarios] == [w for _, w, _ in ref.scenarios]

@@ -3,8 +3,9 @@
 Per-agent parameters are matrices with one column per agent (``arm`` is 21x2, ...). The
 stages, each a module: ``kinds`` (the families and fixed sizes), ``plant`` (one family's
 symbols and expressions), ``integrate`` (RK4 steps, chunks, the zero-order hold, events),
-``records`` (recorded samples), ``agents`` (the agents in SIMD lanes); this module puts
-each family's Functions together.
+``records`` (recorded samples), ``agents`` (the agents in SIMD lanes), ``adjoint``,
+``gradient`` and ``vjp`` (a run's cost, the steps of its gradient and the right-hand
+sides' products); this module puts each family's Functions together.
 """
 
 from __future__ import annotations

@@ -1,36 +1,50 @@
-"""The gradient of a run's cost: the reverse-mode derivative of a chunk of RK4 steps.
+"""The gradient of a run's cost: its terms, and the functions of a gradient library.
 
 A run's cost is a weighted sum over its steps of per-step terms (``COST_TERMS``),
-``J = sum_t a_t sum_k w_k l_t(x_k, t_k)``: ``a_t`` the term's weight, ``w_k`` the weight of
-step ``k`` (the step's length, 0 before a settle time or past the run's end), ``l_t`` a term
-taken at the state that ends the step. ``adjoint_functions(kind)`` writes, for the family's
-measured-state chunk ``<kind>_chunk`` (its noise an input, its estimates projected when the
-scenario asks) and, for the zero-order-hold families, ``<kind>_zoh_chunk``:
+``J = sum_t a_t sum_k w_k l_t(x_k)``: ``a_t`` the term's weight, ``w_k`` the weight of
+step ``k`` (the step's length, 0 before a settle time or past the run's end), ``l_t`` a
+term at the state ``x_k`` that ends the step, as the records show it (measured with the
+error of the step it starts). ``adjoint_functions(kind)`` writes, for the family's
+measured-state loop (its noise an input, its estimates projected when the scenario asks)
+and, for the zero-order-hold families, its sampled loop, the steps that also give the
+cost at their start and their reverse (``gradient``), and their chunks:
 
-- ``<chunk>_terms``: the chunk's states and each term's sum over its steps (the forward
-  pass, whose per-term sums a run's objective may need before its weights are known);
-- ``<chunk>_adjoint``: for one chunk from its start state ``x0``, the gradient of
-  ``J_c + lam_end . x_K`` (``J_c`` the chunk's cost) with respect to ``x0`` and every
-  parameter vector,
-  ``lam_end`` the adjoint of the chunk's last state (the gradient of the rest of the run's
-  cost with respect to it).
+- ``<base>_grad_chunk``: ``k`` steps from ``x0``, every step's column (its end state, and
+  for RK4 its stages) and each term's weighted sum (the forward pass, whose per-term
+  sums a run's objective may need before its weights are known);
+- ``<base>_grad_chunk_reverse``: from those columns and the adjoint ``lam_end`` of the
+  chunk's last state (the gradient of the rest of the run's cost with respect to it), the
+  adjoint of ``x0`` and the gradient of the chunk's cost plus ``lam_end . x_K`` with
+  respect to every parameter vector.
 
 Chained from the last chunk to the first, starting from ``lam_end = 0``, these give the
-gradient of the whole run's cost, storing only each chunk's start state
-(``runtime/core/adjoint.py``). CasADi's reverse mode of the chunk (``Function.reverse(1)``;
-the states of every step are its outputs, so its reverse sweep reads them rather than
-integrating again) generates the C.
+gradient of the whole run's cost (``runtime/core/adjoint.py``).
 """
 
 from __future__ import annotations
 
 import casadi as ca
 
-from codegen.closed_loop.agents import _agent_pair
-from codegen.closed_loop.integrate import _with_events
-from codegen.closed_loop.kinds import MULTIBODY, PAPER_AGENTS, SWINGING, ZOH_KINDS
+from codegen.closed_loop.agents import _agent_pair, _coupling, _lanes_rhs
+from codegen.closed_loop.gradient import (
+    grad_chunks,
+    period_grad_reverse,
+    period_grad_step,
+    rk4_grad_reverse,
+    rk4_grad_step,
+)
+from codegen.closed_loop.integrate import zoh_functions
+from codegen.closed_loop.kinds import (
+    CHUNK_STEPS,
+    MULTIBODY,
+    PAPER_AGENTS,
+    SWINGING,
+    ZOH_KINDS,
+    ZOH_SUBSTEPS,
+)
 from codegen.closed_loop.plant import Plant
 from codegen.closed_loop.records import _record
+from codegen.closed_loop.vjp import coupling_vjp, lanes_rhs_vjp, pair_vjp, vjp
 from codegen.model import make
 
 #: The families a gradient library is generated for: the paper's controller on both
@@ -57,11 +71,12 @@ COST_TERMS = (
 COST_LIMITS = ("tilt_max_rad", "tension_min_n", "clearance_min_m")
 
 
-def _cost_terms(plant: Plant) -> ca.Function:
+def _cost_terms(plant: Plant, effort: bool = True) -> ca.Function:
     """``<kind>_cost_terms``: ``COST_TERMS`` at one state.
 
     From the recorded signals' own expressions (``records._record``); the caller passes the
-    parameters in effect at the state's time.
+    parameters in effect at the state's time. Without ``effort`` (``..._cost_terms_lean``)
+    that term is zero: a continuous step takes it from its agents (``_rhs_with_effort``).
     """
     ex = plant.build(with_lyapunov=False)
     rec = _record(plant, ex)
@@ -73,110 +88,87 @@ def _cost_terms(plant: Plant) -> ca.Function:
     terms = ca.vertcat(
         ca.sumsqr(rec["load_pos"] - rec["load_pos_des"]),
         ca.sumsqr(rec["swing_residual"]) if swinging else ca.SX(0),
-        ca.sumsqr(rec["torque"]) + ca.sumsqr(rec["joint_torque"]),
+        ca.sumsqr(rec["torque"]) + ca.sumsqr(rec["joint_torque"]) if effort else ca.SX(0),
         ca.sumsqr(ca.fmax(0, ca.fabs(rec["uav_euler"][:2, :]) - tilt_max)),
         ca.sumsqr(ca.fmax(0, tension_min - tension)),
         ca.sumsqr(ca.fmax(0, clearance - rec["obstacle_distance"])),
     )
     exo = plant.exo
     ins = {"x": plant.x, "load_ref": exo.load_ref, "wind": exo.wind, "noise": exo.noise}
-    return make(f"{plant.kind}_cost_terms", {**ins, **plant.inputs, "cost_limits": limits},
-                {"l": terms})  # fmt: skip
+    name = f"{plant.kind}_cost_terms" + ("" if effort else "_lean")
+    return make(name, {**ins, **plant.inputs, "cost_limits": limits}, {"l": terms})
 
 
-def _adjoint_chunk(chunk: ca.Function, terms: ca.Function, plant: Plant) -> list[ca.Function]:
-    """``<chunk>_terms`` and ``<chunk>_adjoint`` (module docstring).
+def _rhs_with_effort(plant: Plant) -> tuple[list[ca.Function], dict]:
+    """The rhs with the agents' effort and its product, measured and exact; what they call.
 
-    Column ``k`` (1 ... K) of the chunk's states ends its step (or period) at the half-step
-    sample ``s k``, ``s`` the half steps per column; the term is taken there with the
-    parameters in effect at its time and the measurement error the next step holds.
+    The agents in SIMD lanes where the main library has them so (the paper's controllers
+    on the multibody plants), their product in lanes too (``vjp.lanes_rhs_vjp``); the
+    geometric baseline's rhs as one expression and its reverse mode (``vjp.vjp``). Returns
+    the Functions and ``{noisy: (rhs, product)}``: with the measurement error an input, and
+    exact (``<kind>_noiseless_...``, the controllers sharing the plant's trigonometry and
+    kinematics, as the main library's exact-measurement loop).
     """
-    ins = {n: ca.MX.sym(n, chunk.sparsity_in(i)) for i, n in enumerate(chunk.name_in())}
-    states = chunk(**ins)["x"]
-    k = states.shape[1]
-    stride = (ins["load_ref_half_steps"].shape[1] - 1) // k
-    at_end = slice(stride, None, stride)
-    t_end = ins["t"] + stride / 2 * ins["dt"]
-    params = {n: ins[n] for n in plant.inputs}
-    effective = _with_events(plant.plant, params, ins["events"], t_end)
-    wind = ins["wind_half_steps"][:, at_end]
-    limits = ca.MX.sym("cost_limits", len(COST_LIMITS))
-    # the state ending step k is measured with the error of step k + 1 (the controller's
-    # measurement of it, as recorded): the chunk's errors shifted, the next chunk's first last
-    noise_end = ca.MX.sym("noise_end", ins["noise"].shape[0])
-    measured = ca.horzcat(ins["noise"][:, 1:], noise_end)
-    per_step = terms.map(k)(
-        states,
-        ins["load_ref_half_steps"][:, at_end],
-        ca.reshape(wind, 3, plant.n * k),
-        ca.reshape(measured, plant.noise_rows, plant.n * k),
-        *[
-            v if v.shape[1] == k * params[n].shape[1] else ca.repmat(v, 1, k)
-            for n, v in effective.items()
-        ],
-        ca.repmat(limits, 1, k),
-    )
-    weights = ca.MX.sym("step_weights", 1, k)
-    sums = ca.mtimes(per_step, weights.T)  # each term's weighted sum over the steps
-    base = chunk.name()
-    forward = ca.Function(
-        f"{base}_terms",
-        [*ins.values(), noise_end, weights, limits],
-        [states, sums],
-        [*ins, "noise_end", "step_weights", "cost_limits"],
-        ["x", "terms"],
-    )
-    term_weights = ca.MX.sym("term_weights", len(COST_TERMS))
-    lam_end = ca.MX.sym("lam_end", states.shape[0])
-    total = ca.dot(term_weights, sums)
-    chained = total + ca.dot(lam_end, states[:, k - 1])
-    symbols = [*ins.values(), noise_end, weights, limits, term_weights, lam_end]
-    names = [*ins, "noise_end", "step_weights", "cost_limits", "term_weights", "lam_end"]
-    # one reverse sweep of the chunk's Function (``reverse(1)``): 3.9x the chunk's time over
-    # 100 steps, where ``ca.gradient`` of the same expression took 30x (measured). The
-    # reverse integrates the chunk again itself: its nominal outputs are not read (zeros
-    # give the same gradient to the bit, measured), so none are computed, and the chunk's
-    # cost is the forward pass's.
-    value = ca.Function(f"{base}_value", symbols, [chained])
-    adjoints = value.reverse(1)(*symbols, 0.0, 1.0)
-    wrt = ["x0", *plant.inputs]
-    at = {n: i for i, n in enumerate(ins)}
-    adjoint = ca.Function(
-        f"{base}_adjoint",
-        symbols,
-        [ca.reshape(adjoints[at[n]], ins[n].shape) for n in wrt],
-        names,
-        [f"d_{n}" for n in wrt],
-    )
-    return [forward, adjoint]
+    kind = plant.kind
+    out, pairs = [], {}
+    if plant.plant in MULTIBODY and plant.has_lyapunov:
+        coupling = _coupling(plant)
+        coupling_back = coupling_vjp(coupling)
+        out += [coupling, coupling_back]
+        for noisy in (True, False):
+            pair = _agent_pair(noisy, 2, plant.agent_variant, effort=True)
+            pair_back = pair_vjp(pair)
+            rhs = _lanes_rhs(plant, coupling, {2: pair}, noisy=noisy)
+            rhs_back = lanes_rhs_vjp(plant, coupling, coupling_back, {2: pair_back}, noisy)
+            out += [pair, pair_back, rhs, rhs_back]
+            pairs[noisy] = (rhs, rhs_back)
+        return out, pairs
+    ex = plant.build(with_lyapunov=False)
+    effort = sum(ca.sumsqr(c["applied_torque"]) + ca.sumsqr(c["applied_joint_torque"])
+                 for c in ex["ctl"])  # fmt: skip
+    exo = plant.exo
+    base = {"x": plant.x, "load_ref": exo.load_ref, "wind": exo.wind, "noise": exo.noise}
+    for noisy in (True, False):
+        outs = {"x_dot": ex["x_dot"], "effort": effort}
+        ins = dict(base)
+        name = f"{kind}_rhs_effort"
+        if not noisy:  # the noise structurally zero (closed_loop._family's noiseless rhs)
+            zero = ca.SX.zeros(exo.noise.shape)
+            outs = {k: ca.substitute(v, exo.noise, zero) for k, v in outs.items()}
+            del ins["noise"]
+            name = f"{kind}_noiseless_rhs_effort"
+        rhs = make(name, {**ins, **plant.inputs}, outs)
+        rhs_back = vjp(rhs, f"{name}_vjp", ["x", *plant.inputs])
+        out += [rhs, rhs_back]
+        pairs[noisy] = (rhs, rhs_back)
+    return out, pairs
 
 
 def adjoint_functions(kind: str) -> list[ca.Function]:
-    """The family ``kind``'s measured-state chunks, the cost terms and their adjoints.
+    """The family ``kind``'s gradient steps and chunks (``gradient``) with what they call.
 
-    The chunks are the main library's ``<kind>_chunk`` and ``<kind>_zoh_chunk`` (the same
-    Functions, so the same C) with the Functions they call.
+    The continuous RK4 step, measured (``<kind>``) and exact (``<kind>_noiseless``), and,
+    for the zero-order-hold families, the period of ``<kind>_zoh_chunk``; each with the
+    cost terms at its start.
     """
     if kind not in ADJOINT_KINDS:
         raise ValueError(f"{kind}: a gradient library is generated for {', '.join(ADJOINT_KINDS)}")
     plant = Plant(kind, PAPER_AGENTS)
     assert plant.plant in MULTIBODY
-    from codegen.closed_loop import _family  # the package imports this module
-
-    pairs = {noisy: {2: _agent_pair(noisy, 2, plant.agent_variant)} for noisy in (True, False)}
-    # the measured-state loops and what they call (their C calls them by name): not the
-    # records, the exact-measurement loop or the software-in-the-loop plant
-    unused = ("record", "noiseless", "plant_period", "measurement")
-    family = {f.name(): f for f in _family(plant, {plant.agent_variant: pairs})}
-    called = [f for name, f in family.items() if not any(u in name for u in unused)]
-    exact_pair, noisy_pair = pairs[False][2], pairs[True][2]
-    called = [f for f in called if f.name() != exact_pair.name()]
-    if plant.has_lyapunov and noisy_pair.name() not in family:  # the agents in lanes
-        called.append(noisy_pair)
-    terms = _cost_terms(plant)
-    out = [*called, terms]
-    for name in (f"{kind}_chunk", f"{kind}_zoh_chunk"):
-        if name in family:
-            out += _adjoint_chunk(family[name], terms, plant)
-    assert (f"{kind}_zoh_chunk" in family) == (kind in ZOH_KINDS)
+    out, rhs_pairs = _rhs_with_effort(plant)
+    lean = _cost_terms(plant, effort=False)
+    lean_back = vjp(lean, f"{lean.name()}_vjp", ["x", *plant.inputs])
+    out += [lean, lean_back]
+    for noisy, (rhs, rhs_back) in rhs_pairs.items():
+        base = kind if noisy else f"{kind}_noiseless"
+        step = rk4_grad_step(plant, rhs, lean, base)
+        reverse = rk4_grad_reverse(plant, rhs_back, lean_back, base)
+        out += [step, reverse, *grad_chunks(step, reverse, base, CHUNK_STEPS)]
+    if kind in ZOH_KINDS:
+        controllers, plant_rhs, period = zoh_functions(plant, plant.build(with_lyapunov=False))[:3]
+        full = _cost_terms(plant)
+        z_step = period_grad_step(plant, period, full)
+        z_back = period_grad_reverse(plant, period, full)
+        chunks = grad_chunks(z_step, z_back, f"{kind}_zoh", CHUNK_STEPS // ZOH_SUBSTEPS)
+        out += [controllers, plant_rhs, period, full, z_step, z_back, *chunks]
     return out

@@ -113,7 +113,11 @@ SHARED = ("world", "obstacle")
 
 
 def _agent_pair(
-    noisy: bool, lanes: int = 2, variant: str = "paper", shared: tuple[str, ...] = SHARED
+    noisy: bool,
+    lanes: int = 2,
+    variant: str = "paper",
+    shared: tuple[str, ...] = SHARED,
+    effort: bool = False,
 ) -> ca.Function:
     """One agent's closed loop (``agent_closed_loop``), run for both agents as two SIMD lanes.
 
@@ -124,6 +128,8 @@ def _agent_pair(
     with zero noise (``runtime.engine``). The load-aware agent also takes ``arm_v_d``,
     ``arm_a_d`` (``_arm_references``). ``shared``: the inputs every lane reads once (empty:
     each lane its own, ``..._unshared``: lanes of different runs, ``closed_loop.batch``).
+    With ``effort`` (``..._effort``, the gradient's) each agent also gives its applied body
+    and joint torques squared, summed: the cost's effort at the state it is evaluated at.
     """
     load_aware = variant == "load_aware"
     arm_refs = {"arm_v_d": SX.sym("arm_v_d", 3), "arm_a_d": SX.sym("arm_a_d", 3)}
@@ -161,13 +167,19 @@ def _agent_pair(
         ctrls,
         gravity(single["world"]),
     )
-    one = make(f"{variant}_agent", single, {"x_dot": agent["x_dot"]})
+    outs = {"x_dot": agent["x_dot"]}
+    if effort:
+        ctl = agent["ctl"]
+        outs["effort"] = ca.sumsqr(ctl["applied_torque"]) + ca.sumsqr(ctl["applied_joint_torque"])
+    one = make(f"{variant}_agent" + ("_effort" if effort else ""), single, outs)
     # the coupling already takes sine and cosine of every attitude and joint angle
     one = trigonometry_as_input(one, "x", ANGLES, "trig")
     group = GROUP_NAMES[lanes]
     pair_name = f"{variant}_noisy_agent_{group}" if noisy else f"{variant}_agent_{group}"
     if tuple(shared) != SHARED:
         pair_name += "_unshared" if not shared else "_sharing_" + "_".join(shared)
+    if effort:
+        pair_name += "_effort"
     return simd.pair_function(one, pair_name, set(shared), lanes)
 
 
@@ -206,20 +218,25 @@ def _lanes_rhs(
         **({"noise": ins["noise"][: cl.N_NOISE, :]} if noisy else {}),
         "trig": c["trig"],
     }
-    parts = []
+    parts, efforts = [], []
     for group in lane_groups(n, widest):
         args = {k: v[:, group] for k, v in per_agent.items()}
         args.update({"world": ins["world"], "obstacle": ins["obstacle"]})
-        out = pair[len(group)](**args)["x_dot"]
+        out = pair[len(group)](**args)
         kept = len(dict.fromkeys(group))  # padded lanes repeat the last agent: dropped
-        parts.append(out if kept == len(group) else out[:, :kept])
+        for key, kept_parts in (("x_dot", parts), ("effort", efforts)):
+            if key in out:
+                kept_parts.append(out[key] if kept == len(group) else out[key][:, :kept])
     x_dot = ca.vec(ca.horzcat(*parts))
     if plant.plant in SWINGING:
         x_dot = ca.vertcat(x_dot, c["payload_rate"])
     if plant.n_filter:
         x_dot = ca.vertcat(x_dot, c["filter_rate"])
     name = f"{plant.kind}_rhs" if noisy else f"{plant.kind}_noiseless_rhs"
-    return ca.Function(name, list(ins.values()), [x_dot], list(ins), ["x_dot"])
+    outs = {"x_dot": x_dot}
+    if efforts:  # the gradient's: the agents' effort too (``_agent_pair(effort=True)``)
+        name, outs["effort"] = f"{name}_effort", ca.sum2(ca.horzcat(*efforts))
+    return ca.Function(name, list(ins.values()), list(outs.values()), list(ins), list(outs))
 
 
 #: Entries of an agent's state whose sine and cosine the dynamics use: roll, pitch, yaw

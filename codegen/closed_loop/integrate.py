@@ -40,12 +40,20 @@ def _mx_exo(
 def _rk4(f, x, h, n_sub: int):
     """``n_sub`` RK4 steps of ``x' = f(x, stage)``, stages 0, 1, ..., 2 n_sub at half steps."""
     for j in range(n_sub):
-        k1 = f(x, 2 * j)
-        k2 = f(x + 0.5 * h * k1, 2 * j + 1)
-        k3 = f(x + 0.5 * h * k2, 2 * j + 1)
-        k4 = f(x + h * k3, 2 * j + 2)
-        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        x = _rk4_stages(f, x, h, j)[0]
     return x
+
+
+def _rk4_stages(f, x, h, j: int = 0):
+    """One RK4 step from stage ``2 j``: its end, and the points of its 2nd to 4th stages."""
+    k1 = f(x, 2 * j)
+    x2 = x + 0.5 * h * k1
+    k2 = f(x2, 2 * j + 1)
+    x3 = x + 0.5 * h * k2
+    k3 = f(x3, 2 * j + 1)
+    x4 = x + h * k3
+    k4 = f(x4, 2 * j + 2)
+    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), (x2, x3, x4)
 
 
 def _step(rhs: ca.Function, plant: Plant, name: str) -> ca.Function:

@@ -1,18 +1,21 @@
 """The gradient of a run's cost with respect to every parameter vector, by a reverse sweep.
 
 A gradient library (``python -m codegen --adjoint --kind paper``, built on first use by
-``runtime.core.library.adjoint_library``) holds the family's measured-state chunks and their
-adjoints (``codegen/closed_loop/adjoint.py``). ``RunGradient.forward`` integrates the run
-chunk by chunk, keeping only each chunk's start state (its checkpoints) and each cost term's
-sum; ``RunGradient.backward`` sweeps back from the last chunk to the first: each adjoint
-chunk integrates its chunk again from its checkpoint, adds its steps' cost and turns the
-adjoint of its last state into that of its first, collecting the parameters' gradients on
-the way. Memory is one state per chunk plus one chunk's work, whatever the horizon.
+``runtime.core.library.adjoint_library``) holds the family's gradient chunks
+(``codegen/closed_loop/adjoint.py``). ``RunGradient.forward`` integrates the run chunk by
+chunk, keeping each chunk's start state (its checkpoint), each cost term's sum and, within
+``keep_mb``, each step's column (its end state and, for RK4, the points of its stages);
+``RunGradient.backward`` sweeps back from the last chunk to the first: each reverse chunk
+turns the adjoint of its last state into that of its first, adding its steps' cost and
+collecting the parameters' gradients on the way; a chunk whose columns were not kept is
+integrated again from its checkpoint first. Memory is the columns kept, one state per
+chunk and one chunk's work, whatever the horizon.
 
 The cost is ``J = sum_t a_t J_t`` with ``J_t = sum_k w_k l_t(x_k)`` over the run's steps
 ``k = 1 ... n`` (periods, with the zero-order hold): ``l_t`` the terms ``COST_TERMS``
-(units in their names), ``w_k`` the step's length [s], zero for a step ending before
-``settle_s``; so ``J_t / (T - settle_s)`` is the term's mean after the settle time.
+(units in their names) at the state ending step ``k``, ``w_k`` the step's length [s], zero
+for a step ending before ``settle_s``; so ``J_t / (T - settle_s)`` is the term's mean after
+the settle time.
 """
 
 from __future__ import annotations
@@ -63,15 +66,18 @@ class CostLimits:
 class Forward:
     """A run's forward pass.
 
-    Each term's ``J_t`` by name, its steps, the chunk start states and each step's
-    measurement error (padded to whole chunks).
+    Each term's ``J_t`` by name, its steps, the chunk start states, each step's measurement
+    error (padded to whole chunks; ``None`` for exact measurement on the noiseless chunks)
+    and the chunks' columns kept for the backward pass (``None`` for a chunk integrated
+    again there).
     """
 
     terms: dict[str, float]
     steps: int
     counted_s: float  # the steps' weights summed: the time after the settle time
     checkpoints: np.ndarray
-    noise: np.ndarray
+    noise: np.ndarray | None
+    columns: list[np.ndarray | None]
 
 
 @dataclass
@@ -80,7 +86,8 @@ class Gradient:
 
     ``cost``: J; ``terms``: each ``J_t``; ``grads``: dJ/d(parameter vector) by input name,
     each shaped as the vector (one column per agent for a per-agent one), and ``x0``,
-    dJ/d(start state); ``checkpoints``: the chunk start states kept.
+    dJ/d(start state); ``checkpoints``: the chunk start states kept; ``integrated_again``:
+    the chunks the backward pass integrated again, past the memory kept.
     """
 
     cost: float
@@ -88,6 +95,7 @@ class Gradient:
     grads: dict[str, np.ndarray]
     steps: int
     checkpoints: int
+    integrated_again: int = 0
 
 
 class RunGradient:
@@ -95,7 +103,9 @@ class RunGradient:
 
     ``lib``: the main library (its chunk buffers' filling, as ``ClosedLoop``'s); ``zoh``:
     the controllers sampled with the zero-order hold; ``noise`` (steps, rows): each
-    (controller) step's measurement error, as ``ClosedLoop.run`` takes it.
+    (controller) step's measurement error, as ``ClosedLoop.run`` takes it. ``keep_mb``: the
+    memory for the forward pass's columns (each step's end state and, for RK4, its stages);
+    the chunks past it keep their start state only and are integrated again backwards.
     """
 
     def __init__(
@@ -110,65 +120,72 @@ class RunGradient:
         zoh: bool = False,
         limits: CostLimits | None = None,
         settle_s: float = 0.0,
+        keep_mb: float = 320.0,
     ):
         if adj.manifest.get("adjoint") != {"kind": kind}:
             raise ValueError(f"{adj.directory}: not the gradient library of {kind}")
         self.loop = ClosedLoop(lib, kind, params, trajectory, dt, winds, zoh=zoh)
-        name = f"{kind}_zoh_chunk" if zoh else f"{kind}_chunk"
-        self.params, self.settle_s = params, float(settle_s)
+        self.params, self.settle_s, self.keep_mb = params, float(settle_s), float(keep_mb)
         self.limits = (limits or CostLimits()).vector()
-        self.forward_fn = adj.function(f"{name}_terms")
-        self.adjoint = adj.function(f"{name}_adjoint")
+        # measured (noise an input), and exact for a continuous run that does not project
+        # (the controllers sharing the plant's trigonometry, as the main library's loop)
+        bases = {True: f"{kind}_zoh" if zoh else kind}
+        if not zoh and not self.loop.projected:
+            bases[False] = f"{kind}_noiseless"
+        self._chunks = {noisy: (adj.function(f"{b}_grad_chunk"),
+                                adj.function(f"{b}_grad_chunk_reverse"))
+                        for noisy, b in bases.items()}  # fmt: skip
+        self.forward_fn, self.adjoint = self._chunks[True]
         self.k = self.forward_fn.inputs[1].shape[1]
         self.step_s = self.loop.sub * self.loop.dt  # a column's length
         self.wrt = [p.name.removeprefix("d_") for p in self.adjoint.outputs]
         self._noise = np.zeros((0, self.loop.n_noise))  # the run's, set by each pass
 
     def _weights(self, c: int, n_macro: int, out: np.ndarray) -> None:
-        """Chunk ``c``'s step weights: a step's length from the settle time to the run's end."""
-        ends = (np.arange(c * self.k, (c + 1) * self.k) + 1) * self.step_s
-        counted = (ends >= self.settle_s - 1e-9 * self.step_s) & (
-            np.arange(c * self.k, (c + 1) * self.k) < n_macro
-        )
+        """Chunk ``c``'s start weights: each step's start ends the step before.
+
+        That step's length, from the settle time to the run's end; 0 for the run's start.
+        """
+        ended = np.arange(c * self.k, (c + 1) * self.k)  # steps ended at each start
+        counted = (ended >= 1) & (ended <= n_macro)
+        counted &= ended * self.step_s >= self.settle_s - 1e-9 * self.step_s
         out[0, :] = np.where(counted, self.step_s, 0.0)
 
-    def _inputs(self, with_adjoint: bool) -> dict[str, np.ndarray]:
-        fn = self.adjoint if with_adjoint else self.forward_fn
-        staged = (
-            "x0",
-            "t",
-            "load_ref_half_steps",
-            "wind_half_steps",
-            "noise",
-            "noise_end",
-            "step_weights",
-        )
+    def _inputs(self, fn) -> dict[str, np.ndarray]:
+        staged = ("x0", "x", "t", "load_ref_half_steps", "wind_half_steps", "noise",
+                  "start_weights")  # fmt: skip
         buf = {p.name: p.array() for p in fn.inputs if p.name in staged}
         buf["dt"] = np.array([self.loop.dt])
         buf["cost_limits"] = self.limits.copy()
-        if with_adjoint:
+        if fn is self.adjoint:
             buf["term_weights"] = np.zeros(len(COST_TERMS))
             buf["lam_end"] = np.zeros(fn.inputs[0].size)
         return buf
 
     def _chunk_inputs(self, buf: dict, c: int, n_macro: int) -> None:
         self.loop.fill_stages(buf, c * self.k, self.k, self._noise)
-        buf["noise_end"][:] = self._noise[(c + 1) * self.k]  # the step after the chunk's
-        self._weights(c, n_macro, buf["step_weights"])
+        self._weights(c, n_macro, buf["start_weights"])
 
     def forward(self, x0: np.ndarray, duration: float, noise: np.ndarray | None = None) -> Forward:
-        """The run of ``duration`` s from ``x0``: each term's sum, and the checkpoints."""
+        """The run of ``duration`` s from ``x0``: each term's sum, and the checkpoints.
+
+        The chunks reach past the run's end, so that its last state starts a step (its
+        cost is that step's).
+        """
         n_macro = int(round(duration / self.step_s))
-        n_chunks = max(1, -(-n_macro // self.k))
+        n_chunks = n_macro // self.k + 1
         padded, _ = self.loop.step_noise(noise, n_macro, n_chunks * self.k)
-        if padded is None:  # exact measurement: the measured-state chunk with zero error
+        if padded is None and False not in self._chunks:  # the measured step, zero error
             padded = np.zeros((n_chunks * self.k + 1, self.loop.n_noise))
         self._noise = padded
-        buf = self._inputs(False)
-        xs = np.zeros((x0.size, self.k), order="F")
-        sums = np.zeros(len(COST_TERMS))
-        call = _bind(self.forward_fn, buf, self.params, [xs, sums])
+        self.forward_fn, self.adjoint = self._chunks[padded is not None]
+        buf = self._inputs(self.forward_fn)
+        out = [p.array() for p in self.forward_fn.outputs]
+        call = _bind(self.forward_fn, buf, self.params, out)
+        xs, sums = out
+        keep = int(self.keep_mb * 2**20 // max(xs.nbytes, 1))
         checkpoints = np.zeros((n_chunks, x0.size))
+        columns: list[np.ndarray | None] = []
         x, total, counted = np.asarray(x0, float), np.zeros(len(COST_TERMS)), 0.0
         for c in range(n_chunks):
             checkpoints[c] = x
@@ -176,10 +193,11 @@ class RunGradient:
             self._chunk_inputs(buf, c, n_macro)
             call()
             total += sums
-            counted += float(buf["step_weights"].sum())
-            x = xs[:, -1]
+            counted += float(buf["start_weights"].sum())
+            columns.append(xs.copy(order="F") if c < keep else None)
+            x = xs[: x0.size, -1]
         terms = dict(zip(COST_TERMS, map(float, total), strict=True))
-        return Forward(terms, n_macro, counted, checkpoints, padded)
+        return Forward(terms, n_macro, counted, checkpoints, padded, columns)
 
     def backward(self, fwd: Forward, term_weights: dict[str, float]) -> Gradient:
         """The gradient of ``sum_t term_weights[t] J_t`` along the run ``fwd`` (its noise)."""
@@ -187,10 +205,12 @@ class RunGradient:
         if unknown:
             raise ValueError(f"unknown cost terms {unknown}; the terms are {list(COST_TERMS)}")
         self._noise = fwd.noise
-        abuf = self._inputs(True)
+        self.forward_fn, self.adjoint = self._chunks[fwd.noise is not None]
+        abuf = self._inputs(self.adjoint)
         abuf["term_weights"][:] = [term_weights.get(t, 0.0) for t in COST_TERMS]
         outs = [p.array() for p in self.adjoint.outputs]
         backward = _bind(self.adjoint, abuf, self.params, outs)
+        again = None  # the forward chunk, for the chunks whose columns were not kept
         # outputs: d_<name> for each of ``wrt`` (x0: the adjoint of the chunk's start)
         params = dict(zip(self.wrt, outs, strict=True))
         start = params.pop("x0")
@@ -198,13 +218,26 @@ class RunGradient:
         for c in reversed(range(len(fwd.checkpoints))):
             abuf["x0"][:] = fwd.checkpoints[c]
             self._chunk_inputs(abuf, c, fwd.steps)
+            if fwd.columns[c] is None:
+                if again is None:
+                    again = self._again(abuf)
+                again()
+            else:
+                abuf["x"][:] = fwd.columns[c]
             backward()
             for name, out in params.items():
                 grads[name] += out
             abuf["lam_end"][:] = start.reshape(-1)  # the previous chunk's end adjoint
         grads["x0"] = abuf["lam_end"].copy()
         cost = sum(abuf["term_weights"][i] * fwd.terms[t] for i, t in enumerate(COST_TERMS))
-        return Gradient(float(cost), fwd.terms, grads, fwd.steps, len(fwd.checkpoints))
+        n_again = sum(col is None for col in fwd.columns)
+        return Gradient(float(cost), fwd.terms, grads, fwd.steps, len(fwd.checkpoints), n_again)
+
+    def _again(self, abuf: dict):
+        """The forward chunk bound to the backward pass's inputs, its columns into ``x``."""
+        shared = {n: abuf[n] for n in abuf if n != "x"}
+        return _bind(self.forward_fn, shared, self.params,
+                     [abuf["x"], np.zeros(len(COST_TERMS))])  # fmt: skip
 
     def run(
         self,

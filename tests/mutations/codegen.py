@@ -1,6 +1,18 @@
 """The planted bugs of the parameter wiring, the lanes and the package in ``codegen/``."""
 
-from tests.mutations.base import AGENT, BAL, LOAD, LYAP, MEAS, PKGT, SW, TEAM3, Mutation
+from tests.mutations.base import (
+    ADJ,
+    AGENT,
+    BAL,
+    GRADSTEP,
+    LOAD,
+    LYAP,
+    MEAS,
+    PKGT,
+    SW,
+    TEAM3,
+    Mutation,
+)
 
 MUTATIONS = (
     Mutation(
@@ -110,5 +122,37 @@ MUTATIONS = (
         "        xc_step[block] = 0 * c[4]\n",
         (AGENT,),
         "the sampled load-aware controller's correction filter left still",
+    ),
+    Mutation(
+        "gradient_rk4_reverse_stage_weight",
+        "codegen/closed_loop/gradient.py",
+        "o2 = product(1, 2 * sixth * lam + 0.5 * h * o3[0], 0)",
+        "o2 = product(1, 2 * sixth * lam + h * o3[0], 0)",
+        (GRADSTEP,),
+        "the reverse RK4 step passing back a full step where the third stage takes half of one",
+    ),
+    Mutation(
+        "gradient_event_chain_dropped",
+        "codegen/closed_loop/gradient.py",
+        "d_raw = ca.reverse(params, list(raw.values()), [d_eff])[0] if params else []",
+        "d_raw = d_eff",
+        (GRADSTEP,),
+        "the gradient of the parameters in effect after the load-mass event taken as the given ones'",
+    ),
+    Mutation(
+        "gradient_lanes_coupling_seed_dropped",
+        "codegen/closed_loop/vjp.py",
+        '            seeds[f"s_{name}"] = back_cat[name]\n',
+        '            seeds[f"s_{name}"] = 0 * back_cat[name]\n',
+        (GRADSTEP,),
+        "the agents' adjoints of their references and tensions not passed back to the coupling",
+    ),
+    Mutation(
+        "gradient_reverse_chunk_seed_of_the_next_step",
+        "codegen/chunk.py",
+        "seed[j] = arg[{tw}][j] * arg[{sw}][k];",
+        "seed[j] = arg[{tw}][j] * arg[{sw}][k < {k - 1} ? k + 1 : k];",
+        (ADJ,),
+        "the reverse chunk seeding each step's cost with the next step's weight",
     ),
 )

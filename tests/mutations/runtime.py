@@ -1,10 +1,10 @@
 """The planted bugs of the numbers ``runtime/`` computes: metrics, shapes, noise."""
 
-from tests.mutations.base import KINDS, METRIC, Mutation
+from tests.mutations.base import ADJ, KINDS, METRIC, Mutation
 
 DECLARED, BAD = "tests/test_declared.py", "tests/test_bad_input.py"
 USE, TRAJ, BATCH = "tests/test_usability.py", "tests/test_trajectory.py", "tests/test_batch.py"
-ADJ, TUNE = "tests/test_adjoint.py", "tests/test_tune.py"
+TUNE = "tests/test_tune.py"
 
 MUTATIONS = (
     Mutation(
@@ -234,16 +234,32 @@ MUTATIONS = (
     Mutation(
         "adjoint_counts_steps_past_the_end",
         "runtime/core/adjoint.py",
-        "np.arange(c * self.k, (c + 1) * self.k) < n_macro",
-        "np.arange(c * self.k, (c + 1) * self.k) >= 0",
+        "counted = (ended >= 1) & (ended <= n_macro)",
+        "counted = ended >= 1",
         (ADJ,),
         "the cost of a last partial chunk counted over its whole length, past the run's end",
     ),
     Mutation(
+        "adjoint_kept_columns_aliased",
+        "runtime/core/adjoint.py",
+        'columns.append(xs.copy(order="F") if c < keep else None)',
+        "columns.append(xs if c < keep else None)",
+        (ADJ,),
+        "every chunk's kept columns the last chunk's: the backward pass reverses the wrong states",
+    ),
+    Mutation(
+        "adjoint_integrated_again_from_the_wrong_start",
+        "runtime/core/adjoint.py",
+        'abuf["x0"][:] = fwd.checkpoints[c]',
+        'abuf["x0"][:] = fwd.checkpoints[max(c - 1, 0)]',
+        (ADJ,),
+        "each chunk reversed from the previous chunk's start state",
+    ),
+    Mutation(
         "adjoint_settle_time_ignored",
         "runtime/core/adjoint.py",
-        "(ends >= self.settle_s - 1e-9 * self.step_s)",
-        "(ends >= 0.0)",
+        "counted &= ended * self.step_s >= self.settle_s - 1e-9 * self.step_s",
+        "counted &= ended * self.step_s >= 0.0",
         (TUNE,),
         "the tuning's figures counted from the start, not from the settle time",
     ),
@@ -254,6 +270,14 @@ MUTATIONS = (
         "d = 0.0",
         (TUNE,),
         "a tuned key's effect through the start state left out of the chain",
+    ),
+    Mutation(
+        "tune_reading_steps_past_the_bound",
+        "runtime/studies/tuning/objective.py",
+        "ends = (min(u[j] + READING_STEP, high[j]), max(u[j] - READING_STEP, low[j]))",
+        "ends = (u[j] + READING_STEP, u[j] - READING_STEP)",
+        (TUNE,),
+        "the reading's difference stepping past a bound, where the key does not read",
     ),
     Mutation(
         "tune_rms_root_not_differentiated",

@@ -107,11 +107,14 @@ def scenario_objective(tuning: Tuning, index: int, u: list[float], gradient: boo
         return out
     g = rg.backward(fwd, weights).grads
     grad = np.zeros(u.size)
+    low, high = tuning.bounds()
     for j in range(u.size):  # through the scenario's reading, by central differences
+        # within the bounds: one-sided at a bound (a key outside its range reads as an error)
+        ends = (min(u[j] + READING_STEP, high[j]), max(u[j] - READING_STEP, low[j]))
         sides = []
-        for sign in (1.0, -1.0):
+        for end in ends:
             step = u.copy()
-            step[j] += sign * READING_STEP
+            step[j] = end
             _, _, p, x = _reading(tuning, index, step)
             sides.append((p, x))
         (p_up, x_up), (p_down, x_down) = sides
@@ -122,5 +125,5 @@ def scenario_objective(tuning: Tuning, index: int, u: list[float], gradient: boo
                 with np.errstate(invalid="ignore"):  # unmoved entries (inf ones too)
                     diff = np.where(up == down, 0.0, up - down)
                 d += float(np.sum(gv * diff.reshape(gv.shape)))
-        grad[j] = d / (2 * READING_STEP)
+        grad[j] = d / (ends[0] - ends[1])
     return out | {"gradient": grad.tolist()}
