@@ -171,9 +171,10 @@ def _write_sources(out_dir: Path, groups_: dict[str, list[ca.Function]], digest:
             if f.name() in closed_loop.CHUNKS:  # written as a plain loop over its step
                 step_name, k = closed_loop.CHUNKS[f.name()]
                 loops.append(chunk.chunk_c(f, by_name[step_name], k))
-            elif f.name() in GRAD_CHUNKS:  # the gradient's loops, forwards and backwards
+            elif f.name() in GRAD_CHUNKS:  # the gradient's loops: forwards, backwards, tangent
                 step_name, k, direction, _ = GRAD_CHUNKS[f.name()]
-                write = chunk.grad_forward_c if direction == "forward" else chunk.grad_reverse_c
+                write = {"forward": chunk.grad_forward_c, "reverse": chunk.grad_reverse_c,
+                         "tangent": chunk.grad_tangent_c}[direction]  # fmt: skip
                 loops.append(write(f, by_name[step_name], k))
             else:
                 cg.add(f)

@@ -1,7 +1,8 @@
 """C of the chunk functions: ``k`` calls of a generated RK4 step in a loop.
 
-Also the gradient's chunks (``grad_forward_c``, ``grad_reverse_c``): the same loop over a
-step that also gives the cost terms at its start, and the loop backwards over its reverse.
+Also the gradient's chunks (``grad_forward_c``, ``grad_reverse_c``, ``grad_tangent_c``):
+the same loop over a step that also gives the cost terms at its start, the loop backwards
+over its reverse, and the loop over its tangent step (forward sensitivities).
 
 The chunk is defined in ``closed_loop._chunk`` as a CasADi ``mapaccum``, whose generated C
 copies every fixed input (the parameter vectors) ``k`` times per call and copies the states
@@ -194,6 +195,77 @@ CASADI_SYMBOL_EXPORT int {name}_work(casadi_int* sz_arg, casadi_int* sz_res,
   *sz_arg += {n_in};
   *sz_res += {n_out};
   *sz_w += {n_terms + 2 * n_x + sum(sizes)};
+  return 0;
+}}
+"""
+
+
+def grad_tangent_c(chunk: ca.Function, step: ca.Function, k: int) -> str:
+    """C of a gradient's tangent chunk (``closed_loop.gradient.tangent_chunk``).
+
+    ``k`` steps of the tangent ``step``: its state and tangents are the previous step's
+    (``x0`` and ``dx0`` for the first), alternating between two buffers; the parameters'
+    tangents stay; the terms and their tangents, times ``start_weights[k]``, are summed.
+    """
+    name, step_name = chunk.name(), step.name()
+    at = {n: i for i, n in enumerate(chunk.name_in())}
+    n_x, n_dx = step.nnz_in(step.index_in("x")), step.nnz_in(step.index_in("dx"))
+    n_t, n_dt = step.nnz_out(2), step.nnz_out(3)
+    lines = []
+    for i in range(step.n_in()):
+        n = step.name_in(i)
+        if n == "x":
+            lines.append(f"    sa[{i}] = x;")
+        elif n == "dx":
+            lines.append(f"    sa[{i}] = dx;")
+        elif n.startswith("d_"):
+            lines.append(f"    sa[{i}] = arg[{at[n]}];")
+        else:
+            lines.append(_step_pointer(step, i, f"arg[{at[STAGED.get(n, n)]}]", "k"))
+    body = "\n".join(lines)
+    sw = at["start_weights"]
+    return f"""
+/* {name}: {k} steps of {step_name}, terms and tangents weighted and summed
+   (codegen/chunk.py). */
+CASADI_SYMBOL_EXPORT int {name}(const casadi_real** arg, casadi_real** res,
+    casadi_int* iw, casadi_real* w, int mem) {{
+  const casadi_real** sa = arg + {chunk.n_in()};
+  casadi_real** sr = res + 4;
+  const casadi_real *x, *dx;
+  casadi_real *buf, *terms, *d_terms;
+  casadi_int k, j, sz_arg, sz_res, sz_iw, sz_w;
+  (void)mem;
+  if ({step_name}_work(&sz_arg, &sz_res, &sz_iw, &sz_w)) return 1;
+  buf = w + sz_w;
+  terms = buf + {2 * (n_x + n_dx)};
+  d_terms = terms + {n_t};
+  if (res[2]) for (j = 0; j < {n_t}; ++j) res[2][j] = 0;
+  if (res[3]) for (j = 0; j < {n_dt}; ++j) res[3][j] = 0;
+  x = arg[{at["x0"]}];
+  dx = arg[{at["dx0"]}];
+  for (k = 0; k < {k}; ++k) {{
+{body}
+    sr[0] = buf + (k % 2) * {n_x + n_dx};
+    sr[1] = sr[0] + {n_x};
+    sr[2] = terms;
+    sr[3] = d_terms;
+    if ({step_name}(sa, sr, iw, w, 0)) return 1;
+    if (res[2]) for (j = 0; j < {n_t}; ++j) res[2][j] += arg[{sw}][k] * terms[j];
+    if (res[3]) for (j = 0; j < {n_dt}; ++j) res[3][j] += arg[{sw}][k] * d_terms[j];
+    x = sr[0];
+    dx = sr[1];
+  }}
+  if (res[0]) for (j = 0; j < {n_x}; ++j) res[0][j] = x[j];
+  if (res[1]) for (j = 0; j < {n_dx}; ++j) res[1][j] = dx[j];
+  return 0;
+}}
+
+CASADI_SYMBOL_EXPORT int {name}_work(casadi_int* sz_arg, casadi_int* sz_res,
+    casadi_int* sz_iw, casadi_int* sz_w) {{
+  if ({step_name}_work(sz_arg, sz_res, sz_iw, sz_w)) return 1;
+  *sz_arg += {chunk.n_in()};
+  *sz_res += 4;
+  *sz_w += {2 * (n_x + n_dx) + n_t + n_dt};
   return 0;
 }}
 """

@@ -50,18 +50,25 @@ def _run(cmd: list[str], cwd: Path, timeout: float = 900) -> subprocess.Complete
     return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout)
 
 
-def _generate(work: Path, out: str, team: tuple[str, int] | None = None) -> None:
+def _generate(
+    work: Path, out: str, team: tuple[str, int] | None = None, adjoint: str | None = None
+) -> None:
     cmd = [sys.executable, "-m", "codegen", "--out", out]
     if team is not None:
         cmd += ["--kind", team[0], "--agents", str(team[1])]
+    if adjoint is not None:
+        cmd += ["--adjoint", "--kind", adjoint]
     res = _run(cmd, work)
     if res.returncode:
         raise RuntimeError(f"codegen failed:\n{res.stderr[-2000:]}")
 
 
 def _generated_sources(folder: Path) -> list[str]:
-    """The C and headers that one codegen run writes: the library's and the packages'."""
-    names = [p.name for p in folder.glob("*.c")]
+    """The C and headers that one codegen run writes: the library's and the packages'.
+
+    But ``acm_meta.c``: its source hash changes with any mutation of the hashed sources.
+    """
+    names = [p.name for p in folder.glob("*.c") if p.name != "acm_meta.c"]
     names += [p.relative_to(folder).as_posix() for p in folder.glob("package/*/*.[ch]")]
     return sorted(names)
 
@@ -125,10 +132,23 @@ def run_mutation(
         team_baseline = work / f"baseline-{m.team[0]}-n{m.team[1]}"
         if not team_baseline.exists():
             _generate(work, str(team_baseline), m.team)
+    adjoint_baseline = None
+    if m.adjoint is not None:  # the gradient library before the bug
+        adjoint_baseline = work / f"baseline-adjoint-{m.adjoint}"
+        if not adjoint_baseline.exists():
+            _generate(work, str(adjoint_baseline), adjoint=m.adjoint)
     path.write_text(original.replace(m.old, m.new))
     try:
         _generate(work, "generated")
-        if m.team is not None:
+        if m.adjoint is not None:
+            gen = f"generated/adjoint/{m.adjoint}"
+            _generate(work, gen, adjoint=m.adjoint)
+            if _same_c(work / gen, adjoint_baseline):
+                return "NO EFFECT", "the generated C of the gradient library is unchanged"
+            make = ["make", "--no-print-directory", "-s", f"-j{jobs}", "lib", f"GEN={gen}"]
+            if _run([*make, "OPT=-O1"], work).returncode:
+                return "KILLED", "by the C compiler"
+        elif m.team is not None:
             kind, n = m.team
             folder = work / "generated" / "team" / f"{kind}-n{n}"
             _generate(work, str(folder), m.team)

@@ -390,3 +390,38 @@ def test_unknown_cost_terms_are_refused(lib):
     sc, params, x0 = _case("paper", lib, 1)
     with pytest.raises(ValueError, match="unknown cost terms"):
         _gradient(lib, sc, params).run(x0, 0.1, {"load_rms": 1.0})
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_forward_sensitivities_are_the_reverse_gradient_along_each_direction(lib, case):
+    """The tangent pass (CasADi's forward mode of the step, carried over the chunks) along
+    six directions (two blocks of the library's four, the second partial): four
+    parameters one by one, a random direction over every parameter vector and the start
+    state, and the start state alone; each term's derivative against the reverse sweep's
+    gradient of that term along the direction. Relative 1e-9 of the largest of the six
+    (measured: up to 1.1e-13); the terms equal the forward pass's to 1e-13."""
+    sc, params, x0 = _case(case, lib, 5)
+    rg = _gradient(lib, sc, params)
+    noise = _noise_of(sc, rg.loop)
+    rng = np.random.default_rng(7)
+    directions = [{v: _field_step(lib, params, v, f, c)} for v, f, c in _checked(sc)[:4]]
+    directions.append({n: rng.standard_normal(np.shape(params[n])) * np.abs(params[n])
+                       for n in rg.wrt if n != "x0"})  # fmt: skip
+    directions[-1] = {n: np.where(np.isfinite(d), d, 0.0) for n, d in directions[-1].items()}
+    directions[-1]["x0"] = 1e-3 * rng.standard_normal(x0.size)
+    directions.append({"x0": 1e-3 * rng.standard_normal(x0.size)})
+    assert rg.directions < len(directions) < 2 * rg.directions
+    tan = rg.tangent(x0, HORIZON_S, directions, noise)
+    fwd = rg.forward(x0, HORIZON_S, noise)
+    for term in COST_TERMS:
+        assert tan.terms[term] == pytest.approx(fwd.terms[term], rel=1e-13, abs=1e-300)
+        g = rg.backward(fwd, {term: 1.0}).grads
+        want = np.array([_along(g, {k: v for k, v in d.items() if k != "x0"})
+                         + float(g["x0"] @ d.get("x0", np.zeros(x0.size)))
+                         for d in directions])  # fmt: skip
+        scale = np.max(np.abs(want))
+        if term == "swing_residual_m2" and sc.kind == "paper":
+            assert scale == 0.0 and not np.any(tan.d_terms[term])
+            continue
+        assert scale > 0, (case, term)
+        assert np.max(np.abs(tan.d_terms[term] - want)) <= 1e-9 * scale, (case, term)

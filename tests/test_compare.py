@@ -63,20 +63,44 @@ def test_sampled_table_flies_each_controller_and_reads_its_spectral_radius(lib, 
     """The sampled-data table at one rate: a 60 s run per controller and one of the tuned
     load-aware controller's own scenario of the case, each with the spectral radius of its
     sampled loop at the hover; the paper's controller as written (Table I) is unstable
-    there at 200 Hz (measured 1.0112), the tuned load-aware one stable."""
+    there at 200 Hz (measured 1.0112), the gradient-tuned load-aware one stable."""
     import runtime.studies.compare as compare
 
     case = {"200 Hz, 1 mm / 1 mrad": (200, 0.001, 0.001, "zoh_200hz_noise.toml")}
     monkeypatch.setattr(compare, "SAMPLED", case)
-    rows = compare.run_sampled(lib, ["paper", "load_aware_best"], lambda _line: None)
+    shipped = "load_aware_gradient"
+    rows = compare.run_sampled(lib, ["paper", shipped], lambda _line: None)
     radius = {r.controller: r.metrics["sampling"]["radius"] for r in rows}
-    assert list(radius) == ["paper", "load_aware_best", "load_aware_best, zoh_200hz_noise.toml"]
-    assert radius["load_aware_best"] < 1.0 + 1e-4 < radius["paper"], radius
+    assert list(radius) == ["paper", shipped, f"{shipped}, zoh_200hz_noise.toml"]
+    assert radius[shipped] < 1.0 + 1e-4 < radius["paper"], radius
     # the shipped scenario is the tuned configuration with the case's noise: the same run
     assert rows[1].metrics["load_position_error"] == rows[2].metrics["load_position_error"]
     table = compare.markdown([], None, rows)
     assert "## Sampled data" in table
-    assert f"| {radius['load_aware_best']:.4f} |" in table
+    assert f"| {radius[shipped]:.4f} |" in table
+
+
+def test_a_controller_flies_the_shipped_fault_files_with_its_own_gains(tmp_path):
+    """``load_aware_best`` over the shipped load-aware fault files (the gradient-tuned
+    gains) with ``fault_overrides`` is the scenario of the fault's own base, the search's
+    gains and the shipped file's own tables, as a file would write it: every field equal."""
+    from runtime.scenario import load_scenario, read_scenario_data
+    from runtime.studies.compare import OWN_FAULTS, fault_overrides
+
+    gains = ROOT / "scenarios" / "gains" / "load_aware.toml"
+    files = sorted(OWN_FAULTS["load_aware_best"].glob("*.toml"))
+    assert len(files) == 6
+    for f in files:
+        text = f.read_text()
+        base = ROOT / "scenarios" / "faults" / f.name
+        assert read_scenario_data(f)["name"].startswith("load_aware_")
+        lines = [ln for ln in text.splitlines() if not ln.startswith("base")]
+        own = tmp_path / f.name
+        own.write_text(f'base = ["{base}", "{gains}"]\n' + "\n".join(lines) + "\n")
+        want = load_scenario(own, [], check_start=False)
+        got = load_scenario(f, fault_overrides("load_aware_best", f), check_start=False)
+        assert repr(got).replace(str(f), "F") == repr(want).replace(str(own), "F"), f.name
+        assert fault_overrides("load_aware_gradient", f) == []
 
 
 def test_compare_writes_no_tracked_file_unless_asked():

@@ -4,8 +4,8 @@ MuJoCo integrates the bodies (semi-implicit Euler, 1 ms, the cables' dampers as 
 project's), the package runs
 at 500 Hz from MuJoCo's sensors (and, for the load-aware one, the cables' directions read
 from MuJoCo's sites): nothing of the project's integrator or closed-loop code is in that
-loop. Each is compared with the project's own run of the same scenario (RK4, the continuous
-controller from the library).
+loop. Each is compared with the project's own run of the same scenario: with its
+zero-order hold at the package's rate, and continuous (RK4, the controller at every stage).
 """
 
 from __future__ import annotations
@@ -31,38 +31,60 @@ CASES = {"paper": (mujoco_cosim.DEFAULT, []), "load_aware": (BEST, []),
          "load_aware_tuned": (TUNED, [])}  # fmt: skip
 
 
+def _held(path, overrides, sc, lib):
+    """The scenario with the project's zero-order hold at the example's controller rate,
+    recorded at the continuous run's times."""
+    dt = 1.0 / (mujoco_cosim.DEFAULT_RATE_HZ * lib.manifest["zoh_substeps"])
+    every = round(sc.simulation.record_every * sc.simulation.dt_s / dt)
+    held = ['simulation.controller="zoh"', f"simulation.dt_s={dt!r}",
+            f"simulation.record_every={every}"]  # fmt: skip
+    return load_scenario(path, [*overrides, *held])
+
+
 @pytest.fixture(scope="module", params=list(CASES))
 def flights(lib, request):
     path, overrides = CASES[request.param]
     sc = load_scenario(path, overrides)
     res, _ = run_scenario(sc, lib, 5.0)
-    return mujoco_cosim.fly(sc, 5.0), res
+    held, _ = run_scenario(_held(path, overrides, sc, lib), lib, 5.0)
+    return mujoco_cosim.fly(sc, 5.0), res, held
 
 
 def test_cosim_tracks_the_load_for_5_s(flights):
     """Load within 4 cm of its desired position over the first 5 s (measured: paper 3.43 cm
     max, 1.70 cm RMS; load-aware 0.44 and 0.19 cm; the project's own runs 3.40, 0.44 cm)."""
-    flight, _ = flights
+    flight, _, _ = flights
     assert flight.t[-1] == pytest.approx(5.0)
     assert np.all(np.isfinite(flight.load))
     assert flight.load_error.max() < 0.04
     assert np.sqrt(np.mean(flight.load_error**2)) < 0.02
 
 
-def test_cosim_flies_as_the_project_flies(flights):
-    """MuJoCo + package against the runtime's run: load and end-effectors within 1 mm.
+def _apart(a, b, what: str) -> float:
+    return float(np.max(np.linalg.norm(a.signals[what] - b.signals[what], axis=-1)))
 
-    Measured at most over 5 s: paper 0.26 mm (load), 0.15 mm (end-effectors); load-aware
-    0.046 and 0.051 mm (the same with MuJoCo's cables undamped: the damping's share is
-    below 0.1 µm). The hold is most of it, the rest the integrator.
+
+def test_cosim_flies_as_the_project_flies(flights):
+    """MuJoCo + package against the project's run with the same hold (the package at
+    500 Hz, the project's zero-order hold at that rate, RK4 at a fifth of it): load and
+    end-effectors within 0.1 mm over 5 s (measured at most: paper 0.032 mm (load), 0.041 mm
+    (end-effectors); load-aware 0.009 and 0.012 mm; tuned load-aware 0.031 and 0.035 mm).
+
+    Against the continuous run (RK4, the controller at every stage) MuJoCo differs by what
+    the hold changes, within 0.1 mm of the project's own held run's difference (measured:
+    paper 0.26 against 0.27 mm; load-aware 0.046 against 0.048 mm; the tuned load-aware
+    one, its gains the most sensitive to the hold, 1.12 against 1.10 mm).
     """
-    flight, res = flights
+    flight, res, held = flights
     idx = np.searchsorted(flight.t, res.t)
     np.testing.assert_allclose(flight.t[idx], res.t, atol=1e-12)
-    load = np.linalg.norm(flight.load[idx] - res.signals["load_pos"], axis=1)
-    ee = np.linalg.norm(flight.ee[idx] - res.signals["ee_pos"], axis=2)
-    assert load.max() < 1e-3
-    assert ee.max() < 1e-3
+    np.testing.assert_allclose(held.t, res.t, atol=1e-12)
+    mj = {"load_pos": flight.load[idx], "ee_pos": flight.ee[idx]}
+    for what in ("load_pos", "ee_pos"):
+        to_held = np.linalg.norm(mj[what] - held.signals[what], axis=-1)
+        to_continuous = np.linalg.norm(mj[what] - res.signals[what], axis=-1)
+        assert to_held.max() < 1e-4, what
+        assert to_continuous.max() < _apart(held, res, what) + 1e-4, what
 
 
 def test_sensors_after_mj_step_are_one_step_old():

@@ -111,3 +111,45 @@ def test_reverse_step_is_casadis_reverse_mode(kind, lib):
             checked += scale > 1e-300
         # the state and most parameter vectors have a nonzero gradient
         assert checked >= len(reverse.name_out()) - 2, (rev_name, checked)
+
+
+@pytest.mark.parametrize("kind", list(SCENARIOS))
+def test_tangent_step_is_the_transpose_of_the_reverse_step(kind, lib):
+    """Forward sensitivities (CasADi's forward mode of the step) against the reverse step
+    (written out by hand): for random tangents ``dx``, ``dp`` of the start state and the
+    parameters and random ``lam``, ``seed``, ``lam . dx_next + seed . d_terms`` equals
+    ``lam_x . dx + sum d_p . dp``, every direction; the tangent step's end state is the
+    step's. Measured: 1e-16 to 1e-15 relative; bound 1e-12. The library's C the same."""
+    functions = {f.name(): f for f in adjoint_functions(kind)}
+    bases = [f"{kind}_step", f"{kind}_noiseless_step"]
+    if f"{kind}_zoh_period_grad" in functions:
+        bases.append(f"{kind}_zoh_period")
+    for seed, base in enumerate(bases):
+        step, reverse = functions[f"{base}_grad"], functions[f"{base}_grad_reverse"]
+        tangent = functions[f"{base}_grad_tangent"]
+        vals = _point(step, kind, lib, seed)
+        nx = vals["x"].size
+        rng = np.random.default_rng(200 + seed)
+        lam, term_seed = rng.standard_normal(nx), rng.uniform(0.5, 2.0, 6)
+        col = np.asarray(step(**vals)["x_stages"]).ravel()
+        given = dict(vals, term_seed=term_seed, lam_next=lam)
+        if "stages" in reverse.name_in():
+            given["stages"] = col[nx:]
+        back = reverse(**given)
+        seeds = {n: rng.standard_normal(tangent.size_in(n)) for n in tangent.name_in()
+                 if n == "dx" or n.startswith("d_")}  # fmt: skip
+        m = seeds["dx"].shape[1]
+        compiled = adjoint_library(kind).function(tangent.name())(**vals, **seeds)
+        for got in (tangent(**vals, **seeds), compiled):
+            dx_next, d_terms = np.asarray(got["dx_next"]), np.asarray(got["d_terms"])
+            assert np.max(np.abs(np.ravel(got["x_next"]) - col[:nx])) <= 1e-12 * np.max(
+                np.abs(col[:nx])
+            )
+            for j in range(m):
+                lhs = lam @ dx_next[:, j] + term_seed @ d_terms[:, j]
+                rhs = float(np.ravel(back["lam"]) @ seeds["dx"][:, j])
+                for out in reverse.name_out()[1:]:
+                    cols = vals[out[2:]].shape[1] if np.ndim(vals[out[2:]]) == 2 else 1
+                    part = seeds[out][:, j * cols : (j + 1) * cols]
+                    rhs += float(np.sum(np.asarray(back[out]).reshape(part.shape) * part))
+                assert abs(lhs - rhs) <= 1e-12 * max(abs(rhs), 1.0), (base, j, lhs, rhs)

@@ -117,6 +117,35 @@ def test_a_variable_on_its_bound_is_differenced_inside_its_range(tmp_path):
     assert abs(grad[j] - want) <= 1e-6 * abs(want), (grad[j], want)
 
 
+def test_forward_sensitivities_give_the_reverse_sweep_s_gradient(tmp_path):
+    """The objective's gradient by forward sensitivities (nine variables: three passes of four
+    directions) and by the reverse sweep at the same point, the sampled
+    held-out scenario as a tuned one too: relative 1e-9 of the largest entry (measured:
+    3e-15), the same value to 1e-13. ``auto`` picks by the variables' count
+    and the measured costs."""
+    from runtime.core.adjoint import prefer_tangent
+    from runtime.studies.tuning.objective import by_tangent
+
+    path = _short_tuning(tmp_path)
+    text = path.read_text().replace("[[held_out]]", "[[scenarios]]\nweight = 1.0")
+    modes = {}
+    for mode in ("forward", "reverse", "auto"):
+        path.write_text(f'sensitivities = "{mode}"\n' + text)
+        modes[mode] = load_tuning(path)
+    assert by_tangent(modes["forward"]) and not by_tangent(modes["reverse"])
+    assert by_tangent(modes["auto"]) == prefer_tangent(modes["auto"].n_vars)
+    u = modes["forward"].start() * 0.97
+    for index in (1, 2):  # the 2x run, and the sampled one with its hold
+        fwd = scenario_objective(modes["forward"], index, list(u))
+        rev = scenario_objective(modes["reverse"], index, list(u))
+        assert fwd["value"] == pytest.approx(rev["value"], rel=1e-13)
+        g_fwd, g_rev = np.asarray(fwd["gradient"]), np.asarray(rev["gradient"])
+        # three variables do not move these 3 s (measured: exactly 0 in both modes): c2 and
+        # the inertia estimate along y, and the swing feedback's velocity gain
+        assert np.count_nonzero(g_rev) == u.size - 3 and np.array_equal(g_fwd == 0, g_rev == 0)
+        assert np.max(np.abs(g_fwd - g_rev)) <= 1e-9 * np.max(np.abs(g_rev)), (g_fwd, g_rev)
+
+
 def _run(args: list[str], capsys) -> tuple[int, str, str]:
     code = main(args)
     out = capsys.readouterr()
@@ -167,6 +196,7 @@ BAD = [
     ('optimizer = "newton"\n', "optimizer", "lbfgsb"),
     ("iterations = 0\n", "iterations", None),
     ("colour = 1\n", "colour", "unknown key"),
+    ('sensitivities = "adjoint"\n', "sensitivities", "auto, reverse, forward"),
 ]
 BAD_PARAMETERS = [
     ('"agents.common.controller.c1" = { low = 0.5 }', "parameters.agents.common.controller.c1",

@@ -15,7 +15,10 @@ cost at their start and their reverse (``gradient``), and their chunks:
 - ``<base>_grad_chunk_reverse``: from those columns and the adjoint ``lam_end`` of the
   chunk's last state (the gradient of the rest of the run's cost with respect to it), the
   adjoint of ``x0`` and the gradient of the chunk's cost plus ``lam_end . x_K`` with
-  respect to every parameter vector.
+  respect to every parameter vector;
+- ``<base>_grad_chunk_tangent``: the forward pass with the forward sensitivities of a few
+  parameter directions (``gradient.TANGENT_DIRECTIONS``) carried along: the terms'
+  derivatives along them, without keeping anything of the run.
 
 Chained from the last chunk to the first, starting from ``lam_end = 0``, these give the
 gradient of the whole run's cost (``runtime/core/adjoint.py``).
@@ -32,6 +35,8 @@ from codegen.closed_loop.gradient import (
     period_grad_step,
     rk4_grad_reverse,
     rk4_grad_step,
+    tangent_chunk,
+    tangent_step,
 )
 from codegen.closed_loop.integrate import zoh_functions
 from codegen.closed_loop.kinds import (
@@ -164,11 +169,21 @@ def adjoint_functions(kind: str) -> list[ca.Function]:
         step = rk4_grad_step(plant, rhs, lean, base)
         reverse = rk4_grad_reverse(plant, rhs_back, lean_back, base)
         out += [step, reverse, *grad_chunks(step, reverse, base, CHUNK_STEPS)]
+        out += _tangents(step, reverse, base, CHUNK_STEPS)
     if kind in ZOH_KINDS:
         controllers, plant_rhs, period = zoh_functions(plant, plant.build(with_lyapunov=False))[:3]
         full = _cost_terms(plant)
         z_step = period_grad_step(plant, period, full)
         z_back = period_grad_reverse(plant, period, full)
-        chunks = grad_chunks(z_step, z_back, f"{kind}_zoh", CHUNK_STEPS // ZOH_SUBSTEPS)
+        k = CHUNK_STEPS // ZOH_SUBSTEPS
+        chunks = grad_chunks(z_step, z_back, f"{kind}_zoh", k)
         out += [controllers, plant_rhs, period, full, z_step, z_back, *chunks]
+        out += _tangents(z_step, z_back, f"{kind}_zoh", k)
     return out
+
+
+def _tangents(step: ca.Function, reverse: ca.Function, base: str, k: int) -> list[ca.Function]:
+    """The tangent step of ``step`` and its chunk, by the parameters ``reverse`` gives."""
+    wrt = [n.removeprefix("d_") for n in reverse.name_out()[1:]]
+    tangent = tangent_step(step, wrt)
+    return [tangent, tangent_chunk(tangent, base, k)]

@@ -15,6 +15,10 @@ step before), weighted by the previous step's weight (``runtime/core/adjoint.py`
   period it is CasADi's reverse mode of the period (``Function.reverse(1)``).
 - ``<kind>[_zoh]_grad_chunk`` and ``..._grad_chunk_reverse``: ``k`` of them in a loop,
   forwards then backwards (C: ``codegen/chunk.py``).
+- ``<step>_grad_tangent`` and ``<kind>[_zoh]_grad_chunk_tangent``: forward sensitivities,
+  ``TANGENT_DIRECTIONS`` directions at once: from the tangents of the start state and of
+  the parameters, those of the end state and of the cost terms (CasADi's forward mode of
+  the step, ``casadi.forward``); the chunk carries them over ``k`` steps with the state.
 """
 
 from __future__ import annotations
@@ -32,6 +36,10 @@ GRAD_CHUNKS: dict[str, tuple[str, int, str, bool]] = {}
 
 #: The cost terms' count (``adjoint.COST_TERMS``) and where the effort is among them.
 N_TERMS, EFFORT = 6, 2
+
+#: Directions of a tangent step: the forward sensitivities of this many parameter
+#: directions in one pass (docs/performance.md: the cost of a pass against this count).
+TANGENT_DIRECTIONS = 4
 
 
 def _step_inputs(plant: Plant, n_stages: int, noisy: bool = True) -> dict[str, ca.MX]:
@@ -244,3 +252,79 @@ def grad_chunks(step: ca.Function, reverse: ca.Function, base: str, k: int) -> l
     GRAD_CHUNKS[forward.name()] = (step.name(), k, "forward", structured)
     GRAD_CHUNKS[backward.name()] = (reverse.name(), k, "reverse", structured)
     return [forward, backward]
+
+
+def tangent_step(step: ca.Function, wrt: list[str], m: int = TANGENT_DIRECTIONS) -> ca.Function:
+    """``<step>_tangent``: ``step`` (``<...>_step_grad``) with ``m`` forward sensitivities.
+
+    Inputs ``step``'s, then ``dx`` (the start state's tangents, one column per direction)
+    and ``d_<name>`` for each parameter vector of ``wrt`` (its tangents side by side);
+    outputs the end state ``x_next``, its tangents ``dx_next``, the ``terms`` and their
+    tangents ``d_terms`` (CasADi's forward mode, ``casadi.forward``, of the step's graph).
+    """
+    ins = {n: ca.MX.sym(n, step.sparsity_in(i)) for i, n in enumerate(step.name_in())}
+    nx = ins["x"].shape[0]
+    column, terms = step(*ins.values())
+    seeds = {"dx": ca.MX.sym("dx", nx, m)}
+    seeds |= {f"d_{n}": ca.MX.sym(f"d_{n}", ins[n].shape[0], ins[n].shape[1] * m) for n in wrt}
+    by = ["x", *wrt]
+
+    def direction(j: int) -> list[ca.MX]:
+        return [s[:, j * ins[n].shape[1] : (j + 1) * ins[n].shape[1]]
+                for n, s in zip(by, seeds.values(), strict=True)]  # fmt: skip
+
+    seeded = [direction(j) for j in range(m)]
+    tangents = ca.forward([column[:nx], terms], [ins[n] for n in by], seeded)
+    outs = {"x_next": column[:nx], "dx_next": ca.horzcat(*(t[0] for t in tangents)),
+            "terms": terms, "d_terms": ca.horzcat(*(t[1] for t in tangents))}  # fmt: skip
+    all_ins = {**ins, **seeds}
+    return ca.Function(f"{step.name()}_tangent", list(all_ins.values()), list(outs.values()),
+                       list(all_ins), list(outs))  # fmt: skip
+
+
+def tangent_chunk(tangent: ca.Function, base: str, k: int) -> ca.Function:
+    """``<base>_grad_chunk_tangent``: ``k`` steps of ``tangent`` from ``x0`` and ``dx0``.
+
+    Inputs as the forward chunk's (``grad_chunks``), then ``dx0`` and the parameters'
+    tangents (``d_<name>``, fixed over the chunk); outputs the last state ``x`` and its
+    tangents ``dx``, the terms summed with ``start_weights`` and their tangents so summed.
+    Written as the loop it is (C: ``codegen/chunk.py``).
+    """
+    ins = {}
+    for i in range(tangent.n_in()):
+        n, sp = tangent.name_in(i), tangent.sparsity_in(i)
+        if n == "x":
+            ins["x0"] = ca.MX.sym("x0", sp)
+        elif n == "dx":
+            continue
+        elif n in STAGED:
+            ins[STAGED[n]] = ca.MX.sym(STAGED[n], sp.size1(), (sp.size2() - 1) * k + 1)
+        elif n in PER_STEP:
+            ins[n] = ca.MX.sym(n, sp.size1(), sp.size2() * k)
+        elif not n.startswith("d_"):
+            ins[n] = ca.MX.sym(n, sp)
+    ins["start_weights"] = ca.MX.sym("start_weights", 1, k)
+    ins["dx0"] = ca.MX.sym("dx0", tangent.sparsity_in(tangent.index_in("dx")))
+    for i in range(tangent.n_in()):
+        if tangent.name_in(i).startswith("d_"):
+            ins[tangent.name_in(i)] = ca.MX.sym(tangent.name_in(i), tangent.sparsity_in(i))
+    x, dx, total, d_total = ins["x0"], ins["dx0"], 0, 0
+    for j in range(k):
+        args = {}
+        for i in range(tangent.n_in()):
+            n, sp = tangent.name_in(i), tangent.sparsity_in(i)
+            if n in STAGED:
+                n_s = sp.size2()
+                args[n] = ins[STAGED[n]][:, (n_s - 1) * j : (n_s - 1) * j + n_s]
+            elif n in PER_STEP:
+                args[n] = ins[n][:, j * sp.size2() : (j + 1) * sp.size2()]
+            elif n not in ("x", "dx"):
+                args[n] = ins[n]
+        out = tangent(x=x, dx=dx, **args)
+        x, dx = out["x_next"], out["dx_next"]
+        w = ins["start_weights"][j]
+        total, d_total = total + w * out["terms"], d_total + w * out["d_terms"]
+    chunk = ca.Function(f"{base}_grad_chunk_tangent", list(ins.values()), [x, dx, total, d_total],
+                        list(ins), ["x", "dx", "terms", "d_terms"])  # fmt: skip
+    GRAD_CHUNKS[chunk.name()] = (tangent.name(), k, "tangent", False)
+    return chunk

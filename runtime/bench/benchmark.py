@@ -376,6 +376,17 @@ def _print_report(report: dict, rows: dict, args, sc) -> None:
         print(f"  team campaign (box of 4): {c['runs']} runs: {c['runs_per_s']:.1f} runs/s")
 
 
+def _print_gradient(gradient: dict) -> None:
+    """(i): each family's gradient and forward sensitivities against its run."""
+    for kind, g in gradient.items():
+        print(f"(i) gradient of {g['duration_s']:g} s of {kind} over {g['parameters']} "
+              f"parameters: {min(g['gradient_s']):.2f}-{max(g['gradient_s']):.2f} s, "
+              f"{min(g['ratio']):.1f}-{max(g['ratio']):.1f}x the run, "
+              f"peak {g['peak_memory_mb']:.0f} MB; forward sensitivities of "
+              f"{g['tangent_directions']} directions {min(g['tangent_ratio']):.1f}-"
+              f"{max(g['tangent_ratio']):.1f}x the run")  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
     p = parser()
@@ -446,11 +457,7 @@ def main(argv: list[str] | None = None) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=2) + "\n")
     _print_report(report, rows, args, sc)
-    for kind, g in report["gradient"].items():
-        print(f"(i) gradient of {g['duration_s']:g} s of {kind} over {g['parameters']} "
-              f"parameters: {min(g['gradient_s']):.2f}-{max(g['gradient_s']):.2f} s, "
-              f"{min(g['ratio']):.1f}-{max(g['ratio']):.1f}x the run, "
-              f"peak {g['peak_memory_mb']:.0f} MB")  # fmt: skip
+    _print_gradient(report["gradient"])
     print(f"written to {args.out}")
     if old is not None:
         print("\n".join(comparison_lines(old, report, args.compare, args.out)))

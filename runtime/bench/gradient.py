@@ -3,8 +3,10 @@
 For each family, its scenario flown over its whole duration by the main library's loop
 (``ClosedLoop.run``, as ``python -m runtime.simulate`` flies it) and the gradient of the
 run's cost with respect to every parameter vector at once (``RunGradient.run``: the forward
-pass with the cost terms, then the reverse sweep), interleaved in one process; and the
-peak memory of a fresh process that computes the gradient alone.
+pass with the cost terms, then the reverse sweep), interleaved in one process, with the
+forward sensitivities of one pass's directions (``RunGradient.tangent``, as many as
+``RunGradient.directions``); and the peak memory of a fresh process that computes the
+gradient alone.
 """
 
 from __future__ import annotations
@@ -54,7 +56,10 @@ def bench_gradient(reps: int, lib: Library | None = None, duration_s: float | No
     for kind, path in GRADIENT_SCENARIOS.items():
         sc, x0, loop, rg, noise = _setup(path, lib)
         duration = sc.simulation.duration_s if duration_s is None else duration_s
-        run_s, grad_s = [], []
+        run_s, grad_s, tangent_s = [], [], []
+        rng = np.random.default_rng(0)
+        directions = [{"x0": 1e-3 * rng.standard_normal(x0.size)}
+                      for _ in range(rg.directions)]  # fmt: skip
         for _ in range(reps):
             t = time.perf_counter()
             loop.run(x0, duration, sc.simulation.record_every, noise=noise)
@@ -62,6 +67,9 @@ def bench_gradient(reps: int, lib: Library | None = None, duration_s: float | No
             t = time.perf_counter()
             g = rg.run(x0, duration, WEIGHTS, noise)
             grad_s.append(time.perf_counter() - t)
+            t = time.perf_counter()
+            rg.tangent(x0, duration, directions, noise)
+            tangent_s.append(time.perf_counter() - t)
         n_params = sum(int(np.size(v)) for k, v in g.grads.items() if k != "x0")
         out[kind] = {
             "scenario": str(path.relative_to(ROOT)),
@@ -69,6 +77,9 @@ def bench_gradient(reps: int, lib: Library | None = None, duration_s: float | No
             "run_s": run_s,
             "gradient_s": grad_s,
             "ratio": [b / a for a, b in zip(run_s, grad_s, strict=True)],
+            "tangent_s": tangent_s,
+            "tangent_directions": rg.directions,
+            "tangent_ratio": [b / a for a, b in zip(run_s, tangent_s, strict=True)],
             "checkpoints": g.checkpoints,
             "parameters": n_params,
             "peak_memory_mb": gradient_peak_memory_mb(kind, duration),

@@ -11,6 +11,13 @@ collecting the parameters' gradients on the way; a chunk whose columns were not 
 integrated again from its checkpoint first. Memory is the columns kept, one state per
 chunk and one chunk's work, whatever the horizon.
 
+``RunGradient.tangent`` is the forward alternative for a few directions in parameter space
+(forward sensitivities): one pass of the tangent chunks carries the tangents of the state
+along with it, ``RunGradient.directions`` directions at a time, and gives each term's
+derivative along each direction; it keeps nothing of the run. Its cost grows with the
+directions, the reverse sweep's does not: ``prefer_tangent`` picks by their number and
+the measured costs.
+
 The cost is ``J = sum_t a_t J_t`` with ``J_t = sum_k w_k l_t(x_k)`` over the run's steps
 ``k = 1 ... n`` (periods, with the zero-order hold): ``l_t`` the terms ``COST_TERMS``
 (units in their names) at the state ending step ``k``, ``w_k`` the step's length [s], zero
@@ -81,6 +88,36 @@ class Forward:
 
 
 @dataclass
+class Tangent:
+    """A run's terms and their derivatives along directions in parameter space.
+
+    ``terms``: each ``J_t`` by name; ``d_terms``: each term's derivative along each
+    direction, by name, one entry per direction.
+    """
+
+    terms: dict[str, float]
+    d_terms: dict[str, np.ndarray]
+    steps: int
+    counted_s: float
+
+
+#: The measured costs, in runs of the same scenario by the main library (docs/performance.md,
+#: the 60 s paper and load-aware runs, the ratios of the fastest of nine): a gradient (its
+#: forward and reverse passes), and one tangent pass of a library's four directions.
+GRADIENT_COST_RUNS, TANGENT_PASS_COST_RUNS = 4.8, 20.0
+
+
+def prefer_tangent(n_directions: int, directions: int = 4) -> bool:
+    """Whether forward sensitivities of ``n_directions`` cost less than the reverse sweep.
+
+    ``directions``: a tangent pass's. By the measured costs they never do: one tangent
+    pass costs four gradients.
+    """
+    passes = -(-n_directions // directions)
+    return passes * TANGENT_PASS_COST_RUNS < GRADIENT_COST_RUNS
+
+
+@dataclass
 class Gradient:
     """A run's cost and its gradient.
 
@@ -135,6 +172,10 @@ class RunGradient:
         self._chunks = {noisy: (adj.function(f"{b}_grad_chunk"),
                                 adj.function(f"{b}_grad_chunk_reverse"))
                         for noisy, b in bases.items()}  # fmt: skip
+        self._tangents = {noisy: adj.function(f"{b}_grad_chunk_tangent")
+                          for noisy, b in bases.items()}  # fmt: skip
+        # the directions of one tangent pass (the library's ``dx0`` columns)
+        self.directions = next(p for p in self._tangents[True].inputs if p.name == "dx0").shape[1]
         self.forward_fn, self.adjoint = self._chunks[True]
         self.k = self.forward_fn.inputs[1].shape[1]
         self.step_s = self.loop.sub * self.loop.dt  # a column's length
@@ -198,6 +239,69 @@ class RunGradient:
             x = xs[: x0.size, -1]
         terms = dict(zip(COST_TERMS, map(float, total), strict=True))
         return Forward(terms, n_macro, counted, checkpoints, padded, columns)
+
+    def tangent(
+        self,
+        x0: np.ndarray,
+        duration: float,
+        directions: list[dict[str, np.ndarray]],
+        noise: np.ndarray | None = None,
+    ) -> Tangent:
+        """The run's terms and their derivatives along ``directions`` (forward sensitivities).
+
+        A direction: parameter vector name -> its tangent, shaped as the vector, and
+        ``x0`` -> the start state's; a vector it does not name stays. One pass of the run
+        per ``directions`` directions.
+        """
+        n_macro = int(round(duration / self.step_s))
+        n_chunks = n_macro // self.k + 1
+        padded, _ = self.loop.step_noise(noise, n_macro, n_chunks * self.k)
+        if padded is None and False not in self._tangents:  # the measured step, zero error
+            padded = np.zeros((n_chunks * self.k + 1, self.loop.n_noise))
+        self._noise = padded
+        fn = self._tangents[padded is not None]
+        ports = {p.name: p for p in fn.inputs}
+        m = self.directions
+        unknown = sorted({n for d in directions for n in d} - set(self.wrt))
+        if unknown:
+            raise ValueError(f"unknown parameter vectors {unknown}; they are {self.wrt}")
+        seeds = {p.name: p.array() for p in fn.inputs if p.name.startswith("d_")}
+        buf = self._inputs(fn) | seeds | {"dx0": ports["dx0"].array()}
+        out = [p.array() for p in fn.outputs]
+        call = _bind(fn, buf, self.params, out)
+        x_end, dx_end, sums, d_sums = out
+        total, d_total = np.zeros(len(COST_TERMS)), np.zeros((len(COST_TERMS), len(directions)))
+        counted = 0.0
+        for first in range(0, max(len(directions), 1), m):
+            block = directions[first : first + m]
+            self._seed(buf, block, ports, m)
+            x, dx = np.asarray(x0, float), buf["dx0"].copy()
+            total[:], counted = 0.0, 0.0
+            for c in range(n_chunks):
+                buf["x0"][:], buf["dx0"][:] = x, dx
+                self._chunk_inputs(buf, c, n_macro)
+                call()
+                total += sums
+                d_total[:, first : first + len(block)] += d_sums.reshape(-1, m)[:, : len(block)]
+                counted += float(buf["start_weights"].sum())
+                x, dx = x_end.copy(), dx_end.reshape(buf["dx0"].shape).copy()
+        terms = dict(zip(COST_TERMS, map(float, total), strict=True))
+        d_terms = {t: d_total[i].copy() for i, t in enumerate(COST_TERMS)}
+        return Tangent(terms, d_terms, n_macro, counted)
+
+    @staticmethod
+    def _seed(buf: dict, block: list[dict], ports: dict, m: int) -> None:
+        """The tangent chunk's seeds: direction ``j`` in column block ``j`` of each input."""
+        buf["dx0"][:] = 0.0
+        for name in ports:
+            if name.startswith("d_"):
+                buf[name][:] = 0.0
+        for j, direction in enumerate(block):
+            for name, value in direction.items():
+                key = "dx0" if name == "x0" else f"d_{name}"
+                rows, cols = ports[key].shape[0], ports[key].shape[1] // m
+                part = np.asarray(value, float).reshape((rows, cols), order="F")
+                buf[key][:, j * cols : (j + 1) * cols] = part
 
     def backward(self, fwd: Forward, term_weights: dict[str, float]) -> Gradient:
         """The gradient of ``sum_t term_weights[t] J_t`` along the run ``fwd`` (its noise)."""

@@ -11,6 +11,7 @@ time), or into ``--out``. Runs in this process, one after the other.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -23,6 +24,7 @@ from runtime.io.cli import CommandParser
 from runtime.scenario import (
     ZOH_KINDS,
     ScenarioError,
+    effective_value,
     load_scenario,
     overrides_from_file,
     read_scenario_data,
@@ -90,7 +92,7 @@ def noise_overrides(std: float, agents: int = PAPER_AGENTS) -> list[str]:
 
 
 #: The swing feedback's measurement (``[load_measurement]``): label -> overrides, flown by
-#: ``load_aware_best`` on the swinging plant.
+#: the shipped configuration (``SHIPPED``) on the swinging plant.
 MEASUREMENTS = {
     "markers, exact": [],
     "markers, 20 ms": ["load_measurement.delay_s=0.02"],
@@ -116,23 +118,35 @@ PLANTS = {
 }
 PACES = (1.0, 2.0, 3.0)
 FAULTS = sorted((ROOT / "scenarios" / "faults").glob("*.toml"))
+#: The load-aware configuration the shipped load-aware scenarios fly
+#: (``scenarios/load_aware/``: its fault, sampled-data and measurement files).
+SHIPPED = "load_aware_gradient"
 #: Controllers that fly their own version of each fault scenario (the same fault and
-#: criterion on the tuned configuration, its estimates' boxes moved with the fault's
-#: mismatch): the file of the same name in this folder.
+#: criterion on the shipped configuration, its estimates' boxes moved with the fault's
+#: mismatch): the file of the same name in this folder, with the controller's gains laid
+#: over the shipped ones (``fault_overrides``).
 OWN_FAULTS = {
     "load_aware_best": ROOT / "scenarios" / "load_aware" / "faults",
-    "load_aware_gradient": ROOT / "scenarios" / "load_aware" / "faults",
+    SHIPPED: ROOT / "scenarios" / "load_aware" / "faults",
 }
-#: Controllers tuned from another's gains: over that one's own fault files they lay the
-#: values their tuning changed (the faults' own boxes and start values are not tuned).
-TUNED_FROM = {"load_aware_gradient": "load_aware_best"}
 
 
-def tuned_overrides(name: str) -> list[str]:
-    """The overrides of controller ``name``'s gains that differ from those it was tuned from."""
+def fault_overrides(name: str, fault: Path) -> list[str]:
+    """Overrides that make the shipped configuration's ``fault`` file fly ``name``'s gains.
+
+    The values of ``name``'s gains file that differ from the shipped one's, and, for a key
+    only the shipped one sets, the value the fault scenario takes without it (its own or
+    the default): the faults' own boxes and start values come after the gains and stay.
+    """
+    if name == SHIPPED:
+        return []
     mine = dict(o.split("=", 1) for o in overrides_from_file(CONTROLLERS[name][1]))
-    base = dict(o.split("=", 1) for o in overrides_from_file(CONTROLLERS[TUNED_FROM[name]][1]))
-    return [f"{k}={v}" for k, v in mine.items() if base.get(k) != v]
+    shipped = dict(o.split("=", 1) for o in overrides_from_file(CONTROLLERS[SHIPPED][1]))
+    out = [f"{k}={v}" for k, v in mine.items() if shipped.get(k) != v]
+    plain = read_scenario_data(ROOT / "scenarios" / "faults" / fault.name)
+    inherited = {k: effective_value(plain, k) for k in shipped if k not in mine}
+    out += [f"{k}={json.dumps(v)}" for k, v in inherited.items() if v is not None]
+    return out
 
 
 #: The trajectory every controller flies.
@@ -208,7 +222,7 @@ def run_all(lib: Library, controllers: list[str], paces, faults, log) -> list[Ro
             flown, own = path, OWN_FAULTS.get(ctl)
             if case.startswith("fault") and own is not None and (own / path.name).exists():
                 flown = own / path.name
-                overrides = tuned_overrides(ctl) if ctl in TUNED_FROM else []
+                overrides = fault_overrides(ctl, path)
             m, t, err = fly(flown, overrides, lib)
             rows.append(Row(case, ctl, m, t=t, load_error=err))
             log(
@@ -219,14 +233,14 @@ def run_all(lib: Library, controllers: list[str], paces, faults, log) -> list[Ro
 
 
 def run_measurements(lib: Library, paces, log) -> list[Row]:
-    """``load_aware_best`` on the swinging plant with each measurement of ``MEASUREMENTS``."""
+    """The shipped configuration on the swinging plant with each of ``MEASUREMENTS``."""
     rows = []
     total = len(paces) * len(MEASUREMENTS)
     for pace in paces:
         for label, extra in MEASUREMENTS.items():
             start = time.perf_counter()
-            best = controller_overrides("load_aware_best")
-            overrides = [PROFILE, *best, f"trajectory.pace={pace}"]
+            shipped = controller_overrides(SHIPPED)
+            overrides = [PROFILE, *shipped, f"trajectory.pace={pace}"]
             m, t, err = fly(PLANTS["swinging"], [*overrides, *extra], lib)
             rows.append(Row(f"swinging {pace:g}x", label, m, t=t, load_error=err))
             log(
@@ -243,7 +257,7 @@ def run_sampled(lib: Library, controllers, log) -> list[Row]:
     joints; the scenario's criterion (the paper's bounds).
     """
     rows = []
-    shipped = "load_aware_best" in controllers
+    shipped = SHIPPED in controllers
     total = len(SAMPLED) * (len(controllers) + shipped)
     for label, (_, dt, std, scenario) in SAMPLED.items():
         runs = []
@@ -252,7 +266,7 @@ def run_sampled(lib: Library, controllers, log) -> list[Row]:
             overrides = [PROFILE, *controller_overrides(ctl), *sampled, *noise_overrides(std)]
             runs.append((ctl, PLANTS["swinging"], overrides))
         if shipped:
-            runs.append((f"load_aware_best, {scenario}", SAMPLED_SCENARIOS / scenario, []))
+            runs.append((f"{SHIPPED}, {scenario}", SAMPLED_SCENARIOS / scenario, []))
         for ctl, path, overrides in runs:
             start = time.perf_counter()
             m, t, err = fly(path, overrides, lib)

@@ -35,3 +35,7 @@ class Mutation:
     team: tuple[str, int] | None = None
     """A team library's family and size whose C the bug changes (not the main library's):
     regenerated and compared instead; the tests build the other team libraries they need."""
+    adjoint: str | None = None
+    """A gradient library's family whose C the bug changes (not the main library's):
+    regenerated, compared and compiled instead; ``tests`` should need no other family's
+    (a test node of that family: the others would be built on first use)."""

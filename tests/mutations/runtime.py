@@ -266,8 +266,8 @@ MUTATIONS = (
     Mutation(
         "tune_reading_drops_the_start_state",
         "runtime/studies/tuning/objective.py",
-        'd = float(g["x0"] @ (x_up - x_down))',
-        "d = 0.0",
+        'direction = {"x0": (x_up - x_down) / span}',
+        'direction = {"x0": 0.0 * x_up}',
         (TUNE,),
         "a tuned key's effect through the start state left out of the chain",
     ),
@@ -278,6 +278,22 @@ MUTATIONS = (
         "ends = (u[j] + READING_STEP, u[j] - READING_STEP)",
         (TUNE,),
         "the reading's difference stepping past a bound, where the key does not read",
+    ),
+    Mutation(
+        "adjoint_tangent_blocks_overlap",
+        "runtime/core/adjoint.py",
+        "d_total[:, first : first + len(block)] += d_sums.reshape(-1, m)[:, : len(block)]",
+        "d_total[:, : len(block)] += d_sums.reshape(-1, m)[:, : len(block)]",
+        (ADJ,),
+        "every block of forward sensitivities added to the first directions'",
+    ),
+    Mutation(
+        "tune_tangent_weights_dropped",
+        "runtime/studies/tuning/objective.py",
+        "grad = sum(w * run.d_terms[t] for t, w in weights.items())",
+        'grad = run.d_terms["load_error_m2"] * weights.get("load_error_m2", 0.0)',
+        (TUNE,),
+        "the forward sensitivities' gradient of the load error alone",
     ),
     Mutation(
         "tune_rms_root_not_differentiated",

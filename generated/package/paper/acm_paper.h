@@ -28,7 +28,7 @@ typedef double acm_real;
 #define ACM_PAPER_N_ESTIMATES 17
 #define ACM_PAPER_N_LOAD_REF 20
 #define ACM_PAPER_Q_PSI 5 /* the yaw's index in q */
-#define ACM_PAPER_SOURCE_HASH "6504d121e0b62fa7b79ed4a257caf61c43c4e6d3fcd85d81f7a6885172c21020"
+#define ACM_PAPER_SOURCE_HASH "19e7a1e3cda7d2fac7c0975b159ad965d8cc1c619e456ba3004913b378623f2e"
 #define ACM_PAPER_N_ARM_NOMINAL 21 /* 3-DOF arm (Table I); geometry documented in symbolic/arm.py. */
 #define ACM_PAPER_ARM_NOMINAL_LINK_MASS_1 0 /* [kg] link mass (1) */
 #define ACM_PAPER_ARM_NOMINAL_LINK_MASS_2 1 /* [kg] link mass (2) */

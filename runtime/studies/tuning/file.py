@@ -32,6 +32,7 @@ TUNING_KEYS = (
     "description",
     "optimizer",
     "iterations",
+    "sensitivities",
     "start",
     "scenarios",
     "held_out",
@@ -43,6 +44,10 @@ TUNING_KEYS = (
 #: Optimisers: SciPy's L-BFGS-B, or IPOPT through CasADi's ``nlpsol`` (limited-memory
 #: Hessian), both within the tuned keys' bounds.
 OPTIMIZERS = ("lbfgsb", "ipopt")
+#: How a point's gradient is computed: by the reverse sweep, by forward sensitivities (one
+#: direction per variable), or by whichever the variables' count favours
+#: (``runtime.core.adjoint.prefer_tangent``).
+SENSITIVITIES = ("auto", "reverse", "forward")
 #: The objective's figures, each a function of the cost terms' means after the settle time
 #: (``runtime.core.adjoint``): the term and whether the figure is its root (an RMS).
 OBJECTIVE = {
@@ -99,6 +104,7 @@ class Tuning:
     tuned: list[Tuned]
     objective: dict[str, float]
     penalties: dict[str, tuple[float, float]]  # limit name -> (limit, weight)
+    sensitivities: str = "auto"
 
     @property
     def n_vars(self) -> int:
@@ -250,6 +256,10 @@ def load_tuning(path: Path) -> Tuning:
     iterations = data.get("iterations", 50)
     if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
         _fail(path, "iterations", f"expected a positive integer, got {iterations!r}")
+    sensitivities = data.get("sensitivities", "auto")
+    if sensitivities not in SENSITIVITIES:
+        expected = ", ".join(SENSITIVITIES)
+        _fail(path, "sensitivities", f"expected one of {expected}, got {sensitivities!r}")
     scenarios = scenario_entries(path, data["scenarios"])
     held_out = scenario_entries(path, data["held_out"]) if "held_out" in data else []
     preset = _start(path, data.get("start"))
@@ -294,4 +304,5 @@ def load_tuning(path: Path) -> Tuning:
         tuned,
         objective,
         penalties,
+        sensitivities,
     )
