@@ -63,19 +63,21 @@ def _generate(
         raise RuntimeError(f"codegen failed:\n{res.stderr[-2000:]}")
 
 
-def _generated_sources(folder: Path) -> list[str]:
+def _generated_sources(folder: Path, meta: bool = True) -> list[str]:
     """The C and headers that one codegen run writes: the library's and the packages'.
 
-    But ``acm_meta.c``: its source hash changes with any mutation of the hashed sources.
+    Without ``meta``, not ``acm_meta.c``, whose source hash changes with any mutation of
+    the hashed sources.
     """
-    names = [p.name for p in folder.glob("*.c") if p.name != "acm_meta.c"]
+    names = [p.name for p in folder.glob("*.c") if meta or p.name != "acm_meta.c"]
     names += [p.relative_to(folder).as_posix() for p in folder.glob("package/*/*.[ch]")]
     return sorted(names)
 
 
-def _same_c(a: Path, b: Path) -> bool:
-    names = _generated_sources(a)
-    return names == _generated_sources(b) and all(
+def _same_c(a: Path, b: Path, meta: bool = True) -> bool:
+    """Whether the generated C in ``a`` and ``b`` is the same (``meta``: the hash too)."""
+    names = _generated_sources(a, meta)
+    return names == _generated_sources(b, meta) and all(
         filecmp.cmp(a / n, b / n, shallow=False) for n in names
     )
 
@@ -143,18 +145,21 @@ def run_mutation(
         if m.adjoint is not None:
             gen = f"generated/adjoint/{m.adjoint}"
             _generate(work, gen, adjoint=m.adjoint)
-            if _same_c(work / gen, adjoint_baseline):
+            if _same_c(work / gen, adjoint_baseline, meta=False):
                 return "NO EFFECT", "the generated C of the gradient library is unchanged"
             make = ["make", "--no-print-directory", "-s", f"-j{jobs}", "lib", f"GEN={gen}"]
-            if _run([*make, "OPT=-O1"], work).returncode:
+            # GCC at -O1 warns that a scalar of CasADi's forward-mode code may be used
+            # uninitialised where a one-element copy loop sets it (measured; -O2 does not)
+            opt = "OPT=-O1 -Wno-error=maybe-uninitialized"
+            if _run([*make, opt], work).returncode:
                 return "KILLED", "by the C compiler"
         elif m.team is not None:
             kind, n = m.team
             folder = work / "generated" / "team" / f"{kind}-n{n}"
             _generate(work, str(folder), m.team)
-            if _same_c(folder, team_baseline):
+            if _same_c(folder, team_baseline, meta=False):
                 return "NO EFFECT", "the generated C of the team library is unchanged"
-        elif _same_c(work / "generated", baseline):
+        elif _same_c(work / "generated", baseline, meta=False):
             return "NO EFFECT", "the generated C is unchanged"
         res = _run(["make", "--no-print-directory", "-s", f"-j{jobs}", "lib", "OPT=-O1"], work)
         if res.returncode:

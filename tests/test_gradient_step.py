@@ -41,6 +41,16 @@ def lib() -> Library:
     return Library()
 
 
+_FUNCTIONS: dict[str, dict[str, ca.Function]] = {}
+
+
+def _functions(kind: str) -> dict[str, ca.Function]:
+    """The family's gradient Functions by name, built once per test process."""
+    if kind not in _FUNCTIONS:
+        _FUNCTIONS[kind] = {f.name(): f for f in adjoint_functions(kind)}
+    return _FUNCTIONS[kind]
+
+
 def _point(step: ca.Function, kind: str, lib: Library, seed: int) -> dict[str, np.ndarray]:
     """Inputs of ``step`` at a random point after the load-mass event (at 0.1 s, +30 %)."""
     file, extra = SCENARIOS[kind]
@@ -82,7 +92,7 @@ def _casadi_reverse(step: ca.Function, lam: np.ndarray, seed: np.ndarray) -> ca.
 
 @pytest.mark.parametrize("kind", list(SCENARIOS))
 def test_reverse_step_is_casadis_reverse_mode(kind, lib):
-    functions = {f.name(): f for f in adjoint_functions(kind)}
+    functions = _functions(kind)
     pairs = [(f"{base}_step_grad", f"{base}_step_grad_reverse")
              for base in (kind, f"{kind}_noiseless")]  # fmt: skip
     if f"{kind}_zoh_period_grad" in functions:
@@ -120,7 +130,7 @@ def test_tangent_step_is_the_transpose_of_the_reverse_step(kind, lib):
     parameters and random ``lam``, ``seed``, ``lam . dx_next + seed . d_terms`` equals
     ``lam_x . dx + sum d_p . dp``, every direction; the tangent step's end state is the
     step's. Measured: 1e-16 to 1e-15 relative; bound 1e-12. The library's C the same."""
-    functions = {f.name(): f for f in adjoint_functions(kind)}
+    functions = _functions(kind)
     bases = [f"{kind}_step", f"{kind}_noiseless_step"]
     if f"{kind}_zoh_period_grad" in functions:
         bases.append(f"{kind}_zoh_period")

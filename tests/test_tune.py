@@ -146,6 +146,97 @@ def test_forward_sensitivities_give_the_reverse_sweep_s_gradient(tmp_path):
         assert np.max(np.abs(g_fwd - g_rev)) <= 1e-9 * np.max(np.abs(g_rev)), (g_fwd, g_rev)
 
 
+def _draws_tuning(tmp_path: Path, draws: str | None = None) -> Path:
+    """A tuning of two variables over campaign draws only: a campaign of five runs of 2 s
+    of the short scenario (the bar's mass and agent 1's wind drawn); its first two runs
+    by their mean (weight 1), its first four by the mean of the worst half (weight 2)."""
+    _short_tuning(tmp_path)
+    (tmp_path / "draws.toml").write_text(
+        'name = "draws"\nscenario = "short.toml"\nruns = 5\nseed = 7\nduration_s = 2.0\n'
+        "[parameters]\n"
+        '"load.mass_kg" = { dist = "uniform", low = 0.08, high = 0.12 }\n'
+        '"agents.1.wind.constant_n" = { dist = "normal", mean = 0.0, std = 0.2 }\n'
+    )
+    if draws is None:
+        draws = (
+            '[[draws]]\ncampaign = "draws.toml"\nruns = 2\n'
+            '[[draws]]\ncampaign = "draws.toml"\nruns = 4\nweight = 2.0\n'
+            'measure = "worst"\nfraction = 0.5\n'
+        )
+    path = tmp_path / "draws_tuning.toml"
+    path.write_text(
+        'name = "draws"\niterations = 2\n' + draws + "[fixed]\n"
+        '"agents.common.controller.dead_zone_position_m_s" = 0.0\n'
+        '"agents.common.controller.dead_zone_attitude_rad_s" = 0.0\n'
+        '"agents.common.controller.dead_zone_arm_rad_s" = 0.0\n'
+        "[parameters]\n"
+        '"agents.common.controller.c1" = { low = 0.5, high = 8.0, tie = true }\n'
+        '"load_aware.feedback_velocity_per_s" = { low = 0.0, high = 2.0, scale = "linear" }\n'
+        "[objective]\nload_rms_m = 1.0\nswing_residual_rms_m = 1.0\n"
+    )
+    return path
+
+
+def test_campaign_draws_fly_the_campaign_s_runs_and_count_by_their_measure(tmp_path):
+    """Each draw is the campaign's run of the same index (its values, its duration); the
+    mean counts each with weight / runs, the tail the mean of the worst half (1e-12 against
+    the scenarios' own objectives); the objective's gradient, the tail's included, agrees
+    with Richardson-extrapolated central differences (steps 2e-4, 1e-4) to 1e-6."""
+    from runtime.studies.campaign.file import draw, load_campaign
+    from runtime.studies.tuning.draws import Tail
+    from runtime.studies.tuning.run import Objective
+
+    tuning = load_tuning(_draws_tuning(tmp_path))
+    campaign = load_campaign(tmp_path / "draws.toml")
+    base = read_scenario_data(tmp_path / "short.toml")
+    assert len(tuning.scenarios) == 6
+    for i, (file, weight, own) in enumerate(tuning.scenarios):
+        run = i if i < 2 else i - 2
+        assert file == str((tmp_path / "short.toml").resolve())
+        assert own == {"simulation.duration_s": 2.0, **draw(campaign, base, run)}
+        assert weight == (0.5 if i < 2 else 0.0)
+    assert tuning.tails == (Tail((2, 3, 4, 5), 2.0, 2),)
+    masses = {tuple(own["load.mass_kg"]) if isinstance(own["load.mass_kg"], list)
+              else own["load.mass_kg"] for _, _, own in tuning.scenarios[2:]}  # fmt: skip
+    assert len(masses) == 4  # four different draws
+    u = tuning.start() * 0.97
+    objective = Objective(tuning, tmp_path / "log.jsonl")
+    rec = objective.evaluate(u)
+    per = [scenario_objective(tuning, i, list(u))["value"] for i in range(6)]
+    worst = sorted(per[2:], reverse=True)[:2]
+    assert rec["value"] == pytest.approx(0.5 * (per[0] + per[1]) + 2 * np.mean(worst), rel=1e-12)
+    assert sorted(per[2:])[0] < worst[-1]  # the tail leaves out the better draws
+
+    def central(j, h):
+        e = np.zeros(u.size)
+        e[j] = h
+        return (objective(u + e)[0] - objective(u - e)[0]) / (2 * h)
+
+    for j in range(u.size):
+        want = (4 * central(j, 1e-4) - central(j, 2e-4)) / 3
+        assert abs(rec["gradient"][j] - want) <= 1e-6 * abs(want), (j, rec["gradient"][j], want)
+
+
+BAD_DRAWS = [
+    ('campaign = "gone.toml"', "draws[0].campaign", "no such campaign file"),
+    ('campaign = "draws.toml"\nruns = 6', "draws[0].runs", "1..5"),
+    ('campaign = "draws.toml"\nmeasure = "median"', "draws[0].measure", "mean, worst"),
+    ('campaign = "draws.toml"\nfraction = 0.5', "draws[0].fraction", "worst"),
+    ('campaign = "draws.toml"\nseed = 1', "draws[0].seed", "unknown key"),
+]
+
+
+@pytest.mark.parametrize("case", range(len(BAD_DRAWS)))
+def test_a_bad_draws_entry_is_one_line_naming_the_file_and_key(tmp_path, capsys, case):
+    line, key, words = BAD_DRAWS[case]
+    path = _draws_tuning(tmp_path, f"[[draws]]\n{line}\n")
+    code, _, err = _run([str(path), "--out", str(tmp_path / "out")], capsys)
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and str(path) in err and key in err, err
+    assert words in err, err
+    assert not (tmp_path / "out").exists()
+
+
 def _run(args: list[str], capsys) -> tuple[int, str, str]:
     code = main(args)
     out = capsys.readouterr()

@@ -296,6 +296,14 @@ MUTATIONS = (
         "the forward sensitivities' gradient of the load error alone",
     ),
     Mutation(
+        "tune_tail_of_the_best_draws",
+        "runtime/studies/tuning/draws.py",
+        'key=lambda i: per[i]["value"], reverse=True)',
+        'key=lambda i: per[i]["value"], reverse=False)',
+        (TUNE,),
+        "the campaign draws' tail measure taken over the best draws instead of the worst",
+    ),
+    Mutation(
         "tune_rms_root_not_differentiated",
         "runtime/studies/tuning/objective.py",
         "weights[OBJECTIVE[f]] = a / (2.0 * counted_s * fig[f])",

@@ -26,6 +26,7 @@ from runtime.scenario import (
 )
 from runtime.studies.campaign.runs import drawn_scenario, scenario_data
 from runtime.studies.search import scenario_entries
+from runtime.studies.tuning.draws import Tail, read_draws
 
 TUNING_KEYS = (
     "name",
@@ -35,6 +36,7 @@ TUNING_KEYS = (
     "sensitivities",
     "start",
     "scenarios",
+    "draws",
     "held_out",
     "fixed",
     "parameters",
@@ -105,6 +107,8 @@ class Tuning:
     objective: dict[str, float]
     penalties: dict[str, tuple[float, float]]  # limit name -> (limit, weight)
     sensitivities: str = "auto"
+    tails: tuple[Tail, ...] = ()
+    """The ``"worst"`` campaign draws (``draws.Tail``): counted apart from the weighted sum."""
 
     @property
     def n_vars(self) -> int:
@@ -248,7 +252,7 @@ def _objective(path: Path, objective, given) -> tuple[dict, dict]:
 def load_tuning(path: Path) -> Tuning:
     """Read and check a tuning file (its scenarios are checked too)."""
     path = Path(path)
-    required = ("name", "scenarios", "parameters", "objective")
+    required = ("name", "parameters", "objective")
     data = read_study_file(path, "tuning file", TUNING_KEYS, required, TuningError)
     optimizer = data.get("optimizer", "lbfgsb")
     if optimizer not in OPTIMIZERS:
@@ -260,7 +264,13 @@ def load_tuning(path: Path) -> Tuning:
     if sensitivities not in SENSITIVITIES:
         expected = ", ".join(SENSITIVITIES)
         _fail(path, "sensitivities", f"expected one of {expected}, got {sensitivities!r}")
-    scenarios = scenario_entries(path, data["scenarios"])
+    if "scenarios" not in data and "draws" not in data:
+        _fail(path, "scenarios", "missing: a tuning needs [[scenarios]] or [[draws]]")
+    scenarios = scenario_entries(path, data["scenarios"]) if "scenarios" in data else []
+    tails: list[Tail] = []
+    if "draws" in data:
+        drawn, tails = read_draws(path, data["draws"], len(scenarios), _fail)
+        scenarios += drawn
     held_out = scenario_entries(path, data["held_out"]) if "held_out" in data else []
     preset = _start(path, data.get("start"))
     fixed = {**preset, **flatten_keys(data.get("fixed", {}))}
@@ -305,4 +315,5 @@ def load_tuning(path: Path) -> Tuning:
         objective,
         penalties,
         sensitivities,
+        tuple(tails),
     )

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from runtime.studies.pool import worker_pool
+from runtime.studies.tuning.draws import tails_value
 from runtime.studies.tuning.file import Tuning
 from runtime.studies.tuning.objective import scenario_objective
 
@@ -32,7 +33,8 @@ def _key(u: np.ndarray) -> str:
 class Objective:
     """The tuning's objective ``sum_s weight_s F_s`` and its gradient, evaluated and logged.
 
-    Scenarios are evaluated in ``pool``'s workers when given (one scenario per task).
+    With the ``"worst"`` campaign draws' tails added (``draws.tails_value``). Scenarios
+    are evaluated in ``pool``'s workers when given (one scenario per task).
     """
 
     def __init__(
@@ -78,11 +80,13 @@ class Objective:
             if failed:
                 value, grad = None, [0.0] * u.size
             else:
-                value = sum(w * p["value"] for w, p in zip(weights, per, strict=True))
+                value, tail_grad = tails_value(self.tuning.tails, per, u.size)
+                value += sum(w * p["value"] for w, p in zip(weights, per, strict=True))
                 grad = np.sum(
                     [w * np.asarray(p["gradient"]) for w, p in zip(weights, per, strict=True)],
                     axis=0,
-                ).tolist()
+                )
+                grad = (grad + tail_grad).tolist()
             rec = {
                 "u": [float(x) for x in u],
                 "values": self.tuning.decode(u),
