@@ -19,6 +19,11 @@ def test_every_mutation_applies_once_to_its_file():
         for test in m.tests:  # a file, or one test of it (``file::name``)
             file, _, name = test.partition("::")
             assert (ROOT / file).is_file(), (m.name, test)
-            assert not name or f"def {name}(" in (ROOT / file).read_text(), (m.name, test)
+            function = name.split("[")[0]  # a parametrized case: its function
+            assert not name or f"def {function}(" in (ROOT / file).read_text(), (m.name, test)
+        if m.adjoint is not None:  # the gradient library whose C the bug changes
+            from codegen.closed_loop import ADJOINT_KINDS
+
+            assert m.adjoint in ADJOINT_KINDS and m.file.startswith("codegen/"), m.name
         if m.team is not None:  # the team library whose C the bug changes
             assert m.team[0] in ("team", "team_load_aware") and 2 <= m.team[1] <= 8
