@@ -191,8 +191,7 @@ def test_missing_scenario_is_one_line_exit_2(tmp_path):
 @pytest.mark.parametrize("which", ["paper", "matched"])
 def test_the_committed_metrics_are_a_fresh_runs(paper_run, matched_run, which):
     """docs/figures/<which>_metrics.json (what the README's table quotes) equals a fresh
-    run's metrics in every figure but the timings and the provenance (1e-12 relative, each
-    element of a list too: a rebuilt library differs in the last bits, measured 1.4e-14)."""
+    run's metrics in every figure but the timings and the provenance (1e-12 relative)."""
     _, _, m = paper_run if which == "paper" else matched_run
     committed = json.loads((ROOT / "docs" / "figures" / f"{which}_metrics.json").read_text())
     skip = {"wall_time_s", "real_time_factor", "provenance"}
@@ -209,11 +208,7 @@ def test_the_committed_metrics_are_a_fresh_runs(paper_run, matched_run, which):
     fresh, old = dict(flat(m)), dict(flat(committed))
     assert fresh.keys() == old.keys()
     for k, v in fresh.items():
-        if isinstance(v, list) and any(isinstance(e, float) for e in v):
-            assert len(v) == len(old[k]), k
-            for e, o in zip(v, old[k], strict=True):
-                assert (e == o) if e is None or o is None else e == pytest.approx(o, rel=1e-12), k
-        elif isinstance(v, float):
+        if isinstance(v, float):
             assert v == pytest.approx(old[k], rel=1e-12, abs=1e-15), k
         else:
             assert v == old[k], k
